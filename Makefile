@@ -1,0 +1,33 @@
+# Two commands for a fresh machine: `make demo` (render the Petal fold comparison) and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test test-all bench system-libs clean
+
+demo: $(STAMP) system-libs
+	$(VENV)/bin/origami-anim render keyframes/petal_fold.yaml
+
+test: $(STAMP) system-libs
+	$(PY) -m pytest -q -n 2 -m "not slow"
+
+test-all: $(STAMP) system-libs
+	$(PY) -m pytest -q -n 2
+
+bench: $(STAMP)
+	$(VENV)/bin/origami-anim bench keyframes/petal_fold.yaml
+	$(PY) benchmarks/scale.py
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+# EGL + Mesa for headless rendering: installed when missing and apt is usable, else named.
+system-libs:
+	@sh tools/ensure-system-libs.sh
+
+clean:
+	rm -rf $(VENV) build *.egg-info

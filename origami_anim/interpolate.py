@@ -1,0 +1,125 @@
+"""Keys -> raw frames: every in-between pose, each segment by its own method.
+
+Methods (per segment, owned by the key that starts it):
+- `linear`: the paper's: centroid positions and quaternion components interpolated linearly,
+  then renormalised (the rotation path of slerp at uneven speed).
+- `nlerp`: the same interpolation under the name graphics people use for it.
+- `slerp`: centroids linearly, rotations at constant angular speed.
+- `fold-angles`: crease angles interpolated linearly and faces placed by forward kinematics from
+  the target key's root (whose own pose is slerped), so tree creases stay closed.
+For every method the key poses are reproduced exactly at their frames: the fold-angles path
+carries the keys' departure from forward kinematics (zero for consistent keys), blended across
+the segment.
+
+A face turned by 180 degrees between keys (every flat fold) has two equally short ways round.
+The sign rule "negate q1 if q0 . q1 < 0" then decides by rounding (q0 . q1 ~ 1e-16). Here the way
+comes from the fold itself: each face takes the way whose midpoint is nearer the fold-angle path's
+midpoint, which follows the fold's direction (its angles' signs) and also allows turns past 180.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import kinematics
+from .keyframes import Key
+from .poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
+from .scene import Scene
+
+POSE_METHODS = ("linear", "nlerp", "slerp")
+
+
+def interpolate(scene: Scene, keys: list[Key]) -> Poses:
+    """All frames: each key, then its segment's in-betweens, ..., then the last key."""
+    parts = []
+    methods = scene.segment_interpolation()
+    counts = scene.segment_inbetweens()
+    for a, b, method, n in zip(keys[:-1], keys[1:], methods, counts):
+        parts.append(a.poses)
+        if n:
+            parts.append(interpolate_segment(scene, a, b, segment_times(n), method))
+    parts.append(keys[-1].poses)
+    return Poses.concatenate(parts)
+
+
+def segment_times(n_inbetweens: int) -> np.ndarray:
+    """Parameters of the in-betweens of one segment, strictly between 0 (its key) and 1."""
+    return np.arange(1, n_inbetweens + 1) / (n_inbetweens + 1)
+
+
+def key_frame_indices(scene: Scene) -> np.ndarray:
+    """Frame index of every key in the interpolated sequence."""
+    return np.concatenate([[0], np.cumsum(scene.segment_inbetweens() + 1)])
+
+
+def interpolate_segment(scene: Scene, a: Key, b: Key, t: np.ndarray, method: str) -> Poses:
+    along_folds = fold_angle_path(scene, a, b, t)
+    if method == "fold-angles":
+        return along_folds
+    q1 = orient_like(a.poses.rot[0], b.poses.rot[0], fold_angle_path(scene, a, b, np.array([0.5])).rot[0])
+    pos = lerp(a.poses.pos[0], b.poses.pos[0], t)
+    if method == "slerp":
+        rot = slerp(a.poses.rot[0], q1, t)
+    elif method in ("linear", "nlerp"):
+        rot = quat_normalize(lerp(a.poses.rot[0], q1, t))
+    else:
+        raise ValueError(f"interpolation: unknown method {method!r} (allowed: linear, nlerp, slerp, fold-angles)")
+    return Poses(rot, pos)
+
+
+def fold_angle_path(scene: Scene, a: Key, b: Key, t: np.ndarray) -> Poses:
+    pattern = scene.pattern
+    root = b.root
+    root_rot = slerp(a.poses.rot[0, root][None], shortest_like(a.poses.rot[0, root][None], b.poses.rot[0, root][None]), t)[:, 0]
+    root_pos = lerp(a.poses.pos[0, root], b.poses.pos[0, root], t)
+    angles = lerp(a.angles, b.angles, t)
+    path = kinematics.forward(pattern, angles, root, root_rot, root_pos)
+    # Blend each key's departure from forward kinematics (0 where the key is consistent).
+    off_a = departure(a.poses, kinematics.forward(pattern, a.angles[None], root, a.poses.rot[:, root], a.poses.pos[:, root]))
+    off_b = departure(b.poses, kinematics.forward(pattern, b.angles[None], root, b.poses.rot[:, root], b.poses.pos[:, root]))
+    d_rot = slerp(off_a[0], shortest_like(off_a[0], off_b[0]), t)
+    d_pos = lerp(off_a[1], off_b[1], t)
+    return Poses(quat_multiply(d_rot, path.rot), path.pos + d_pos)
+
+
+def departure(key: Poses, fk: Poses) -> tuple[np.ndarray, np.ndarray]:
+    """(rotation, offset) taking the forward-kinematics pose of each face to the key's pose."""
+    return quat_multiply(key.rot[0], quat_conjugate(fk.rot[0])), key.pos[0] - fk.pos[0]
+
+
+# ---------------------------------------------------------------- whole-array helpers
+def lerp(x0: np.ndarray, x1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(..., D) endpoints, (T,) parameters -> (T, ..., D)."""
+    t = t.reshape((-1,) + (1,) * x0.ndim)
+    return x0 + t * (x1 - x0)
+
+
+def relative_rotvec(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Rotation vector of conj(q0) * q1, keeping q1's sign: a negative w means the long way round."""
+    d = quat_multiply(quat_conjugate(q0), q1)
+    v, w = d[..., :3], d[..., 3]
+    s = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(s, w)  # in [0, 2 pi]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(s > 1e-12, angle / s, 2.0 / np.where(w == 0, 1.0, w))
+    return v * scale[..., None]
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Constant-speed path from q0 to q1 (the way q1's sign gives), (T, ..., 4)."""
+    rv = relative_rotvec(q0, q1)
+    return quat_multiply(q0, quat_from_rotvec(lerp(np.zeros_like(rv), rv, t)))
+
+
+def shortest_like(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """q1 with the sign of the short way from q0 (ties keep q1 as it is: deterministic)."""
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    return np.where(dot < 0, -q1, q1)
+
+
+def orient_like(q0: np.ndarray, q1: np.ndarray, guide_mid: np.ndarray) -> np.ndarray:
+    """q1 or -q1, whichever makes the path from q0 pass nearer the guide's midpoint rotation."""
+    mid_plus = slerp(q0, q1, np.array([0.5]))[0]
+    mid_minus = slerp(q0, -q1, np.array([0.5]))[0]
+    near_plus = np.abs(np.sum(mid_plus * guide_mid, axis=-1))
+    near_minus = np.abs(np.sum(mid_minus * guide_mid, axis=-1))
+    return np.where((near_minus > near_plus)[..., None], -q1, q1)

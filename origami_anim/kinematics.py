@@ -1,0 +1,92 @@
+"""Fold angles <-> face poses.
+
+Sign convention (FOLD): a crease's fold angle is positive for a valley, negative for a mountain,
+seen from the sheet's top side (+z of the flat sheet). Folding a crease by rho turns the face on
+one side about the crease line by rho, lifting it toward the top side for a valley.
+
+`forward` places faces from fold angles over a breadth-first spanning tree of faces, one tree
+level per array step (all frames and all faces of a level at once). Creases outside the tree are
+not used: where the angles do not close around an interior vertex, those creases open, and that
+gap is what correction is for.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .pattern import CreasePattern
+from .poses import Poses, quat_from_rotvec, quat_multiply, quat_rotate
+
+FLAT_TOLERANCE = 1e-6
+"""Radians from +-pi within which a measured fold counts as flat and takes its side from a hint."""
+
+
+def crease_axes(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
+    """Unit direction i -> j of every crease and its first point, in crease-pattern coords (K, 3)."""
+    i, j = pattern.creases.T
+    a = np.zeros((pattern.n_creases, 3))
+    b = np.zeros((pattern.n_creases, 3))
+    a[:, :2], b[:, :2] = pattern.vertices[i], pattern.vertices[j]
+    d = b - a
+    return d / np.linalg.norm(d, axis=1, keepdims=True), a
+
+
+def forward(pattern: CreasePattern, angles: np.ndarray, root: int = 0, root_rot=None, root_pos=None) -> Poses:
+    """Face poses from fold angles (N, K) in radians, root face at (root_rot, root_pos) (N, 4)/(N, 3).
+
+    The root defaults to its flat crease-pattern place.
+    """
+    angles = np.atleast_2d(np.asarray(angles, dtype=float))
+    n = angles.shape[0]
+    tree = pattern.spanning_tree(root)
+    flat = Poses.flat(pattern, n)
+    rot, pos = flat.rot.copy(), flat.pos.copy()
+    if root_rot is not None:
+        rot[:, root] = root_rot
+    if root_pos is not None:
+        pos[:, root] = root_pos
+    direction, point = crease_axes(pattern)
+    centroid = np.zeros((pattern.n_faces, 3))
+    centroid[:, :2] = pattern.centroids
+    left = pattern.crease_faces[:, 0]
+    for faces in tree.levels:
+        parents, creases = tree.parent[faces], tree.crease[faces]
+        # Turn the axis so the child lies on its left: then +rho lifts it toward the top side.
+        side = np.where(left[creases] == faces, 1.0, -1.0)
+        axis = direction[creases] * side[:, None]
+        q_fold = quat_from_rotvec(axis[None] * angles[:, creases, None])  # (N, L, 4)
+        a = point[creases]
+        # child centroid in the parent's frame: fold it about the crease line, then place the parent
+        folded = quat_rotate(q_fold, centroid[faces] - a) + a - centroid[parents]
+        pos[:, faces] = pos[:, parents] + quat_rotate(rot[:, parents], folded)
+        rot[:, faces] = quat_multiply(rot[:, parents], q_fold)
+    return Poses(rot, pos)
+
+
+def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
+    """Signed fold angle of every crease (N, K), radians in [-pi, pi].
+
+    Measured from the left face's frame: rho = atan2(n_R . (n_L x e), n_R . n_L), with e the
+    crease direction carried by the left face. A flat fold (|rho| ~ pi) has no side of its own
+    in the geometry; `hint` (K,) or (N, K) of signs, e.g. from the assignment or the previous
+    frame, decides it, so +-180 never comes from rounding.
+    """
+    m = poses.matrices()
+    left, right = pattern.crease_faces.T
+    direction, _ = crease_axes(pattern)
+    n_left = m[:, left, :, 2]
+    n_right = m[:, right, :, 2]
+    e = np.einsum("nkij,kj->nki", m[:, left], direction)
+    sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
+    cos = np.einsum("nki,nki->nk", n_right, n_left)
+    rho = np.arctan2(sin, cos)
+    if hint is not None:
+        hint = np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
+        flat = (np.pi - np.abs(rho) < FLAT_TOLERANCE) & (hint != 0)
+        rho = np.where(flat, hint * np.abs(rho), rho)
+    return rho
+
+
+def assignment_signs(pattern: CreasePattern) -> np.ndarray:
+    """+1 for valley, -1 for mountain, 0 otherwise, per crease."""
+    table = {"V": 1.0, "M": -1.0}
+    return np.array([table.get(a, 0.0) for a in pattern.crease_assignment])

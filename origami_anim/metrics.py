@@ -1,0 +1,89 @@
+"""Frames -> metrics: gap, penetration and fold angles per frame.
+
+- gap: the largest and the root-mean-square distance between copies of a shared vertex.
+- penetration: face pairs whose interiors cross (`penetration.penetration`, zero-thickness faces,
+  coplanar layers are contact) plus creases whose two faces have folded through each other:
+  a crease's angle, followed continuously from frame to frame, passing beyond +-180 degrees.
+- fold angles: every crease's signed angle (FOLD sign, valley positive), degrees.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import kinematics
+from .gaps import gap_stats
+from .pattern import CreasePattern
+from .penetration import penetration
+from .poses import Poses
+
+FOLD_THROUGH_TOLERANCE = np.radians(0.01)
+"""A crease counts as folded through once its angle passes +-180 degrees by more than this."""
+
+
+@dataclass(frozen=True, eq=False)
+class Metrics:
+    gap_max: np.ndarray  # (N,) sheet units
+    gap_rms: np.ndarray  # (N,)
+    penetrating_pairs: np.ndarray  # (N,) face pairs crossing + creases folded through
+    penetration_depth: np.ndarray  # (N,) sheet units
+    fold_angles: np.ndarray  # (N, K) degrees, followed continuously (may pass +-180 when folded through)
+    creases_folded_through: np.ndarray  # (N,)
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.gap_max)
+
+    def summary(self) -> dict:
+        return {
+            "gap_max_worst": float(self.gap_max.max(initial=0.0)),
+            "gap_max_mean": float(self.gap_max.mean()) if self.n_frames else 0.0,
+            "gap_rms_mean": float(self.gap_rms.mean()) if self.n_frames else 0.0,
+            "frames_with_penetration": int(np.count_nonzero(self.penetrating_pairs)),
+            "penetration_depth_worst": float(self.penetration_depth.max(initial=0.0)),
+        }
+
+
+def measure(pattern: CreasePattern, poses: Poses, start_angles: np.ndarray | None = None) -> Metrics:
+    """Metrics of a sequence; `start_angles` (K,) radians gives the first frame's flat-fold sides."""
+    corners = poses.corners(pattern)
+    if not np.isfinite(corners).all():
+        raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
+    gap_max, gap_rms = gap_stats(pattern, corners)
+    faces = penetration(pattern, corners)
+    angles = continuous_fold_angles(pattern, poses, start_angles)
+    through, depth = folded_through(pattern, angles)
+    return Metrics(gap_max, gap_rms, faces.pairs + through, np.maximum(faces.depth, depth), np.degrees(angles), through)
+
+
+def continuous_fold_angles(pattern: CreasePattern, poses: Poses, start_angles=None) -> np.ndarray:
+    """Fold angles (N, K) radians, unwrapped along the frames so a fold through 180 shows as > 180."""
+    hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
+    angles = kinematics.fold_angles(pattern, poses, hint)
+    return np.unwrap(angles, axis=0)
+
+
+def folded_through(pattern: CreasePattern, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Creases folded past +-180 per frame (N,), and how deep the faces reach through (N,)."""
+    excess = np.abs(angles) - np.pi
+    through = excess > FOLD_THROUGH_TOLERANCE
+    reach = _crease_reach(pattern)
+    depth = np.where(through, np.sin(np.clip(excess, 0, np.pi / 2)) * reach, 0.0)
+    return through.sum(axis=1), depth.max(axis=1, initial=0.0)
+
+
+def _crease_reach(pattern: CreasePattern) -> np.ndarray:
+    """For each crease, the smaller of its two faces' farthest distances from the crease line."""
+    direction, point = kinematics.crease_axes(pattern)
+    faces = pattern.crease_faces.ravel()  # (2K,): left, right, left, right, ...
+    sizes = pattern.face_sizes[faces]
+    owner = np.repeat(np.arange(len(faces)), sizes)  # which (crease, side) each expanded corner serves
+    corner = pattern.corner_offsets[faces][owner] + (np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes))
+    k = owner // 2
+    rel = pattern.corner_xy[corner] - point[k, :2]
+    dist = np.abs(rel[:, 0] * direction[k, 1] - rel[:, 1] * direction[k, 0])
+    if not len(faces):
+        return np.zeros(0)
+    farthest = np.maximum.reduceat(dist, np.cumsum(sizes) - sizes)
+    return farthest.reshape(-1, 2).min(axis=1)

@@ -1,0 +1,103 @@
+"""The scene: a crease pattern, keyframe specifications, settings and effects.
+
+Plain immutable data, built by `scene_file.load_scene` from YAML or directly in Python. Angles
+here are in degrees (as in files); everything downstream converts to radians once.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from .pattern import CreasePattern
+
+INTERPOLATIONS = ("linear", "nlerp", "slerp", "fold-angles")
+MODELS = ("spring-hinge", "spring-mesh", "none")
+SOLVERS = ("explicit", "semi-implicit", "projection")
+STABILITY_POLICIES = ("substep", "refuse")
+EFFECTS = ("gravity",)
+
+
+@dataclass(frozen=True)
+class AnimationSettings:
+    inbetweens: int = 60
+    fps: int = 30
+    interpolation: str = "slerp"
+
+
+@dataclass(frozen=True)
+class CorrectionSettings:
+    model: str = "spring-hinge"
+    solver: str = "explicit"
+    iterations: int = 10
+    until_gap: float | None = None  # `iterations: {until: gap, max: n}`: stop once the worst gap is below
+    max_iterations: int = 1000
+    stiffness: float = 1.0
+    damping: float = 1.0
+    dt: float = 0.01
+    rotation_share: float = 0.7
+    relaxation: float = 1.0  # projection solver's over-relaxation factor
+    carry: bool = True
+    stability: str = "substep"  # explicit solvers: split an unstable dt into sub-steps, or refuse
+
+    def with_(self, **changes) -> "CorrectionSettings":
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class Effect:
+    """A physical effect the scene asks for; nothing else is simulated."""
+
+    kind: str
+    params: Mapping[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class FacePose:
+    quaternion: tuple[float, float, float, float]  # scalar-last, unit
+    position: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class KeyframeSpec:
+    """One keyframe as written: fold angles (degrees) and/or explicit face poses, or `pose: flat`.
+
+    `interpolation` and `inbetweens` apply to the segment that starts at this key (as Blender's
+    keys own the segment after them); None means the scene's default.
+    """
+
+    name: str = ""
+    fold_angles: Mapping[str, float] = field(default_factory=dict)
+    faces: Mapping[int, FacePose] = field(default_factory=dict)
+    flat: bool = False
+    root: int = 0
+    interpolation: str | None = None
+    inbetweens: int | None = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    pattern: CreasePattern
+    keyframes: tuple[KeyframeSpec, ...]
+    animation: AnimationSettings = AnimationSettings()
+    correction: CorrectionSettings = CorrectionSettings()
+    effects: tuple[Effect, ...] = ()
+    source: Path | None = None
+
+    def with_correction(self, **changes) -> "Scene":
+        return replace(self, correction=replace(self.correction, **changes))
+
+    def segment_inbetweens(self) -> np.ndarray:
+        """In-between frame count of each segment (K - 1,)."""
+        return np.array([k.inbetweens if k.inbetweens is not None else self.animation.inbetweens
+                         for k in self.keyframes[:-1]], dtype=np.int64)
+
+    def segment_interpolation(self) -> tuple[str, ...]:
+        return tuple(k.interpolation or self.animation.interpolation for k in self.keyframes[:-1])
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.keyframes) + int(self.segment_inbetweens().sum())
