@@ -53,7 +53,8 @@ class CorrectionError(ValueError):
 
 @dataclass
 class CorrectionResult:
-    poses: Poses
+    corners: np.ndarray  # (N, C, 3) world corner positions: what every model produces
+    poses: Poses | None  # rigid face poses, for models whose faces stay rigid
     iterations: np.ndarray  # (N,) iterations run on each frame
     seconds: float  # wall time of the correction alone
     stability: str = ""  # what the stability check found and did
@@ -63,13 +64,13 @@ class CorrectionResult:
 
     @property
     def ms_per_frame(self) -> float:
-        return 1000.0 * self.seconds / max(self.poses.n_frames, 1)
+        return 1000.0 * self.seconds / max(len(self.corners), 1)
 
 
 def correct(scene: Scene, raw: Poses, settings: CorrectionSettings | None = None) -> CorrectionResult:
     s = settings or scene.correction
     if s.model == "none":
-        return CorrectionResult(raw, np.zeros(raw.n_frames, dtype=int), 0.0, "no correction")
+        return CorrectionResult(raw.corners(scene.pattern), raw, np.zeros(raw.n_frames, dtype=int), 0.0, "no correction")
     solver = SOLVERS.get((s.model, s.solver))
     if solver is None:
         known = ", ".join(f"{m}/{v}" for m, v in SOLVERS)
@@ -83,7 +84,7 @@ def correct(scene: Scene, raw: Poses, settings: CorrectionSettings | None = None
         poses, iterations = _iterate(scene, raw, s, solver, gravity, substeps)
     seconds = time.perf_counter() - start
     effects = tuple(e.kind for e in scene.effects)
-    return CorrectionResult(poses, iterations, seconds, stability, substeps, effects)
+    return CorrectionResult(poses.corners(scene.pattern), poses, iterations, seconds, stability, substeps, effects)
 
 
 def _gravity(scene: Scene, solver: Solver):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .gaps import face_sums
 from .pattern import CreasePattern
 from .poses import Poses, quat_from_rotvec, quat_multiply, quat_rotate
 
@@ -73,17 +74,39 @@ def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
     m = poses.matrices()
     left, right = pattern.crease_faces.T
     direction, _ = crease_axes(pattern)
-    n_left = m[:, left, :, 2]
-    n_right = m[:, right, :, 2]
+    n_left = m[:, left][..., 2]
+    n_right = m[:, right][..., 2]
     e = np.einsum("nkij,kj->nki", m[:, left], direction)
     sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
     cos = np.einsum("nki,nki->nk", n_right, n_left)
-    rho = np.arctan2(sin, cos)
-    if hint is not None:
-        hint = np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
-        flat = (np.pi - np.abs(rho) < FLAT_TOLERANCE) & (hint != 0)
-        rho = np.where(flat, hint * np.abs(rho), rho)
-    return rho
+    return _flat_side(np.arctan2(sin, cos), hint)
+
+
+def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
+    """Unit normals of every face from its corners (Newell's method, exact for planar faces), (N, F, 3)."""
+    n = face_sums(pattern, np.cross(corners, corners[:, pattern.next_corner]))
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=None) -> np.ndarray:
+    """`fold_angles` measured on corner positions (N, C, 3): works for faces that bend too."""
+    normals = face_normals(pattern, corners)
+    left, right = pattern.crease_faces.T
+    ends = pattern.crease_corners[:, 0]  # the left face's copies of i and j
+    e = corners[:, ends[:, 1]] - corners[:, ends[:, 0]]
+    e = e / np.linalg.norm(e, axis=-1, keepdims=True)
+    n_left, n_right = normals[:, left], normals[:, right]
+    sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
+    cos = np.einsum("nki,nki->nk", n_right, n_left)
+    return _flat_side(np.arctan2(sin, cos), hint)
+
+
+def _flat_side(rho: np.ndarray, hint) -> np.ndarray:
+    if hint is None:
+        return rho
+    hint = np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
+    flat = (np.pi - np.abs(rho) < FLAT_TOLERANCE) & (hint != 0)
+    return np.where(flat, hint * np.abs(rho), rho)
 
 
 def assignment_signs(pattern: CreasePattern) -> np.ndarray:

@@ -16,7 +16,6 @@ from . import kinematics
 from .gaps import gap_stats
 from .pattern import CreasePattern
 from .penetration import penetration
-from .poses import Poses
 
 FOLD_THROUGH_TOLERANCE = np.radians(0.01)
 """A crease counts as folded through once its angle passes +-180 degrees by more than this."""
@@ -45,22 +44,22 @@ class Metrics:
         }
 
 
-def measure(pattern: CreasePattern, poses: Poses, start_angles: np.ndarray | None = None) -> Metrics:
-    """Metrics of a sequence; `start_angles` (K,) radians gives the first frame's flat-fold sides."""
-    corners = poses.corners(pattern)
+def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarray | None = None) -> Metrics:
+    """Metrics of a sequence of corner positions (N, C, 3); `start_angles` (K,) radians gives the
+    first frame's flat-fold sides."""
     if not np.isfinite(corners).all():
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
     gap_max, gap_rms = gap_stats(pattern, corners)
     faces = penetration(pattern, corners)
-    angles = continuous_fold_angles(pattern, poses, start_angles)
+    angles = continuous_fold_angles(pattern, corners, start_angles)
     through, depth = folded_through(pattern, angles)
     return Metrics(gap_max, gap_rms, faces.pairs + through, np.maximum(faces.depth, depth), np.degrees(angles), through)
 
 
-def continuous_fold_angles(pattern: CreasePattern, poses: Poses, start_angles=None) -> np.ndarray:
+def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:
     """Fold angles (N, K) radians, unwrapped along the frames so a fold through 180 shows as > 180."""
     hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
-    angles = kinematics.fold_angles(pattern, poses, hint)
+    angles = kinematics.fold_angles_from_corners(pattern, corners, hint)
     return np.unwrap(angles, axis=0)
 
 

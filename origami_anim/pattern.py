@@ -265,6 +265,24 @@ class CreasePattern:
         return _frozen(np.stack([left, right], axis=1))
 
     @cached_property
+    def crease_corners(self) -> np.ndarray:
+        """(K, 2, 2) corner indices: [side (left, right), end (i, j)] of every crease i -> j."""
+        a = self.vertex_of_corner
+        b = self.vertex_of_corner[self.next_corner]
+        edge_to_crease = np.full(len(self.edges), -1)
+        edge_to_crease[self.crease_edges] = np.arange(self.n_creases)
+        k = edge_to_crease[self.edge_of_corner]
+        c = np.arange(self.n_corners)
+        out = np.full((self.n_creases, 2, 2), -1)
+        forward = (k >= 0) & (a < b)  # the left face runs i -> j: this corner is i, the next is j
+        out[k[forward], 0, 0] = c[forward]
+        out[k[forward], 0, 1] = self.next_corner[forward]
+        backward = (k >= 0) & (a > b)  # the right face runs j -> i: this corner is j, the next is i
+        out[k[backward], 1, 1] = c[backward]
+        out[k[backward], 1, 0] = self.next_corner[backward]
+        return _frozen(out)
+
+    @cached_property
     def crease_assignment(self) -> tuple[str, ...]:
         return tuple(self.assignments.get((int(i), int(j)), "U") for i, j in self.creases)
 

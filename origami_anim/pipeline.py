@@ -1,0 +1,61 @@
+"""The whole flow for one scene: keys -> raw frames -> corrected frames -> metrics.
+
+Each stage is a plain function of the one before (see DESIGN.md); `run` only chains them and
+keeps their results and timings together for reports, renders and the Python API.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+from .correction import CorrectionResult, correct
+from .interpolate import interpolate, key_frame_indices
+from .keyframes import Key, resolve_keyframes
+from .metrics import Metrics, measure
+from .poses import Poses
+from .scene import CorrectionSettings, Scene
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    scene: Scene
+    keys: list[Key]
+    raw: Poses
+    correction: CorrectionResult
+    raw_metrics: Metrics | None
+    corrected_metrics: Metrics | None
+    timing_ms: dict = field(default_factory=dict)
+
+    @property
+    def corrected(self) -> Poses | None:
+        """Corrected rigid poses (None for a model whose faces deform: use corrected_corners)."""
+        return self.correction.poses
+
+    @property
+    def key_frames(self):
+        return key_frame_indices(self.scene)
+
+    def raw_corners(self):
+        return self.raw.corners(self.scene.pattern)
+
+    def corrected_corners(self):
+        return self.correction.corners
+
+
+def run(scene: Scene, settings: CorrectionSettings | None = None, with_metrics: bool = True) -> Run:
+    timing = {}
+    start = time.perf_counter()
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)
+    timing["interpolate_ms"] = 1000 * (time.perf_counter() - start)
+    result = correct(scene, raw, settings)
+    timing["correct_ms"] = 1000 * result.seconds
+    timing["correct_ms_per_frame"] = result.ms_per_frame
+    raw_metrics = corrected_metrics = None
+    if with_metrics:
+        start = time.perf_counter()
+        first = keys[0].angles
+        raw_metrics = measure(scene.pattern, raw.corners(scene.pattern), first)
+        corrected_metrics = measure(scene.pattern, result.corners, first)
+        timing["measure_ms"] = 1000 * (time.perf_counter() - start)
+    return Run(scene, keys, raw, result, raw_metrics, corrected_metrics, timing)
