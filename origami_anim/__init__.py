@@ -1,0 +1,43 @@
+"""origami-anim: keyframed origami folds, interpolated, corrected by a spring-hinge model, measured
+and rendered.
+
+The flow is one direction: scene -> raw frames -> corrected frames -> metrics -> video.
+
+    import origami_anim as oa
+    scene = oa.load_scene("keyframes/petal_fold.yaml")      # or build oa.Scene(...) in code
+    result = oa.run(scene)                                  # interpolate, correct, measure
+    result.raw_corners(), result.corrected_corners()        # (N, C, 3) numpy arrays
+    result.corrected_metrics.gap_max                        # (N,) per-frame worst gap
+"""
+__version__ = "0.1.0"
+
+from .correction import correct
+from .interpolate import interpolate
+from .keyframes import resolve_keyframes
+from .kinematics import fold_angles, forward
+from .metrics import measure
+from .pattern import CreasePattern
+from .pipeline import Run, run
+from .poses import Poses
+from .scene import AnimationSettings, CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene
+
+
+def load_scene(path):
+    """Read and validate a scene file (YAML); raises `errors.SceneError` listing every problem."""
+    from .scene_file import load_scene as _load
+
+    return _load(path)
+
+
+def render_comparison(*args, **kwargs):
+    """Render raw | corrected side by side to a video (needs EGL; imported only when used)."""
+    from .render import render_comparison as _render
+
+    return _render(*args, **kwargs)
+
+
+__all__ = [
+    "AnimationSettings", "CorrectionSettings", "CreasePattern", "Effect", "FacePose", "KeyframeSpec", "Poses",
+    "Run", "Scene", "correct", "fold_angles", "forward", "interpolate", "load_scene", "measure",
+    "render_comparison", "resolve_keyframes", "run",
+]

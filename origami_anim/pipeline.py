@@ -6,7 +6,7 @@ keeps their results and timings together for reports, renders and the Python API
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from .correction import CorrectionResult, correct
 from .interpolate import interpolate, key_frame_indices
@@ -43,12 +43,15 @@ class Run:
 
 
 def run(scene: Scene, settings: CorrectionSettings | None = None, with_metrics: bool = True) -> Run:
+    """Interpolate, correct and measure `scene` (with `settings` in place of its own, if given)."""
+    if settings is not None:
+        scene = replace(scene, correction=settings)
     timing = {}
     start = time.perf_counter()
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
     timing["interpolate_ms"] = 1000 * (time.perf_counter() - start)
-    result = correct(scene, raw, settings)
+    result = correct(scene, raw)
     timing["correct_ms"] = 1000 * result.seconds
     timing["correct_ms_per_frame"] = result.ms_per_frame
     raw_metrics = corrected_metrics = None

@@ -1,0 +1,266 @@
+"""`origami-anim render|report|validate|bench|experiment`: a thin shell over the package.
+
+It parses arguments, calls the pipeline's functions, prints and writes. Bad input (a scene file
+or a setting that cannot run) prints one line per problem, `path:line:column: field: message`,
+and exits 2 without a traceback and without writing anything.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from .correction import CorrectionError
+from .errors import SceneError
+from .quality import DEFAULT_QUALITY, QUALITY, quality_help
+from .scene import INTERPOLATIONS, SOLVERS, Scene
+from .spring_hinge import DivergenceError, StabilityError
+
+EXIT_BAD_INPUT = 2
+EXIT_NUMERICAL = 3
+EXIT_ENVIRONMENT = 4
+
+
+class CliError(Exception):
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.command(args) or 0
+    except SceneError as e:
+        print(str(e), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (StabilityError, CorrectionError) as e:
+        print(f"{args.file}: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (DivergenceError, FloatingPointError) as e:
+        print(f"{args.file}: numerical trouble: {e}", file=sys.stderr)
+        return EXIT_NUMERICAL
+    except CliError as e:
+        print(str(e), file=sys.stderr)
+        return e.code
+    except KeyboardInterrupt:
+        print("interrupted: nothing was written", file=sys.stderr)
+        return 130
+
+
+# ------------------------------------------------------------------ parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="origami-anim", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"origami-anim {_version()}")
+    sub = parser.add_subparsers(required=True, metavar="COMMAND")
+
+    p = sub.add_parser("validate", help="check scene files; exit 0 when valid, 2 with one line per problem")
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    p.set_defaults(command=cmd_validate, file="")
+
+    p = sub.add_parser("report", help="gap and penetration per frame, raw vs corrected: table, CSV, JSON, plot")
+    _scene_arguments(p)
+    p.add_argument("--json", action="store_true", help="print the JSON report to stdout instead of the table")
+    p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"), help="where the report files go (default renders/)")
+    p.set_defaults(command=cmd_report)
+
+    p = sub.add_parser("render", help="render raw | corrected side by side to a video, with the report beside it")
+    _scene_arguments(p)
+    p.add_argument("-o", "--output", type=Path, help="video path (default renders/<stem>.<format>)")
+    p.add_argument("--quality", "-q", choices=list(QUALITY), default=DEFAULT_QUALITY, help=quality_help())
+    p.add_argument("--format", choices=("mp4", "gif"), help="video format (default from -o's suffix, else mp4)")
+    p.add_argument("--azimuth", type=float, help="camera azimuth, degrees about +z from +x")
+    p.add_argument("--elevation", type=float, help="camera elevation above the sheet, degrees")
+    p.add_argument("--distance", type=float, help="camera distance in sheet units (default: fit the fold)")
+    p.add_argument("--orbit", type=float, default=0.0, help="degrees of azimuth the camera turns over the video")
+    p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video")
+    p.set_defaults(command=cmd_render)
+
+    p = sub.add_parser("bench", help="what accuracy costs in time: every solver x iteration count, one run")
+    _scene_arguments(p, overrides=False)
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats per row (median reported)")
+    p.add_argument("--iterations", type=_int_list, default=(0, 1, 2, 5, 10, 20, 50, 100), help="comma-separated counts")
+    p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"))
+    p.set_defaults(command=cmd_bench)
+
+    p = sub.add_parser("experiment", help="the paper's experiments")
+    p.add_argument("name", choices=("convergence",), help="convergence: section 3.2, figures 4 and 5")
+    p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"))
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(command=cmd_experiment, file="")
+    return parser
+
+
+def _scene_arguments(p, overrides: bool = True) -> None:
+    p.add_argument("file", type=Path, metavar="FILE", help="scene file (YAML)")
+    if not overrides:
+        return
+    p.add_argument("--solver", choices=SOLVERS, help="override correction.solver")
+    p.add_argument("--model", choices=("spring-hinge", "spring-mesh", "none"), help="override correction.model")
+    p.add_argument("--iterations", type=int, help="override correction.iterations")
+    p.add_argument("--interpolation", choices=INTERPOLATIONS, help="override every segment's interpolation")
+    carry = p.add_mutually_exclusive_group()
+    carry.add_argument("--carry", dest="carry", action="store_true", default=None, help="paper's carry-over mode")
+    carry.add_argument("--no-carry", dest="carry", action="store_false", help="correct every frame independently")
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole numbers, got {text!r}") from None
+    if any(v < 0 for v in values):
+        raise argparse.ArgumentTypeError("iteration counts must be 0 or more")
+    return values
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+# ------------------------------------------------------------------ commands
+def load(args) -> Scene:
+    from .scene_file import load_scene
+
+    scene = load_scene(args.file)
+    return apply_overrides(scene, args)
+
+
+def apply_overrides(scene: Scene, args) -> Scene:
+    changes = {k: getattr(args, k, None) for k in ("solver", "model", "iterations", "carry")}
+    changes = {k: v for k, v in changes.items() if v is not None}
+    if "iterations" in changes:
+        if changes["iterations"] < 0:
+            raise CliError("--iterations: must be 0 or more", EXIT_BAD_INPUT)
+        changes["until_gap"] = None
+    if changes:
+        scene = scene.with_correction(**changes)
+    if getattr(args, "interpolation", None):
+        scene = replace(scene, animation=replace(scene.animation, interpolation=args.interpolation),
+                        keyframes=tuple(replace(k, interpolation=None) for k in scene.keyframes))
+    return scene
+
+
+def cmd_validate(args) -> int:
+    from .scene_file import load_scene
+
+    problems = []
+    for path in args.files:
+        try:
+            scene = load_scene(path)
+        except SceneError as e:
+            problems.append(str(e))
+            continue
+        print(f"{path}: valid: {scene.pattern.n_faces} faces, {scene.pattern.n_creases} creases, "
+              f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames")
+    if problems:
+        print("\n".join(problems), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .pipeline import run
+    from .report import report_dict, summary_table, write_report
+
+    scene = load(args)
+    result = run(scene)
+    paths = write_report(result, args.out_dir, args.file.stem)
+    if args.json:
+        print(json.dumps(report_dict(result), indent=1))
+    else:
+        print(summary_table(result))
+        print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def cmd_render(args) -> int:
+    from .pipeline import run
+    from .report import summary_table, write_report
+
+    scene = load(args)
+    fmt = args.format or (args.output.suffix.lstrip(".") if args.output and args.output.suffix else "mp4")
+    if fmt not in ("mp4", "gif"):
+        raise CliError(f"{args.output}: format: {fmt!r} is not a video format (mp4 or gif)", EXIT_BAD_INPUT)
+    output = args.output or Path("renders") / f"{args.file.stem}.{fmt}"
+    camera = _camera(args)
+    render = _render_module()
+    result = run(scene)
+    raw, corrected = result.raw_corners(), result.corrected_corners()
+    overlay = _overlay(result)
+    try:
+        render.render_comparison(scene.pattern, raw, corrected, output, quality=args.quality, camera=camera,
+                                 fps=scene.animation.fps, overlay=overlay, format=fmt,
+                                 captions=("raw interpolation", f"{scene.correction.model} corrected"))
+        still = None
+        if args.still is not None:
+            frame = min(max(args.still, 0), len(raw) - 1)
+            still = output.with_name(f"{output.stem}_frame{frame}.png")
+            render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
+                                camera=camera, overlay=overlay,
+                                captions=("raw interpolation", f"{scene.correction.model} corrected"))
+    except render.RenderError as e:
+        raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
+    paths = write_report(result, output.parent, output.stem)
+    print(summary_table(result))
+    print("wrote " + ", ".join(str(p) for p in [output, *([still] if still else []), *paths]))
+    return 0
+
+
+def _render_module():
+    try:
+        from . import render
+    except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
+        raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
+    return render
+
+
+def _camera(args):
+    from .render import Camera
+
+    defaults = Camera()
+    try:
+        return Camera(azimuth=defaults.azimuth if args.azimuth is None else args.azimuth,
+                      elevation=defaults.elevation if args.elevation is None else args.elevation,
+                      distance=args.distance, orbit=args.orbit)
+    except ValueError as e:
+        raise CliError(f"{e}", EXIT_BAD_INPUT) from None
+
+
+def _overlay(result) -> tuple[list[str], list[str]]:
+    def lines(m):
+        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
+
+    return lines(result.raw_metrics), lines(result.corrected_metrics)
+
+
+def cmd_bench(args) -> int:
+    from . import bench
+
+    scene = load(args)
+    rows = bench.bench(scene, iterations=args.iterations, repeats=args.repeats)
+    paths = bench.write_outputs(rows, args.out_dir, f"bench_{args.file.stem}", title=scene.name)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        print(bench.format_table(rows))
+        print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+def cmd_experiment(args) -> int:
+    from .experiments import run_convergence_experiment
+
+    summary, table = run_convergence_experiment(args.out_dir)
+    print(json.dumps(summary, indent=1) if args.json else table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""Metrics -> report files: a short table, per-frame CSV and JSON, and a PNG plot.
+
+The JSON records the settings, the tool version and the effects that ran, so any figure in it
+can be reproduced; everything but the `timing` block is the same for the same input.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .atomic import atomic_path, write_text
+from .metrics import Metrics
+from .pipeline import Run
+
+SEQUENCES = ("raw", "corrected")
+
+
+def sequence_dict(metrics: Metrics) -> dict:
+    return {
+        "gap_max": metrics.gap_max.tolist(),
+        "gap_rms": metrics.gap_rms.tolist(),
+        "penetrating_pairs": metrics.penetrating_pairs.astype(int).tolist(),
+        "penetration_depth": metrics.penetration_depth.tolist(),
+        "creases_folded_through": metrics.creases_folded_through.astype(int).tolist(),
+        "summary": metrics.summary(),
+    }
+
+
+def report_dict(run: Run) -> dict:
+    scene, correction = run.scene, run.correction
+    return {
+        "tool": {"name": "origami-anim", "version": __version__},
+        "scene": {"name": scene.name, "source": str(scene.source) if scene.source else None,
+                  "faces": scene.pattern.n_faces, "creases": scene.pattern.n_creases, "keyframes": len(scene.keyframes)},
+        "settings": {"animation": asdict(scene.animation), "correction": asdict(scene.correction),
+                     "segments": [{"interpolation": m, "inbetweens": int(n)}
+                                  for m, n in zip(scene.segment_interpolation(), scene.segment_inbetweens())]},
+        "effects": list(correction.effects),
+        "stability": correction.stability,
+        "frames": int(len(correction.corners)),
+        "key_frames": run.key_frames.astype(int).tolist(),
+        "iterations": correction.iterations.astype(int).tolist(),
+        "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
+        "crease_names": list(scene.pattern.crease_names),
+        "fold_angles_corrected": np.round(run.corrected_metrics.fold_angles, 9).tolist(),
+        "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],
+                   **{k: v for k, v in run.timing_ms.items() if k != "correct_ms_per_frame"}},
+    }
+
+
+def summary_table(run: Run) -> str:
+    rows = [("", "raw", "corrected")]
+    raw, cor = run.raw_metrics.summary(), run.corrected_metrics.summary()
+    n = len(run.correction.corners)
+    rows += [
+        ("worst gap", f"{raw['gap_max_worst']:.3g}", f"{cor['gap_max_worst']:.3g}"),
+        ("mean gap (max per frame)", f"{raw['gap_max_mean']:.3g}", f"{cor['gap_max_mean']:.3g}"),
+        ("mean gap (rms per frame)", f"{raw['gap_rms_mean']:.3g}", f"{cor['gap_rms_mean']:.3g}"),
+        ("frames with penetrations", f"{raw['frames_with_penetration']} / {n}", f"{cor['frames_with_penetration']} / {n}"),
+        ("worst penetration depth", f"{raw['penetration_depth_worst']:.3g}", f"{cor['penetration_depth_worst']:.3g}"),
+        ("correction time per frame", "", f"{run.timing_ms['correct_ms_per_frame']:.3f} ms"),
+    ]
+    width = [max(len(r[i]) for r in rows) for i in range(3)]
+    s = run.scene.correction
+    head = (f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; "
+            f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    lines = [head] + ["  ".join(r[i].ljust(width[i]) if i == 0 else r[i].rjust(width[i]) for i in range(3)) for r in rows]
+    lines.append(run.correction.stability)
+    return "\n".join(lines)
+
+
+def describe_iterations(s) -> str:
+    if s.until_gap is not None:
+        return f"iterations until gap < {s.until_gap:g} (at most {s.max_iterations})"
+    return f"{s.iterations} iterations"
+
+
+def per_frame_csv(run: Run) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    fields = ("gap_max", "gap_rms", "penetrating_pairs", "penetration_depth")
+    writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields])
+    keys = set(run.key_frames.tolist())
+    metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
+    columns = [getattr(metrics[s], f) for s in SEQUENCES for f in fields]
+    for i in range(len(run.correction.corners)):
+        writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
+    return out.getvalue()
+
+
+def _cell(value) -> str:
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{float(value):.9g}"
+
+
+def plot(run: Run, path: Path) -> Path:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = np.arange(len(run.correction.corners))
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, constrained_layout=True)
+    for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
+        top.plot(frames, m.gap_max, color=colour, label=f"{name}: largest gap")
+        top.plot(frames, m.gap_rms, color=colour, ls="--", lw=1, label=f"{name}: rms gap")
+        bottom.step(frames, m.penetrating_pairs, color=colour, where="mid", label=name)
+    for k in run.key_frames:
+        for ax in (top, bottom):
+            ax.axvline(k, color="0.8", lw=0.8, zorder=0)
+    top.set_ylabel("gap (sheet units)")
+    top.set_yscale("symlog", linthresh=1e-6)
+    top.legend(fontsize=8, ncol=2)
+    bottom.set_ylabel("penetrating pairs")
+    bottom.set_xlabel("frame (grey lines: keyframes)")
+    bottom.legend(fontsize=8)
+    top.set_title(f"{run.scene.name}: gap and penetration per frame")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
+    out_dir = Path(out_dir)
+    data = report_dict(run)
+    paths = [
+        write_text(out_dir / f"{stem}.csv", per_frame_csv(run)),
+        write_text(out_dir / f"{stem}.json", json.dumps(data, indent=1) + "\n"),
+        plot(run, out_dir / f"{stem}_report.png"),
+    ]
+    return paths

@@ -1,0 +1,111 @@
+import numpy as np
+import pytest
+
+from conftest import perturbed, valley_scene
+from origami_anim import correct, interpolate, resolve_keyframes, run
+from origami_anim.correction import CorrectionError, carry_weights
+from origami_anim.gaps import gap_energy, gap_stats
+from origami_anim.interpolate import key_frame_indices
+from origami_anim.poses import orthonormality_error
+from origami_anim.scene import Effect
+from origami_anim.spring_hinge import StabilityError
+
+
+def raw_frames(scene):
+    return interpolate(scene, resolve_keyframes(scene))
+
+
+def test_shipped_petal_settings_shrink_the_gap_on_every_inbetween(petal_scene):
+    result = run(petal_scene)
+    raw, corrected = result.raw_metrics.gap_max, result.corrected_metrics.gap_max
+    inbetween = np.ones(len(raw), bool)
+    inbetween[result.key_frames] = False
+    assert (corrected[inbetween] < raw[inbetween]).all()
+    assert corrected[result.key_frames].max() < 1e-12  # keys stay exact
+
+
+@pytest.mark.parametrize("solver", ["explicit", "projection"])
+def test_faces_stay_exactly_rigid(petal_scene, solver):
+    scene = petal_scene.with_correction(solver=solver, iterations=300, carry=False)
+    raw = raw_frames(scene)
+    result = correct(scene, perturbed(raw[::20], 0.05, 0.2))
+    assert orthonormality_error(result.poses.rot) < 1e-12
+    assert np.allclose(np.linalg.norm(result.poses.rot, axis=-1), 1, atol=1e-14)
+
+
+@pytest.mark.parametrize("solver", ["explicit", "projection"])
+def test_carry_off_corrects_every_frame_alone(petal_scene, solver):
+    scene = petal_scene.with_correction(solver=solver, carry=False)
+    raw = raw_frames(scene)
+    together = correct(scene, raw).corners
+    alone = correct(scene, raw[30:31]).corners
+    assert np.allclose(together[30], alone[0], atol=1e-12)
+
+
+def test_carry_weights_reach_zero_at_keys(petal_scene):
+    w = carry_weights(petal_scene)
+    assert len(w) == petal_scene.n_frames
+    assert (w[key_frame_indices(petal_scene)] == 0).all()
+    assert np.isclose(w[1], 60 / 61)  # frame 1 keeps all but its 1/61 share of the way
+
+
+def test_carry_accumulates_the_correction(petal_scene):
+    raw = raw_frames(petal_scene)
+    carried = correct(petal_scene, raw, petal_scene.correction.with_(carry=True))
+    alone = correct(petal_scene, raw, petal_scene.correction.with_(carry=False))
+    p = petal_scene.pattern
+    assert gap_stats(p, carried.corners)[0].mean() < gap_stats(p, alone.corners)[0].mean()
+
+
+def test_projection_energy_never_rises(petal_scene):
+    scene = petal_scene.with_correction(solver="projection", carry=False)
+    start = perturbed(raw_frames(scene)[::10], 0.05, 0.2, seed=3)
+    p = scene.pattern
+    energies = [gap_energy(p, start.corners(p))]
+    current = start
+    for _ in range(25):
+        current = correct(scene, current, scene.correction.with_(iterations=1)).poses
+        energies.append(gap_energy(p, current.corners(p)))
+    energies = np.array(energies)
+    assert (np.diff(energies, axis=0) <= 1e-12 * energies[:-1] + 1e-15).all()
+    assert (energies[-1] < 0.05 * energies[0]).all()
+
+
+def test_until_gap_stops_each_frame_when_closed(petal_scene):
+    scene = petal_scene.with_correction(solver="projection", carry=False, until_gap=1e-3, max_iterations=500)
+    result = correct(scene, raw_frames(scene))
+    gap_max, _ = gap_stats(scene.pattern, result.corners)
+    assert gap_max.max() < 1e-3 and result.iterations.max() < 500
+    assert result.iterations.max() > result.iterations.min()  # frames stop on their own
+    assert result.iterations[key_frame_indices(scene)].max() == 0  # keys are closed already
+
+
+def test_refuse_policy_names_the_bound(petal_scene):
+    scene = petal_scene.with_correction(stability="refuse")  # dt 0.01 > bound ~0.0072 on this pattern
+    with pytest.raises(StabilityError, match="stability bound"):
+        correct(scene, raw_frames(scene))
+
+
+def test_substep_policy_says_what_it_did(petal_scene):
+    result = correct(petal_scene, raw_frames(petal_scene)[:3])
+    assert result.substeps == 2 and "sub-steps" in result.stability
+
+
+def test_gravity_only_when_the_scene_lists_it():
+    scene = valley_scene(90, inbetweens=0, solver="explicit", carry=False, iterations=20)
+    raw = raw_frames(scene)
+    still = correct(scene, raw)
+    from dataclasses import replace
+
+    falling = correct(replace(scene, effects=(Effect("gravity", {"acceleration": 9.81}),)), raw)
+    assert np.allclose(still.corners, raw.corners(scene.pattern), atol=1e-12)  # closed fold: nothing moves
+    assert (falling.corners[..., 2] < raw.corners(scene.pattern)[..., 2] - 1e-4).all()
+    assert falling.effects == ("gravity",)
+
+
+def test_gravity_is_refused_by_the_projection_solver():
+    from dataclasses import replace
+
+    scene = replace(valley_scene(90, solver="projection"), effects=(Effect("gravity", {}),))
+    with pytest.raises(CorrectionError, match="gravity"):
+        correct(scene, raw_frames(scene))

@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from conftest import perturbed, valley_scene
+from origami_anim import forward, interpolate, measure, resolve_keyframes
+from origami_anim.gaps import gap_energy, gap_stats, pair_distances
+
+
+def test_gap_is_pairwise_copy_distance(valley_pattern):
+    poses = forward(valley_pattern, np.zeros((1, 1)))
+    corners = poses.corners(valley_pattern).copy()
+    moving = valley_pattern.face_of_corner == 1
+    corners[0, moving] += [0, 0, 0.3]
+    gap_max, gap_rms = gap_stats(valley_pattern, corners)
+    assert gap_max[0] == pytest.approx(0.3) and gap_rms[0] == pytest.approx(0.3)
+    assert gap_energy(valley_pattern, corners)[0] == pytest.approx(4 * 0.15**2)
+    assert pair_distances(valley_pattern, corners).shape == (1, 2)
+
+
+def test_closed_flat_fold_has_no_penetration_and_no_fold_through():
+    scene = valley_scene(180, inbetweens=8, interpolation="fold-angles")
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)
+    m = measure(scene.pattern, raw.corners(scene.pattern), keys[0].angles)
+    assert m.penetrating_pairs.max() == 0 and m.gap_max.max() < 1e-12
+    assert np.allclose(m.fold_angles[:, 0], np.linspace(0, 180, 10))
+
+
+def test_a_crease_folded_past_180_counts_as_penetration(valley_pattern):
+    angles = np.radians(np.array([[150.0], [175.0], [185.0], [200.0]]))
+    poses = forward(valley_pattern, angles)
+    m = measure(valley_pattern, poses.corners(valley_pattern), angles[0])
+    assert m.creases_folded_through.tolist() == [0, 0, 1, 1]
+    assert m.penetrating_pairs.tolist() == [0, 0, 1, 1]
+    assert m.penetration_depth[3] == pytest.approx(0.5 * np.sin(np.radians(20)))
+    assert np.allclose(m.fold_angles[:, 0], [150, 175, 185, 200])
+
+
+def test_metrics_do_not_move_with_the_whole_fold(petal_scene):
+    keys = resolve_keyframes(petal_scene)
+    raw = perturbed(interpolate(petal_scene, keys)[::15], 0.02, 0.05)
+    p = petal_scene.pattern
+    moved = raw.transformed(Rotation.from_euler("xyz", [30, -50, 120], degrees=True), [3.0, -2.0, 7.0])
+    a = measure(p, raw.corners(p), keys[0].angles)
+    b = measure(p, moved.corners(p), keys[0].angles)
+    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12)
+    assert np.allclose(a.gap_rms, b.gap_rms, atol=1e-12)
+    assert (a.penetrating_pairs == b.penetrating_pairs).all()
+    assert np.allclose(a.fold_angles, b.fold_angles, atol=1e-9)
+
+
+def test_nan_is_reported_not_measured(valley_pattern):
+    corners = forward(valley_pattern, np.zeros((1, 1))).corners(valley_pattern)
+    corners[0, 0, 0] = np.nan
+    with pytest.raises(FloatingPointError, match="NaN"):
+        measure(valley_pattern, corners)
