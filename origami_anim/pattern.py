@@ -224,8 +224,16 @@ class CreasePattern:
 
     @cached_property
     def crease_edges(self) -> np.ndarray:
-        """Indices into `edges` of the creases: edges shared by exactly two faces."""
-        return _frozen(np.flatnonzero(self.edge_face_count == 2))
+        """Indices into `edges` of the creases: edges run once each way by two faces.
+
+        Two counter-clockwise faces that share an edge run it in opposite directions; an edge
+        two faces run the same way (one of them clockwise) is not a crease (validation says so).
+        """
+        a = self.vertex_of_corner
+        b = self.vertex_of_corner[self.next_corner]
+        forward = np.bincount(self.edge_of_corner[a < b], minlength=len(self.edges))
+        backward = np.bincount(self.edge_of_corner[a > b], minlength=len(self.edges))
+        return _frozen(np.flatnonzero((forward == 1) & (backward == 1)))
 
     @cached_property
     def creases(self) -> np.ndarray:

@@ -1,0 +1,649 @@
+"""Scene files, format version 1 (YAML): load and validate into a `scene.Scene`.
+
+```yaml
+origami-anim: 1                    # required: the format version
+name: Valley fold                  # optional, default: the file's stem
+pattern:                           # inline ...
+  vertices: [[0, 0], [0.5, 0], [1, 0], [1, 1], [0.5, 1], [0, 1]]   # 2D, at least 3
+  faces: [[0, 1, 4, 5], [1, 2, 3, 4]]  # counter-clockwise convex polygons of vertex indices
+  assignments: {"1-4": V}          # optional, by crease "i-j": M, V, F, U, B or C
+# pattern: {fold: patterns/bird_base.fold}   # ... or a FOLD 1.x file, relative to this file
+animation:                         # optional, defaults shown
+  inbetweens: 60                   # 0..10000 frames between consecutive keys (0: the keys only)
+  fps: 30                          # 1..240
+  interpolation: slerp             # linear | nlerp | slerp | fold-angles
+correction:                        # optional, defaults shown
+  model: spring-hinge              # spring-hinge | spring-mesh | none
+  solver: explicit                 # explicit | semi-implicit | projection
+  iterations: 10                   # 0..100000 per frame, or {until: <gap > 0>, max: <0..100000>}
+  stiffness: 1.0                   # > 0
+  damping: 1.0                     # >= 0
+  dt: 0.01                         # > 0 (`1e-3` is a number, as in YAML 1.2)
+  rotation_share: 0.7              # 0 < s <= 1
+  relaxation: 1.0                  # 0 < w < 2 (projection solver)
+  carry: true
+  stability: substep               # substep | refuse
+effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
+  - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
+keyframes:                         # at least 2
+  - name: flat                     # optional
+    pose: flat                     # every face at its crease-pattern place (stands alone)
+  - fold_angles: {"1-4": 90}       # degrees in -180..180, valley positive; "4-1" names the same crease
+    root: 0                        # the face kinematics keeps in place, default 0
+    interpolation: slerp           # optional, for the segment that starts at this key
+    inbetweens: 30                 # optional, likewise
+    faces:                         # optional explicit poses by face index
+      1: {position: [0.75, 0.5, 0], quaternion: [0, 0, 0, 1]}   # scalar-last x, y, z, w; |q| = 1 +- 1e-3
+      # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
+  - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle
+```
+A key with an empty value (`fps:`) counts as not given. A `.fold` file given instead of a scene
+file is read as a scene of two keys, flat and folded (its edges_foldAngle, else +-180 for V/M).
+
+Checks, each reported as `path:line:column: field: message` with every problem found: YAML syntax,
+tabs, duplicate keys (yaml_source); unknown keys, wrong types, missing fields and ranges (pydantic
+models below, `extra='forbid'`); references (vertex and face indices, crease names, root faces);
+rotations (quaternion norm, zero axes); and the sheet's geometry (pattern_checks).
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union, get_args
+
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError,
+                      field_validator, model_validator)
+
+from .errors import Problem, SceneError
+from .fold_format import FoldImport, read_fold, resolve_fold_path
+from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name
+from .pattern_checks import MAX_COORDINATE, pattern_problems
+from .scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
+                    CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene)
+from .yaml_source import YamlDocument, load_yaml
+
+FORMAT_VERSION = 1
+QUATERNION_TOLERANCE = 1e-3
+MAX_INBETWEENS = 10_000
+MAX_ITERATIONS = 100_000
+LIST_CREASES_UP_TO = 12
+MAX_LISTED = 10
+
+
+# ---------------------------------------------------------------- schema
+def _not_bool(value):
+    if isinstance(value, bool):
+        raise ValueError(f"expected a number, got {str(value).lower()}")
+    return value
+
+
+def _upper(value):
+    return value.upper() if isinstance(value, str) else value
+
+
+def _lower(value):
+    return value.lower() if isinstance(value, str) else value
+
+
+def _number_to_text(value):
+    return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+
+
+Float = Annotated[float, BeforeValidator(_not_bool)]
+Int = Annotated[int, BeforeValidator(_not_bool)]
+Coordinate = Annotated[Float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
+Vec3 = tuple[Float, Float, Float]
+Point3 = tuple[Coordinate, Coordinate, Coordinate]
+Degrees = Annotated[Float, Field(ge=-180, le=180)]
+Assignment = Annotated[Literal[ASSIGNMENTS], BeforeValidator(_upper)]
+Interpolation = Annotated[Literal[INTERPOLATIONS], BeforeValidator(_lower)]
+Inbetweens = Annotated[Int, Field(ge=0, le=MAX_INBETWEENS)]
+Name = Annotated[str, BeforeValidator(_number_to_text)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _empty_means_absent(cls, data):
+        if isinstance(data, dict):
+            known = {info.alias or name for name, info in cls.model_fields.items()}
+            return {k: v for k, v in data.items() if v is not None or k not in known}
+        return data
+
+
+class InlinePattern(_Model):
+    vertices: list[tuple[Coordinate, Coordinate]] = Field(
+        min_length=3, description="a list of at least 3 [x, y] points, e.g. [[0, 0], [1, 0], [1, 1]]")
+    faces: list[Annotated[list[Int], Field(min_length=3)]] = Field(
+        min_length=1, description="a list of faces, each a counter-clockwise list of at least 3 vertex indices")
+    assignments: dict[Name, Assignment] = Field(
+        default_factory=dict, description="a mapping from crease name 'i-j' to one of " + ", ".join(ASSIGNMENTS))
+
+
+class FoldPattern(_Model):
+    fold: Name = Field(description="the path of a FOLD 1.x file, relative to the scene file")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _not_both(cls, data):
+        inline = sorted(set(data) & set(InlinePattern.model_fields)) if isinstance(data, dict) else []
+        if inline:
+            raise ValueError(f"a pattern is either {{fold: file.fold}} or inline {{vertices, faces, assignments}}, "
+                             f"not both: remove fold or {', '.join(inline)}")
+        return data
+
+
+def _pattern_form(value) -> str:
+    return "~fold" if isinstance(value, dict) and "fold" in value else "~inline"
+
+
+PatternSpec = Annotated[Union[Annotated[InlinePattern, Tag("~inline")], Annotated[FoldPattern, Tag("~fold")]],
+                        Discriminator(_pattern_form)]
+
+
+class AnimationModel(_Model):
+    inbetweens: Inbetweens = Field(AnimationSettings.inbetweens,
+                                   description=f"in-between frames per segment, 0..{MAX_INBETWEENS}")
+    fps: Annotated[Int, Field(ge=1, le=240)] = Field(AnimationSettings.fps, description="frames per second, 1..240")
+    interpolation: Interpolation = Field(AnimationSettings.interpolation, description=" | ".join(INTERPOLATIONS))
+
+
+class IterationsUntil(_Model):
+    until: Annotated[Float, Field(gt=0)] = Field(description="stop once the worst gap is below this, > 0")
+    max: Annotated[Int, Field(ge=0, le=MAX_ITERATIONS)] = Field(
+        CorrectionSettings.max_iterations, description=f"the most iterations per frame, 0..{MAX_ITERATIONS}")
+
+
+Iterations = Annotated[
+    Union[Annotated[Annotated[Int, Field(ge=0, le=MAX_ITERATIONS)], Tag("~count")],
+          Annotated[IterationsUntil, Tag("~until")]],
+    Discriminator(lambda v: "~until" if isinstance(v, dict) else "~count")]
+
+
+class CorrectionModel(_Model):
+    model: Annotated[Literal[MODELS], BeforeValidator(_lower)] = Field(CorrectionSettings.model, description=" | ".join(MODELS))
+    solver: Annotated[Literal[SOLVERS], BeforeValidator(_lower)] = Field(CorrectionSettings.solver, description=" | ".join(SOLVERS))
+    iterations: Iterations = Field(CorrectionSettings.iterations, description=(
+        f"an integer 0..{MAX_ITERATIONS} per frame, or {{until: <gap>, max: <count>}}"))
+    stiffness: Annotated[Float, Field(gt=0)] = Field(CorrectionSettings.stiffness, description="a number > 0")
+    damping: Annotated[Float, Field(ge=0)] = Field(CorrectionSettings.damping, description="a number >= 0")
+    dt: Annotated[Float, Field(gt=0)] = Field(CorrectionSettings.dt, description="a time step > 0, e.g. 0.01")
+    rotation_share: Annotated[Float, Field(gt=0, le=1)] = Field(
+        CorrectionSettings.rotation_share, description="a number with 0 < s <= 1")
+    relaxation: Annotated[Float, Field(gt=0, lt=2)] = Field(
+        CorrectionSettings.relaxation, description="a number with 0 < w < 2")
+    carry: bool = Field(CorrectionSettings.carry, description="true or false")
+    stability: Annotated[Literal[STABILITY_POLICIES], BeforeValidator(_lower)] = Field(CorrectionSettings.stability,
+                                                   description=" | ".join(STABILITY_POLICIES))
+
+
+class GravityModel(_Model):
+    acceleration: Annotated[Float, Field(ge=0)] = Field(9.81, description="a number >= 0, sheet units per s^2")
+    direction: Vec3 = Field((0.0, 0.0, -1.0), description="a nonzero direction [x, y, z]")
+
+
+class EffectEntry(_Model):
+    gravity: GravityModel | None = Field(None, description="gravity: {acceleration: 9.81, direction: [0, 0, -1]}")
+
+    @field_validator("gravity", mode="before")
+    @classmethod
+    def _defaults(cls, value):
+        return {} if value is None else value
+
+    @model_validator(mode="before")
+    @classmethod
+    def _empty_means_absent(cls, data):  # overrides the base: here `- gravity:` means its defaults
+        if isinstance(data, dict):
+            return {k: ({} if v is None else v) for k, v in data.items()}
+        return data
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if len(self.model_fields_set) != 1:
+            raise ValueError(f"an effect entry names exactly one effect (one of {', '.join(EFFECTS)}), "
+                             "e.g. `- gravity: {acceleration: 9.81}`")
+        return self
+
+
+class FacePoseModel(_Model):
+    position: Point3 = Field(description="[x, y, z], where the face's centroid goes")
+    quaternion: tuple[Float, Float, Float, Float] | None = Field(
+        None, description="a unit quaternion [x, y, z, w], scalar last")
+    axis: Vec3 | None = Field(None, description="a nonzero rotation axis [x, y, z], with angle")
+    angle: Float | None = Field(None, description="degrees about axis")
+
+
+class KeyframeModel(_Model):
+    name: Name | None = Field(None, description="a name for the key")
+    pose: Annotated[Literal["flat", "folded"], BeforeValidator(_lower)] | None = Field(None, description="flat, or folded (a FOLD pattern's fold angles)")
+    fold_angles: dict[Name, Degrees] = Field(
+        default_factory=dict, description="degrees in -180..180 (valley positive) by crease name 'i-j'")
+    root: Int = Field(0, description="a face index")
+    interpolation: Interpolation | None = Field(None, description=" | ".join(INTERPOLATIONS))
+    inbetweens: Inbetweens | None = Field(None, description=f"in-between frames after this key, 0..{MAX_INBETWEENS}")
+    faces: dict[Int, FacePoseModel] = Field(
+        default_factory=dict, description="face index -> {position, quaternion} or {position, axis, angle}")
+
+
+class SceneModel(_Model):
+    version: Int = Field(alias="origami-anim", description=f"the format version, `origami-anim: {FORMAT_VERSION}`")
+    name: Name | None = Field(None, description="a name for the scene")
+    pattern: PatternSpec = Field(description="{vertices, faces, assignments} or {fold: file.fold}")
+    animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation}")
+    correction: CorrectionModel = Field(CorrectionModel(), description=(
+        "{model, solver, iterations, stiffness, damping, dt, rotation_share, relaxation, carry, stability}"))
+    effects: list[EffectEntry] = Field(default_factory=list, description="a list like [{gravity: {}}]")
+    keyframes: list[KeyframeModel] = Field(min_length=2, description="a list of at least 2 keyframes")
+
+    @field_validator("version")
+    @classmethod
+    def _known_version(cls, value):
+        if value != FORMAT_VERSION:
+            raise ValueError(f"unsupported format version {value}; this origami-anim reads "
+                             f"`origami-anim: {FORMAT_VERSION}`")
+        return value
+
+
+_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsUntil, "~count": None}
+
+
+# ------------------------------------------------------- public functions
+def load_scene(path) -> Scene:
+    """Read a scene file (or a FOLD file) into a Scene; raises SceneError listing every problem."""
+    return validate_scene(path)
+
+
+def validate_scene(path) -> Scene:
+    """Check everything a run would use and return the Scene; raises SceneError with all problems."""
+    if str(path).lower().endswith(".fold"):
+        return _scene_from_fold(Path(path))
+    doc = load_yaml(path)
+    model = _validate_schema(doc)
+    return _SceneBuilder(doc, model, Path(path)).build()
+
+
+# ----------------------------------------------------------------- schema
+def _validate_schema(doc: YamlDocument) -> SceneModel:
+    if not isinstance(doc.data, dict):
+        raise SceneError([doc.problem((), f"a scene file is a YAML mapping that starts with "
+                                      f"`origami-anim: {FORMAT_VERSION}`; this file holds {_describe(doc.data)}")])
+    try:
+        return SceneModel.model_validate(doc.data)
+    except ValidationError as e:
+        raise SceneError([_schema_problem(doc, err) for err in e.errors(include_url=False)]) from None
+
+
+def _schema_problem(doc: YamlDocument, err: dict) -> Problem:
+    raw = tuple(err["loc"])
+    is_key = bool(raw) and raw[-1] == "[key]"
+    loc = tuple(p for p in raw if p != "[key]" and not (isinstance(p, str) and p.startswith("~")))
+    kind = err["type"]
+    model, info = _walk(raw[:-1] if kind == "extra_forbidden" else raw)
+    name = loc[-1] if loc else ""
+    allowed = f" (allowed: {info.description})" if info is not None and info.description else ""
+    if kind == "missing" and isinstance(name, int):
+        return doc.problem(loc[:-1], f"too few items: item {name} is missing{allowed}")
+    if kind == "missing":
+        present = _key_present(doc, loc)
+        what = f"key {name!r} has no value" if present else f"required key {name!r} is missing"
+        return doc.problem(loc, what + allowed, key=True)
+    if kind == "extra_forbidden":
+        return doc.problem(loc, _unknown_key(model, name), key=True)
+    if kind == "invalid_key":
+        return doc.problem(loc, f"keys must be names, got {_describe(name)}", key=True)
+    if kind == "value_error":  # our own validators: the message is complete
+        return doc.problem(loc, _what(err), key=is_key)
+    if kind in ("too_short", "too_long"):
+        ctx = err.get("ctx", {})
+        bound = f"at least {ctx.get('min_length')}" if kind == "too_short" else f"at most {ctx.get('max_length')}"
+        limit = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
+        noun = "item" if limit == 1 else "items"
+        return doc.problem(loc, f"needs {bound} {noun}, got {ctx.get('actual_length')}{allowed}")
+    what, got = _what(err), _describe(err.get("input"))
+    got = f" ({got})" if ", got " in what else f", got {got}"
+    return doc.problem(loc, f"{what}{got}{allowed}", key=is_key)
+
+
+def _key_present(doc: YamlDocument, loc) -> bool:
+    return tuple(str(p) for p in loc) in doc.keys
+
+
+def _what(err: dict) -> str:
+    kind, msg = err["type"], err["msg"]
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        return "expected a mapping"
+    if kind in ("list_type", "tuple_type"):
+        return "expected a list"
+    for prefix in ("Value error, ", "Assertion failed, "):
+        if msg.startswith(prefix):
+            msg = msg[len(prefix):]
+    return msg[0].lower() + msg[1:] if msg else kind
+
+
+def _unknown_key(model, name) -> str:
+    fields = _fields_by_key(model) if model is not None else {}
+    if model is EffectEntry:
+        return f"unknown effect {name!r}; allowed: {', '.join(EFFECTS)}"
+    close = difflib.get_close_matches(str(name), list(fields), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"unknown key {name!r}{hint} (allowed keys: {', '.join(fields)})"
+
+
+def _fields_by_key(model) -> dict:
+    return {info.alias or name: info for name, info in model.model_fields.items()}
+
+
+def _walk(loc):
+    """The model a pydantic error location ends in, and the last named field on the way."""
+    model, info = SceneModel, None
+    for part in loc:
+        if isinstance(part, str) and part.startswith("~"):
+            model = _TAGGED.get(part)
+            continue
+        fields = _fields_by_key(model) if model is not None else {}
+        if isinstance(part, str) and part in fields:
+            info = fields[part]
+            model = _first_model(info.annotation)
+    return model, info
+
+
+def _first_model(annotation):
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in get_args(annotation):
+        found = _first_model(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "nothing (an empty value)"
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+# -------------------------------------------------------------- semantics
+class _SceneBuilder:
+    """Checks references, rotations and geometry of a schema-valid scene, then builds it."""
+
+    def __init__(self, doc: YamlDocument, model: SceneModel, path: Path):
+        self.doc, self.model, self.path = doc, model, path
+        self.problems: list[Problem] = []
+        self.fold: FoldImport | None = None
+
+    def report(self, loc, message: str, *, key: bool = False) -> None:
+        self.problems.append(self.doc.problem(loc, message, key=key))
+
+    def build(self) -> Scene:
+        pattern = self.pattern()
+        keyframes = tuple(self.keyframe(i, k, pattern) for i, k in enumerate(self.model.keyframes))
+        effects = tuple(self.effect(i, e) for i, e in enumerate(self.model.effects))
+        if self.problems:
+            raise SceneError(self.problems)
+        return Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
+                     animation=AnimationSettings(**self.model.animation.model_dump()),
+                     correction=self.correction(), effects=effects, source=self.path)
+
+    # ---------------------------------------------------------- pattern
+    def pattern(self) -> CreasePattern | None:
+        spec = self.model.pattern
+        name = self.model.name or self.path.stem
+        if isinstance(spec, FoldPattern):
+            pattern = self.fold_pattern(spec)
+            locate = self.fold.problem if self.fold else None
+        else:
+            pattern = self.inline_pattern(spec, name)
+            locate = self.inline_problem
+        if pattern is not None:
+            self.problems += [locate(f, m) for f, m in pattern_problems(pattern)]
+        return pattern
+
+    def inline_problem(self, field: str, message: str) -> Problem:
+        return self.doc.problem(("pattern",) + _parse_field(field), message)
+
+    def fold_pattern(self, spec: FoldPattern) -> CreasePattern | None:
+        fold_path = resolve_fold_path(self.path, spec.fold)
+        if not _is_file(fold_path):
+            what = "is a folder, not a FOLD file" if _is_dir(fold_path) else "FOLD file not found"
+            self.report(("pattern", "fold"), f"{what}: {fold_path} (the path is relative to the folder of the "
+                        "scene file)")
+            return None
+        try:
+            self.fold = read_fold(fold_path, check_geometry=False)
+        except SceneError as e:
+            self.problems += e.problems
+            self.report(("pattern", "fold"), f"the FOLD file {fold_path} cannot be used as it is (its problems "
+                        "are listed with its own name)")
+            return None
+        return self.fold.pattern
+
+    def inline_pattern(self, spec: InlinePattern, name: str) -> CreasePattern | None:
+        n = len(spec.vertices)
+        found = []
+        for k, face in enumerate(spec.faces):
+            found += [self.doc.problem(("pattern", "faces", k, m), f"vertex {v} does not exist (vertices are "
+                                       f"0..{n - 1})") for m, v in enumerate(face) if not 0 <= v < n]
+            if len(set(face)) != len(face):
+                twice = next(v for v in face if face.count(v) > 1)
+                found.append(self.doc.problem(("pattern", "faces", k), f"face {face} lists vertex {twice} twice"))
+            if len(found) > MAX_LISTED:
+                found[MAX_LISTED:] = [Problem(self.doc.path, None, None, "pattern.faces",
+                                              "... and more faces with problems like these")]
+                break
+        if found:
+            self.problems += found
+            return None
+        assignments = self.assignments(spec)
+        try:
+            return CreasePattern(spec.vertices, spec.faces, assignments, name=name)
+        except PatternError as e:
+            self.problems.append(self.inline_problem(e.field, e.message))
+            return None
+
+    def assignments(self, spec: InlinePattern) -> dict:
+        sides = {crease_key(a, b) for f in spec.faces for a, b in zip(f, f[1:] + f[:1])}
+        out: dict = {}
+        for name, value in spec.assignments.items():
+            loc = ("pattern", "assignments", name)
+            key = _parse_crease(name)
+            if key is None:
+                self.report(loc, f"{name!r} is not a crease name; creases are named 'i-j' by their two "
+                            "vertex indices, e.g. '1-4'", key=True)
+            elif key not in sides:
+                self.report(loc, f"{crease_name(*key)} is not a side of any face, so it cannot be assigned", key=True)
+            elif key in out:
+                self.report(loc, f"{name!r} names crease {crease_name(*key)} a second time", key=True)
+            else:
+                out[key] = value
+        return out
+
+    # -------------------------------------------------------- keyframes
+    def keyframe(self, i: int, k: KeyframeModel, pattern: CreasePattern | None) -> KeyframeSpec | None:
+        loc = ("keyframes", i)
+        if k.pose and (k.fold_angles or k.faces):
+            self.report(loc + ("pose",), f"`pose: {k.pose}` stands alone: give either pose or "
+                        "fold_angles/faces in one key", key=True)
+        angles = self.folded_angles(loc) if k.pose == "folded" else {}
+        angles.update(self.fold_angles(loc, k.fold_angles, pattern))
+        if pattern is not None and not 0 <= k.root < pattern.n_faces:
+            self.report(loc + ("root",), f"root face {k.root} does not exist (faces are 0..{pattern.n_faces - 1})")
+        faces = {}
+        for face, pose in k.faces.items():
+            where = loc + ("faces", face)
+            if pattern is not None and not 0 <= face < pattern.n_faces:
+                self.report(where, f"face {face} does not exist (faces are 0..{pattern.n_faces - 1})", key=True)
+            faces[face] = self.face_pose(where, pose)
+        return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
+                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens)
+
+    def folded_angles(self, loc) -> dict:
+        if self.fold is None:
+            if isinstance(self.model.pattern, InlinePattern):
+                self.report(loc + ("pose",), "`pose: folded` takes the fold angles of a FOLD pattern "
+                            "(pattern: {fold: file.fold}); with an inline pattern give fold_angles")
+            return {}
+        if not self.fold.fold_angles:
+            self.report(loc + ("pose",), f"`pose: folded`: the FOLD file {self.fold.path} has no "
+                        "edges_foldAngle values; give fold_angles instead")
+        return dict(self.fold.fold_angles)
+
+    def fold_angles(self, loc, given: dict, pattern: CreasePattern | None) -> dict:
+        out: dict = {}
+        for name, degrees in given.items():
+            where = loc + ("fold_angles", name)
+            key = _parse_crease(name)
+            if key is None:
+                self.report(where, f"{name!r} is not a crease name; creases are named 'i-j' by their two "
+                            f"vertex indices{_crease_example(pattern)}", key=True)
+                continue
+            canonical = crease_name(*key)
+            if pattern is not None and canonical not in pattern.crease_index:
+                self.report(where, _not_a_crease(canonical, key, pattern), key=True)
+            elif canonical in out:
+                self.report(where, f"{name!r} names crease {canonical} a second time", key=True)
+            out[canonical] = float(degrees)
+        return out
+
+    def face_pose(self, where, pose: FacePoseModel) -> FacePose:
+        q = (0.0, 0.0, 0.0, 1.0)
+        if pose.quaternion is not None and (pose.axis is not None or pose.angle is not None):
+            self.report(where, "give either quaternion or axis + angle, not both", key=True)
+        elif pose.quaternion is not None:
+            q = self.unit_quaternion(where + ("quaternion",), pose.quaternion)
+        elif pose.axis is not None or pose.angle is not None:
+            q = self.axis_angle(where, pose)
+        else:
+            self.report(where, "a face pose needs a rotation: quaternion: [x, y, z, w], or axis: [x, y, z] "
+                        "with angle: degrees", key=True)
+        return FacePose(quaternion=q, position=tuple(float(x) for x in pose.position))
+
+    def unit_quaternion(self, where, q) -> tuple:
+        norm = math.hypot(*q)
+        if norm < 1e-12:
+            self.report(where, f"quaternion {list(q)} has norm 0 and is no rotation; give a unit quaternion "
+                        "[x, y, z, w] (scalar last), e.g. [0, 0, 0, 1] for no turn")
+            return (0.0, 0.0, 0.0, 1.0)
+        if abs(norm - 1) > QUATERNION_TOLERANCE:
+            self.report(where, f"quaternion {list(q)} has norm {norm:.6g}; a rotation quaternion has norm 1 "
+                        f"(within {QUATERNION_TOLERANCE:g}), scalar last [x, y, z, w]")
+        return tuple(x / norm for x in q)
+
+    def axis_angle(self, where, pose: FacePoseModel) -> tuple:
+        if pose.axis is None or pose.angle is None:
+            missing = "axis: [x, y, z]" if pose.axis is None else "angle: degrees"
+            self.report(where, f"axis and angle go together: add {missing}", key=True)
+            return (0.0, 0.0, 0.0, 1.0)
+        length = math.hypot(*pose.axis)
+        if length < 1e-12:
+            self.report(where + ("axis",), f"axis {list(pose.axis)} has length 0; give a nonzero rotation "
+                        "axis [x, y, z]")
+            return (0.0, 0.0, 0.0, 1.0)
+        half = math.radians(pose.angle) / 2
+        s = math.sin(half) / length
+        return (pose.axis[0] * s, pose.axis[1] * s, pose.axis[2] * s, math.cos(half))
+
+    # ---------------------------------------------------------- settings
+    def correction(self) -> CorrectionSettings:
+        c = self.model.correction.model_dump(exclude={"iterations"})
+        iterations = self.model.correction.iterations
+        if isinstance(iterations, IterationsUntil):
+            c.update(iterations=iterations.max, until_gap=iterations.until, max_iterations=iterations.max)
+        else:
+            c.update(iterations=iterations)
+        return CorrectionSettings(**c)
+
+    def effect(self, i: int, entry: EffectEntry) -> Effect | None:
+        if entry.gravity is not None:
+            g = entry.gravity
+            length = math.hypot(*g.direction)
+            if length < 1e-12:
+                self.report(("effects", i, "gravity", "direction"), f"direction {list(g.direction)} has length 0; "
+                            "give a nonzero direction [x, y, z], e.g. [0, 0, -1]")
+                return None
+            unit = tuple(x / length for x in g.direction)
+            return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
+                                      "vector": tuple(g.acceleration * x for x in unit)})
+        return None
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # a name too long for the system, or with a NUL in it
+        return False
+
+
+def _is_dir(path: Path) -> bool:
+    try:
+        return path.is_dir()
+    except (OSError, ValueError):
+        return False
+
+
+_CREASE = re.compile(r"\s*(\d+)\s*-\s*(\d+)\s*")
+
+
+def _parse_crease(name) -> tuple[int, int] | None:
+    match = _CREASE.fullmatch(str(name))
+    if not match:
+        return None
+    i, j = int(match.group(1)), int(match.group(2))
+    return None if i == j else crease_key(i, j)
+
+
+def _crease_example(pattern: CreasePattern | None) -> str:
+    return f", e.g. '{pattern.crease_names[0]}'" if pattern is not None and pattern.n_creases else ", e.g. '1-4'"
+
+
+def _not_a_crease(name: str, key: tuple[int, int], pattern: CreasePattern) -> str:
+    if max(key) >= pattern.n_vertices:
+        why = f"vertex {max(key)} does not exist (vertices are 0..{pattern.n_vertices - 1})"
+    elif any((pattern.boundary_edges == key).all(axis=1)):
+        why = "it is a boundary edge (a side of one face only), which does not fold"
+    else:
+        why = "no two faces share the side " + name
+    if pattern.n_creases == 0:
+        return f"{name} is not a crease: {why}; this pattern has no creases"
+    if pattern.n_creases <= LIST_CREASES_UP_TO:
+        return f"{name} is not a crease: {why} (creases: {', '.join(pattern.crease_names)})"
+    return (f"{name} is not a crease: {why} (the pattern has {pattern.n_creases} creases, named 'i-j' by "
+            f"vertex indices with i < j, e.g. {pattern.crease_names[0]})")
+
+
+_FIELD_PART = re.compile(r"([^.\[\]]+)|\[([^\]]*)\]")
+
+
+def _parse_field(field: str) -> tuple:
+    """`faces[3]` -> ("faces", 3); `assignments[1-4]` -> ("assignments", "1-4")."""
+    parts = []
+    for name, index in _FIELD_PART.findall(field):
+        value = name or index
+        parts.append(int(value) if value.isdigit() else value)
+    return tuple(parts)
+
+
+# ------------------------------------------------------------ FOLD scene
+def _scene_from_fold(path: Path) -> Scene:
+    """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases)."""
+    fold = read_fold(path)
+    angles = dict(fold.fold_angles)
+    if not angles:
+        signs = {"V": 180.0, "M": -180.0}
+        angles = {n: signs[a] for n, a in fold.assignments.items() if a in signs and n in fold.pattern.crease_index}
+    if not angles:
+        raise SceneError([Problem(str(path), None, None, "", "nothing to fold: the FOLD file has no "
+                                  "edges_foldAngle and no M or V creases; write a scene file with keyframes")])
+    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles))
+    return Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)

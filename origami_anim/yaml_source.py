@@ -1,0 +1,301 @@
+"""YAML with positions: plain Python data plus the 1-based line and column of every key and value.
+
+Built on PyYAML's composer (its nodes carry marks), with three changes to what PyYAML does:
+- floats are resolved as YAML 1.2 does: `1e-3`, `1E5`, `-2.5e+3` are floats (PyYAML's YAML 1.1
+  resolver reads them as strings); `.inf` and `.nan` stay floats, rejected later where not allowed;
+- a mapping that repeats a key is an error at the repeated key, not a silent overwrite;
+- a tab inside a line (`dt:<TAB>0.01`) reads as a space; a tab in indentation is an error;
+- every failure (syntax, tabs, undecodable bytes, empty file) is a `SceneError` with a position.
+
+Locations are tuples of keys and sequence indices, e.g. ("keyframes", 1, "faces", 5, "quaternion"),
+shown as `keyframes[1].faces.5.quaternion`.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
+
+from .errors import Problem, SceneError
+
+FLOAT_TAG = "tag:yaml.org,2002:float"
+_FLOAT_12 = re.compile(r"""^(?:
+    [-+]?(?:[0-9][0-9_]*\.[0-9_]*|\.[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)?   # 1.5  .5  1.  1.5e3
+  | [-+]?[0-9][0-9_]*[eE][-+]?[0-9]+                                    # 1e-3  1E5
+  | [-+]?\.(?:inf|Inf|INF)
+  | \.(?:nan|NaN|NAN)
+)$""", re.X)
+_DROPPED_TAGS = (FLOAT_TAG, "tag:yaml.org,2002:value", "tag:yaml.org,2002:yaml")
+MAX_NODES = 1_000_000  # aliases can expand a small file exponentially ("billion laughs")
+
+
+class _Limit(yaml.MarkedYAMLError):
+    """A problem this module finds in well-formed YAML (recursive aliases, runaway expansion)."""
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader with YAML 1.2 floats; `=` and `!` read as plain strings."""
+
+
+_Loader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag not in _DROPPED_TAGS]
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(FLOAT_TAG, _FLOAT_12, list("-+0123456789."))
+
+
+def _key(loc) -> tuple[str, ...]:
+    return tuple(str(part) for part in loc)
+
+
+@dataclass
+class YamlDocument:
+    """Parsed data and where each part of it is written."""
+
+    path: str
+    data: Any
+    values: dict = field(default_factory=dict)  # location -> (line, column) of the value
+    keys: dict = field(default_factory=dict)  # location -> (line, column) of its mapping key
+    sequences: set = field(default_factory=set)  # locations of sequences (their items print as [i])
+    blocks: set = field(default_factory=set)  # block (not flow) collections: point at their key
+
+    def locate(self, loc, *, key: bool = False) -> tuple[int | None, int | None]:
+        """Line and column of `loc`, or of its nearest written ancestor (e.g. for a missing key)."""
+        k = _key(loc)
+        while k and k not in self.values:
+            k, key = k[:-1], False  # a missing field: point at the mapping that should hold it
+        if (key or k in self.blocks) and k in self.keys:
+            return self.keys[k]
+        return self.values.get(k, (None, None))
+
+    def field_name(self, loc) -> str:
+        """`keyframes[1].faces.5.quaternion`: sequence items as [i], mapping keys after a dot."""
+        out = ""
+        for n, part in enumerate(loc):
+            parent = _key(loc[:n])
+            if parent in self.sequences or (parent not in self.values and isinstance(part, int)):
+                out += f"[{part}]"
+            else:
+                out += f".{part}" if out else str(part)
+        return out
+
+    def problem(self, loc, message: str, *, key: bool = False, field: str | None = None) -> Problem:
+        line, column = self.locate(loc, key=key)
+        return Problem(self.path, line, column, self.field_name(loc) if field is None else field, message)
+
+
+def load_yaml(path) -> YamlDocument:
+    """Read and parse a YAML file; raises SceneError for unreadable, empty or malformed files."""
+    return parse_yaml(read_text(path), str(path))
+
+
+def read_text(path) -> str:
+    """The file as text; binary or undecodable content and missing files are SceneErrors."""
+    name = str(path)
+    try:
+        raw = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise SceneError([Problem(name, None, None, "", "file not found")]) from None
+    except IsADirectoryError:
+        raise SceneError([Problem(name, None, None, "", "is a directory, not a file")]) from None
+    except OSError as e:
+        raise SceneError([Problem(name, None, None, "", f"cannot read the file: {e.strerror}")]) from None
+    except ValueError:
+        raise SceneError([Problem(name, None, None, "", "the file name contains a NUL character")]) from None
+    return decode_text(raw, name)
+
+
+def decode_text(raw: bytes, name: str) -> str:
+    if b"\x00" in raw:
+        line = raw.count(b"\n", 0, raw.index(b"\x00")) + 1
+        raise SceneError([Problem(name, line, None, "", "the file is binary, not text (found a NUL byte); "
+                                  "expected a UTF-8 text file")])
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw.count(b"\n", 0, e.start) + 1
+        column = e.start - (raw.rfind(b"\n", 0, e.start) + 1) + 1
+        raise SceneError([Problem(name, line, column, "", f"the file is not UTF-8 text (byte 0x{raw[e.start]:02x} "
+                                  "cannot be decoded); save it as UTF-8")]) from None
+
+
+def parse_yaml(text: str, path: str = "<string>") -> YamlDocument:
+    if not _has_content(text):
+        raise SceneError([Problem(path, None, None, "", "the file is empty; a scene file is a YAML mapping "
+                                  "that starts with `origami-anim: 1`")])
+    loader = None
+    try:
+        loader = _Loader(_spaces_for_inner_tabs(text))
+        node = loader.get_single_node()
+        doc = YamlDocument(path, None)
+        builder = _Builder(loader, doc)
+        doc.data = builder.build(node, ())
+    except yaml.MarkedYAMLError as e:
+        raise SceneError([_syntax_problem(e, text, path)]) from None
+    except yaml.reader.ReaderError as e:
+        line, column = _line_column(text, e.position)
+        raise SceneError([Problem(path, line, column, "", f"character U+{e.character:04X} is not allowed in YAML "
+                                  "(control characters must not appear in a scene file)")]) from None
+    except RecursionError:
+        raise SceneError([Problem(path, None, None, "", "nesting is too deep to read")]) from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+    if builder.problems:
+        raise SceneError(builder.problems)
+    if doc.data is None:
+        raise SceneError([Problem(path, None, None, "", "the file is empty; a scene file is a YAML mapping "
+                                  "that starts with `origami-anim: 1`")])
+    return doc
+
+
+def _spaces_for_inner_tabs(text: str) -> str:
+    """A tab after the start of a line's content (`dt:<TAB>0.01`) is plainly a space: read it as one.
+
+    PyYAML rejects tabs even where YAML 1.2 allows them as separators. Tabs in indentation stay
+    errors: how deep they indent is ambiguous. One character for one keeps every column.
+    """
+    if "\t" not in text:
+        return text
+    lines = text.split("\n")
+    for n, line in enumerate(lines):
+        body = line.lstrip(" \t")
+        if "\t" in body:
+            lines[n] = line[: len(line) - len(body)] + body.replace("\t", " ")
+    return "\n".join(lines)
+
+
+def _has_content(text: str) -> bool:
+    return any(line.strip() and not line.lstrip().startswith("#") for line in text.splitlines())
+
+
+def _line_column(text: str, offset: int) -> tuple[int, int]:
+    line = text.count("\n", 0, offset) + 1
+    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+
+
+def _syntax_problem(e: yaml.MarkedYAMLError, text: str, path: str) -> Problem:
+    mark = e.problem_mark or e.context_mark
+    line, column = (mark.line + 1, mark.column + 1) if mark else (None, None)
+    what = (e.problem or "").strip()
+    if mark and _is_tab_error(text, mark, what):
+        return Problem(path, line, column, "", "tab character in indentation; YAML indents with spaces only "
+                       "(replace the tab with spaces)")
+    if isinstance(e, _Limit):
+        return Problem(path, line, column, "", what)
+    if isinstance(e, yaml.constructor.ConstructorError):
+        return Problem(path, line, column, "", f"{what}; scene files use plain YAML values "
+                       "(numbers, strings, true/false, lists, mappings)")
+    context = ""
+    if e.context and e.context.strip() != what:
+        context = f" ({e.context.strip()}"
+        start = e.context_mark
+        if start is not None and mark is not None and start.line != mark.line:
+            context += f" that starts at line {start.line + 1}, column {start.column + 1}"
+        context += ")"
+    if "expected a single document" in (e.context or ""):
+        return Problem(path, line, column, "", "the file holds more than one YAML document (a second `---`); "
+                       "a scene file is one document")
+    hint = next((h for text_, h in _HINTS if text_ in what), "")
+    return Problem(path, line, column, "", f"YAML syntax error: {what}{context}{hint}")
+
+
+_HINTS = (
+    ("mapping values are not allowed", "; check this line's indentation, or quote a value that contains ': '"),
+    ("could not find expected ':'", "; a key needs a ':' after it, and a value with ': ' in it needs quotes"),
+    ("cannot start any token", "; quote a value that starts with this character"),
+    ("did not find expected key", "; check the indentation: keys of one mapping line up in one column"),
+    ("did not find expected '-' indicator", "; items of one list line up in one column"),
+)
+
+
+def _is_tab_error(text: str, mark, what: str) -> bool:
+    lines = text.splitlines()
+    if "\\t" in what or "'\\t'" in what:
+        return True
+    if mark.line < len(lines):
+        indent = lines[mark.line][: len(lines[mark.line]) - len(lines[mark.line].lstrip())]
+        return "\t" in indent
+    return False
+
+
+class _Builder:
+    """Turns composed nodes into Python data, recording positions and repeated keys."""
+
+    def __init__(self, loader: _Loader, doc: YamlDocument):
+        self.loader = loader
+        self.doc = doc
+        self.problems: list[Problem] = []
+        self.count = 0
+        self.active: set[int] = set()
+
+    def build(self, node, loc: tuple) -> Any:
+        if node is None:
+            return None
+        self.count += 1
+        if self.count > MAX_NODES:
+            raise _Limit(problem="too many values (aliases expand too far)",
+                                       problem_mark=node.start_mark)
+        k = _key(loc)
+        self.doc.values[k] = (node.start_mark.line + 1, node.start_mark.column + 1)
+        if isinstance(node, ScalarNode):
+            return self.loader.construct_object(node, deep=True)
+        if id(node) in self.active:
+            raise _Limit(problem="an alias refers to a collection that contains it (recursive alias)",
+                                       problem_mark=node.start_mark)
+        if not node.flow_style:
+            self.doc.blocks.add(k)
+        self.active.add(id(node))
+        try:
+            if isinstance(node, SequenceNode) and node.tag == "tag:yaml.org,2002:seq":
+                self.doc.sequences.add(k)
+                return [self.build(item, loc + (i,)) for i, item in enumerate(node.value)]
+            if isinstance(node, MappingNode) and node.tag == "tag:yaml.org,2002:map":
+                return self._mapping(node, loc)
+            raise yaml.constructor.ConstructorError(problem=f"unsupported YAML tag {node.tag!r}",
+                                                    problem_mark=node.start_mark)
+        finally:
+            self.active.discard(id(node))
+
+    def _mapping(self, node: MappingNode, loc: tuple) -> dict:
+        self._check_duplicates(node, loc)
+        self.loader.flatten_mapping(node)  # `<<` merge keys; explicit keys come last and win
+        out = {}
+        for key_node, value_node in node.value:
+            key = self.build_key(key_node, loc)
+            self.doc.keys[_key(loc + (key,))] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+            out[key] = self.build(value_node, loc + (key,))
+        return out
+
+    def build_key(self, key_node, loc: tuple):
+        if not isinstance(key_node, ScalarNode):
+            raise _Limit(
+                problem="a mapping key must be a plain value (a name or a number), not a list or mapping",
+                problem_mark=key_node.start_mark)
+        key = self.loader.construct_object(key_node, deep=True)
+        try:
+            hash(key)
+        except TypeError:
+            raise _Limit(problem="a mapping key must be a plain value (a name or a number)",
+                                                    problem_mark=key_node.start_mark) from None
+        return key
+
+    def _check_duplicates(self, node: MappingNode, loc: tuple) -> None:
+        seen: dict = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, ScalarNode) or key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.build_key(key_node, loc)
+            mark = key_node.start_mark
+            if key in seen:
+                first = seen[key]
+                self.problems.append(Problem(self.doc.path, mark.line + 1, mark.column + 1,
+                                             self.doc.field_name(loc + (key,)),
+                                             f"duplicate key {key!r} (first given at line {first}); "
+                                             "each key may appear once in a mapping"))
+            else:
+                seen[key] = mark.line + 1

@@ -1,0 +1,3 @@
+# a list instead of a mapping
+- origami-anim: 1
+- pattern: {}
