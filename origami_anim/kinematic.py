@@ -1,0 +1,148 @@
+"""The kinematic solver for the spring-hinge model: close the gaps by turning the creases.
+
+The spring-hinge model's energy is E = sum over copies |r_c - mean of its vertex|^2 with every
+face rigid. This solver minimises the same E, but in the fold's own coordinates: the fold angles
+of a spanning tree of creases (the root face stays where the frame has it). Faces are placed by
+forward kinematics, so they are exactly rigid and every tree crease is exactly closed by
+construction; only the loops around interior vertices can open, and Gauss-Newton on the angles
+closes them to rounding where the mechanism allows it (quadratic convergence: a few iterations).
+
+Each angle is kept within [-180, 180] degrees, so no crease folds its two faces through each
+other: a flat fold stays flat or opens, it never passes itself. That is what the pose-space
+solvers cannot promise at the flat layers of a base.
+
+Cost: a dense Jacobian of (copy pairs x 3) by (faces - 1) per frame, so this solver is for
+patterns up to `MAX_FACES` faces; larger ones use the projection solver.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import kinematics
+from .pattern import CreasePattern
+from .poses import Poses
+
+MAX_FACES = 400
+INITIAL_DAMPING = 1e-6
+"""Levenberg-Marquardt damping to start from, relative to the largest diagonal entry of J^T J."""
+
+
+class KinematicError(ValueError):
+    """A pattern the kinematic solver cannot take (too large)."""
+
+
+class KinematicState:
+    """Fold angles of the tree creases and the root pose, for N frames."""
+
+    def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, start_angles=None):
+        if pattern.n_faces > MAX_FACES:
+            raise KinematicError(f"correction.solver: kinematic handles up to {MAX_FACES} faces, this pattern has "
+                                 f"{pattern.n_faces}; use solver: projection")
+        self.pattern = pattern
+        self.root = root
+        self.tree = pattern.spanning_tree(root)
+        self.root_rot = poses.rot[:, root].copy()
+        self.root_pos = poses.pos[:, root].copy()
+        hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
+        angles = kinematics.fold_angles(pattern, poses, hint)
+        self.angles = np.unwrap(angles, axis=0) if len(angles) > 1 else angles
+        self.limit = np.pi
+        self.damping = np.full(len(self.angles), INITIAL_DAMPING)
+        self._downstream = _downstream(pattern, self.tree)  # (F, T)
+        self._weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[pattern.copy_pairs[:, 0]]])
+
+    def poses(self) -> Poses:
+        return kinematics.forward(self.pattern, self.angles, self.root, self.root_rot, self.root_pos)
+
+    def corners(self) -> np.ndarray:
+        return self.poses().corners(self.pattern)
+
+
+def _downstream(pattern: CreasePattern, tree) -> np.ndarray:
+    """D[f, t] = 1 where face f turns with tree crease t (f is in the subtree below it)."""
+    faces = np.arange(pattern.n_faces)
+    tree_faces = tree.order[1:]  # each non-root face owns the crease to its parent
+    down = np.zeros((pattern.n_faces, len(tree_faces)))
+    column = np.full(pattern.n_faces, -1)
+    column[tree_faces] = np.arange(len(tree_faces))
+    ancestor = faces.copy()
+    for _ in range(int(tree.depth.max())):  # walk every face up to the root, one level per step
+        has = column[ancestor] >= 0
+        down[faces[has], column[ancestor[has]]] = 1.0
+        ancestor = np.where(tree.parent[ancestor] >= 0, tree.parent[ancestor], ancestor)
+    return down
+
+
+def kinematic_step(state: KinematicState, active=None) -> None:
+    """One Levenberg-Marquardt step on the tree angles, all frames at once, in place.
+
+    Angles at +-180 that the step would push beyond are held there (an active set), and a
+    step is kept only where it lowers E; where it does not, that frame's damping grows, so the
+    step shrinks toward gradient descent (flat folds are singular points of the mechanism, where
+    plain Gauss-Newton overshoots).
+    """
+    tree = state.tree
+    corners = state.corners()
+    residual = _residuals(state, corners)  # (N, 3P)
+    jac = _jacobian(state, corners)  # (N, 3P, T)
+    jtj = np.swapaxes(jac, 1, 2) @ jac
+    jtr = np.einsum("npt,np->nt", jac, residual)
+    creases = tree.crease[tree.order[1:]]
+    current = state.angles[:, creases]
+    step = _damped_step(jtj, jtr, state.damping, np.zeros_like(current, dtype=bool))
+    held = (np.abs(current) >= state.limit - 1e-12) & (np.sign(step) == np.sign(current))
+    if held.any():
+        step = _damped_step(jtj, jtr, state.damping, held)
+    trial = state.angles.copy()
+    trial[:, creases] = np.clip(current + step, -state.limit, state.limit)
+    before = np.einsum("np,np->n", residual, residual)
+    old = state.angles
+    state.angles = trial
+    keep = _residual_norm(state) <= before
+    if active is not None:
+        keep &= active
+    state.angles = np.where(keep[:, None], trial, old)
+    state.damping = np.where(keep, state.damping / 3.0, state.damping * 10.0)
+
+
+def _damped_step(jtj, jtr, damping, held) -> np.ndarray:
+    """Solve (J^T J + lambda I) step = -J^T r with the held angles' rows and columns taken out."""
+    eye = np.eye(jtj.shape[1])
+    free = ~held
+    scale = np.maximum(np.diagonal(jtj, axis1=1, axis2=2).max(axis=1), 1e-300)
+    a = jtj * (free[:, :, None] & free[:, None, :]) + eye * (damping * scale)[:, None, None] + held[:, :, None] * eye
+    b = np.where(free, jtr, 0.0)
+    return -np.linalg.solve(a, b[..., None])[..., 0]
+
+
+def _residuals(state: KinematicState, corners: np.ndarray) -> np.ndarray:
+    i, j = state.pattern.copy_pairs.T
+    d = (corners[:, i] - corners[:, j]) * state._weights[None, :, None]
+    return d.reshape(len(corners), -1)
+
+
+def _residual_norm(state: KinematicState) -> np.ndarray:
+    r = _residuals(state, state.corners())
+    return np.einsum("np,np->n", r, r)
+
+
+def _jacobian(state: KinematicState, corners: np.ndarray) -> np.ndarray:
+    """d(residual)/d(tree angle): a corner below crease t turns about t's world axis."""
+    pattern, tree = state.pattern, state.tree
+    children = tree.order[1:]
+    creases = tree.crease[children]
+    # The child's own copies of the crease ends give its world axis, oriented as forward() turns it.
+    side = np.where(pattern.crease_faces[creases, 0] == children, 0, 1)
+    ends = pattern.crease_corners[creases, side]  # (T, 2): corners i, j in the child
+    start, end = corners[:, ends[:, 0]], corners[:, ends[:, 1]]
+    axis = end - start
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    axis *= np.where(side == 0, 1.0, -1.0)[None, :, None]
+    i, j = pattern.copy_pairs.T
+    fi, fj = pattern.face_of_corner[i], pattern.face_of_corner[j]
+    di, dj = state._downstream[fi], state._downstream[fj]  # (P, T)
+    # d r_c / d theta_t = D[f_c, t] * axis_t x (r_c - start_t)
+    ri = np.cross(axis[:, None], corners[:, i][:, :, None] - start[:, None])  # (N, P, T, 3)
+    rj = np.cross(axis[:, None], corners[:, j][:, :, None] - start[:, None])
+    jac = (ri * di[None, :, :, None] - rj * dj[None, :, :, None]) * state._weights[None, :, None, None]
+    return np.moveaxis(jac, 3, 2).reshape(len(corners), -1, len(children))
