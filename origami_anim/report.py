@@ -19,6 +19,8 @@ from .metrics import Metrics
 from .pipeline import Run
 
 SEQUENCES = ("raw", "corrected")
+GAP_FLOOR = 1e-16
+"""Gaps are drawn on a log scale; an exact zero is drawn at this floor (rounding's size)."""
 
 
 def sequence_dict(metrics: Metrics) -> dict:
@@ -106,14 +108,15 @@ def plot(run: Run, path: Path) -> Path:
     frames = np.arange(len(run.correction.corners))
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, constrained_layout=True)
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
-        top.plot(frames, m.gap_max, color=colour, label=f"{name}: largest gap")
-        top.plot(frames, m.gap_rms, color=colour, ls="--", lw=1, label=f"{name}: rms gap")
+        top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
+        top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
         bottom.step(frames, m.penetrating_pairs, color=colour, where="mid", label=name)
     for k in run.key_frames:
         for ax in (top, bottom):
             ax.axvline(k, color="0.8", lw=0.8, zorder=0)
-    top.set_ylabel("gap (sheet units)")
-    top.set_yscale("symlog", linthresh=1e-6)
+    top.set_ylabel(f"gap (sheet units, floor {GAP_FLOOR:g})")
+    top.set_yscale("log")
+    top.set_ylim(bottom=GAP_FLOOR / 2)
     top.legend(fontsize=8, ncol=2)
     bottom.set_ylabel("penetrating pairs")
     bottom.set_xlabel("frame (grey lines: keyframes)")
