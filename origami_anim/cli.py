@@ -83,7 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     _scene_arguments(p, overrides=False)
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.add_argument("--repeats", type=int, default=5, help="timed repeats per row (median reported)")
-    p.add_argument("--iterations", type=_int_list, default=(0, 1, 2, 5, 10, 20, 50, 100), help="comma-separated counts")
+    p.add_argument("--iterations", dest="iteration_counts", type=_int_list, default=(0, 1, 2, 5, 10, 20, 50, 100),
+                   help="comma-separated iteration counts (default 0,1,2,5,10,20,50,100)")
     p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"))
     p.set_defaults(command=cmd_bench)
 
@@ -244,10 +245,10 @@ def cmd_bench(args) -> int:
     from . import bench
 
     scene = load(args)
-    rows = bench.bench(scene, iterations=args.iterations, repeats=args.repeats)
+    rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats)
     paths = bench.write_outputs(rows, args.out_dir, f"bench_{args.file.stem}", title=scene.name)
     if args.json:
-        print(json.dumps(rows, indent=1))
+        print(bench.rows_to_json(rows))
     else:
         print(bench.format_table(rows))
         print("wrote " + ", ".join(str(p) for p in paths))

@@ -116,10 +116,21 @@ def shortest_like(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     return np.where(dot < 0, -q1, q1)
 
 
+ORIENT_TIE = 1e-9
+"""Two ways round whose midpoints are this close in nearness to the guide's are a tie."""
+
+
 def orient_like(q0: np.ndarray, q1: np.ndarray, guide_mid: np.ndarray) -> np.ndarray:
-    """q1 or -q1, whichever makes the path from q0 pass nearer the guide's midpoint rotation."""
+    """q1 or -q1, whichever makes the path from q0 pass nearer the guide's midpoint rotation.
+
+    A tie (both ways pass the guide alike) takes the short way. It happens when q1 is the same
+    rotation as q0 up to sign, e.g. identical keys written as q and -q, or a crease taken from
+    +180 to -180 (a full turn, which no path between two poses can show): keeping q1 = -q0 would
+    make nlerp pass through the zero quaternion (NaN at the midpoint, a flash flat beside it).
+    """
     mid_plus = slerp(q0, q1, np.array([0.5]))[0]
     mid_minus = slerp(q0, -q1, np.array([0.5]))[0]
     near_plus = np.abs(np.sum(mid_plus * guide_mid, axis=-1))
     near_minus = np.abs(np.sum(mid_minus * guide_mid, axis=-1))
-    return np.where((near_minus > near_plus)[..., None], -q1, q1)
+    tie = np.abs(near_minus - near_plus) <= ORIENT_TIE
+    return np.where(tie[..., None], shortest_like(q0, q1), np.where((near_minus > near_plus)[..., None], -q1, q1))

@@ -1,0 +1,475 @@
+"""What accuracy costs in time: every model/solver x iteration count on one scene, in one run.
+
+`bench(scene)` interpolates the scene's raw frames once, then corrects them with every solver
+registered in `correction.SOLVERS` (so new solvers appear by themselves) at every iteration count,
+plus one `until` run per solver (iterate each frame until its worst gap is below a threshold, with
+a cap). Each repeat runs all settings once, interleaved, so that a noisy machine slows them alike
+and their ratios hold; a setting's time is the median over repeats of the correction alone
+(`CorrectionResult.seconds`: no interpolation, no measuring). Accuracy is measured once per
+setting (the solvers are deterministic): worst and mean gap, penetrating pairs.
+
+Row fields (one dict per setting; `bench FILE --json` prints them):
+- `model`, `solver`, `mode` ("fixed" or "until"), `carry`, `iterations` (asked for, or for
+  `until` the most any frame ran), `iterations_mean`, `until_gap`, `substeps`;
+- `gap_max`: the worst copy distance over all frames; `gap_mean`: the mean over frames of each
+  frame's worst gap; `gap_rms`: root mean square of all copy distances of all frames;
+- `penetrating_pairs`: penetrating face pairs (and creases folded through) summed over frames,
+  `penetrating_frames`: frames with any, `penetration_depth`: the deepest (sheet units; layers
+  of a flat fold that a correction leaves a hair apart cross at depths near the gap);
+- `ms_per_frame` (median over repeats), `ms_per_frame_min`, `ms_per_iteration`, `repeats`;
+- `status`: "ok", "refused" (the solver declines the setting), "diverged", "error", "skipped";
+  `note` says why, or what the solver did (sub-steps); `pareto`: no other row is both faster
+  and more accurate (by `gap_max`).
+
+The MuJoCo peer (rows with model "mujoco", only when `mujoco` imports): the same correction by a
+general physics engine. Faces are free bodies with their own mass and inertia, the copies of a
+vertex are tied by `connect` equality constraints (each copy to the vertex's first copy), no
+gravity, no contacts; each frame starts from its raw poses at rest and runs as many steps as the
+row's iterations. Its constraint stiffness is the stiffest MuJoCo allows (solref time constant =
+2 timesteps, critically damped), so its result does not depend on the timestep chosen.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from . import correction
+from .atomic import atomic_path, write_text
+from .correction import CorrectionError, correct
+from .gaps import pair_distances
+from .interpolate import interpolate
+from .keyframes import resolve_keyframes
+from .metrics import measure
+from .pattern import CreasePattern
+from .poses import Poses
+from .scene import Scene
+from .spring_hinge import DivergenceError, StabilityError
+
+ITERATIONS = (0, 1, 2, 5, 10, 20, 50, 100)
+UNTIL_GAP = 1e-3
+"""Default `until` threshold, sheet units: a thousandth of a unit sheet, below what a render shows."""
+UNTIL_CAP = 1000
+
+FIELDS = ("model", "solver", "mode", "carry", "iterations", "iterations_mean", "until_gap", "substeps",
+          "gap_max", "gap_mean", "gap_rms", "penetrating_pairs", "penetrating_frames", "penetration_depth",
+          "ms_per_frame", "ms_per_frame_min", "ms_per_iteration", "frames", "repeats", "status", "note", "pareto")
+
+
+@dataclass(frozen=True)
+class Setting:
+    model: str
+    solver: str
+    iterations: int
+    until_gap: float | None = None
+    cap: int = UNTIL_CAP
+    carry: bool = False
+
+    @property
+    def mode(self) -> str:
+        return "fixed" if self.until_gap is None else "until"
+
+
+def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | None = UNTIL_GAP,
+          until_cap: int = UNTIL_CAP, repeats: int = 5, solvers: Iterable | None = None,
+          carry: bool | Sequence[bool] = False, peers: bool = True, mujoco_timestep: float = 0.01,
+          slow_seconds: float = 2.0) -> list[dict]:
+    """Rows of the accuracy/time table for `scene` (see the module docstring for the fields).
+
+    `solvers`: (model, solver) pairs or "model/solver" names; None means every registered one.
+    `carry`: False corrects all frames at once, each from its raw pose; True is the paper's
+    carried mode; a pair of both gives rows for each. `peers`: add the MuJoCo rows when it imports.
+    A setting whose one run takes longer than `slow_seconds` is not repeated (its row's `repeats`
+    says so): a median is not needed to tell 100 ms per frame from 0.1.
+    """
+    iterations = _check_iterations(iterations)
+    repeats = max(int(repeats), 1)
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)
+    start_angles = keys[0].angles
+    settings = _settings(_solver_names(solvers), iterations, until, until_cap, _carries(carry))
+    runs = {s: _Run(s) for s in settings}
+    peer = MujocoPeer.maybe(scene.pattern, mujoco_timestep) if peers else None
+    peer_times = []
+    for r in range(repeats):
+        for s in _rotated(settings, r):
+            runs[s].once(scene, raw, start_angles, slow_seconds)
+        if peer is not None and peer.available:
+            peer_times.append(peer.run(raw, iterations, keep_poses=r == 0))
+    rows = [run.row(raw.n_frames) for run in runs.values()]
+    if peer is not None:
+        rows += _peer_rows(peer, peer_times, iterations, raw.n_frames, start_angles)
+    return mark_pareto(rows)
+
+
+# ------------------------------------------------------------------ settings
+def _check_iterations(iterations: Sequence[int]) -> tuple[int, ...]:
+    values = sorted({int(n) for n in iterations})
+    if not values or values[0] < 0:
+        raise ValueError(f"iterations: need whole numbers >= 0, got {list(iterations)!r}")
+    return tuple(values)
+
+
+def _solver_names(solvers) -> list[tuple[str, str]]:
+    if solvers is None:
+        return list(correction.SOLVERS)
+    return [tuple(s.split("/", 1)) if isinstance(s, str) else tuple(s) for s in solvers]
+
+
+def _carries(carry) -> tuple[bool, ...]:
+    return (bool(carry),) if isinstance(carry, (bool, np.bool_)) else tuple(dict.fromkeys(bool(c) for c in carry))
+
+
+def _settings(names, iterations, until, cap, carries) -> list[Setting]:
+    out = []
+    for c in carries:
+        for model, solver in names:
+            out += [Setting(model, solver, n, carry=c) for n in iterations]
+            if until is not None:
+                out.append(Setting(model, solver, cap, float(until), int(cap), c))
+    return out
+
+
+def _rotated(items: list, r: int) -> list:
+    """A different starting setting each repeat, so none always runs first (on a cold cache)."""
+    k = r % len(items) if items else 0
+    return items[k:] + items[:k]
+
+
+# ----------------------------------------------------------------------- runs
+class _Run:
+    """One setting across the repeats: its times, its measured accuracy, or why it failed."""
+
+    def __init__(self, setting: Setting):
+        self.setting = setting
+        self.ms: list[float] = []
+        self.stats: dict | None = None
+        self.failure: tuple[str, str] | None = None
+
+    def once(self, scene: Scene, raw: Poses, start_angles: np.ndarray, slow_seconds: float = math.inf) -> None:
+        if self.failure is not None or (self.ms and self.ms[0] * raw.n_frames > 1000.0 * slow_seconds):
+            return
+        s = self.setting
+        settings = scene.correction.with_(model=s.model, solver=s.solver, carry=s.carry, iterations=s.iterations,
+                                          until_gap=s.until_gap, max_iterations=s.cap)
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore", RuntimeWarning)
+                result = correct(scene, raw, settings)
+            if self.stats is None:
+                self.stats = _accuracy(scene.pattern, result.corners, start_angles)
+                self.stats.update(_solver_facts(result))
+        except (StabilityError, CorrectionError) as e:
+            self.failure = ("refused", str(e))
+            return
+        except (DivergenceError, FloatingPointError) as e:
+            self.failure = ("diverged", str(e))
+            return
+        except Exception as e:  # a bench reports a broken solver as a row; it does not stop
+            self.failure = ("error", f"{type(e).__name__}: {e}")
+            return
+        self.ms.append(1000.0 * result.seconds / max(raw.n_frames, 1))
+
+    def row(self, n_frames: int) -> dict:
+        s = self.setting
+        row = _blank_row(s.model, s.solver, s.mode, s.carry, s.iterations, s.until_gap, n_frames)
+        if self.failure is not None:
+            row["status"], row["note"] = self.failure
+            return row
+        row.update(self.stats)
+        row.update(_timing(self.ms, row["iterations_mean"]))
+        return row
+
+
+def _blank_row(model, solver, mode, carry, iterations, until_gap, frames) -> dict:
+    row = dict.fromkeys(FIELDS)
+    row.update(model=model, solver=solver, mode=mode, carry=carry, iterations=int(iterations),
+               iterations_mean=float(iterations), until_gap=until_gap, frames=int(frames), repeats=0,
+               status="ok", note="", pareto=False)
+    return row
+
+
+def _accuracy(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarray) -> dict:
+    metrics = measure(pattern, corners, start_angles)
+    d = pair_distances(pattern, corners)
+    return {
+        "gap_max": float(metrics.gap_max.max(initial=0.0)),
+        "gap_mean": float(metrics.gap_max.mean()),
+        "gap_rms": float(np.sqrt(np.mean(d * d))) if d.size else 0.0,
+        "penetrating_pairs": int(metrics.penetrating_pairs.sum()),
+        "penetrating_frames": int(np.count_nonzero(metrics.penetrating_pairs)),
+        "penetration_depth": float(metrics.penetration_depth.max(initial=0.0)),
+    }
+
+
+def _solver_facts(result) -> dict:
+    facts = {"iterations": int(result.iterations.max(initial=0)), "iterations_mean": float(result.iterations.mean()),
+             "substeps": int(result.substeps)}
+    if result.substeps > 1:
+        facts["note"] = f"{result.substeps} sub-steps per iteration: dt is above the explicit-Euler stability bound"
+    return facts
+
+
+def _timing(ms: list[float], iterations_mean: float) -> dict:
+    median = float(np.median(ms))
+    return {"ms_per_frame": median, "ms_per_frame_min": float(min(ms)), "repeats": len(ms),
+            "ms_per_iteration": median / iterations_mean if iterations_mean > 0 else None}
+
+
+def mark_pareto(rows: list[dict]) -> list[dict]:
+    """Set `pareto` on the rows no other row beats in both ms_per_frame and gap_max."""
+    ok = [r for r in rows if r["status"] == "ok" and _finite(r["gap_max"]) and _finite(r["ms_per_frame"])]
+    for r in rows:
+        r["pareto"] = False
+    for r in ok:
+        r["pareto"] = not any(o["ms_per_frame"] <= r["ms_per_frame"] and o["gap_max"] <= r["gap_max"]
+                              and (o["ms_per_frame"] < r["ms_per_frame"] or o["gap_max"] < r["gap_max"]) for o in ok)
+    return rows
+
+
+def _finite(x) -> bool:
+    return x is not None and math.isfinite(x)
+
+
+# ---------------------------------------------------------------- MuJoCo peer
+class MujocoPeer:
+    """The correction done by MuJoCo: faces as free bodies, `connect` constraints at shared vertices.
+
+    Built once per pattern; every frame resets the data, sets the raw poses (at rest) and steps.
+    """
+
+    def __init__(self, pattern: CreasePattern, timestep: float = 0.01):
+        import mujoco
+
+        self.mujoco = mujoco
+        self.pattern = pattern
+        self.timestep = timestep
+        self.model = mujoco.MjModel.from_xml_string(mjcf(pattern, timestep))
+        self.data = mujoco.MjData(self.model)
+        self.available = True
+        self.note = (f"MuJoCo {mujoco.__version__}: {pattern.n_faces} free bodies, {self.model.neq} connect constraints, "
+                     f"timestep {timestep:g}, solref {2 * timestep:g} 1 (the stiffest allowed)")
+
+    @staticmethod
+    def maybe(pattern: CreasePattern, timestep: float = 0.01):
+        """The peer, or a stand-in whose `note` says why there is none."""
+        try:
+            return MujocoPeer(pattern, timestep)
+        except ImportError:
+            return _Missing("skipped", "the `mujoco` package is not installed (pip install mujoco, or the `peers` extra)")
+        except Exception as e:  # a model MuJoCo rejects is a peer row saying so, not a failed bench
+            return _Missing("error", f"MuJoCo rejected the model: {type(e).__name__}: {e}")
+
+    def run(self, raw: Poses, steps: Sequence[int], keep_poses: bool = False) -> dict:
+        """Step every frame to each count in `steps` (sorted): the seconds spent up to each count
+        over all frames, how many frames MuJoCo found unstable, and the poses at each count if asked."""
+        mj, m, d = self.mujoco, self.model, self.data
+        steps = list(steps)
+        seconds = np.zeros(len(steps))
+        qpos = np.zeros((len(steps), raw.n_frames, self.pattern.n_faces, 7))
+        unstable = 0
+        for j in range(raw.n_frames):  # one simulation per frame, by the engine's nature
+            mj.mj_resetData(m, d)
+            start = time.perf_counter()
+            q = d.qpos.reshape(-1, 7)
+            q[:, :3] = raw.pos[j]
+            q[:, 3] = raw.rot[j, :, 3]  # MuJoCo quaternions are scalar-first
+            q[:, 4:] = raw.rot[j, :, :3]
+            done, elapsed = 0, time.perf_counter() - start
+            for k, n in enumerate(steps):
+                start = time.perf_counter()
+                if n > done:
+                    mj.mj_step(m, d, nstep=n - done)
+                elapsed += time.perf_counter() - start
+                done = n
+                seconds[k] += elapsed
+                qpos[k, j] = d.qpos.reshape(-1, 7)
+            unstable += d.warning[mj.mjtWarning.mjWARN_BADQACC].number
+        out = {"seconds": seconds, "unstable": unstable}
+        if keep_poses:
+            out["poses"] = [Poses(np.concatenate([q[..., 4:], q[..., 3:4]], axis=-1), q[..., :3]) for q in qpos]
+        return out
+
+
+@dataclass
+class _Missing:
+    status: str
+    note: str
+    available: bool = False
+
+
+def mjcf(pattern: CreasePattern, timestep: float = 0.01, thickness: float = 1e-3) -> str:
+    """MJCF of the pattern: one free body per face at its flat place (frame at its centroid, with
+    its mass and inertia; a lamina of `thickness` times the sheet size, so that MuJoCo's
+    A + B >= C inertia check holds), and one connect constraint per copy to its vertex's first
+    copy, anchored at that first copy's corner."""
+    mass, inertia = pattern.masses, pattern.inertia_body
+    extra = mass * (thickness * pattern.sheet_size) ** 2 / 12.0
+    ixx, iyy, izz, ixy = inertia[:, 0, 0] + extra, inertia[:, 1, 1] + extra, inertia[:, 2, 2], inertia[:, 0, 1]
+    cx, cy = pattern.centroids.T
+    bodies = "".join(
+        f'<body name="f{f}" pos="{cx[f]:.17g} {cy[f]:.17g} 0"><freejoint/><inertial pos="0 0 0" mass="{mass[f]:.17g}" '
+        f'fullinertia="{ixx[f]:.17g} {iyy[f]:.17g} {izz[f]:.17g} {ixy[f]:.17g} 0 0"/></body>'
+        for f in range(pattern.n_faces))
+    first, other = _copy_links(pattern)
+    solref = f"{2 * timestep:g} 1"
+    local = pattern.corner_local
+    links = "".join(
+        f'<connect body1="f{pattern.face_of_corner[a]}" body2="f{pattern.face_of_corner[b]}" '
+        f'anchor="{local[a, 0]:.17g} {local[a, 1]:.17g} 0" solref="{solref}"/>'
+        for a, b in zip(first, other))
+    return (f'<mujoco model="{_xml_escape(pattern.name)}"><option timestep="{timestep:g}" gravity="0 0 0">'
+            f'<flag contact="disable"/></option><worldbody>{bodies}</worldbody><equality>{links}</equality></mujoco>')
+
+
+def _copy_links(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
+    """(first copy, other copy) corner pairs: every copy of a vertex but the first, tied to the first."""
+    order = np.argsort(pattern.vertex_of_corner, kind="stable")
+    v = pattern.vertex_of_corner[order]
+    first = order[np.searchsorted(v, v)]
+    keep = first != order
+    return first[keep], order[keep]
+
+
+def _xml_escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace('"', "&quot;").replace("<", "&lt;")
+
+
+def _peer_rows(peer, runs: list[dict], steps: Sequence[int], n_frames: int, start_angles) -> list[dict]:
+    if not peer.available:
+        row = _blank_row("mujoco", "connect", "fixed", False, 0, None, n_frames)
+        row["status"], row["note"] = peer.status, peer.note
+        return [row]
+    first = runs[0]
+    rows = []
+    for k, n in enumerate(steps):
+        row = _blank_row("mujoco", "connect", "fixed", False, n, None, n_frames)
+        row["note"] = peer.note
+        if first["unstable"]:
+            row["status"], row["note"] = "diverged", f"MuJoCo reported unstable accelerations in {first['unstable']} frames"
+            rows.append(row)
+            continue
+        row.update(_accuracy(peer.pattern, first["poses"][k].corners(peer.pattern), start_angles))
+        ms = [1000.0 * r["seconds"][k] / max(n_frames, 1) for r in runs]
+        row.update(_timing(ms, n))
+        rows.append(row)
+    return rows
+
+
+# -------------------------------------------------------------------- outputs
+def format_table(rows: list[dict]) -> str:
+    """The rows as an aligned text table; `*` marks the Pareto front."""
+    show_carry = any(r["carry"] for r in rows)
+    header = ["model/solver"] + (["carry"] if show_carry else []) + ["iterations", "gap max", "gap mean", "gap rms",
+                                                                    "pen. pairs", "pen. depth", "ms/frame", "", "status"]
+    lines = [header]
+    for r in rows:
+        ok = r["status"] == "ok"
+        lines.append([f"{r['model']}/{r['solver']}"] + ([str(r["carry"]).lower()] if show_carry else []) + [
+            _iterations_cell(r), _num(r["gap_max"]), _num(r["gap_mean"]), _num(r["gap_rms"]),
+            str(r["penetrating_pairs"]) if ok else "-", _num(r["penetration_depth"]), _num(r["ms_per_frame"], ".4f"), "*" if r["pareto"] else "",
+            r["status"] if ok else f"{r['status']}: {r['note']}"])
+    widths = [max(len(line[k]) for line in lines) for k in range(len(header))]
+    text = ["  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip() for line in lines]
+    return "\n".join(text[:1] + ["-" * len(text[0])] + text[1:])
+
+
+def _iterations_cell(r: dict) -> str:
+    if r["mode"] == "until":
+        ran = f": {r['iterations']} max, {r['iterations_mean']:.1f} mean" if r["status"] == "ok" else ""
+        return f"until < {r['until_gap']:g}{ran}"
+    return str(r["iterations"])
+
+
+def _num(x, fmt: str = ".3g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def rows_to_json(rows: list[dict]) -> str:
+    return json.dumps(rows, indent=2, allow_nan=False, default=_json_default)
+
+
+def _json_default(x):
+    if isinstance(x, np.generic):
+        return x.item()
+    raise TypeError(f"not JSON: {type(x).__name__}")
+
+
+def write_json(rows: list[dict], path) -> None:
+    write_text(path, rows_to_json(rows) + "\n")
+
+
+def write_csv(rows: list[dict], path) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, FIELDS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in rows)
+    write_text(path, buffer.getvalue())
+
+
+def plot(rows: list[dict], path, title: str = "") -> None:
+    """Residual worst gap against ms per frame, log-log, one curve per solver, the Pareto front marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    floor = 0.5 * min((r["gap_max"] for r in ok if r["gap_max"] > 0), default=1e-16)
+    fig, ax = plt.subplots(figsize=(8, 5.5))
+    for label, curve in _curves(ok).items():
+        x = [r["ms_per_frame"] for r in curve]
+        y = [max(r["gap_max"], floor) for r in curve]
+        (line,) = ax.plot(x, y, "o-", ms=4, label=label)
+        for r, xi, yi in zip(curve, x, y):
+            ax.annotate(str(r["iterations"]), (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=7,
+                        color=line.get_color())
+        for r in (u for u in ok if u["mode"] == "until" and _curve_label(u) == label):
+            ax.plot(r["ms_per_frame"], max(r["gap_max"], floor), "*", ms=11, color=line.get_color())
+    front = sorted((r for r in ok if r["pareto"]), key=lambda r: r["ms_per_frame"])
+    if front:
+        ax.step([r["ms_per_frame"] for r in front], [max(r["gap_max"], floor) for r in front], "k--", where="post",
+                lw=1, alpha=0.6, label="Pareto front")
+        ax.plot([r["ms_per_frame"] for r in front], [max(r["gap_max"], floor) for r in front], "o", ms=10,
+                mfc="none", mec="k")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("correction time per frame (ms, median)")
+    ax.set_ylabel("worst gap after correction (sheet units)")
+    ax.set_title(f"{title + ': ' if title else ''}accuracy against time (numbers: iterations; stars: until)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
+    plt.close(fig)
+
+
+def _curves(rows: list[dict]) -> dict[str, list[dict]]:
+    curves: dict[str, list[dict]] = {}
+    for r in rows:
+        if r["mode"] == "fixed":
+            curves.setdefault(_curve_label(r), []).append(r)
+    return {k: sorted(v, key=lambda r: r["iterations"]) for k, v in curves.items()}
+
+
+def _curve_label(r: dict) -> str:
+    return f"{r['model']}/{r['solver']}" + (" (carry)" if r["carry"] else "")
+
+
+def write_outputs(rows: list[dict], directory, name: str, title: str = "") -> list[Path]:
+    """The table's CSV, JSON and plot side by side: directory/name.csv, .json, .png."""
+    directory = Path(directory)
+    paths = [directory / f"{name}.{ext}" for ext in ("csv", "json", "png")]
+    write_csv(rows, paths[0])
+    write_json(rows, paths[1])
+    plot(rows, paths[2], title)
+    return paths

@@ -1,0 +1,112 @@
+"""The accuracy/time bench on a tiny scene: one row per solver and setting, outputs written."""
+import csv
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from origami_anim import bench, correction, generators as gen, spring_hinge
+
+ITERATIONS = (0, 1, 5, 20)
+
+
+@pytest.fixture(scope="module")
+def tiny_scene():
+    return gen.miura_scene(3, 2, rhos=(0.3, 2.0), inbetweens=4)
+
+
+@pytest.fixture(scope="module")
+def rows(tiny_scene):
+    return bench.bench(tiny_scene, iterations=ITERATIONS, until=1e-2, until_cap=200, repeats=1)
+
+
+def by_solver(rows, model, solver):
+    return [r for r in rows if (r["model"], r["solver"]) == (model, solver)]
+
+
+def test_every_registered_solver_has_its_rows(rows):
+    for model, solver in correction.SOLVERS:
+        mine = by_solver(rows, model, solver)
+        assert [r["iterations"] for r in mine if r["mode"] == "fixed"] == list(ITERATIONS)
+        assert [r["mode"] for r in mine].count("until") == 1
+
+
+def test_rows_have_every_field(rows):
+    for r in rows:
+        assert set(bench.FIELDS) <= set(r)
+        if r["status"] == "ok":
+            assert r["gap_max"] >= r["gap_mean"] >= 0 and r["ms_per_frame"] >= 0 and r["frames"] == 6
+
+
+def test_projection_gap_never_grows_with_iterations(rows):
+    fixed = [r for r in by_solver(rows, "spring-hinge", "projection") if r["mode"] == "fixed"]
+    gaps = [r["gap_max"] for r in fixed]
+    assert all(b <= a * (1 + 1e-12) for a, b in zip(gaps, gaps[1:]))
+    assert gaps[-1] < 0.2 * gaps[0]
+
+
+def test_until_row_reports_iterations_run(rows):
+    (until,) = [r for r in by_solver(rows, "spring-hinge", "projection") if r["mode"] == "until"]
+    assert until["gap_max"] < 1e-2 and 0 < until["iterations_mean"] <= until["iterations"] < 200
+
+
+def test_pareto_rows_are_not_dominated(rows):
+    front = [r for r in rows if r["pareto"]]
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert front
+    for r in front:
+        assert not any(o["ms_per_frame"] < r["ms_per_frame"] and o["gap_max"] < r["gap_max"] for o in ok)
+
+
+def test_mujoco_peer_rows(rows):
+    peer = by_solver(rows, "mujoco", "connect")
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        assert [r["status"] for r in peer] == ["skipped"]
+        return
+    assert [r["iterations"] for r in peer] == list(ITERATIONS)
+    assert all(r["status"] == "ok" for r in peer)
+    assert peer[-1]["gap_max"] < 0.5 * peer[0]["gap_max"]
+
+
+def test_missing_mujoco_is_a_skipped_row(tiny_scene, monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import now raises ImportError
+    rows = bench.bench(tiny_scene, iterations=(0, 1), until=None, repeats=1, solvers=["spring-hinge/projection"])
+    (peer,) = by_solver(rows, "mujoco", "connect")
+    assert peer["status"] == "skipped" and "not installed" in peer["note"]
+
+
+def test_refusing_unknown_and_diverging_solvers_are_rows(tiny_scene, monkeypatch):
+    def blow_up(state, settings, active, gravity, substeps):
+        state.pos[:] = np.nan
+
+    monkeypatch.setitem(correction.SOLVERS, ("test", "nan"), correction.Solver(spring_hinge.DynamicsState, blow_up, False))
+    scene = tiny_scene.with_correction(dt=0.5, stability="refuse")
+    rows = bench.bench(scene, iterations=(0, 2), until=None, repeats=1, peers=False,
+                       solvers=["spring-hinge/explicit", "no-such/solver", ("test", "nan")])
+    status = {(r["model"], r["solver"], r["iterations"]): r["status"] for r in rows}
+    assert status[("spring-hinge", "explicit", 2)] == "refused"
+    assert status[("no-such", "solver", 0)] == "refused"
+    assert status[("test", "nan", 2)] == "diverged"
+    assert "refused" in bench.format_table(rows)
+
+
+def test_carry_column(tiny_scene):
+    rows = bench.bench(tiny_scene, iterations=(2,), until=None, repeats=1, solvers=["spring-hinge/projection"],
+                       carry=(False, True), peers=False)
+    assert [r["carry"] for r in rows] == [False, True]
+    assert "carry" in bench.format_table(rows).splitlines()[0]
+
+
+def test_outputs_are_written(rows, tmp_path):
+    paths = bench.write_outputs(rows, tmp_path / "out", "tiny")
+    assert [p.name for p in paths] == ["tiny.csv", "tiny.json", "tiny.png"]
+    assert json.loads(paths[1].read_text()) == json.loads(bench.rows_to_json(rows))
+    with open(paths[0]) as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == len(rows) and set(bench.FIELDS) == set(table[0])
+    assert paths[2].stat().st_size > 10_000
+    text = bench.format_table(rows)
+    assert "spring-hinge/projection" in text and "until < 0.01" in text
