@@ -7,8 +7,11 @@ and exits 2 without a traceback and without writing anything.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import sys
+import threading
 from dataclasses import replace
 from pathlib import Path
 
@@ -33,7 +36,13 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.command(args) or 0
+        with _noting_interrupts() as interrupted:
+            try:
+                return args.command(args) or 0
+            except BaseException:
+                if interrupted:  # Ctrl-C can surface as another error (ctypes, a broken pipe to ffmpeg)
+                    raise KeyboardInterrupt from None
+                raise
     except SceneError as e:
         print(str(e), file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -46,9 +55,38 @@ def main(argv=None) -> int:
     except CliError as e:
         print(str(e), file=sys.stderr)
         return e.code
+    except OSError as e:  # out of disk, no permission, ...: files are written whole or not at all
+        where = f" in {Path(e.filename).parent}" if e.filename else ""
+        print(f"{args.file}: cannot write the output{where}: {e.strerror or e}; "
+              "no partial file was left and unfinished outputs keep their earlier versions", file=sys.stderr)
+        return EXIT_ENVIRONMENT
     except KeyboardInterrupt:
-        print("interrupted: nothing was written", file=sys.stderr)
+        print("interrupted: no partial file was left and unfinished outputs keep their earlier versions", file=sys.stderr)
         return 130
+
+
+@contextlib.contextmanager
+def _noting_interrupts():
+    """Record SIGINTs while a command runs (and raise KeyboardInterrupt as usual).
+
+    A KeyboardInterrupt raised inside a ctypes call into OpenGL comes out as ctypes.ArgumentError,
+    and Ctrl-C also stops ffmpeg, whose broken pipe may come out first as an OSError: with the
+    record, any error after a SIGINT is reported as the interrupt it is, without a traceback.
+    """
+    seen: list[int] = []
+    if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield seen  # someone else handles SIGINT here: leave it to them
+        return
+
+    def note(signum, frame):
+        seen.append(signum)
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, note)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 # ------------------------------------------------------------------ parser

@@ -5,7 +5,12 @@ is the paper's method (sec. 4.1): each frame starts from the corrected previous 
 the next key. Here that start is the raw frame plus the previous frame's correction, shrunk by
 the share of the way to the next key that this frame covers; for linear interpolation that is
 exactly "interpolate from the corrected previous frame toward the next key", and it reaches the
-key itself at the key's frame for every method.
+key itself at the key's frame for every method. For a rigid model the correction carried is each
+face's rigid motion (raw -> corrected); for a model whose faces deform (spring-mesh) it is each
+corner's offset (corrected corners - raw corners).
+
+Every solver's state has `.corners()` (N, C, 3); rigid ones also `.poses()`, and the result then
+holds poses too (`CorrectionResult.poses` is None for spring-mesh: its corners are the output).
 """
 from __future__ import annotations
 
@@ -15,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import projection, spring_hinge
+from . import kinematic, metrics, projection, spring_hinge, spring_mesh
 from .gaps import gap_stats
 from .interpolate import slerp
 from .poses import Poses, quat_conjugate, quat_multiply
@@ -24,26 +29,47 @@ from .scene import CorrectionSettings, Scene
 
 @dataclass(frozen=True)
 class Solver:
-    """How one model/solver pair makes its state, steps it and reads poses back."""
+    """How one model/solver pair makes its state, steps it and reads corners (and poses) back."""
 
-    make_state: Callable
-    step: Callable  # (state, settings, active, gravity) -> None
-    dynamic: bool  # an explicit time step whose stability must be checked
+    make_state: Callable  # (pattern, poses) -> state with .corners() (and .poses() if rigid); deforming
+    # models also take (pattern, None, corners=...) for a carried start
+    step: Callable  # (state, settings, active, gravity, substeps) -> None
+    dynamic: bool  # integrates forces over a time step (can take gravity)
+    rigid: bool = True  # faces stay rigid: the state has poses
+    stability: Callable | None = None  # (pattern, k, D, dt) -> StabilityCheck, for a conditionally stable step
+    needs_fold_sides: bool = False  # make_state also takes the root face and each crease's side per frame
 
 
-def _explicit(state, s: CorrectionSettings, active, gravity, substeps: int):
-    h = s.dt / substeps
-    for _ in range(substeps):
-        spring_hinge.explicit_step(state, s.stiffness, s.damping, h, s.rotation_share, gravity, active)
+def _substepped(step, takes_share: bool):
+    def run(state, s: CorrectionSettings, active, gravity, substeps: int):
+        h = s.dt / substeps
+        share = (s.rotation_share,) if takes_share else ()
+        for _ in range(substeps):
+            step(state, s.stiffness, s.damping, h, *share, gravity, active)
+    return run
 
 
 def _projection(state, s: CorrectionSettings, active, gravity, substeps: int):
-    projection.projection_step(state, s.relaxation, active)
+    projection.projection_step(state, s.relaxation, active, s.momentum)
+
+
+def _kinematic(state, s: CorrectionSettings, active, gravity, substeps: int):
+    kinematic.kinematic_step(state, active)
 
 
 SOLVERS: dict[tuple[str, str], Solver] = {
-    ("spring-hinge", "explicit"): Solver(spring_hinge.DynamicsState, _explicit, dynamic=True),
+    ("spring-hinge", "explicit"): Solver(spring_hinge.DynamicsState, _substepped(spring_hinge.explicit_step, True),
+                                         dynamic=True, stability=spring_hinge.check_stability),
+    ("spring-hinge", "semi-implicit"): Solver(spring_hinge.DynamicsState,
+                                              _substepped(spring_hinge.semi_implicit_step, True), dynamic=True),
     ("spring-hinge", "projection"): Solver(projection.ProjectionState, _projection, dynamic=False),
+    ("spring-hinge", "kinematic"): Solver(lambda pattern, poses, corners=None, root=0, hint=None:
+                                          kinematic.KinematicState(pattern, poses, root, hint),
+                                          _kinematic, dynamic=False, needs_fold_sides=True),
+    ("spring-mesh", "explicit"): Solver(spring_mesh.MeshState, _substepped(spring_mesh.explicit_step, False),
+                                        dynamic=True, rigid=False, stability=spring_mesh.check_stability),
+    ("spring-mesh", "semi-implicit"): Solver(spring_mesh.MeshState, _substepped(spring_mesh.semi_implicit_step, False),
+                                             dynamic=True, rigid=False),
 }
 
 
@@ -78,13 +104,19 @@ def correct(scene: Scene, raw: Poses, settings: CorrectionSettings | None = None
     gravity = _gravity(scene, solver)
     substeps, stability = _stability(scene, s, solver)
     start = time.perf_counter()
-    if s.carry:
-        poses, iterations = _correct_carried(scene, raw, s, solver, gravity, substeps)
+    sides = fold_sides(scene, raw) if solver.needs_fold_sides else None
+    if not s.carry:
+        state, iterations = _iterate(scene, raw, None, s, solver, gravity, substeps, _context(scene, sides))
+        corners, poses = state.corners(), state.poses() if solver.rigid else None
+    elif solver.rigid:
+        poses, iterations = _correct_carried(scene, raw, s, solver, gravity, substeps, sides)
+        corners = poses.corners(scene.pattern)
     else:
-        poses, iterations = _iterate(scene, raw, s, solver, gravity, substeps)
+        corners, iterations = _correct_carried_corners(scene, raw, s, solver, gravity, substeps)
+        poses = None
     seconds = time.perf_counter() - start
     effects = tuple(e.kind for e in scene.effects)
-    return CorrectionResult(poses.corners(scene.pattern), poses, iterations, seconds, stability, substeps, effects)
+    return CorrectionResult(corners, poses, iterations, seconds, stability, substeps, effects)
 
 
 def _gravity(scene: Scene, solver: Solver):
@@ -92,7 +124,7 @@ def _gravity(scene: Scene, solver: Solver):
         if effect.kind == "gravity":
             if not solver.dynamic:
                 raise CorrectionError("effects: gravity is a force: it needs a dynamics solver "
-                                      "(correction.solver: explicit), not projection")
+                                      "(correction.solver: explicit or semi-implicit), not projection")
             g = effect.params.get("acceleration", 9.81)
             return np.array([0.0, 0.0, -float(g)]) if np.isscalar(g) else np.asarray(g, dtype=float)
     return None
@@ -101,19 +133,28 @@ def _gravity(scene: Scene, solver: Solver):
 def _stability(scene: Scene, s: CorrectionSettings, solver: Solver) -> tuple[int, str]:
     if not solver.dynamic:
         return 1, f"{s.solver}: no step size, unconditionally stable"
-    check = spring_hinge.check_stability(scene.pattern, s.stiffness, s.damping, s.dt)
+    if solver.stability is None:
+        return 1, f"{s.solver}: dt {s.dt:g}, each face's own springs taken implicitly: stable at any dt"
+    check = solver.stability(scene.pattern, s.stiffness, s.damping, s.dt)
     if not check.stable and s.stability == "refuse":
         raise spring_hinge.StabilityError(
             f"correction.dt: {s.dt:g} exceeds the explicit-Euler stability bound {check.bound:.3g} for this pattern "
-            f"(min(m_min / (6 D), D / k) with smallest face mass {check.smallest_mass:.3g}, D {s.damping:g}, "
-            f"k {s.stiffness:g}); use dt < {check.bound:.3g}, or stability: substep, or solver: projection")
+            f"(4 / (mu (D + sqrt(D^2 + 4 k / mu))) with stiffest face rate mu {check.rate:.3g}, D {s.damping:g}, "
+            f"k {s.stiffness:g}); use dt < {check.bound:.3g}, or stability: substep, or solver: semi-implicit "
+            "or projection")
     return check.substeps, check.describe()
 
 
-def _iterate(scene: Scene, start: Poses, s: CorrectionSettings, solver: Solver, gravity, substeps: int):
-    """Run the solver on all frames of `start` at once; returns poses and iterations per frame."""
-    state = solver.make_state(scene.pattern, start)
-    n = start.n_frames
+def _iterate(scene: Scene, start: Poses | None, corners, s: CorrectionSettings, solver: Solver, gravity,
+             substeps: int, context: dict | None = None):
+    """Run the solver on all frames of `start` (poses, or corners for a deforming model) at once;
+    returns the final state and the iterations run on each frame. `context`: what a solver that
+    needs fold sides takes (its root face and the crease sides of these frames)."""
+    if corners is not None:
+        state = solver.make_state(scene.pattern, None, corners=corners)
+    else:
+        state = solver.make_state(scene.pattern, start, **(context or {}))
+    n = len(state.corners())
     iterations = np.zeros(n, dtype=int)
     if s.until_gap is None:
         for _ in range(s.iterations):
@@ -126,11 +167,11 @@ def _iterate(scene: Scene, start: Poses, s: CorrectionSettings, solver: Solver, 
             iterations[active] += 1
             active &= _gap_max(scene, state) > s.until_gap
     spring_hinge.check_finite(state, f"correction ({s.model}/{s.solver})")
-    return state.poses(), iterations
+    return state, iterations
 
 
 def _gap_max(scene: Scene, state) -> np.ndarray:
-    return gap_stats(scene.pattern, state.poses().corners(scene.pattern))[0]
+    return gap_stats(scene.pattern, state.corners())[0]
 
 
 def carry_weights(scene: Scene) -> np.ndarray:
@@ -143,7 +184,25 @@ def carry_weights(scene: Scene) -> np.ndarray:
     return np.concatenate(weights)
 
 
-def _correct_carried(scene: Scene, raw: Poses, s: CorrectionSettings, solver: Solver, gravity, substeps: int):
+def fold_sides(scene: Scene, raw: Poses) -> np.ndarray:
+    """Each crease's side (+-1) on every raw frame, followed from the first key along the frames."""
+    from .keyframes import resolve_keyframes
+
+    first = resolve_keyframes(scene)[0].angles
+    return np.sign(metrics.continuous_fold_angles(scene.pattern, raw.corners(scene.pattern), first))
+
+
+def _context(scene: Scene, sides, frame: int | None = None) -> dict:
+    if sides is None:
+        return {}
+    roots = [k.root for k in scene.keyframes]
+    root = max(set(roots), key=roots.count)  # the face the keys hold still most often
+    return {"root": root, "hint": sides if frame is None else sides[frame:frame + 1]}
+
+
+def _correct_carried(scene: Scene, raw: Poses, s: CorrectionSettings, solver: Solver, gravity, substeps: int,
+                     sides=None):
+    """Carry each face's rigid correction (raw -> corrected) into the next frame's start."""
     weights = carry_weights(scene)
     rot, pos = raw.rot.copy(), raw.pos.copy()
     iterations = np.zeros(raw.n_frames, dtype=int)
@@ -155,7 +214,8 @@ def _correct_carried(scene: Scene, raw: Poses, s: CorrectionSettings, solver: So
         w = np.array([weights[j]])
         start_rot = quat_multiply(slerp(identity, d_rot, w)[0], raw.rot[j])
         start = Poses(start_rot[None], (raw.pos[j] + w[0] * d_pos)[None])
-        done, its = _iterate(scene, start, s, solver, gravity, substeps)
+        state, its = _iterate(scene, start, None, s, solver, gravity, substeps, _context(scene, sides, j))
+        done = state.poses()
         rot[j], pos[j] = done.rot[0], done.pos[0]
         iterations[j] = its[0]
         d_rot = quat_multiply(rot[j], quat_conjugate(raw.rot[j]))
@@ -163,3 +223,19 @@ def _correct_carried(scene: Scene, raw: Poses, s: CorrectionSettings, solver: So
         d_pos = pos[j] - raw.pos[j]
     return Poses(rot, pos), iterations
 
+
+def _correct_carried_corners(scene: Scene, raw: Poses, s: CorrectionSettings, solver: Solver, gravity,
+                             substeps: int):
+    """Carry each corner's offset (corrected - raw) into the next frame's start: for deforming models."""
+    weights = carry_weights(scene)
+    raw_corners = raw.corners(scene.pattern)
+    out = raw_corners.copy()
+    iterations = np.zeros(raw.n_frames, dtype=int)
+    offset = np.zeros_like(raw_corners[0])
+    for j in range(raw.n_frames):  # sequential: frame j starts from frame j - 1
+        start = raw_corners[j] + weights[j] * offset
+        state, its = _iterate(scene, None, start[None], s, solver, gravity, substeps)
+        out[j] = state.corners()[0]
+        iterations[j] = its[0]
+        offset = out[j] - raw_corners[j]
+    return out, iterations

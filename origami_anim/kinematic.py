@@ -20,10 +20,14 @@ import numpy as np
 
 from . import kinematics
 from .pattern import CreasePattern
-from .poses import Poses
+from .poses import Poses, cross
 
 MAX_FACES = 400
 INITIAL_DAMPING = 1e-6
+FREE_ANGLE_DAMPING = 1e-12
+"""Damping, in units of sheet_size^2, that every angle keeps however small the relative one gets.
+A crease no loop constrains (a free flap) has a zero column in J: without it, its step is
+rounding noise over rounding noise, O(1) radians, and the flap swings (found by test_stress.py)."""
 """Levenberg-Marquardt damping to start from, relative to the largest diagonal entry of J^T J."""
 
 
@@ -34,7 +38,9 @@ class KinematicError(ValueError):
 class KinematicState:
     """Fold angles of the tree creases and the root pose, for N frames."""
 
-    def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, start_angles=None):
+    def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, hint=None):
+        """`hint` (K,) or (N, K): the side (+-1) of each crease, so a flat fold (+-180) starts on
+        the side it was folded to; by default the assignments' sides."""
         if pattern.n_faces > MAX_FACES:
             raise KinematicError(f"correction.solver: kinematic handles up to {MAX_FACES} faces, this pattern has "
                                  f"{pattern.n_faces}; use solver: projection")
@@ -43,19 +49,30 @@ class KinematicState:
         self.tree = pattern.spanning_tree(root)
         self.root_rot = poses.rot[:, root].copy()
         self.root_pos = poses.pos[:, root].copy()
-        hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
+        hint = kinematics.assignment_signs(pattern) if hint is None else np.sign(hint)
         angles = kinematics.fold_angles(pattern, poses, hint)
         self.angles = np.unwrap(angles, axis=0) if len(angles) > 1 else angles
         self.limit = np.pi
         self.damping = np.full(len(self.angles), INITIAL_DAMPING)
-        self._downstream = _downstream(pattern, self.tree)  # (F, T)
-        self._weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[pattern.copy_pairs[:, 0]]])
+        self._downstream, self._weights = _tables(pattern, root)
+        self._corners = None  # of the current angles, kept between steps
 
     def poses(self) -> Poses:
         return kinematics.forward(self.pattern, self.angles, self.root, self.root_rot, self.root_pos)
 
     def corners(self) -> np.ndarray:
-        return self.poses().corners(self.pattern)
+        if self._corners is None:
+            self._corners = self.poses().corners(self.pattern)
+        return self._corners
+
+
+def _tables(pattern: CreasePattern, root: int):
+    """Per pattern and root, once: the downstream matrix and each copy pair's weight 1/sqrt(n)."""
+    cache = pattern.__dict__.setdefault("_kinematic_tables", {})
+    if root not in cache:
+        weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[pattern.copy_pairs[:, 0]]])
+        cache[root] = (_downstream(pattern, pattern.spanning_tree(root)), weights)
+    return cache[root]
 
 
 def _downstream(pattern: CreasePattern, tree) -> np.ndarray:
@@ -89,28 +106,30 @@ def kinematic_step(state: KinematicState, active=None) -> None:
     jtr = np.einsum("npt,np->nt", jac, residual)
     creases = tree.crease[tree.order[1:]]
     current = state.angles[:, creases]
-    step = _damped_step(jtj, jtr, state.damping, np.zeros_like(current, dtype=bool))
+    floor = FREE_ANGLE_DAMPING * state.pattern.sheet_size ** 2
+    step = _damped_step(jtj, jtr, state.damping, np.zeros_like(current, dtype=bool), floor)
     held = (np.abs(current) >= state.limit - 1e-12) & (np.sign(step) == np.sign(current))
     if held.any():
-        step = _damped_step(jtj, jtr, state.damping, held)
+        step = _damped_step(jtj, jtr, state.damping, held, floor)
     trial = state.angles.copy()
     trial[:, creases] = np.clip(current + step, -state.limit, state.limit)
     before = np.einsum("np,np->n", residual, residual)
-    old = state.angles
-    state.angles = trial
-    keep = _residual_norm(state) <= before
+    trial_corners = kinematics.forward(state.pattern, trial, state.root, state.root_rot, state.root_pos).corners(state.pattern)
+    after = _residuals(state, trial_corners)
+    keep = np.einsum("np,np->n", after, after) <= before
     if active is not None:
         keep &= active
-    state.angles = np.where(keep[:, None], trial, old)
+    state.angles = np.where(keep[:, None], trial, state.angles)
+    state._corners = np.where(keep[:, None, None], trial_corners, corners)
     state.damping = np.where(keep, state.damping / 3.0, state.damping * 10.0)
 
 
-def _damped_step(jtj, jtr, damping, held) -> np.ndarray:
+def _damped_step(jtj, jtr, damping, held, floor=0.0) -> np.ndarray:
     """Solve (J^T J + lambda I) step = -J^T r with the held angles' rows and columns taken out."""
     eye = np.eye(jtj.shape[1])
     free = ~held
     scale = np.maximum(np.diagonal(jtj, axis1=1, axis2=2).max(axis=1), 1e-300)
-    a = jtj * (free[:, :, None] & free[:, None, :]) + eye * (damping * scale)[:, None, None] + held[:, :, None] * eye
+    a = jtj * (free[:, :, None] & free[:, None, :]) + eye * (damping * scale + floor)[:, None, None] + held[:, :, None] * eye
     b = np.where(free, jtr, 0.0)
     return -np.linalg.solve(a, b[..., None])[..., 0]
 
@@ -119,11 +138,6 @@ def _residuals(state: KinematicState, corners: np.ndarray) -> np.ndarray:
     i, j = state.pattern.copy_pairs.T
     d = (corners[:, i] - corners[:, j]) * state._weights[None, :, None]
     return d.reshape(len(corners), -1)
-
-
-def _residual_norm(state: KinematicState) -> np.ndarray:
-    r = _residuals(state, state.corners())
-    return np.einsum("np,np->n", r, r)
 
 
 def _jacobian(state: KinematicState, corners: np.ndarray) -> np.ndarray:
@@ -142,7 +156,7 @@ def _jacobian(state: KinematicState, corners: np.ndarray) -> np.ndarray:
     fi, fj = pattern.face_of_corner[i], pattern.face_of_corner[j]
     di, dj = state._downstream[fi], state._downstream[fj]  # (P, T)
     # d r_c / d theta_t = D[f_c, t] * axis_t x (r_c - start_t)
-    ri = np.cross(axis[:, None], corners[:, i][:, :, None] - start[:, None])  # (N, P, T, 3)
-    rj = np.cross(axis[:, None], corners[:, j][:, :, None] - start[:, None])
+    ri = cross(axis[:, None], corners[:, i][:, :, None] - start[:, None])  # (N, P, T, 3)
+    rj = cross(axis[:, None], corners[:, j][:, :, None] - start[:, None])
     jac = (ri * di[None, :, :, None] - rj * dj[None, :, :, None]) * state._weights[None, :, None, None]
     return np.moveaxis(jac, 3, 2).reshape(len(corners), -1, len(children))

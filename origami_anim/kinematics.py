@@ -69,7 +69,7 @@ def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
     Measured from the left face's frame: rho = atan2(n_R . (n_L x e), n_R . n_L), with e the
     crease direction carried by the left face. A flat fold (|rho| ~ pi) has no side of its own
     in the geometry; `hint` (K,) or (N, K) of signs, e.g. from the assignment or the previous
-    frame, decides it, so +-180 never comes from rounding.
+    frame, decides it (valley where it gives none), so +-180 never comes from rounding.
     """
     m = poses.matrices()
     left, right = pattern.crease_faces.T
@@ -102,11 +102,11 @@ def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=N
 
 
 def _flat_side(rho: np.ndarray, hint) -> np.ndarray:
-    if hint is None:
-        return rho
-    hint = np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
-    flat = (np.pi - np.abs(rho) < FLAT_TOLERANCE) & (hint != 0)
-    return np.where(flat, hint * np.abs(rho), rho)
+    """A flat fold's side from the hint; with no hint (or a 0) it is read as a valley, so the
+    side never comes from rounding (which would differ between a fold and a moved copy of it)."""
+    side = np.ones_like(rho) if hint is None else np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
+    flat = np.pi - np.abs(rho) < FLAT_TOLERANCE
+    return np.where(flat, np.where(side != 0, side, 1.0) * np.abs(rho), rho)
 
 
 def assignment_signs(pattern: CreasePattern) -> np.ndarray:

@@ -104,17 +104,57 @@ class ProjectionState:
         return r[:, :, 0] + lx[:, None] * r[:, :, 1] + ly[:, None] * r[:, :, 2]
 
 
-def projection_step(state: ProjectionState, relaxation: float = 1.0, active=None) -> None:
-    """One iteration, in place, on all frames (or the `active` ones) at once."""
-    a = state.arrays
+def projection_step(state: ProjectionState, relaxation: float = 1.0, active=None, momentum: float = 0.0) -> None:
+    """One iteration, in place, on all frames (or the `active` ones) at once.
+
+    With `momentum` b > 0 the fit starts from the extrapolated pose x + b (x - x_previous)
+    (heavy-ball acceleration of the alternating projection); a frame whose energy that step
+    would raise takes the plain step instead and drops its momentum, so E still never rises.
+    """
     run = np.ones(state.n_frames, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
-    rows = np.empty_like(state.rows)
-    _step_kernel(state.rows, rows, run, state.pattern.n_vertices, a.eps, *a.kernel_args)
-    if relaxation != 1.0:
-        mat, pos = _relax(state.mat, state.pos, _matrices(rows), rows[:, :, 0], relaxation)
-        state.set_poses(mat, pos, run)
+    if momentum:
+        _accelerated_step(state, run, momentum)
     else:
-        state.rows = rows
+        rows = _plain_step(state, state.rows, run)
+        if relaxation != 1.0:
+            mat, pos = _relax(state.mat, state.pos, _matrices(rows), rows[:, :, 0], relaxation)
+            state.set_poses(mat, pos, run)
+        else:
+            state.rows = rows
+
+
+def _plain_step(state: ProjectionState, rows: np.ndarray, run: np.ndarray) -> np.ndarray:
+    a = state.arrays
+    out = np.empty_like(rows)
+    _step_kernel(np.ascontiguousarray(rows), out, run, state.pattern.n_vertices, a.eps, *a.kernel_args)
+    return out
+
+
+def _accelerated_step(state: ProjectionState, run: np.ndarray, momentum: float) -> None:
+    current = state.rows
+    previous = getattr(state, "previous_rows", None)
+    if previous is None:
+        previous = current
+    energy = state.energy if getattr(state, "energy", None) is not None else energies(state, current)
+    ahead = _plain_step(state, current + momentum * (current - previous), run)
+    ahead_energy = energies(state, ahead)
+    worse = ahead_energy > energy
+    if worse.any():  # restart those frames: the plain step, which cannot raise E
+        plain = _plain_step(state, current, run & worse)
+        ahead[worse] = plain[worse]
+        ahead_energy[worse] = energies(state, plain[worse])
+    still = (~run)[:, None, None, None]  # frames not iterated keep their pose and their momentum
+    state.previous_rows = np.where(still, previous, np.where(worse[:, None, None, None], ahead, current))
+    state.rows = np.where(still, current, ahead)
+    state.energy = np.where(run, ahead_energy, energy)
+
+
+def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
+    """Gap energy E = sum |r_c - mean_v|^2 of every frame of `rows`, (N,)."""
+    out = np.empty(rows.shape[0])
+    a = state.arrays
+    _energy_kernel(np.ascontiguousarray(rows), out, state.pattern.n_vertices, *a.kernel_args[:4], a.kernel_args[7])
+    return out
 
 
 def best_rigid_fit(state: ProjectionState, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -148,6 +188,26 @@ def _step_kernel(rows, out, active, n_vertices, eps, offsets, vertex, lx, ly, px
             for c in range(offsets[f], offsets[f + 1]):
                 _accumulate(acc, means[vertex[c]], px[c], py[c])
             _fit_face(acc, inv_count[f], rows[n, f], out[n, f], eps, pbx[f], pby[f])
+
+
+@njit(cache=True)
+def _energy_kernel(rows, out, n_vertices, offsets, vertex, lx, ly, inv_copies):
+    means = np.zeros((n_vertices, 3))
+    for n in range(rows.shape[0]):
+        means[:] = 0.0
+        for f in range(rows.shape[1]):
+            for c in range(offsets[f], offsets[f + 1]):
+                v, s = vertex[c], inv_copies[vertex[c]]
+                for k in range(3):
+                    means[v, k] += (rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k]) * s
+        e = 0.0
+        for f in range(rows.shape[1]):
+            for c in range(offsets[f], offsets[f + 1]):
+                v = vertex[c]
+                for k in range(3):
+                    d = rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k] - means[v, k]
+                    e += d * d
+        out[n] = e
 
 
 @njit(cache=True)

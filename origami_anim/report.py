@@ -5,6 +5,7 @@ can be reproduced; everything but the `timing` block is the same for the same in
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -14,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .atomic import atomic_path, write_text
+from .atomic import atomic_path
 from .metrics import Metrics
 from .pipeline import Run
 
@@ -43,7 +44,7 @@ def report_dict(run: Run) -> dict:
         "settings": {"animation": asdict(scene.animation), "correction": asdict(scene.correction),
                      "segments": [{"interpolation": m, "inbetweens": int(n)}
                                   for m, n in zip(scene.segment_interpolation(), scene.segment_inbetweens())]},
-        "effects": list(correction.effects),
+        "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],
         "stability": correction.stability,
         "frames": int(len(correction.corners)),
         "key_frames": run.key_frames.astype(int).tolist(),
@@ -54,6 +55,11 @@ def report_dict(run: Run) -> dict:
         "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],
                    **{k: v for k, v in run.timing_ms.items() if k != "correct_ms_per_frame"}},
     }
+
+
+def effect_dict(effect) -> dict:
+    """An effect that ran, with the parameters it ran with (so the run can be reproduced)."""
+    return {"kind": effect.kind, **{k: np.asarray(v).tolist() for k, v in dict(effect.params).items()}}
 
 
 def summary_table(run: Run) -> str:
@@ -129,11 +135,15 @@ def plot(run: Run, path: Path) -> Path:
 
 
 def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
+    """The CSV, JSON and PNG, all three or none: each is written beside its place first and the
+    three are renamed into place only once all are complete, so a failure or an interrupt on the
+    way (out of disk, Ctrl-C) leaves the earlier report whole, not half old and half new."""
     out_dir = Path(out_dir)
     data = report_dict(run)
-    paths = [
-        write_text(out_dir / f"{stem}.csv", per_frame_csv(run)),
-        write_text(out_dir / f"{stem}.json", json.dumps(data, indent=1) + "\n"),
-        plot(run, out_dir / f"{stem}_report.png"),
-    ]
+    paths = [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
+    with contextlib.ExitStack() as stack:
+        csv_tmp, json_tmp, png_tmp = (stack.enter_context(atomic_path(p)) for p in paths)
+        csv_tmp.write_text(per_frame_csv(run))
+        json_tmp.write_text(json.dumps(data, indent=1) + "\n")
+        plot(run, png_tmp)
     return paths

@@ -39,6 +39,7 @@ class CorrectionSettings:
     dt: float = 0.01
     rotation_share: float = 0.7
     relaxation: float = 1.0  # projection solver's over-relaxation factor
+    momentum: float = 0.7  # projection solver's heavy-ball acceleration (0: plain alternating projection)
     carry: bool = True
     stability: str = "substep"  # explicit solvers: split an unstable dt into sub-steps, or refuse
 

@@ -21,6 +21,7 @@ correction:                        # optional, defaults shown
   dt: 0.01                         # > 0 (`1e-3` is a number, as in YAML 1.2)
   rotation_share: 0.7              # 0 < s <= 1
   relaxation: 1.0                  # 0 < w < 2 (projection solver)
+  momentum: 0.7                    # 0 <= b < 1 (projection solver's heavy-ball acceleration)
   carry: true
   stability: substep               # substep | refuse
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
@@ -176,6 +177,8 @@ class CorrectionModel(_Model):
         CorrectionSettings.rotation_share, description="a number with 0 < s <= 1")
     relaxation: Annotated[Float, Field(gt=0, lt=2)] = Field(
         CorrectionSettings.relaxation, description="a number with 0 < w < 2")
+    momentum: Annotated[Float, Field(ge=0, lt=1)] = Field(
+        CorrectionSettings.momentum, description="a number with 0 <= b < 1")
     carry: bool = Field(CorrectionSettings.carry, description="true or false")
     stability: Annotated[Literal[STABILITY_POLICIES], BeforeValidator(_lower)] = Field(CorrectionSettings.stability,
                                                    description=" | ".join(STABILITY_POLICIES))
@@ -235,7 +238,7 @@ class SceneModel(_Model):
     pattern: PatternSpec = Field(description="{vertices, faces, assignments} or {fold: file.fold}")
     animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation}")
     correction: CorrectionModel = Field(CorrectionModel(), description=(
-        "{model, solver, iterations, stiffness, damping, dt, rotation_share, relaxation, carry, stability}"))
+        "{model, solver, iterations, stiffness, damping, dt, rotation_share, relaxation, momentum, carry, stability}"))
     effects: list[EffectEntry] = Field(default_factory=list, description="a list like [{gravity: {}}]")
     keyframes: list[KeyframeModel] = Field(min_length=2, description="a list of at least 2 keyframes")
 

@@ -14,8 +14,22 @@ How we read the paper's equations, where the text is ambiguous or wrong as writt
   Q(s * omega * dt) about its centre of mass and its centre moves by (1 - s) of its Euler step.
   `s Q` itself would scale the face by s and turn T about the world origin; faces stay rigid here,
   as unit quaternions renormalised each step.
-- Stability: linear analysis of one face gives dt < min(m_min / (6 D), D / k). `check_stability`
-  states the bound; the caller sub-steps or refuses as the scene asks.
+- Stability: the linearised step is, mode by mode, m x'' + mu (D x' + k x) = 0 with mu an
+  eigenvalue of M^-1 J^T (I - A) J (J: face velocities -> corner velocities, I - A: a corner's
+  departure from its vertex's mean, 0 <= I - A <= I). Symplectic Euler is stable for
+  mu k dt^2 + 2 mu D dt < 4, so dt < 4 / (mu (D + sqrt(D^2 + 4 k / mu))) with mu bounded by its
+  largest per-face value, `stiffest_rate` (J^T J is block-diagonal by face). The paper notes'
+  one-face estimate min(m_min / (6 D), D / k) is not a bound: faces with many corners and stiff
+  springs blow up within it (a 4 x 4 grid at k = 100, the Petal fold at k = 100, an octagon at k = 1).
+  `check_stability` states the bound; the caller sub-steps or refuses as the scene asks.
+  Measured (tests/test_solvers.py, benchmarks/solvers.py): the bound is safe and 1.04x below the
+  true limit on the Petal fold at k = D = 1 (0.00712 against 0.00744), 1.7x-2.9x below it on two
+  faces (x = 0.5: 0.0801 against 0.1506).
+- `semi_implicit_step` (solver: semi-implicit) takes each face's own spring and damping terms
+  implicitly (a 6 x 6 solve per face): no step-size limit. What it wins: the paper's dt = 0.01
+  without sub-steps on the Petal fold (explicit needs 2), and large steps: 10 iterations at
+  dt = 1 leave a worst gap of 0.0065 of the 0.236 raw one, where the explicit step needs 156
+  sub-steps per iteration for the same (60x the time). Per step it costs about 2x an explicit one.
 """
 from __future__ import annotations
 
@@ -43,6 +57,7 @@ class StabilityCheck:
     dt: float
     substeps: int  # 1 when dt is within the bound
     smallest_mass: float
+    rate: float = math.nan  # mu: the largest per-face eigenvalue of M^-1 J^T J (see `stiffest_rate`)
 
     @property
     def stable(self) -> bool:
@@ -52,7 +67,7 @@ class StabilityCheck:
         if self.stable:
             return f"dt {self.dt:g} within the explicit-Euler bound {self.bound:.3g}"
         return (f"dt {self.dt:g} exceeds the explicit-Euler bound {self.bound:.3g} "
-                f"(min(m_min / (6 D), D / k), smallest face mass {self.smallest_mass:.3g}): "
+                f"(4 / (mu (D + sqrt(D^2 + 4 k / mu))), stiffest face rate mu {self.rate:.3g}): "
                 f"split into {self.substeps} sub-steps of {self.dt / self.substeps:.3g}")
 
 
@@ -60,17 +75,44 @@ STABILITY_MARGIN = 0.9
 """Sub-steps are sized to this share of the bound: at the bound itself the error does not decay."""
 
 
+def stiffest_rate(pattern: CreasePattern) -> float:
+    """mu: the largest eigenvalue over faces of M_f^-1 B_f, B_f = sum over the face's corners of
+    J_c^T J_c, J_c = [I, -[a_c]x] (a_c the corner's arm, body frame: mu does not turn with the face).
+
+    It bounds the spring and damping operators' rates over all faces together (module notes);
+    computed once per pattern, as one batch of 6 x 6 symmetric eigenproblems."""
+    cache = pattern.__dict__
+    if "_stiffest_rate" not in cache:
+        arm = pattern.corner_local[None]  # (1, C, 3)
+        c = pattern.n_corners
+        polar = np.einsum("nci,nci->nc", arm, arm)[..., None, None] * np.eye(3) - np.einsum("nci,ncj->ncij", arm, arm)
+        count = face_sums(pattern, np.ones((1, c, 1)))[0, :, 0]
+        moment = face_sums(pattern, arm)[0]
+        polar = face_sums(pattern, polar.reshape(1, c, 9))[0].reshape(-1, 3, 3)
+        w, v = np.linalg.eigh(pattern.inertia_body)
+        inertia_inv_sqrt = (v / np.sqrt(w)[:, None, :]) @ np.swapaxes(v, -1, -2)
+        mass_inv_sqrt = 1.0 / np.sqrt(pattern.masses)[:, None, None]
+        block = np.zeros((pattern.n_faces, 6, 6))  # M^-1/2 B M^-1/2
+        block[:, :3, :3] = (count / pattern.masses)[:, None, None] * np.eye(3)
+        # lower-left block: M_rot^-1/2 [moment]x M_trans^-1/2; row j of it is y_j x moment / sqrt(m)
+        block[:, 3:, :3] = mass_inv_sqrt * np.cross(inertia_inv_sqrt, moment[:, None, :])
+        block[:, :3, 3:] = np.swapaxes(block[:, 3:, :3], -1, -2)
+        block[:, 3:, 3:] = inertia_inv_sqrt @ polar @ inertia_inv_sqrt
+        cache["_stiffest_rate"] = float(np.linalg.eigvalsh(block)[:, -1].max())
+    return cache["_stiffest_rate"]
+
+
 def stability_bound(pattern: CreasePattern, stiffness: float, damping: float) -> float:
-    m_min = float(pattern.masses.min())
-    if damping <= 0:
-        return 2.0 * math.sqrt(m_min / (6.0 * stiffness))  # undamped oscillator limit
-    return min(m_min / (6.0 * damping), damping / stiffness)
+    """Largest stable explicit step: mu k dt^2 + 2 mu D dt < 4 (module notes), in a form without
+    cancellation; 2 / (mu D) without springs, 2 / sqrt(mu k) without damping."""
+    mu, d = stiffest_rate(pattern), max(damping, 0.0)
+    return 4.0 / (mu * (d + math.sqrt(d * d + 4.0 * stiffness / mu)))
 
 
 def check_stability(pattern: CreasePattern, stiffness: float, damping: float, dt: float) -> StabilityCheck:
     bound = stability_bound(pattern, stiffness, damping)
     substeps = 1 if dt < bound else math.ceil(dt / (STABILITY_MARGIN * bound))
-    return StabilityCheck(bound, dt, substeps, float(pattern.masses.min()))
+    return StabilityCheck(bound, dt, substeps, float(pattern.masses.min()), stiffest_rate(pattern))
 
 
 class DynamicsState:
@@ -86,6 +128,9 @@ class DynamicsState:
 
     def poses(self) -> Poses:
         return Poses(self.rot, self.pos)
+
+    def corners(self) -> np.ndarray:
+        return self.poses().corners(self.pattern)
 
 
 def explicit_step(state: DynamicsState, stiffness: float, damping: float, dt: float, rotation_share: float,
@@ -104,8 +149,81 @@ def explicit_step(state: DynamicsState, stiffness: float, damping: float, dt: fl
     _store(state, active, rot=rot, pos=pos, vel=vel, omega=omega)
 
 
+def semi_implicit_step(state: DynamicsState, stiffness: float, damping: float, dt: float, rotation_share: float,
+                       gravity=None, active=None) -> None:
+    """One step with each face's own spring and damping terms implicit, in place, on all frames.
+
+    `explicit_step` is already symplectic Euler (positions move with the new velocities); what
+    limits its dt is that a light face's own damping and spring terms are taken explicitly. Here
+    they are linearised and solved for, one 6 x 6 system per face (a block-diagonal
+    Baraff-Witkin step): with u = (v, omega), S the rotation-share blend and B = sum over the
+    face's corners of w_c J_c^T J_c (J_c maps u to the corner's velocity, w_c = 1 - 1/copies is
+    the corner's own weight in its vertex's mean),
+        (M + dt D B + dt^2 k B S) du = dt (F - dt k B S u),   u += du.
+    The coupling to other faces' copies stays explicit. Each block's own weight is at least the
+    sum of its couplings' (2 B - J^T (I - A) J >= 0), so this Jacobi split does not need a small
+    dt; measured, the linearised step's spectral radius stays below 1 up to dt = 100 (two faces)
+    and dt = 10 (Petal fold), and tests/test_stress.py runs it at k up to 1e6. At rest it has the
+    same fixed point as `explicit_step`.
+    """
+    pattern = state.pattern
+    force, torque, mat, arm = _wrench(state, stiffness, damping)
+    masses = pattern.masses[None, :, None]
+    if gravity is not None:
+        force = force + masses * np.asarray(gravity)
+    share = np.repeat([1.0 - rotation_share, rotation_share], 3)
+    block = own_spring_block(pattern, arm)
+    mass = _mass_matrix(pattern, mat)
+    u = np.concatenate([state.vel, state.omega], axis=-1)
+    lhs = mass + block * (dt * damping + dt * dt * stiffness * share)
+    rhs = dt * (np.concatenate([force, torque], axis=-1) - dt * stiffness * np.einsum("nfij,nfj->nfi", block, share * u))
+    u = u + np.linalg.solve(lhs, rhs[..., None])[..., 0]
+    vel, omega = u[..., :3], u[..., 3:]
+    pos = state.pos + (1.0 - rotation_share) * vel * dt
+    rot = quat_normalize(quat_multiply(quat_from_rotvec(rotation_share * omega * dt), state.rot))
+    _store(state, active, rot=rot, pos=pos, vel=vel, omega=omega)
+
+
+def own_spring_block(pattern: CreasePattern, arm: np.ndarray) -> np.ndarray:
+    """B = sum over each face's corners of w J^T J, J = [I, -[arm]x], (N, F, 6, 6)."""
+    w = 1.0 - 1.0 / pattern.copy_count[pattern.vertex_of_corner]
+    n = arm.shape[0]
+    wa = w[None, :, None] * arm
+    outer = np.einsum("nci,ncj->ncij", wa, arm)
+    polar = np.einsum("nci,nci->nc", wa, arm)[..., None, None] * np.eye(3) - outer
+    total = face_sums(pattern, np.broadcast_to(w[None, :, None], (n, len(w), 1)))[..., 0]  # (N, F)
+    moment = face_sums(pattern, wa)  # (N, F, 3)
+    polar = face_sums(pattern, polar.reshape(n, -1, 9)).reshape(n, -1, 3, 3)
+    block = np.zeros(moment.shape[:2] + (6, 6))
+    block[..., :3, :3] = total[..., None, None] * np.eye(3)
+    block[..., :3, 3:] = -_skew(moment)
+    block[..., 3:, :3] = _skew(moment)
+    block[..., 3:, 3:] = polar
+    return block
+
+
+def _mass_matrix(pattern: CreasePattern, mat: np.ndarray) -> np.ndarray:
+    """Per face diag(m I, R I_body R^T), (N, F, 6, 6)."""
+    out = np.zeros(mat.shape[:2] + (6, 6))
+    out[..., :3, :3] = pattern.masses[None, :, None, None] * np.eye(3)
+    out[..., 3:, 3:] = mat @ pattern.inertia_body @ np.swapaxes(mat, -1, -2)
+    return out
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]x, the matrix of v x (.), (..., 3, 3)."""
+    x, y, z = np.moveaxis(v, -1, 0)
+    zero = np.zeros_like(x)
+    return np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2)
+
+
 def spring_wrench(state: DynamicsState, stiffness: float, damping: float):
     """Spring force and torque on every face, (N, F, 3) each, and the rotation matrices used."""
+    force, torque, mat, _ = _wrench(state, stiffness, damping)
+    return force, torque, mat
+
+
+def _wrench(state: DynamicsState, stiffness: float, damping: float):
     pattern = state.pattern
     f = pattern.face_of_corner
     mat = quat_to_matrix(state.rot)
@@ -116,7 +234,7 @@ def spring_wrench(state: DynamicsState, stiffness: float, damping: float):
     spring = stiffness * (vertex_means(pattern, r)[:, voc] - r) + damping * (vertex_means(pattern, v)[:, voc] - v)
     force = face_sums(pattern, spring)
     torque = face_sums(pattern, np.cross(arm, spring))
-    return force, torque, mat
+    return force, torque, mat, arm
 
 
 def _store(state, active, **arrays) -> None:

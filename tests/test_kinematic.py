@@ -19,7 +19,7 @@ def petal_raw(petal_scene, method):
 
 def test_closes_the_petal_fold_to_rounding_without_fold_through(petal_scene):
     scene, keys, raw = petal_raw(petal_scene, "fold-angles")
-    state = KinematicState(scene.pattern, raw, root=3, start_angles=keys[0].angles)
+    state = KinematicState(scene.pattern, raw, root=3, hint=keys[0].angles)
     for _ in range(10):
         kinematic_step(state)
     corners = state.corners()
@@ -32,7 +32,7 @@ def test_closes_the_petal_fold_to_rounding_without_fold_through(petal_scene):
 
 def test_energy_never_rises(petal_scene):
     scene, keys, raw = petal_raw(petal_scene, "slerp")
-    state = KinematicState(scene.pattern, raw[::6], root=3, start_angles=keys[0].angles)
+    state = KinematicState(scene.pattern, raw[::6], root=3, hint=keys[0].angles)
     gaps = [gap_stats(scene.pattern, state.corners())[1]]
     for _ in range(8):
         kinematic_step(state)
@@ -43,7 +43,7 @@ def test_energy_never_rises(petal_scene):
 def test_keeps_the_root_face_where_the_frame_has_it(petal_scene):
     scene, keys, raw = petal_raw(petal_scene, "slerp")
     start = perturbed(raw[50:53], 0.02, 0.05)
-    state = KinematicState(scene.pattern, start, root=3, start_angles=keys[0].angles)
+    state = KinematicState(scene.pattern, start, root=3, hint=keys[0].angles)
     for _ in range(5):
         kinematic_step(state)
     poses = state.poses()

@@ -1,0 +1,166 @@
+"""Solvers of the spring-hinge model: semi-implicit dynamics, projection relaxation, rigidity, and the
+explicit step's stability limit measured rather than assumed."""
+import numpy as np
+import pytest
+
+from conftest import perturbed
+from origami_anim import correct, interpolate, resolve_keyframes
+from origami_anim import generators as gen
+from origami_anim.gaps import gap_energy, gap_stats
+from origami_anim.kinematics import forward
+from origami_anim.pattern import CreasePattern
+from origami_anim.poses import orthonormality_error, quat_to_matrix
+from origami_anim.projection import ProjectionState, projection_step
+from origami_anim.spring_hinge import DynamicsState, explicit_step, semi_implicit_step, stability_bound
+
+PAPER = dict(stiffness=1.0, damping=1.0, rotation_share=0.7)
+
+
+def two_faces(x=0.5):
+    return CreasePattern([[0, 0], [x, 0], [1, 0], [1, 1], [x, 1], [0, 1]], [[0, 1, 4, 5], [1, 2, 3, 4]], {(1, 4): "V"})
+
+
+def hinge_at_90(pattern):
+    return forward(pattern, np.full((1, pattern.n_creases), np.pi / 2))
+
+
+def gap_growth(pattern, start, step, dt, steps, k=1.0, d=1.0, s=0.7):
+    """Worst gap after `steps` steps over the worst gap at the start (inf if it overflowed)."""
+    state = DynamicsState(pattern, start)
+    before = gap_stats(pattern, state.corners())[0].max()
+    with np.errstate(all="ignore"):
+        for _ in range(steps):
+            step(state, k, d, dt, s)
+    after = gap_stats(pattern, state.corners())[0].max()
+    return after / before if np.isfinite(after) else np.inf
+
+
+@pytest.fixture(scope="module")
+def petal_raw(petal_scene):
+    return interpolate(petal_scene, resolve_keyframes(petal_scene))
+
+
+# ------------------------------------------------------------------ semi-implicit
+def test_semi_implicit_follows_explicit_where_both_are_accurate(petal_scene, petal_raw):
+    p = petal_scene.pattern
+    start = perturbed(petal_raw[::30], 0.03, 0.1, seed=5)
+    a, b = DynamicsState(p, start), DynamicsState(p, start)
+    for _ in range(200):
+        explicit_step(a, dt=0.001, **PAPER)
+        semi_implicit_step(b, dt=0.001, **PAPER)
+    e0, ea, eb = (gap_energy(p, x) for x in (start.corners(p), a.corners(), b.corners()))
+    assert (ea < 0.9 * e0).all()
+    assert np.allclose(eb, ea, rtol=0.02)  # both first order: they differ by O(dt) only
+
+
+@pytest.mark.parametrize("dt", [0.1, 1.0, 10.0])
+def test_semi_implicit_is_stable_far_beyond_the_explicit_limit(dt):
+    p = two_faces(0.1)  # a light face: explicit limit 0.048 at k = D = 1 (measured below)
+    start = perturbed(hinge_at_90(p), 0.02, 0.05, seed=1)
+    assert gap_growth(p, start, semi_implicit_step, dt, 300) < 0.5
+    assert gap_growth(p, start, explicit_step, dt, 300) > 10
+
+
+def test_semi_implicit_takes_the_paper_dt_without_substeps_and_large_dt_closes_gaps(petal_scene, petal_raw):
+    s = petal_scene.correction.with_(carry=False, iterations=10)
+    raw_gap = gap_stats(petal_scene.pattern, petal_raw.corners(petal_scene.pattern))[0]
+    explicit = correct(petal_scene, petal_raw, s.with_(solver="explicit"))
+    semi = correct(petal_scene, petal_raw, s.with_(solver="semi-implicit"))
+    assert explicit.substeps == 2 and semi.substeps == 1 and "any dt" in semi.stability
+    gap_e, gap_s = (gap_stats(petal_scene.pattern, r.corners)[0] for r in (explicit, semi))
+    assert np.allclose(gap_s, gap_e, rtol=0.02, atol=1e-12)  # same accuracy, half the steps
+    # The trade-off it wins: dt = 1 is stable, and 10 iterations then close what 10 at dt = 0.01 cannot.
+    large = correct(petal_scene, petal_raw, s.with_(solver="semi-implicit", dt=1.0))
+    gap_l = gap_stats(petal_scene.pattern, large.corners)[0]
+    assert large.substeps == 1
+    assert gap_l.max() < 0.05 * raw_gap.max() and gap_e.max() > 0.9 * raw_gap.max()
+
+
+def test_semi_implicit_keeps_a_closed_fold_still(petal_scene):
+    key = resolve_keyframes(petal_scene)[1].poses
+    state = DynamicsState(petal_scene.pattern, key)
+    for _ in range(50):
+        semi_implicit_step(state, dt=1.0, **PAPER)
+    assert np.abs(state.corners() - key.corners(petal_scene.pattern)).max() < 1e-12
+
+
+# ------------------------------------------------------------------ projection
+def perturbed_grid():
+    grid = gen.square_grid(6, 6)
+    return grid, gen.perturbed(gen.folded_poses(grid, gen.grid_pleat_angles(grid, 1.2)[None]), 0.03, 0.1, seed=4)
+
+
+def projection_energies(pattern, start, relaxation, iterations):
+    state = ProjectionState(pattern, start)
+    energies = [gap_energy(pattern, state.corners())]
+    for _ in range(iterations):
+        projection_step(state, relaxation)
+        energies.append(gap_energy(pattern, state.corners()))
+    return np.array(energies)
+
+
+@pytest.mark.parametrize("case", ["petal", "grid"])
+def test_projection_energy_never_rises(case, petal_scene, petal_raw):
+    if case == "petal":
+        pattern, start = petal_scene.pattern, perturbed(petal_raw[::10], 0.05, 0.2, seed=3)
+    else:
+        pattern, start = perturbed_grid()
+    e = projection_energies(pattern, start, 1.0, 30)
+    assert (np.diff(e, axis=0) <= 1e-12 * e[:-1] + 1e-15).all()
+    assert (e[-1] < 0.01 * e[0]).all()
+
+
+@pytest.mark.parametrize("case", ["petal", "grid"])
+def test_over_relaxation_converges_and_1_5_beats_1_per_iteration(case, petal_scene, petal_raw):
+    if case == "petal":
+        pattern, start = petal_scene.pattern, perturbed(petal_raw[::10], 0.05, 0.2, seed=3)
+    else:
+        pattern, start = perturbed_grid()
+    final = {w: projection_energies(pattern, start, w, 10)[-1].sum() for w in (0.5, 1.0, 1.5, 1.9)}
+    e0 = gap_energy(pattern, start.corners(pattern)).sum()
+    assert all(e < 0.2 * e0 for e in final.values())  # every w in (0, 2) converges
+    assert final[1.5] < 0.6 * final[1.0] < 0.6 * final[0.5]  # 1.5 helps per iteration, 0.5 hurts
+    assert final[1.9] > final[1.5]  # too close to 2 overshoots
+
+
+# ------------------------------------------------------------------ rigidity
+@pytest.mark.parametrize("solver", ["explicit", "semi-implicit", "projection"])
+def test_rotations_stay_orthonormal_after_1000_iterations(solver, petal_scene, petal_raw):
+    scene = petal_scene.with_correction(solver=solver, iterations=1000, carry=False)
+    result = correct(scene, perturbed(petal_raw[::40], 0.05, 0.2, seed=7))
+    assert orthonormality_error(result.poses.rot) < 1e-12
+    assert np.allclose(np.linalg.norm(result.poses.rot, axis=-1), 1.0, atol=1e-14)
+    m = quat_to_matrix(result.poses.rot)
+    assert np.allclose(np.linalg.det(m), 1.0, atol=1e-12)
+
+
+def test_projection_state_matrices_are_orthonormal(petal_scene, petal_raw):
+    state = ProjectionState(petal_scene.pattern, perturbed(petal_raw[::40], 0.05, 0.2, seed=7))
+    for _ in range(1000):
+        projection_step(state)
+    m = state.mat
+    assert np.abs(np.einsum("...ji,...jk->...ik", m, m) - np.eye(3)).max() < 1e-12
+
+
+# ------------------------------------------------------------------ explicit stability, measured
+def test_explicit_threshold_on_two_faces_is_measured_not_the_bound():
+    """Two equal faces, k = D = 1, s = 0.7: the step blows up between dt 0.145 and 0.155 (the
+    linearised step's spectral radius crosses 1 at 0.1506). The bound is safe, with a margin."""
+    p = two_faces(0.5)
+    start = perturbed(hinge_at_90(p), 1e-4, 1e-4, seed=1)
+    assert gap_growth(p, start, explicit_step, 0.145, 600) < 1e-3
+    assert gap_growth(p, start, explicit_step, 0.155, 600) > 10
+    bound = stability_bound(p, 1.0, 1.0)
+    assert gap_growth(p, start, explicit_step, 0.5 * bound, 600) < 1e-3
+    assert gap_growth(p, start, explicit_step, 2.0 * bound, 600) > 10
+    assert 0.145 / 2.5 < bound < 0.145  # sufficient, and within a factor 2.5 of the true limit
+
+
+def test_explicit_threshold_on_the_petal_fold_is_just_above_the_bound(petal_scene):
+    """The petal fold at k = D = 1: measured limit 0.00734, the bound 0.0071: tight there."""
+    p = petal_scene.pattern
+    start = perturbed(resolve_keyframes(petal_scene)[1].poses, 1e-5, 1e-5, seed=2)
+    bound = stability_bound(p, 1.0, 1.0)
+    assert bound < 0.0073
+    assert gap_growth(p, start, explicit_step, 0.95 * bound, 1500) < 0.1
+    assert gap_growth(p, start, explicit_step, 0.0080, 1500) > 10
