@@ -102,7 +102,7 @@ def time_solver(pattern, frames, repeats: int) -> float:
         start = time.process_time()
         state = projection.ProjectionState(pattern, frames)
         for _ in range(ITERATIONS):
-            projection.projection_step(state)
+            projection.projection_step(state, momentum=PROJECTION.momentum)
         state.poses()
         cpu.append(1000.0 * (time.process_time() - start) / frames.n_frames)
     return float(np.median(cpu))
@@ -113,7 +113,7 @@ def residual_share(pattern, frames, relaxation: float) -> float:
     state = projection.ProjectionState(pattern, frames)
     before = gap_stats(pattern, state.corners())[0]
     for _ in range(ITERATIONS):
-        projection.projection_step(state, relaxation)
+        projection.projection_step(state, relaxation)  # over-relaxation is the plain (momentum-free) step
     return float(np.max(gap_stats(pattern, state.corners())[0] / before))
 
 
@@ -122,7 +122,7 @@ def iterations_to_share(pattern, frames, share: float, cap: int = 100) -> int | 
     state = projection.ProjectionState(pattern, frames)
     before = gap_stats(pattern, state.corners())[0]
     for k in range(1, cap + 1):
-        projection.projection_step(state)
+        projection.projection_step(state, momentum=PROJECTION.momentum)
         if np.all(gap_stats(pattern, state.corners())[0] <= share * before):
             return k
     return None
@@ -149,7 +149,7 @@ def scale_runs(repeats: int) -> tuple[list[dict], dict]:
                 print(f"  {family:12s} {case:10s} {row['faces']:6d} faces  {row['ms_per_frame']:8.3f} ms/frame wall  "
                       f"{row['cpu_ms_per_frame']:8.3f} cpu   worst gap {row['gap_before']:.3g} -> {row['gap_after']:.3g} "
                       f"({100 * row['residual_share']:.1f} %; 5 % after {row['iterations_to_5_percent']} iterations; "
-                      f"relaxation {OVER_RELAXATION}: {100 * row[f'residual_share_relaxed_{OVER_RELAXATION}']:.1f} %)",
+                      f"no momentum, relaxation {OVER_RELAXATION}: {100 * row[f'residual_share_relaxed_{OVER_RELAXATION}']:.1f} %)",
                       flush=True)
                 series.append(row)
             exponents[f"{family}, {case}"] = {"all sizes": growth_exponent(series),

@@ -1,5 +1,9 @@
 # The paper's experiment (Furuta, Mitani, Fukui, sec. 4): a Petal fold on a preliminary base.
 # Three keyframes: the preliminary base, the front flap half lifted, the petal folded flat.
+# Interpolated the paper's way (centroids and quaternions linearly) and corrected frame to frame
+# (carry) by the kinematic solver: the spring-hinge model's energy minimised over the fold
+# angles, which closes the gaps to rounding and never lets a crease fold through itself.
+# petal_fold_paper.yaml is the same fold with the paper's own explicit dynamics.
 # Geometry: shared/reference/test-folds.md. Vertices: 0 c1, 1 c2, 2 c3, 3 c4, 4 C, 5 M1, 6 M2, 7 M3, 8 M4, 9 K1, 10 K2, 11 K3, 12 K4
 origami-anim: 1
 name: Petal fold
@@ -10,17 +14,12 @@ pattern:
 animation:
   inbetweens: 60
   fps: 30
-  interpolation: slerp
+  interpolation: linear
 correction:
   model: spring-hinge
-  solver: explicit
+  solver: kinematic
   iterations: 10
-  stiffness: 1.0
-  damping: 1.0
-  dt: 0.01
-  rotation_share: 0.7
   carry: true
-  stability: substep
 effects: []
 keyframes:
   - name: preliminary base

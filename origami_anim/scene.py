@@ -15,7 +15,7 @@ from .pattern import CreasePattern
 
 INTERPOLATIONS = ("linear", "nlerp", "slerp", "fold-angles")
 MODELS = ("spring-hinge", "spring-mesh", "none")
-SOLVERS = ("explicit", "semi-implicit", "projection")
+SOLVERS = ("explicit", "semi-implicit", "projection", "kinematic")
 STABILITY_POLICIES = ("substep", "refuse")
 EFFECTS = ("gravity",)
 
@@ -30,7 +30,7 @@ class AnimationSettings:
 @dataclass(frozen=True)
 class CorrectionSettings:
     model: str = "spring-hinge"
-    solver: str = "explicit"
+    solver: str = "projection"  # `bench` shows it on the gap/time Pareto front; explicit is the paper's
     iterations: int = 10
     until_gap: float | None = None  # `iterations: {until: gap, max: n}`: stop once the worst gap is below
     max_iterations: int = 1000

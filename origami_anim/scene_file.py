@@ -14,7 +14,7 @@ animation:                         # optional, defaults shown
   interpolation: slerp             # linear | nlerp | slerp | fold-angles
 correction:                        # optional, defaults shown
   model: spring-hinge              # spring-hinge | spring-mesh | none
-  solver: explicit                 # explicit | semi-implicit | projection
+  solver: projection               # projection | kinematic | explicit | semi-implicit
   iterations: 10                   # 0..100000 per frame, or {until: <gap > 0>, max: <0..100000>}
   stiffness: 1.0                   # > 0
   damping: 1.0                     # >= 0

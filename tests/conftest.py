@@ -22,6 +22,14 @@ def petal_scene():
     return load_scene(KEYFRAMES / "petal_fold.yaml")
 
 
+@pytest.fixture(scope="session")
+def paper_scene():
+    """The Petal fold with the paper's settings: explicit dynamics, k = D = 1, dt = 0.01."""
+    from origami_anim.scene_file import load_scene
+
+    return load_scene(KEYFRAMES / "petal_fold_paper.yaml")
+
+
 @pytest.fixture
 def valley_pattern():
     return CreasePattern([[0, 0], [0.5, 0], [1, 0], [1, 1], [0.5, 1], [0, 1]], [[0, 1, 4, 5], [1, 2, 3, 4]], {(1, 4): "V"})

@@ -80,8 +80,9 @@ def test_overrides_reach_the_report(tmp_path, capsys):
 
 def test_unstable_step_refused_is_a_settings_error(tmp_path, capsys):
     scene = tmp_path / "refuse.yaml"
-    text = (KEYFRAMES / "petal_fold.yaml").read_text().replace("stability: substep", "stability: refuse")
-    scene.write_text(text.replace("solver: projection", "solver: explicit").replace("solver: kinematic", "solver: explicit"))
+    text = (KEYFRAMES / "petal_fold_paper.yaml").read_text()
+    assert "stability: substep" in text
+    scene.write_text(text.replace("stability: substep", "stability: refuse"))
     out_dir = tmp_path / "out"
     assert main(["report", str(scene), "-o", str(out_dir)]) == 2
     err = capsys.readouterr().err

@@ -15,8 +15,9 @@ def raw_frames(scene):
     return interpolate(scene, resolve_keyframes(scene))
 
 
-def test_shipped_petal_settings_shrink_the_gap_on_every_inbetween(petal_scene):
-    result = run(petal_scene)
+@pytest.mark.parametrize("which", ["petal_scene", "paper_scene"])
+def test_shipped_petal_settings_shrink_the_gap_on_every_inbetween(which, request):
+    result = run(request.getfixturevalue(which))
     raw, corrected = result.raw_metrics.gap_max, result.corrected_metrics.gap_max
     inbetween = np.ones(len(raw), bool)
     inbetween[result.key_frames] = False
@@ -80,14 +81,14 @@ def test_until_gap_stops_each_frame_when_closed(petal_scene):
     assert result.iterations[key_frame_indices(scene)].max() == 0  # keys are closed already
 
 
-def test_refuse_policy_names_the_bound(petal_scene):
-    scene = petal_scene.with_correction(stability="refuse")  # dt 0.01 > bound ~0.0072 on this pattern
+def test_refuse_policy_names_the_bound(paper_scene):
+    scene = paper_scene.with_correction(stability="refuse")  # dt 0.01 > bound ~0.0072 on this pattern
     with pytest.raises(StabilityError, match="stability bound"):
         correct(scene, raw_frames(scene))
 
 
-def test_substep_policy_says_what_it_did(petal_scene):
-    result = correct(petal_scene, raw_frames(petal_scene)[:3])
+def test_substep_policy_says_what_it_did(paper_scene):
+    result = correct(paper_scene, raw_frames(paper_scene)[:3])
     assert result.substeps == 2 and "sub-steps" in result.stability
 
 

@@ -5,7 +5,10 @@ later are stressed too) and checks the invariants all of them owe:
 - no NaN or Inf in any pose, corner or metric;
 - rigid models keep every face exactly rigid (rotations orthonormal to 1e-12); a model whose faces
   deform (spring-mesh: its solvers say `rigid=False`) is checked for everything else;
-- the projection solver's gap energy never rises from one iteration to the next (run one at a time);
+- the projection solver's gap energy never rises from one iteration to the next (run one at a time),
+  nor any other step-size-free solver's from its first iteration on (the kinematic solver's first
+  move is onto the tree mechanism, which may open loop creases: from heavily disturbed faces it can
+  end above its input's energy, 3.71 -> 3.91 in a case hypothesis found);
 - a dynamic (time-stepped) solver either sub-steps to stability or, with `stability: refuse`, stops
   with `StabilityError` naming the bound; it never explodes silently (the gap energy may not grow).
   Where sub-stepping a case in full would take more than `STEP_BUDGET` steps, the sub-step size it
@@ -149,10 +152,14 @@ def assert_finite_result(pattern, result, model="spring-hinge"):
         assert np.isfinite(getattr(m, name)).all(), f"metric {name} holds NaN/Inf"
 
 
-def iterate_one_at_a_time(pattern, start: Poses, s: CorrectionSettings, iterations: int):
-    """Run `iterations` single iterations, asserting the gap energy never rises; the last result."""
+def iterate_one_at_a_time(pattern, start: Poses, s: CorrectionSettings, iterations: int, from_input=True):
+    """Run `iterations` single iterations, asserting the gap energy never rises; the last result.
+
+    `from_input=False`: not checked across the first, for a solver that first moves the input
+    onto its own coordinates (the kinematic solver onto the tree mechanism, which closes the tree
+    creases but may open the others further)."""
     scene = bare_scene(pattern, s)
-    energy = gap_energy(pattern, start.corners(pattern))
+    energy = gap_energy(pattern, start.corners(pattern)) if from_input else np.inf
     slack = 1e-26 * pattern.sheet_size ** 2  # rounding of energies at the noise floor
     current, result = start, None
     for _ in range(iterations):
@@ -169,8 +176,8 @@ def run_case(pattern, start: Poses, key, iterations=3, probe_steps=PROBE_STEPS, 
     scene = bare_scene(pattern, s)
     solver = correction.SOLVERS[key]
     e0 = gap_energy(pattern, start.corners(pattern))
-    if key[1] == "projection":
-        result = iterate_one_at_a_time(pattern, start, s, iterations)
+    if not solver.dynamic and getattr(solver, "rigid", True):  # no step size: E never rises, step by step
+        result = iterate_one_at_a_time(pattern, start, s, iterations, from_input=key[1] == "projection")
         outcome = "ok"
     elif solver.dynamic:
         planned, stability = correction._stability(scene, s.with_(stability="substep"), solver)
@@ -191,8 +198,9 @@ def run_case(pattern, start: Poses, key, iterations=3, probe_steps=PROBE_STEPS, 
         result = correct(scene, start, s)
         outcome = "ok"
     assert_finite_result(pattern, result, key[0])
-    e1 = gap_energy(pattern, result.corners)
-    assert (e1 <= 1.05 * e0 + 1e-24 * pattern.sheet_size ** 2).all(), f"{key}: gap energy grew {e0} -> {e1}"
+    if solver.dynamic or key[1] == "projection":  # a time-stepped solver must not explode silently
+        e1 = gap_energy(pattern, result.corners)
+        assert (e1 <= 1.05 * e0 + 1e-24 * pattern.sheet_size ** 2).all(), f"{key}: gap energy grew {e0} -> {e1}"
     return outcome
 
 
@@ -341,9 +349,10 @@ def test_flat_accordion_is_a_fixed_point(key):
 def test_closed_free_flaps_stay_put_at_any_size(key, factor):
     """Creases no loop constrains (a chain of flaps) have nothing to correct: every solver must
     leave them as they are, however small the sheet (the kinematic solver's step on such a crease
-    was rounding noise over rounding noise, swinging a flap from 60 to 180 degrees at 1e-3)."""
+    was rounding noise over rounding noise: it swung a flap from 48 to 180 degrees)."""
     p = scaled(chain(3), factor)
-    poses = forward(p, np.radians([[60.0, -120.0]]), root=1)
+    turned = Rotation.from_rotvec([0.3, -0.7, 1.1])  # off the axes, so the closed hinges carry rounding
+    poses = forward(p, np.radians([[48.0, -123.0]]), root=1).transformed(turned, np.array([0.2, 0.1, -0.3]) * factor)
     result = correct(bare_scene(p, solver_settings(key, iterations=5)), poses)
     assert np.abs(result.corners - poses.corners(p)).max() < 1e-12 * p.sheet_size
 

@@ -40,12 +40,10 @@ def fmt_num(x):
     return repr(float(x)) if x != int(x) else str(int(x))
 
 
-def write_petal():
+def petal_lines(header, interpolation, correction):
     assignments = {k: ("V" if v > 0 else "M") for k, v in {**petal_angles(2), **petal_angles(1)}.items() if v != 0}
     assignments[key("K1", "M1")] = assignments[key("K4", "M4")] = "M"
-    lines = [
-        "# The paper's experiment (Furuta, Mitani, Fukui, sec. 4): a Petal fold on a preliminary base.",
-        "# Three keyframes: the preliminary base, the front flap half lifted, the petal folded flat.",
+    lines = header + [
         "# Geometry: shared/reference/test-folds.md. Vertices: " + ", ".join(f"{i} {n}" for i, n in enumerate(NAMES)),
         "origami-anim: 1",
         "name: Petal fold",
@@ -56,24 +54,39 @@ def write_petal():
         "animation:",
         "  inbetweens: 60",
         "  fps: 30",
-        "  interpolation: slerp",
+        f"  interpolation: {interpolation}",
         "correction:",
-        "  model: spring-hinge",
-        "  solver: explicit",
-        "  iterations: 10",
-        "  stiffness: 1.0",
-        "  damping: 1.0",
-        "  dt: 0.01",
-        "  rotation_share: 0.7",
-        "  carry: true",
-        "  stability: substep",
+        *[f"  {k}: {v}" for k, v in correction],
         "effects: []",
         "keyframes:",
     ]
     for name, state in (("preliminary base", 0), ("flap half lifted", 1), ("petal folded", 2)):
         angles = ", ".join(f'"{k}": {fmt_num(v)}' for k, v in sorted(petal_angles(state).items()) if not (state == 0 and v == 0))
         lines += [f"  - name: {name}", f"    root: {FACES.index(('K1', 'C', 'K4'))}", f"    fold_angles: {{{angles}}}"]
-    (OUT / "petal_fold.yaml").write_text("\n".join(lines) + "\n")
+    return lines
+
+
+def write_petal():
+    header = [
+        "# The paper's experiment (Furuta, Mitani, Fukui, sec. 4): a Petal fold on a preliminary base.",
+        "# Three keyframes: the preliminary base, the front flap half lifted, the petal folded flat.",
+        "# Interpolated the paper's way (centroids and quaternions linearly) and corrected frame to frame",
+        "# (carry) by the kinematic solver: the spring-hinge model's energy minimised over the fold",
+        "# angles, which closes the gaps to rounding and never lets a crease fold through itself.",
+        "# petal_fold_paper.yaml is the same fold with the paper's own explicit dynamics.",
+    ]
+    correction = [("model", "spring-hinge"), ("solver", "kinematic"), ("iterations", 10), ("carry", "true")]
+    (OUT / "petal_fold.yaml").write_text("\n".join(petal_lines(header, "linear", correction)) + "\n")
+    header = [
+        "# The Petal fold exactly as the paper animates it (Furuta, Mitani, Fukui, sec. 4): linear",
+        "# interpolation, 10 iterations of explicit spring-hinge dynamics per frame at k = 1, D = 1,",
+        "# dt = 0.01, rotation share 0.7, each frame starting from the corrected previous one.",
+        "# dt 0.01 is above this pattern's explicit-Euler bound (its smallest faces weigh 0.043), so the",
+        "# solver splits each step in two (stability: substep); `refuse` would stop with the bound instead.",
+    ]
+    correction = [("model", "spring-hinge"), ("solver", "explicit"), ("iterations", 10), ("stiffness", 1.0),
+                  ("damping", 1.0), ("dt", 0.01), ("rotation_share", 0.7), ("carry", "true"), ("stability", "substep")]
+    (OUT / "petal_fold_paper.yaml").write_text("\n".join(petal_lines(header, "linear", correction)) + "\n")
 
 
 if __name__ == "__main__":
