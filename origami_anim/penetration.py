@@ -43,6 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .pattern import CreasePattern
+from .poses import checked_corners
 
 REL_TOLERANCE = 1e-9
 """Default tolerance as a fraction of the sheet size (the diagonal of the crease pattern)."""
@@ -86,7 +87,7 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
 
     `tolerance` is a length in sheet units, `REL_TOLERANCE * pattern.sheet_size` by default.
     """
-    corners = _checked_corners(pattern, corners)
+    corners = checked_corners(pattern, corners, "penetration")
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
     n_frames = corners.shape[0]
     step = max(1, FACES_PER_STEP // pattern.n_faces)
@@ -115,22 +116,6 @@ def _offending(pattern: CreasePattern, corners: np.ndarray, tol: float) -> np.nd
 
 
 # ------------------------------------------------------------------ input
-def _checked_corners(pattern: CreasePattern, corners) -> np.ndarray:
-    corners = np.asarray(corners, dtype=float)
-    if corners.ndim == 2:
-        corners = corners[None]
-    if corners.ndim != 3 or corners.shape[1:] != (pattern.n_corners, 3):
-        raise ValueError(
-            f"penetration: corners have shape {corners.shape}, expected (frames, {pattern.n_corners}, 3) "
-            f"for this pattern's {pattern.n_corners} corners")
-    bad = ~np.isfinite(corners).all(axis=(1, 2))
-    if bad.any():
-        frames = np.flatnonzero(bad)
-        shown = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
-        raise ValueError(f"penetration: corner positions contain NaN or infinity in {len(frames)} frame(s): {shown}")
-    return corners
-
-
 # ------------------------------------------------------ per-pattern tables
 class _Tables:
     """Index arrays the test needs, derived once per pattern."""

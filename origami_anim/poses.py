@@ -77,6 +77,22 @@ class Poses:
         return Poses(rot, pos)
 
 
+def checked_corners(pattern: CreasePattern, corners, name: str) -> np.ndarray:
+    """Corner positions as a finite (N, C, 3) float array, or a ValueError naming what is wrong."""
+    a = np.asarray(corners, dtype=float)
+    if a.ndim == 2:
+        a = a[None]
+    if a.ndim != 3 or a.shape[1:] != (pattern.n_corners, 3) or len(a) == 0:
+        raise ValueError(f"{name}: expected corner positions of shape (frames, {pattern.n_corners}, 3) "
+                         f"for this pattern's {pattern.n_corners} corners, got {a.shape}")
+    bad = ~np.isfinite(a).all(axis=(1, 2))
+    if bad.any():
+        frames = np.flatnonzero(bad)
+        listed = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
+        raise ValueError(f"{name}: frame {listed} has NaN or infinite corner positions (every position must be finite)")
+    return a
+
+
 def corner_positions(pattern: CreasePattern, rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
     f = pattern.face_of_corner
     return pos[:, f] + quat_rotate(rot[:, f], pattern.corner_local)

@@ -34,7 +34,9 @@ from typing import Sequence
 import numpy as np
 
 from .atomic import atomic_path
+from .kinematics import face_normals, fold_angles_from_corners
 from .pattern import CreasePattern
+from .poses import checked_corners
 from .quality import DEFAULT_QUALITY, QUALITY, Quality, get_quality, quality_help
 
 __all__ = [
@@ -164,40 +166,11 @@ def _fit_distance(axes: np.ndarray, points: np.ndarray, yfov: float, aspect: flo
 
 
 # ------------------------------------------------------------------------------ geometry
-def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
-    """Unit top-side normal of every face from its corners (Newell's formula), (N, F, 3)."""
-    cross = np.cross(corners, corners[:, pattern.next_corner])
-    n = np.add.reduceat(cross, pattern.corner_offsets[:-1], axis=1)  # a face's corners are contiguous
-    return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
-
-
 def _crease_of_corner(pattern: CreasePattern) -> np.ndarray:
     """The crease along the edge from each corner to the next one, -1 on the sheet's outline, (C,)."""
     edge_to_crease = np.full(len(pattern.edges), -1)
     edge_to_crease[pattern.crease_edges] = np.arange(pattern.n_creases)
     return edge_to_crease[pattern.edge_of_corner]
-
-
-def _left_crease_corners(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
-    """For each crease i -> j, the corners of i and of j in the face on its left, (K,) each."""
-    k = _crease_of_corner(pattern)
-    a, b = pattern.vertex_of_corner, pattern.vertex_of_corner[pattern.next_corner]
-    forward = (k >= 0) & (a < b)  # a CCW face runs its left crease i -> j forward
-    ci = np.zeros(pattern.n_creases, dtype=np.int64)
-    ci[k[forward]] = np.flatnonzero(forward)
-    return ci, pattern.next_corner[ci]
-
-
-def corner_fold_angles(pattern: CreasePattern, corners: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Signed fold angle of every crease from corner positions, (N, K) radians, valley positive."""
-    ci, cj = _left_crease_corners(pattern)
-    e = corners[:, cj] - corners[:, ci]
-    e /= np.maximum(np.linalg.norm(e, axis=-1, keepdims=True), 1e-300)
-    left, right = pattern.crease_faces.T
-    n_left, n_right = normals[:, left], normals[:, right]
-    sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
-    cos = np.einsum("nki,nki->nk", n_right, n_left)
-    return np.arctan2(sin, cos)
 
 
 def _fill_from_nearest(values: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -328,7 +301,7 @@ def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tu
     prepared = []
     for corners in sequences:
         normals = face_normals(pattern, corners)
-        angles = corner_fold_angles(pattern, corners, normals)
+        angles = fold_angles_from_corners(pattern, corners)  # no hint: the sides come from fold_sides
         offsets = layer_offsets(pattern, normals, angles, fold_sides(pattern, angles), lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared
@@ -548,20 +521,6 @@ def _legend(pattern: CreasePattern, style: Style) -> list[tuple[str, str, str]]:
 
 
 # ------------------------------------------------------------------------------ checks
-def _check_corners(pattern: CreasePattern, corners, name: str) -> np.ndarray:
-    a = np.asarray(corners, dtype=float)
-    if a.ndim == 2:
-        a = a[None]
-    if a.ndim != 3 or a.shape[1:] != (pattern.n_corners, 3) or len(a) == 0:
-        raise ValueError(f"{name}: expected corner positions of shape (frames, {pattern.n_corners}, 3), got {a.shape}")
-    bad = ~np.isfinite(a).all(axis=(1, 2))
-    if bad.any():
-        frames = np.flatnonzero(bad)
-        listed = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
-        raise ValueError(f"{name}: frame {listed} has NaN or infinite corner positions (every position must be finite)")
-    return a
-
-
 def _check_texts(texts, n: int, name: str) -> list[list[str]] | None:
     """None, one string for every frame, or one string per frame -> per-frame lists of lines."""
     if texts is None:
@@ -695,7 +654,7 @@ def render_frames(pattern: CreasePattern, corners, camera: Camera | None = None,
 
     `captions`: None, one string for all frames or one per frame, drawn at the top left.
     """
-    corners = _check_corners(pattern, corners, "corners")
+    corners = checked_corners(pattern, corners, "corners")
     texts = _check_texts(captions, len(corners), "captions")
     style = style or Style()
     out = np.empty((len(corners), height, width, 3), dtype=np.uint8)
@@ -736,8 +695,8 @@ class _Comparison:
 
 
 def _comparison_inputs(pattern, raw_corners, corrected_corners):
-    raw = _check_corners(pattern, raw_corners, "raw_corners")
-    corrected = _check_corners(pattern, corrected_corners, "corrected_corners")
+    raw = checked_corners(pattern, raw_corners, "raw_corners")
+    corrected = checked_corners(pattern, corrected_corners, "corrected_corners")
     if len(raw) != len(corrected):
         raise ValueError(f"corrected_corners: {len(corrected)} frames, but raw_corners has {len(raw)} (they are shown side by side)")
     return raw, corrected

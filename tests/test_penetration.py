@@ -292,11 +292,11 @@ def test_nan_corners_are_refused():
     pattern, corners = z_fold(150)
     corners = np.repeat(corners, 3, axis=0)
     corners[1, 4, 2] = np.nan
-    with pytest.raises(ValueError, match="NaN.*frame.*1"):
+    with pytest.raises(ValueError, match="frame 1 has NaN"):
         penetration(pattern, corners)
 
 
 def test_wrong_corner_count_is_refused():
     pattern, corners = z_fold(150)
-    with pytest.raises(ValueError, match="corners have shape"):
+    with pytest.raises(ValueError, match="expected corner positions of shape"):
         penetration(pattern, corners[:, :-1])

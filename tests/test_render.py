@@ -232,7 +232,8 @@ def test_camera_orbit_and_distance():
 
 
 def test_fold_angles_from_corners_match_the_kinematics():
+    from origami_anim.kinematics import fold_angles_from_corners
+
     pattern, corners = valley_fold(170.0)
-    normals = render.face_normals(pattern, corners)
-    measured = render.corner_fold_angles(pattern, corners, normals)[:, pattern.crease_index["1-4"]]
+    measured = fold_angles_from_corners(pattern, corners)[:, pattern.crease_index["1-4"]]
     assert np.allclose(measured, np.radians(np.linspace(0, 170, N_FRAMES)), atol=1e-9)
