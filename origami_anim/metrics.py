@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kinematics
+from .deformation import edge_length_error, face_flatness_error
 from .gaps import gap_stats
 from .pattern import CreasePattern
 from .penetration import penetration
@@ -29,6 +30,8 @@ class Metrics:
     penetration_depth: np.ndarray  # (N,) sheet units
     fold_angles: np.ndarray  # (N, K) degrees, followed continuously (may pass +-180 when folded through)
     creases_folded_through: np.ndarray  # (N,)
+    face_flatness: np.ndarray  # (N,) largest distance of a corner from its face's best-fit plane
+    edge_length_error: np.ndarray  # (N,) largest relative change of a face's edge or diagonal length
 
     @property
     def n_frames(self) -> int:
@@ -41,6 +44,8 @@ class Metrics:
             "gap_rms_mean": float(self.gap_rms.mean()) if self.n_frames else 0.0,
             "frames_with_penetration": int(np.count_nonzero(self.penetrating_pairs)),
             "penetration_depth_worst": float(self.penetration_depth.max(initial=0.0)),
+            "face_flatness_worst": float(self.face_flatness.max(initial=0.0)),
+            "edge_length_error_worst": float(self.edge_length_error.max(initial=0.0)),
         }
 
 
@@ -53,7 +58,10 @@ def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarra
     faces = penetration(pattern, corners)
     angles = continuous_fold_angles(pattern, corners, start_angles)
     through, depth = folded_through(pattern, angles)
-    return Metrics(gap_max, gap_rms, faces.pairs + through, np.maximum(faces.depth, depth), np.degrees(angles), through)
+    # Rigid models keep these at rounding; a deforming model (spring-mesh) shows its bend and stretch here.
+    flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
+    return Metrics(gap_max, gap_rms, faces.pairs + through, np.maximum(faces.depth, depth), np.degrees(angles), through,
+                   flatness, stretch)
 
 
 def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:

@@ -31,6 +31,8 @@ def sequence_dict(metrics: Metrics) -> dict:
         "penetrating_pairs": metrics.penetrating_pairs.astype(int).tolist(),
         "penetration_depth": metrics.penetration_depth.tolist(),
         "creases_folded_through": metrics.creases_folded_through.astype(int).tolist(),
+        "face_flatness": metrics.face_flatness.tolist(),
+        "edge_length_error": metrics.edge_length_error.tolist(),
         "summary": metrics.summary(),
     }
 
@@ -74,6 +76,12 @@ def summary_table(run: Run) -> str:
         ("worst penetration depth", f"{raw['penetration_depth_worst']:.3g}", f"{cor['penetration_depth_worst']:.3g}"),
         ("correction time per frame", "", f"{run.timing_ms['correct_ms_per_frame']:.3f} ms"),
     ]
+    if run.correction.poses is None:  # a model whose faces deform: say how much
+        rows += [("worst face flatness error", f"{raw['face_flatness_worst']:.3g}", f"{cor['face_flatness_worst']:.3g}"),
+                 ("worst edge length error", f"{raw['edge_length_error_worst']:.3g}", f"{cor['edge_length_error_worst']:.3g}")]
+    if run.scene.correction.until_gap is not None:
+        its = run.correction.iterations
+        rows.append(("iterations run per frame", "", f"mean {its.mean():.1f}, max {its.max()}"))
     width = [max(len(r[i]) for r in rows) for i in range(3)]
     s = run.scene.correction
     head = (f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; "

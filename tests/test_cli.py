@@ -88,3 +88,32 @@ def test_unstable_step_refused_is_a_settings_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "stability bound" in err and "Traceback" not in err
     assert not out_dir.exists()
+
+
+@pytest.mark.render
+def test_render_end_to_end_writes_a_side_by_side_video(tmp_path, capsys):
+    import imageio.v3 as iio
+    import numpy as np
+
+    out = tmp_path / "valley.mp4"
+    assert main(["render", str(KEYFRAMES / "convergence_a.yaml"), "-q", "l", "-o", str(out), "--elevation", "25"]) == 0
+    frames = np.stack(list(iio.imiter(out)))
+    # 62 frames made at 30 fps, shown at the l preset's 15 fps: every other frame and the last
+    assert len(frames) == 32
+    assert frames.std(axis=(1, 2, 3)).min() > 5  # no blank frame
+    half = frames.shape[2] // 2
+    left, right = frames[:, :, :half].astype(int), frames[:, :, half:2 * half].astype(int)
+    assert np.abs(left[16] - right[16]).mean() > 1  # mid-way the raw hinge is open, the corrected one closed
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["valley.csv", "valley.json", "valley.mp4", "valley_report.png"]
+
+
+def test_every_shipped_scene_has_closed_keyframes():
+    from origami_anim import load_scene, resolve_keyframes
+    from origami_anim.gaps import gap_stats
+
+    for path in sorted(KEYFRAMES.glob("*.yaml")):
+        scene = load_scene(path)
+        for key in resolve_keyframes(scene):
+            gap_max, _ = gap_stats(scene.pattern, key.poses.corners(scene.pattern))
+            assert gap_max[0] < 1e-12, f"{path.name}: key {key.spec.name!r} has a gap of {gap_max[0]:.3g}"

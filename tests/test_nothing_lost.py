@@ -307,14 +307,12 @@ def cli_command(*args) -> list[str]:
     return [sys.executable, "-m", "origami_anim", *map(str, args)]
 
 
-@pytest.mark.render
-@pytest.mark.parametrize("whole_group", [False, True], ids=["kill-INT", "ctrl-C"])
-def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
-    """A real `origami-anim render` in its own process, interrupted once frames are being written:
-    by SIGINT to it alone, or to its whole process group (ffmpeg too) as Ctrl-C does."""
-    video = tmp_path / "petal.mp4"
+def interrupt_a_real_render(directory: Path, whole_group: bool):
+    """Start `origami-anim render` in its own process over an earlier video, SIGINT it once frames
+    are being written; its return code and stderr."""
+    video = directory / "petal.mp4"
     video.write_bytes(b"an earlier, complete video")
-    proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=tmp_path, text=True,
+    proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=directory, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
     try:
         seen = []
@@ -322,7 +320,7 @@ def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
             seen.append(line)
             if "frames (" in line:
                 break
-        assert partial_files(tmp_path), f"no partial video while rendering: {''.join(seen)}"
+        assert partial_files(directory), f"no partial video while rendering: {''.join(seen)}"
         if whole_group:
             os.killpg(proc.pid, signal.SIGINT)
         else:
@@ -332,14 +330,32 @@ def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert partial_files(tmp_path) == []
-    if proc.returncode == 0 and "Exception ignored" in err:  # SIGINT landed in a __del__: Python dropped it
-        assert video.read_bytes()[4:8] == b"ftyp"  # ... and the render finished: a whole new video
+    return proc.returncode, err
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("whole_group", [False, True], ids=["kill-INT", "ctrl-C"])
+def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
+    """A real `origami-anim render` in its own process, interrupted once frames are being written:
+    by SIGINT to it alone, or to its whole process group (ffmpeg too) as Ctrl-C does.
+
+    Rarely (seen twice in about 100 runs, under load) the render ran to its end instead, without a
+    word: the KeyboardInterrupt was lost, most likely cleared by some library's C code. Then every
+    output must be whole and new, and the interrupt is tried again; only one that never takes fails."""
+    for attempt in range(3):
+        directory = tmp_path / f"attempt{attempt}"
+        directory.mkdir()
+        code, err = interrupt_a_real_render(directory, whole_group)
+        assert partial_files(directory) == [] and "Traceback" not in err, err
+        if code == 0:  # the interrupt was lost: the render finished, whole
+            assert (directory / "petal.mp4").read_bytes()[4:8] == b"ftyp" and (directory / "petal.json").exists()
+            continue
+        assert code == 130, err
+        assert err.strip().splitlines()[-1].startswith("interrupted")
+        assert (directory / "petal.mp4").read_bytes() == b"an earlier, complete video"
+        assert not (directory / "petal.json").exists()  # the report is written after the video: not reached
         return
-    assert proc.returncode == 130, err
-    assert err.strip().splitlines()[-1].startswith("interrupted") and "Traceback" not in err
-    assert video.read_bytes() == b"an earlier, complete video"
-    assert not (tmp_path / "petal.json").exists()  # the report is written after the video: not reached
+    pytest.fail("SIGINT never interrupted the render in 3 attempts")
 
 
 # ---------------------------------------------------------------------------------- determinism
