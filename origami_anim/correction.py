@@ -21,7 +21,7 @@ from typing import Callable
 import numpy as np
 
 from . import kinematic, metrics, projection, spring_hinge, spring_mesh
-from .gaps import gap_stats
+from .gaps import gap_energy, gap_stats
 from .interpolate import slerp
 from .poses import Poses, quat_conjugate, quat_multiply
 from .scene import CorrectionSettings, Scene
@@ -71,6 +71,14 @@ SOLVERS: dict[tuple[str, str], Solver] = {
     ("spring-mesh", "semi-implicit"): Solver(spring_mesh.MeshState, _substepped(spring_mesh.semi_implicit_step, False),
                                              dynamic=True, rigid=False),
 }
+
+
+MAX_SUBSTEPS = 10_000
+"""Beyond this many explicit sub-steps per step (a 1e-8 face needs millions) the run is refused:
+it would grind for hours without a word."""
+
+GROWTH_LIMIT = 1e6
+"""A dynamics run whose gap energy grows by this factor has blown up, finite or not."""
 
 
 class CorrectionError(ValueError):
@@ -125,8 +133,11 @@ def _gravity(scene: Scene, solver: Solver):
             if not solver.dynamic:
                 raise CorrectionError("effects: gravity is a force: it needs a dynamics solver "
                                       "(correction.solver: explicit or semi-implicit), not projection")
-            g = effect.params.get("acceleration", 9.81)
-            return np.array([0.0, 0.0, -float(g)]) if np.isscalar(g) else np.asarray(g, dtype=float)
+            if "vector" in effect.params:  # as a scene file gives it: acceleration times unit direction
+                return np.asarray(effect.params["vector"], dtype=float)
+            g = float(effect.params.get("acceleration", 9.81))
+            direction = np.asarray(effect.params.get("direction", (0.0, 0.0, -1.0)), dtype=float)
+            return g * direction / np.linalg.norm(direction)
     return None
 
 
@@ -136,6 +147,12 @@ def _stability(scene: Scene, s: CorrectionSettings, solver: Solver) -> tuple[int
     if solver.stability is None:
         return 1, f"{s.solver}: dt {s.dt:g}, each face's own springs taken implicitly: stable at any dt"
     check = solver.stability(scene.pattern, s.stiffness, s.damping, s.dt)
+    if check.substeps > MAX_SUBSTEPS:
+        raise spring_hinge.StabilityError(
+            f"correction.dt: {s.dt:g} would need {check.substeps} explicit sub-steps per step (stability bound "
+            f"{check.bound:.3g} for this pattern's stiffest face at k {s.stiffness:g}, D {s.damping:g}), more than "
+            f"the {MAX_SUBSTEPS} a run can afford; use solver: semi-implicit, projection or kinematic, "
+            f"or dt < {MAX_SUBSTEPS * check.bound * spring_hinge.STABILITY_MARGIN:.3g}")
     if not check.stable and s.stability == "refuse":
         raise spring_hinge.StabilityError(
             f"correction.dt: {s.dt:g} exceeds the explicit-Euler stability bound {check.bound:.3g} for this pattern "
@@ -154,6 +171,7 @@ def _iterate(scene: Scene, start: Poses | None, corners, s: CorrectionSettings, 
         state = solver.make_state(scene.pattern, None, corners=corners)
     else:
         state = solver.make_state(scene.pattern, start, **(context or {}))
+    before = gap_energy(scene.pattern, state.corners()) if solver.dynamic else None
     n = len(state.corners())
     iterations = np.zeros(n, dtype=int)
     if s.until_gap is None:
@@ -167,7 +185,22 @@ def _iterate(scene: Scene, start: Poses | None, corners, s: CorrectionSettings, 
             iterations[active] += 1
             active &= _gap_max(scene, state) > s.until_gap
     spring_hinge.check_finite(state, f"correction ({s.model}/{s.solver})")
+    if before is not None and gravity is None:
+        _check_growth(scene, state, before, s)
     return state, iterations
+
+
+def _check_growth(scene: Scene, state, before: np.ndarray, s: CorrectionSettings) -> None:
+    """Springs alone cannot add energy: a gap energy grown a millionfold is a blow-up, finite or not."""
+    floor = (1e-9 * scene.pattern.sheet_size) ** 2 * scene.pattern.n_corners
+    after = gap_energy(scene.pattern, state.corners())
+    grown = after > GROWTH_LIMIT * (before + floor)
+    if grown.any():
+        frames = np.flatnonzero(grown)
+        raise spring_hinge.DivergenceError(
+            f"correction ({s.model}/{s.solver}): the gap energy grew {float(after[frames[0]] / (before[frames[0]] + floor)):.3g}"
+            f"-fold on frames {frames[:5].tolist()}: the integration blew up; lower dt or stiffness, or use "
+            "solver: semi-implicit, projection or kinematic")
 
 
 def _gap_max(scene: Scene, state) -> np.ndarray:

@@ -110,3 +110,34 @@ def test_gravity_is_refused_by_the_projection_solver():
     scene = replace(valley_scene(90, solver="projection"), effects=(Effect("gravity", {}),))
     with pytest.raises(CorrectionError, match="gravity"):
         correct(scene, raw_frames(scene))
+
+
+def test_gravity_pulls_along_the_scene_files_direction():
+    from dataclasses import replace
+
+    scene = valley_scene(90, inbetweens=0, solver="explicit", carry=False, iterations=20)
+    raw = raw_frames(scene)
+    sideways = Effect("gravity", {"acceleration": 9.81, "direction": (1.0, 0.0, 0.0), "vector": (9.81, 0.0, 0.0)})
+    moved = correct(replace(scene, effects=(sideways,)), raw).corners - raw.corners(scene.pattern)
+    assert (moved[..., 0] > 1e-4).all() and np.abs(moved[..., 2]).max() < 1e-9
+
+
+def test_a_step_needing_millions_of_substeps_is_refused_with_alternatives(paper_scene):
+    from origami_anim.correction import MAX_SUBSTEPS
+
+    scene = paper_scene.with_correction(stiffness=1e6, dt=5.0)  # 46,860 sub-steps of the bound
+    with pytest.raises(StabilityError, match="semi-implicit, projection or kinematic") as e:
+        correct(scene, raw_frames(scene)[:2])
+    assert str(MAX_SUBSTEPS) in str(e.value)
+
+
+def test_a_finite_blow_up_is_reported(paper_scene):
+    from origami_anim import spring_hinge
+    from origami_anim.correction import SOLVERS, Solver, _iterate
+
+    scene = paper_scene.with_correction(iterations=40, carry=False)
+    unguarded = Solver(SOLVERS[("spring-hinge", "explicit")].make_state, SOLVERS[("spring-hinge", "explicit")].step,
+                       dynamic=True)
+    start = perturbed(raw_frames(scene)[60:61], 0.01, 0.01)
+    with pytest.raises(spring_hinge.DivergenceError, match="blew up"):
+        _iterate(scene, start, None, scene.correction.with_(dt=0.05), unguarded, None, substeps=1)

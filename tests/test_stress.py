@@ -180,10 +180,13 @@ def run_case(pattern, start: Poses, key, iterations=3, probe_steps=PROBE_STEPS, 
         result = iterate_one_at_a_time(pattern, start, s, iterations, from_input=key[1] == "projection")
         outcome = "ok"
     elif solver.dynamic:
-        planned, stability = correction._stability(scene, s.with_(stability="substep"), solver)
+        planned = solver.stability(pattern, s.stiffness, s.damping, s.dt).substeps if solver.stability else 1
         if planned > 1:
             with pytest.raises(StabilityError, match="stability bound"):
                 correct(scene, start, s.with_(stability="refuse"))
+        if planned > correction.MAX_SUBSTEPS:  # refused even when sub-stepping is allowed: it would grind for hours
+            with pytest.raises(StabilityError, match="semi-implicit, projection or kinematic"):
+                correct(scene, start, s)
         if planned * iterations <= STEP_BUDGET:
             result = correct(scene, start, s)
             assert result.substeps == planned
