@@ -15,6 +15,7 @@ import threading
 from dataclasses import replace
 from pathlib import Path
 
+from . import __version__
 from .correction import CorrectionError
 from .errors import SceneError
 from .quality import DEFAULT_QUALITY, QUALITY, quality_help
@@ -92,7 +93,7 @@ def _noting_interrupts():
 # ------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="origami-anim", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"origami-anim {_version()}")
+    parser.add_argument("--version", action="version", version=f"origami-anim {__version__}")
     sub = parser.add_subparsers(required=True, metavar="COMMAND")
 
     p = sub.add_parser("validate", help="check scene files; exit 0 when valid, 2 with one line per problem")
@@ -155,12 +156,6 @@ def _int_list(text: str) -> tuple[int, ...]:
     if any(v < 0 for v in values):
         raise argparse.ArgumentTypeError("iteration counts must be 0 or more")
     return values
-
-
-def _version() -> str:
-    from . import __version__
-
-    return __version__
 
 
 # ------------------------------------------------------------------ commands
@@ -233,17 +228,16 @@ def cmd_render(args) -> int:
     result = run(scene)
     raw, corrected = result.raw_corners(), result.corrected_corners()
     overlay = _overlay(result)
+    captions = ("raw interpolation", f"{scene.correction.model} corrected")
     try:
         render.render_comparison(scene.pattern, raw, corrected, output, quality=args.quality, camera=camera,
-                                 fps=scene.animation.fps, overlay=overlay, format=fmt,
-                                 captions=("raw interpolation", f"{scene.correction.model} corrected"))
+                                 fps=scene.animation.fps, overlay=overlay, format=fmt, captions=captions)
         still = None
         if args.still is not None:
             frame = min(max(args.still, 0), len(raw) - 1)
             still = output.with_name(f"{output.stem}_frame{frame}.png")
             render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
-                                camera=camera, overlay=overlay,
-                                captions=("raw interpolation", f"{scene.correction.model} corrected"))
+                                camera=camera, overlay=overlay, captions=captions)
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
     paths = write_report(result, output.parent, output.stem)

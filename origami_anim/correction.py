@@ -112,12 +112,12 @@ def correct(scene: Scene, raw: Poses, settings: CorrectionSettings | None = None
     gravity = _gravity(scene, solver)
     substeps, stability = _stability(scene, s, solver)
     start = time.perf_counter()
-    sides = fold_sides(scene, raw) if solver.needs_fold_sides else None
+    context = _context(scene, fold_sides(scene, raw)) if solver.needs_fold_sides else {}
     if not s.carry:
-        state, iterations = _iterate(scene, raw, None, s, solver, gravity, substeps, _context(scene, sides))
+        state, iterations = _iterate(scene, raw, None, s, solver, gravity, substeps, context)
         corners, poses = state.corners(), state.poses() if solver.rigid else None
     elif solver.rigid:
-        poses, iterations = _correct_carried(scene, raw, s, solver, gravity, substeps, sides)
+        poses, iterations = _correct_carried(scene, raw, s, solver, gravity, substeps, context)
         corners = poses.corners(scene.pattern)
     else:
         corners, iterations = _correct_carried_corners(scene, raw, s, solver, gravity, substeps)
@@ -171,15 +171,15 @@ def _iterate(scene: Scene, start: Poses | None, corners, s: CorrectionSettings, 
         state = solver.make_state(scene.pattern, None, corners=corners)
     else:
         state = solver.make_state(scene.pattern, start, **(context or {}))
-    before = gap_energy(scene.pattern, state.corners()) if solver.dynamic else None
-    n = len(state.corners())
-    iterations = np.zeros(n, dtype=int)
+    first = state.corners()
+    before = gap_energy(scene.pattern, first) if solver.dynamic else None
+    iterations = np.zeros(len(first), dtype=int)
     if s.until_gap is None:
         for _ in range(s.iterations):
             solver.step(state, s, None, gravity, substeps)
         iterations[:] = s.iterations
     else:
-        active = _gap_max(scene, state) > s.until_gap
+        active = gap_stats(scene.pattern, first)[0] > s.until_gap
         while active.any() and iterations.max() < s.max_iterations:
             solver.step(state, s, active, gravity, substeps)
             iterations[active] += 1
@@ -225,16 +225,15 @@ def fold_sides(scene: Scene, raw: Poses) -> np.ndarray:
     return np.sign(metrics.continuous_fold_angles(scene.pattern, raw.corners(scene.pattern), first))
 
 
-def _context(scene: Scene, sides, frame: int | None = None) -> dict:
-    if sides is None:
-        return {}
+def _context(scene: Scene, sides: np.ndarray) -> dict:
+    """What a solver that needs fold sides takes: its root face and the crease sides of the frames."""
     roots = [k.root for k in scene.keyframes]
     root = max(set(roots), key=roots.count)  # the face the keys hold still most often
-    return {"root": root, "hint": sides if frame is None else sides[frame:frame + 1]}
+    return {"root": root, "hint": sides}
 
 
 def _correct_carried(scene: Scene, raw: Poses, s: CorrectionSettings, solver: Solver, gravity, substeps: int,
-                     sides=None):
+                     context: dict):
     """Carry each face's rigid correction (raw -> corrected) into the next frame's start."""
     weights = carry_weights(scene)
     rot, pos = raw.rot.copy(), raw.pos.copy()
@@ -247,7 +246,8 @@ def _correct_carried(scene: Scene, raw: Poses, s: CorrectionSettings, solver: So
         w = np.array([weights[j]])
         start_rot = quat_multiply(slerp(identity, d_rot, w)[0], raw.rot[j])
         start = Poses(start_rot[None], (raw.pos[j] + w[0] * d_pos)[None])
-        state, its = _iterate(scene, start, None, s, solver, gravity, substeps, _context(scene, sides, j))
+        frame_context = {**context, "hint": context["hint"][j:j + 1]} if context else {}
+        state, its = _iterate(scene, start, None, s, solver, gravity, substeps, frame_context)
         done = state.poses()
         rot[j], pos[j] = done.rot[0], done.pos[0]
         iterations[j] = its[0]

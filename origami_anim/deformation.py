@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .gaps import face_sums
-from .pattern import CreasePattern
+from .pattern import CreasePattern, pairs_within_groups
 
 
 def face_corner_pairs(pattern: CreasePattern) -> np.ndarray:
@@ -18,13 +18,8 @@ def face_corner_pairs(pattern: CreasePattern) -> np.ndarray:
     For a polygon these springs hold its in-plane shape; a triangle's three are its edges.
     """
     cache = pattern.__dict__
-    if "_face_corner_pairs" not in cache:
-        pairs = []
-        for n in np.unique(pattern.face_sizes):  # once per pattern, per distinct face size
-            first = pattern.corner_offsets[:-1][pattern.face_sizes == n]
-            i, j = np.triu_indices(n, k=1)
-            pairs.append(np.stack([(first[:, None] + i).ravel(), (first[:, None] + j).ravel()], axis=1))
-        cache["_face_corner_pairs"] = np.concatenate(pairs)
+    if "_face_corner_pairs" not in cache:  # faces are contiguous runs of corners
+        cache["_face_corner_pairs"] = pairs_within_groups(np.arange(pattern.n_corners), pattern.face_sizes)
     return cache["_face_corner_pairs"]
 
 

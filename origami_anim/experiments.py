@@ -37,6 +37,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from . import correction
+from .atomic import atomic_path
 from .deformation import face_flatness_error
 from .gaps import gap_stats
 from .kinematics import face_normals, forward
@@ -161,19 +162,20 @@ def _summarise(setup: ConvergenceSetup, corners: np.ndarray, ms: np.ndarray, s: 
                substeps: int) -> dict:
     theta = half_angle(setup, corners)
     gap = gap_stats(setup.pattern, corners)[0]
+    flatness = face_flatness_error(setup.pattern, corners)  # (N,): per frame
     near = np.abs(theta - 90.0) < THETA_TOLERANCE
     steps_to_theta = _from_then_on(near)
     steps_to_converge = _from_then_on(near & (gap < CLOSED_GAP))
     steps = len(theta) - 1
     return {
         "pattern": setup.pattern.name, "model": s.model, "solver": s.solver, "dt": s.dt, "substeps": substeps,
-        "theta": theta, "gap": gap, "flatness": face_flatness_error(setup.pattern, corners), "ms": ms,
+        "theta": theta, "gap": gap, "flatness": flatness, "ms": ms,
         "time": np.arange(steps + 1) * s.dt,
         "steps_to_theta": steps_to_theta, "ms_to_theta": _at(ms, steps_to_theta),
         "steps_to_converge": steps_to_converge, "ms_to_converge": _at(ms, steps_to_converge),
         "final_theta": float(theta[-1]), "final_gap": float(gap[-1]),
-        "max_flatness": float(face_flatness_error(setup.pattern, corners).max()),
-        "late_flatness": float(face_flatness_error(setup.pattern, corners[-(len(corners) // 4 + 1):]).max()),
+        "max_flatness": float(flatness.max()),
+        "late_flatness": float(flatness[-(len(corners) // 4 + 1):].max()),
         "ms_per_step": float(np.median(np.diff(ms))) if steps else 0.0,
     }
 
@@ -336,7 +338,6 @@ def plot_convergence(results: dict, name: str, path: Path) -> None:
     ax_turned.set_xscale("log")
     ax_theta.legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=120)
     plt.close(fig)
-    tmp.replace(path)

@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 
 from .errors import Problem, SceneError
-from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name
+from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from .pattern_checks import MAX_COORDINATE, pattern_problems
-from .yaml_source import read_text
+from .yaml_source import line_column, read_text
 
 ASSIGNMENT_NAMES = {"B": "boundary", "M": "mountain", "V": "valley", "F": "flat", "U": "unassigned",
                     "C": "cut", "J": "join"}
@@ -133,7 +133,7 @@ class _FoldReader:
         faces = self.orient(coords, self.faces(len(coords)))  # the faces of the frame actually used
         assignments, angles = self.edges(len(coords), faces)
         try:
-            pattern = CreasePattern(coords, faces, {crease_key(*k): v for k, v in assignments.items()},
+            pattern = CreasePattern(coords, faces, assignments,
                                     name=str(self.data.get("frame_title") or self.data.get("file_title") or "pattern"))
         except PatternError as e:
             raise SceneError([_pattern_field_problem(self.path, self.locator, self.sources, e.field, e.message)]) from None
@@ -267,7 +267,7 @@ class _FoldReader:
         angles = self.per_edge("edges_foldAngle", len(edges), problems)
         if problems:
             raise SceneError(problems[:MAX_LISTED])
-        sides = {crease_key(a, b) for f in faces for a, b in zip(f, f[1:] + f[:1])}
+        sides = face_sides(faces)
         out_assign, out_angle = {}, {}
         for k, (i, j) in enumerate(edges):
             key = crease_key(int(i), int(j))
@@ -367,14 +367,8 @@ def _short(value: Any, limit: int = 40) -> str:
 
 
 def _signed_areas(xy: np.ndarray, faces) -> np.ndarray:
-    sizes = np.fromiter(map(len, faces), dtype=np.int64, count=len(faces))
-    idx = np.concatenate([np.asarray(f, dtype=np.int64) for f in faces])
-    start = np.repeat(np.concatenate([[0], np.cumsum(sizes)[:-1]]), sizes)
-    local = np.arange(len(idx)) - start
-    nxt = idx[start + (local + 1) % np.repeat(sizes, sizes)]
-    p, q = xy[idx], xy[nxt]
-    cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-    return 0.5 * np.bincount(np.repeat(np.arange(len(faces)), sizes), cross, minlength=len(faces))
+    """Signed face areas of faces already checked (vertex indices valid, no repeats), either orientation."""
+    return CreasePattern(xy, faces).signed_areas
 
 
 def _total_signed_area(xy: np.ndarray, faces) -> float:
@@ -414,8 +408,7 @@ class JsonLocator:
         offset = self.offset(list(json_path))
         if offset is None:
             return (None, None) if json_path else (1, 1)
-        line = self.text.count("\n", 0, offset) + 1
-        return line, offset - (self.text.rfind("\n", 0, offset) + 1) + 1
+        return line_column(self.text, offset)
 
     def offset(self, json_path) -> int | None:
         pos = self._skip_ws(0)

@@ -11,19 +11,32 @@ import numpy as np
 from .pattern import CreasePattern
 
 
+def apply_sparse(matrix, per_row: np.ndarray) -> np.ndarray:
+    """A (M, K) matrix applied to a (N, K, D) array along K -> (N, M, D): one sparse product for all frames."""
+    n, k, d = per_row.shape
+    out = matrix @ per_row.transpose(1, 0, 2).reshape(k, n * d)
+    return out.reshape(matrix.shape[0], n, d).transpose(1, 0, 2)
+
+
 def vertex_means(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
     """Mean position of every vertex's copies, (N, V, 3), one sparse product for all frames."""
-    n, c, _ = corners.shape
-    flat = corners.transpose(1, 0, 2).reshape(c, n * 3)
-    sums = pattern.corner_to_vertex @ flat
-    counts = np.maximum(pattern.copy_count, 1)[:, None]
-    return (sums / counts).reshape(pattern.n_vertices, n, 3).transpose(1, 0, 2)
+    return apply_sparse(pattern.corner_to_vertex, corners) / np.maximum(pattern.copy_count, 1)[None, :, None]
+
+
+def to_vertex_mean(pattern: CreasePattern, per_corner: np.ndarray) -> np.ndarray:
+    """Each corner's way to the mean of its vertex's copies, mean_v - x_c, (N, C, 3): what a
+    zero-length copy spring pulls along (of positions) or damps (of velocities)."""
+    return vertex_means(pattern, per_corner)[:, pattern.vertex_of_corner] - per_corner
+
+
+def own_weight(pattern: CreasePattern) -> np.ndarray:
+    """Each corner's own weight in its vertex's mean, 1 - 1/copies, (C,)."""
+    return 1.0 - 1.0 / pattern.copy_count[pattern.vertex_of_corner]
 
 
 def gap_energy(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
     """E per frame, (N,)."""
-    means = vertex_means(pattern, corners)
-    d = corners - means[:, pattern.vertex_of_corner]
+    d = to_vertex_mean(pattern, corners)
     return np.einsum("nci,nci->n", d, d)
 
 
@@ -44,6 +57,4 @@ def gap_stats(pattern: CreasePattern, corners: np.ndarray) -> tuple[np.ndarray, 
 
 def face_sums(pattern: CreasePattern, per_corner: np.ndarray) -> np.ndarray:
     """Sum a (N, C, D) corner array over each face's corners -> (N, F, D)."""
-    n, c, d = per_corner.shape
-    flat = per_corner.transpose(1, 0, 2).reshape(c, n * d)
-    return (pattern.corner_to_face @ flat).reshape(pattern.n_faces, n, d).transpose(1, 0, 2)
+    return apply_sparse(pattern.corner_to_face, per_corner)

@@ -189,9 +189,7 @@ def _assignments(creases: np.ndarray, signs: np.ndarray) -> dict[tuple[int, int]
 
 
 def _crease_directions(pattern: CreasePattern) -> np.ndarray:
-    i, j = pattern.creases.T
-    d = pattern.vertices[j] - pattern.vertices[i]
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
+    return kinematics.crease_axes(pattern)[0][:, :2]
 
 
 def _random_unit(rng: np.random.Generator, shape) -> np.ndarray:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kinematics
+from .pattern import crease_name
 from .poses import Poses, quat_normalize
 from .scene import KeyframeSpec, Scene
 
@@ -62,4 +63,4 @@ def _resolve_one(scene: Scene, spec: KeyframeSpec, poses: Poses, angles: np.ndar
 
 def canonical_crease(name: str) -> str:
     i, j = (int(v) for v in str(name).split("-"))
-    return f"{min(i, j)}-{max(i, j)}"
+    return crease_name(i, j)

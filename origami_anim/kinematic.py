@@ -24,11 +24,11 @@ from .poses import Poses, cross
 
 MAX_FACES = 400
 INITIAL_DAMPING = 1e-6
+"""Levenberg-Marquardt damping to start from, relative to the largest diagonal entry of J^T J."""
 FREE_ANGLE_DAMPING = 1e-12
 """Damping, in units of sheet_size^2, that every angle keeps however small the relative one gets.
 A crease no loop constrains (a free flap) has a zero column in J: without it, its step is
 rounding noise over rounding noise, O(1) radians, and the flap swings (found by test_stress.py)."""
-"""Levenberg-Marquardt damping to start from, relative to the largest diagonal entry of J^T J."""
 
 
 class KinematicError(ValueError):
@@ -54,7 +54,7 @@ class KinematicState:
         self.angles = np.unwrap(angles, axis=0) if len(angles) > 1 else angles
         self.limit = np.pi
         self.damping = np.full(len(self.angles), INITIAL_DAMPING)
-        self._downstream, self._weights = _tables(pattern, root)
+        self._pair_downstream, self._weights = _tables(pattern, root)
         self._corners = None  # of the current angles, kept between steps
 
     def poses(self) -> Poses:
@@ -67,11 +67,14 @@ class KinematicState:
 
 
 def _tables(pattern: CreasePattern, root: int):
-    """Per pattern and root, once: the downstream matrix and each copy pair's weight 1/sqrt(n)."""
+    """Per pattern and root, once: the downstream rows of each copy pair's two faces, (P, T) each,
+    and each copy pair's weight 1/sqrt(n)."""
     cache = pattern.__dict__.setdefault("_kinematic_tables", {})
     if root not in cache:
-        weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[pattern.copy_pairs[:, 0]]])
-        cache[root] = (_downstream(pattern, pattern.spanning_tree(root)), weights)
+        i, j = pattern.copy_pairs.T
+        weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[i]])
+        down = _downstream(pattern, pattern.spanning_tree(root))
+        cache[root] = ((down[pattern.face_of_corner[i]], down[pattern.face_of_corner[j]]), weights)
     return cache[root]
 
 
@@ -153,8 +156,7 @@ def _jacobian(state: KinematicState, corners: np.ndarray) -> np.ndarray:
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
     axis *= np.where(side == 0, 1.0, -1.0)[None, :, None]
     i, j = pattern.copy_pairs.T
-    fi, fj = pattern.face_of_corner[i], pattern.face_of_corner[j]
-    di, dj = state._downstream[fi], state._downstream[fj]  # (P, T)
+    di, dj = state._pair_downstream  # (P, T)
     # d r_c / d theta_t = D[f_c, t] * axis_t x (r_c - start_t)
     ri = cross(axis[:, None], corners[:, i][:, :, None] - start[:, None])  # (N, P, T, 3)
     rj = cross(axis[:, None], corners[:, j][:, :, None] - start[:, None])

@@ -77,9 +77,7 @@ def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
     n_left = m[:, left][..., 2]
     n_right = m[:, right][..., 2]
     e = np.einsum("nkij,kj->nki", m[:, left], direction)
-    sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
-    cos = np.einsum("nki,nki->nk", n_right, n_left)
-    return _flat_side(np.arctan2(sin, cos), hint)
+    return _signed_angle(n_left, n_right, e, hint)
 
 
 def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
@@ -95,7 +93,11 @@ def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=N
     ends = pattern.crease_corners[:, 0]  # the left face's copies of i and j
     e = corners[:, ends[:, 1]] - corners[:, ends[:, 0]]
     e = e / np.linalg.norm(e, axis=-1, keepdims=True)
-    n_left, n_right = normals[:, left], normals[:, right]
+    return _signed_angle(normals[:, left], normals[:, right], e, hint)
+
+
+def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) -> np.ndarray:
+    """rho = atan2(n_R . (n_L x e), n_R . n_L) per crease, (N, K), a flat fold's side from `hint`."""
     sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
     cos = np.einsum("nki,nki->nk", n_right, n_left)
     return _flat_side(np.arctan2(sin, cos), hint)

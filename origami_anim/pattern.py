@@ -43,6 +43,28 @@ def crease_name(i: int, j: int) -> str:
     return f"{a}-{b}"
 
 
+def face_sides(faces) -> set[tuple[int, int]]:
+    """The crease keys of every side of every face (vertex-index lists, in order around each face)."""
+    return {crease_key(a, b) for f in faces for a, b in zip(f, f[1:] + f[:1])}
+
+
+def pairs_within_groups(order: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Every pair (i < j by position) inside each group of `order`, groups of `counts` items in turn, (P, 2).
+
+    One loop step per distinct group size (a handful per pattern), each a whole-array step.
+    """
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pairs = []
+    for n in np.unique(counts[counts > 1]):
+        group = np.flatnonzero(counts == n)
+        i, j = np.triu_indices(n, k=1)
+        base = order[starts[group][:, None] + np.arange(n)]  # (G, n) items per group
+        pairs.append(np.stack([base[:, i].ravel(), base[:, j].ravel()], axis=1))
+    if not pairs:
+        return np.zeros((0, 2), dtype=np.int64)
+    return np.concatenate(pairs)
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -199,9 +221,13 @@ class CreasePattern:
 
     # ----------------------------------------------------------------- edges
     @cached_property
+    def _corner_edge_ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """The vertex at each corner and at the next corner: the directed side a -> b it starts."""
+        return self.vertex_of_corner, self.vertex_of_corner[self.next_corner]
+
+    @cached_property
     def _edge_table(self):
-        a = self.vertex_of_corner
-        b = self.vertex_of_corner[self.next_corner]
+        a, b = self._corner_edge_ends
         lo, hi = np.minimum(a, b), np.maximum(a, b)
         keys = lo * self.n_vertices + hi
         unique, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
@@ -229,8 +255,7 @@ class CreasePattern:
         Two counter-clockwise faces that share an edge run it in opposite directions; an edge
         two faces run the same way (one of them clockwise) is not a crease (validation says so).
         """
-        a = self.vertex_of_corner
-        b = self.vertex_of_corner[self.next_corner]
+        a, b = self._corner_edge_ends
         forward = np.bincount(self.edge_of_corner[a < b], minlength=len(self.edges))
         backward = np.bincount(self.edge_of_corner[a > b], minlength=len(self.edges))
         return _frozen(np.flatnonzero((forward == 1) & (backward == 1)))
@@ -258,25 +283,12 @@ class CreasePattern:
 
         A face is counter-clockwise, so it holds its own edges' directed form i -> j on its left.
         """
-        edge_to_crease = np.full(len(self.edges), -1)
-        edge_to_crease[self.crease_edges] = np.arange(self.n_creases)
-        k = edge_to_crease[self.edge_of_corner]
-        has = k >= 0
-        a = self.vertex_of_corner
-        b = self.vertex_of_corner[self.next_corner]
-        left = np.full(self.n_creases, -1)
-        right = np.full(self.n_creases, -1)
-        forward = has & (a < b)
-        backward = has & (a > b)
-        left[k[forward]] = self.face_of_corner[forward]
-        right[k[backward]] = self.face_of_corner[backward]
-        return _frozen(np.stack([left, right], axis=1))
+        return _frozen(self.face_of_corner[self.crease_corners[:, :, 0]])
 
     @cached_property
     def crease_corners(self) -> np.ndarray:
         """(K, 2, 2) corner indices: [side (left, right), end (i, j)] of every crease i -> j."""
-        a = self.vertex_of_corner
-        b = self.vertex_of_corner[self.next_corner]
+        a, b = self._corner_edge_ends
         edge_to_crease = np.full(len(self.edges), -1)
         edge_to_crease[self.crease_edges] = np.arange(self.n_creases)
         k = edge_to_crease[self.edge_of_corner]
@@ -320,17 +332,7 @@ class CreasePattern:
     def copy_pairs(self) -> np.ndarray:
         """Every pair of corners that are copies of the same vertex, (P, 2); gaps are measured on these."""
         order = np.argsort(self.vertex_of_corner, kind="stable")
-        counts = self.copy_count
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        pairs = []
-        for n in np.unique(counts[counts > 1]):
-            group = np.flatnonzero(counts == n)
-            i, j = np.triu_indices(n, k=1)
-            base = order[starts[group][:, None] + np.arange(n)]  # (G, n) corners per vertex
-            pairs.append(np.stack([base[:, i].ravel(), base[:, j].ravel()], axis=1))
-        if not pairs:
-            return _frozen(np.zeros((0, 2), dtype=np.int64))
-        return _frozen(np.concatenate(pairs))
+        return _frozen(pairs_within_groups(order, self.copy_count))
 
     # ------------------------------------------------------------- triangles
     @cached_property

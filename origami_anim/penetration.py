@@ -36,7 +36,6 @@ layers out in their order, and then the same flap crosses them (see the Petal fo
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -115,13 +114,12 @@ def _offending(pattern: CreasePattern, corners: np.ndarray, tol: float) -> np.nd
     return _unique_face_pairs(pattern, frame[hit], ta[hit], tb[hit])
 
 
-# ------------------------------------------------------------------ input
 # ------------------------------------------------------ per-pattern tables
 class _Tables:
     """Index arrays the test needs, derived once per pattern."""
 
     def __init__(self, pattern: CreasePattern):
-        n = pattern.n_faces
+        self.n_faces = n = pattern.n_faces
         left, right = pattern.crease_faces.T
         self.adjacent_keys = np.unique(np.minimum(left, right) * n + np.maximum(left, right))
         self.tri_count = pattern.face_sizes - 2
@@ -135,24 +133,23 @@ class _Tables:
         self.real_slot = slot < size[:, None]
         self._all_pairs = None
 
-    def not_adjacent(self, fa: np.ndarray, fb: np.ndarray, n_faces: int) -> np.ndarray:
-        return ~np.isin(fa * n_faces + fb, self.adjacent_keys)
+    def not_adjacent(self, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+        return ~np.isin(fa * self.n_faces + fb, self.adjacent_keys)
 
-    def all_pairs(self, n_faces: int) -> np.ndarray:
+    def all_pairs(self) -> np.ndarray:
         if self._all_pairs is None:
-            fa, fb = np.triu_indices(n_faces, k=1)
-            keep = self.not_adjacent(fa, fb, n_faces)
+            fa, fb = np.triu_indices(self.n_faces, k=1)
+            keep = self.not_adjacent(fa, fb)
             self._all_pairs = np.stack([fa[keep], fb[keep]])
         return self._all_pairs
 
 
-_TABLES: "weakref.WeakKeyDictionary[CreasePattern, _Tables]" = weakref.WeakKeyDictionary()
-
-
 def _tables(pattern: CreasePattern) -> _Tables:
-    if pattern not in _TABLES:
-        _TABLES[pattern] = _Tables(pattern)
-    return _TABLES[pattern]
+    """The pattern's tables, cached on it (as its other derived arrays are)."""
+    cache = pattern.__dict__
+    if "_penetration_tables" not in cache:
+        cache["_penetration_tables"] = _Tables(pattern)
+    return cache["_penetration_tables"]
 
 
 def _internal_edges(pattern: CreasePattern) -> np.ndarray:
@@ -172,7 +169,7 @@ def _face_boxes(pattern: CreasePattern, corners: np.ndarray) -> tuple[np.ndarray
 def _candidate_faces(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, tol: float):
     """(frame, face_a, face_b) with face_a < face_b, not sharing a crease, boxes overlapping."""
     if pattern.n_faces <= ALL_PAIRS_MAX_FACES:
-        fa, fb = _tables(pattern).all_pairs(pattern.n_faces)
+        fa, fb = _tables(pattern).all_pairs()
         overlap = ((lo[:, fa] <= hi[:, fb] + tol) & (lo[:, fb] <= hi[:, fa] + tol)).all(axis=-1)
         frame, p = np.nonzero(overlap)
         return frame, fa[p], fb[p]
@@ -189,7 +186,7 @@ def _tree_candidates(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, tol
     points[:, 0] += np.repeat(np.arange(n_frames), n_faces) * spacing
     i, j = cKDTree(points).query_pairs(reach, output_type="ndarray").T
     frame, fa, fb = i // n_faces, i % n_faces, j % n_faces  # i < j within one frame: fa < fb
-    keep = _tables(pattern).not_adjacent(fa, fb, n_faces)
+    keep = _tables(pattern).not_adjacent(fa, fb)
     keep &= ((lo[frame, fa] <= hi[frame, fb] + tol) & (lo[frame, fb] <= hi[frame, fa] + tol)).all(axis=-1)
     return frame[keep], fa[keep], fb[keep]
 

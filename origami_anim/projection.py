@@ -19,21 +19,15 @@ iteration: 10,000 faces, one frame, ~0.63 ms compiled against ~1.25 ms for the b
 numpy form (three sparse products per iteration) and ~6.2 ms for the first numpy version; the
 16-face petal fold, one frame (the carried mode corrects frame by frame), ~3.5 us against ~39 us
 and ~98 us. Numpy left no headroom under the 16 ms per frame budget for 10 iterations on 10,000
-faces (12.5 ms of iterations alone). Without numba the same loops run interpreted: correct, but
-slow (install the `fast` extra).
+faces (12.5 ms of iterations alone).
 """
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .pattern import CreasePattern
 from .poses import Poses, matrix_to_quat, quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_matrix
-
-try:
-    from numba import njit
-except ImportError:  # pragma: no cover - the same code, interpreted
-    def njit(*args, **kwargs):
-        return args[0] if args and callable(args[0]) else (lambda f: f)
 
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
@@ -44,14 +38,16 @@ class ProjectionArrays:
 
     def __init__(self, pattern: CreasePattern):
         f = pattern.face_of_corner
-        counts = np.bincount(f, minlength=pattern.n_faces)
+        counts = pattern.face_sizes
         local = pattern.corner_local[:, :2]
         self.p_bar = np.stack([np.bincount(f, local[:, k], minlength=pattern.n_faces) for k in (0, 1)], axis=1) / counts[:, None]
         p = local - self.p_bar[f]  # corners about the mean of their face's corners
+        self.offsets, self.vertex = np.ascontiguousarray(pattern.corner_offsets), np.ascontiguousarray(pattern.vertex_of_corner)
+        self.lx, self.ly = local[:, 0].copy(), local[:, 1].copy()  # local corner coordinates
+        self.inv_copies = 1.0 / np.maximum(pattern.copy_count, 1)
         self.kernel_args = (
-            np.ascontiguousarray(pattern.corner_offsets), np.ascontiguousarray(pattern.vertex_of_corner),
-            local[:, 0].copy(), local[:, 1].copy(), p[:, 0].copy(), p[:, 1].copy(),
-            1.0 / counts, 1.0 / np.maximum(pattern.copy_count, 1), self.p_bar[:, 0].copy(), self.p_bar[:, 1].copy(),
+            self.offsets, self.vertex, self.lx, self.ly, p[:, 0].copy(), p[:, 1].copy(),
+            1.0 / counts, self.inv_copies, self.p_bar[:, 0].copy(), self.p_bar[:, 1].copy(),
         )
         self.eps = REGULARISATION * pattern.sheet_size ** 2
 
@@ -71,6 +67,8 @@ class ProjectionState:
         self.arrays = ProjectionArrays.of(pattern)
         self.rows = np.empty(poses.pos.shape[:2] + (3, 3))
         _rows_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.rows)
+        self.previous_rows = None  # the momentum step's last rows, and the energy of the current ones
+        self.energy = None
 
     @property
     def n_frames(self) -> int:
@@ -99,9 +97,9 @@ class ProjectionState:
         return Poses(rot, self.pos)
 
     def corners(self) -> np.ndarray:
-        _, _, lx, ly = self.arrays.kernel_args[:4]
+        a = self.arrays
         r = self.rows[:, self.pattern.face_of_corner]
-        return r[:, :, 0] + lx[:, None] * r[:, :, 1] + ly[:, None] * r[:, :, 2]
+        return r[:, :, 0] + a.lx[:, None] * r[:, :, 1] + a.ly[:, None] * r[:, :, 2]
 
 
 def projection_step(state: ProjectionState, relaxation: float = 1.0, active=None, momentum: float = 0.0) -> None:
@@ -132,10 +130,8 @@ def _plain_step(state: ProjectionState, rows: np.ndarray, run: np.ndarray) -> np
 
 def _accelerated_step(state: ProjectionState, run: np.ndarray, momentum: float) -> None:
     current = state.rows
-    previous = getattr(state, "previous_rows", None)
-    if previous is None:
-        previous = current
-    energy = state.energy if getattr(state, "energy", None) is not None else energies(state, current)
+    previous = current if state.previous_rows is None else state.previous_rows
+    energy = energies(state, current) if state.energy is None else state.energy
     ahead = _plain_step(state, current + momentum * (current - previous), run)
     ahead_energy = energies(state, ahead)
     worse = ahead_energy > energy
@@ -153,7 +149,7 @@ def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
     """Gap energy E = sum |r_c - mean_v|^2 of every frame of `rows`, (N,)."""
     out = np.empty(rows.shape[0])
     a = state.arrays
-    _energy_kernel(np.ascontiguousarray(rows), out, state.pattern.n_vertices, *a.kernel_args[:4], a.kernel_args[7])
+    _energy_kernel(np.ascontiguousarray(rows), out, state.pattern.n_vertices, a.offsets, a.vertex, a.lx, a.ly, a.inv_copies)
     return out
 
 
@@ -177,12 +173,7 @@ def _step_kernel(rows, out, active, n_vertices, eps, offsets, vertex, lx, ly, px
         if not active[n]:
             out[n] = rows[n]
             continue
-        means[:] = 0.0
-        for f in range(rows.shape[1]):  # every vertex's target: the mean of its copies
-            for c in range(offsets[f], offsets[f + 1]):
-                v, s = vertex[c], inv_copies[vertex[c]]
-                for k in range(3):
-                    means[v, k] += (rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k]) * s
+        _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies)  # every vertex's target
         for f in range(rows.shape[1]):
             acc[:] = 0.0
             for c in range(offsets[f], offsets[f + 1]):
@@ -194,12 +185,7 @@ def _step_kernel(rows, out, active, n_vertices, eps, offsets, vertex, lx, ly, px
 def _energy_kernel(rows, out, n_vertices, offsets, vertex, lx, ly, inv_copies):
     means = np.zeros((n_vertices, 3))
     for n in range(rows.shape[0]):
-        means[:] = 0.0
-        for f in range(rows.shape[1]):
-            for c in range(offsets[f], offsets[f + 1]):
-                v, s = vertex[c], inv_copies[vertex[c]]
-                for k in range(3):
-                    means[v, k] += (rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k]) * s
+        _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies)
         e = 0.0
         for f in range(rows.shape[1]):
             for c in range(offsets[f], offsets[f + 1]):
@@ -208,6 +194,17 @@ def _energy_kernel(rows, out, n_vertices, offsets, vertex, lx, ly, inv_copies):
                     d = rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k] - means[v, k]
                     e += d * d
         out[n] = e
+
+
+@njit(cache=True)
+def _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies):
+    """The mean of every vertex's copies on frame n of `rows`, into `means` (V, 3)."""
+    means[:] = 0.0
+    for f in range(rows.shape[1]):
+        for c in range(offsets[f], offsets[f + 1]):
+            v, s = vertex[c], inv_copies[vertex[c]]
+            for k in range(3):
+                means[v, k] += (rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k]) * s
 
 
 @njit(cache=True)

@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from .atomic import atomic_path
-from .kinematics import face_normals, fold_angles_from_corners
+from .kinematics import assignment_signs, face_normals, fold_angles_from_corners
 from .pattern import CreasePattern
 from .poses import checked_corners
 from .quality import DEFAULT_QUALITY, QUALITY, Quality, get_quality, quality_help
@@ -193,7 +193,7 @@ def fold_sides(pattern: CreasePattern, angles: np.ndarray) -> np.ndarray:
     """+1 where a crease folds valley-wise, -1 mountain-wise, (N, K), flat folds resolved (see module)."""
     decisive = np.abs(angles) < math.pi - FLAT_TOLERANCE
     sides = np.where(decisive, np.where(angles < 0, -1.0, 1.0), 0.0)
-    assigned = np.array([{"M": -1.0, "V": 1.0}.get(a, 0.0) for a in pattern.crease_assignment])
+    assigned = assignment_signs(pattern)
     by_assignment = ~decisive & (assigned != 0)
     sides[by_assignment] = np.broadcast_to(assigned, sides.shape)[by_assignment]
     sides = _fill_from_nearest(sides, sides != 0)

@@ -59,7 +59,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Fie
 
 from .errors import Problem, SceneError
 from .fold_format import FoldImport, read_fold, resolve_fold_path
-from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name
+from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from .pattern_checks import MAX_COORDINATE, pattern_problems
 from .scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
                     CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene)
@@ -104,6 +104,10 @@ Inbetweens = Annotated[Int, Field(ge=0, le=MAX_INBETWEENS)]
 Name = Annotated[str, BeforeValidator(_number_to_text)]
 
 
+def _fields_by_key(model) -> dict:
+    return {info.alias or name: info for name, info in model.model_fields.items()}
+
+
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
@@ -111,7 +115,7 @@ class _Model(BaseModel):
     @classmethod
     def _empty_means_absent(cls, data):
         if isinstance(data, dict):
-            known = {info.alias or name for name, info in cls.model_fields.items()}
+            known = _fields_by_key(cls)
             return {k: v for k, v in data.items() if v is not None or k not in known}
         return data
 
@@ -336,10 +340,6 @@ def _unknown_key(model, name) -> str:
     return f"unknown key {name!r}{hint} (allowed keys: {', '.join(fields)})"
 
 
-def _fields_by_key(model) -> dict:
-    return {info.alias or name: info for name, info in model.model_fields.items()}
-
-
 def _walk(loc):
     """The model a pydantic error location ends in, and the last named field on the way."""
     model, info = SceneModel, None
@@ -456,7 +456,7 @@ class _SceneBuilder:
             return None
 
     def assignments(self, spec: InlinePattern) -> dict:
-        sides = {crease_key(a, b) for f in spec.faces for a, b in zip(f, f[1:] + f[:1])}
+        sides = face_sides(spec.faces)
         out: dict = {}
         for name, value in spec.assignments.items():
             loc = ("pattern", "assignments", name)
@@ -582,16 +582,17 @@ class _SceneBuilder:
 
 
 def _is_file(path: Path) -> bool:
-    try:
-        return path.is_file()
-    except (OSError, ValueError):  # a name too long for the system, or with a NUL in it
-        return False
+    return _safe_test(path.is_file)
 
 
 def _is_dir(path: Path) -> bool:
+    return _safe_test(path.is_dir)
+
+
+def _safe_test(test) -> bool:
     try:
-        return path.is_dir()
-    except (OSError, ValueError):
+        return test()
+    except (OSError, ValueError):  # a name too long for the system, or with a NUL in it
         return False
 
 

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .gaps import face_sums, vertex_means
+from .gaps import face_sums, own_weight, to_vertex_mean
 from .pattern import CreasePattern
 from .poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
 
@@ -86,7 +86,7 @@ def stiffest_rate(pattern: CreasePattern) -> float:
         arm = pattern.corner_local[None]  # (1, C, 3)
         c = pattern.n_corners
         polar = np.einsum("nci,nci->nc", arm, arm)[..., None, None] * np.eye(3) - np.einsum("nci,ncj->ncij", arm, arm)
-        count = face_sums(pattern, np.ones((1, c, 1)))[0, :, 0]
+        count = pattern.face_sizes
         moment = face_sums(pattern, arm)[0]
         polar = face_sums(pattern, polar.reshape(1, c, 9))[0].reshape(-1, 3, 3)
         w, v = np.linalg.eigh(pattern.inertia_body)
@@ -102,17 +102,27 @@ def stiffest_rate(pattern: CreasePattern) -> float:
     return cache["_stiffest_rate"]
 
 
+def explicit_bound(rate: float, stiffness: float, damping: float) -> float:
+    """Largest stable explicit step for the largest mode rate mu: mu k dt^2 + 2 mu D dt < 4 (module
+    notes), in a form without cancellation; 2 / (mu D) without springs, 2 / sqrt(mu k) without damping.
+    The spring-mesh model's bound has the same form with its own rate."""
+    d = max(damping, 0.0)
+    return 4.0 / (rate * (d + math.sqrt(d * d + 4.0 * stiffness / rate)))
+
+
+def explicit_check(rate: float, stiffness: float, damping: float, dt: float, smallest_mass: float) -> StabilityCheck:
+    """The bound for `rate` and the sub-steps dt needs to keep within it (sized to STABILITY_MARGIN of it)."""
+    bound = explicit_bound(rate, stiffness, damping)
+    substeps = 1 if dt < bound else math.ceil(dt / (STABILITY_MARGIN * bound))
+    return StabilityCheck(bound, dt, substeps, smallest_mass, rate)
+
+
 def stability_bound(pattern: CreasePattern, stiffness: float, damping: float) -> float:
-    """Largest stable explicit step: mu k dt^2 + 2 mu D dt < 4 (module notes), in a form without
-    cancellation; 2 / (mu D) without springs, 2 / sqrt(mu k) without damping."""
-    mu, d = stiffest_rate(pattern), max(damping, 0.0)
-    return 4.0 / (mu * (d + math.sqrt(d * d + 4.0 * stiffness / mu)))
+    return explicit_bound(stiffest_rate(pattern), stiffness, damping)
 
 
 def check_stability(pattern: CreasePattern, stiffness: float, damping: float, dt: float) -> StabilityCheck:
-    bound = stability_bound(pattern, stiffness, damping)
-    substeps = 1 if dt < bound else math.ceil(dt / (STABILITY_MARGIN * bound))
-    return StabilityCheck(bound, dt, substeps, float(pattern.masses.min()), stiffest_rate(pattern))
+    return explicit_check(stiffest_rate(pattern), stiffness, damping, dt, float(pattern.masses.min()))
 
 
 class DynamicsState:
@@ -144,9 +154,7 @@ def explicit_step(state: DynamicsState, stiffness: float, damping: float, dt: fl
     inertia_inv = mat @ state.inertia_inv @ np.swapaxes(mat, -1, -2)
     vel = state.vel + force / masses * dt
     omega = state.omega + np.einsum("nfij,nfj->nfi", inertia_inv, torque) * dt
-    pos = state.pos + (1.0 - rotation_share) * vel * dt
-    rot = quat_normalize(quat_multiply(quat_from_rotvec(rotation_share * omega * dt), state.rot))
-    _store(state, active, rot=rot, pos=pos, vel=vel, omega=omega)
+    _advance(state, vel, omega, dt, rotation_share, active)
 
 
 def semi_implicit_step(state: DynamicsState, stiffness: float, damping: float, dt: float, rotation_share: float,
@@ -178,15 +186,19 @@ def semi_implicit_step(state: DynamicsState, stiffness: float, damping: float, d
     lhs = mass + block * (dt * damping + dt * dt * stiffness * share)
     rhs = dt * (np.concatenate([force, torque], axis=-1) - dt * stiffness * np.einsum("nfij,nfj->nfi", block, share * u))
     u = u + np.linalg.solve(lhs, rhs[..., None])[..., 0]
-    vel, omega = u[..., :3], u[..., 3:]
+    _advance(state, u[..., :3], u[..., 3:], dt, rotation_share, active)
+
+
+def _advance(state: DynamicsState, vel, omega, dt: float, rotation_share: float, active) -> None:
+    """Move every face with its new velocities (eq. 9's rotation share) and store the new state."""
     pos = state.pos + (1.0 - rotation_share) * vel * dt
     rot = quat_normalize(quat_multiply(quat_from_rotvec(rotation_share * omega * dt), state.rot))
-    _store(state, active, rot=rot, pos=pos, vel=vel, omega=omega)
+    store_active(state, active, rot=rot, pos=pos, vel=vel, omega=omega)
 
 
 def own_spring_block(pattern: CreasePattern, arm: np.ndarray) -> np.ndarray:
     """B = sum over each face's corners of w J^T J, J = [I, -[arm]x], (N, F, 6, 6)."""
-    w = 1.0 - 1.0 / pattern.copy_count[pattern.vertex_of_corner]
+    w = own_weight(pattern)
     n = arm.shape[0]
     wa = w[None, :, None] * arm
     outer = np.einsum("nci,ncj->ncij", wa, arm)
@@ -230,14 +242,14 @@ def _wrench(state: DynamicsState, stiffness: float, damping: float):
     arm = np.einsum("ncij,cj->nci", mat[:, f], pattern.corner_local)
     r = state.pos[:, f] + arm
     v = state.vel[:, f] + np.cross(state.omega[:, f], arm)
-    voc = pattern.vertex_of_corner
-    spring = stiffness * (vertex_means(pattern, r)[:, voc] - r) + damping * (vertex_means(pattern, v)[:, voc] - v)
+    spring = stiffness * to_vertex_mean(pattern, r) + damping * to_vertex_mean(pattern, v)
     force = face_sums(pattern, spring)
     torque = face_sums(pattern, np.cross(arm, spring))
     return force, torque, mat, arm
 
 
-def _store(state, active, **arrays) -> None:
+def store_active(state, active, **arrays) -> None:
+    """Set the state's arrays, on every frame or only the `active` ones (a boolean mask)."""
     for name, value in arrays.items():
         if active is None:
             setattr(state, name, value)

@@ -20,16 +20,14 @@ Furuta, Mitani, Fukui compare their spring-hinge model with a spring-mesh model.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy import sparse
 
 from .deformation import face_corner_pairs, rest_lengths
-from .gaps import vertex_means
+from .gaps import apply_sparse, own_weight, to_vertex_mean
 from .pattern import CreasePattern
 from .poses import Poses
-from .spring_hinge import STABILITY_MARGIN, StabilityCheck
+from .spring_hinge import StabilityCheck, explicit_bound, explicit_check, store_active
 
 
 class MeshState:
@@ -62,13 +60,6 @@ def _pair_incidence(pattern: CreasePattern) -> sparse.csr_matrix:
     return cache["_mesh_incidence"]
 
 
-def _scatter(matrix: sparse.csr_matrix, per_pair: np.ndarray) -> np.ndarray:
-    """matrix (C, S) applied to a (N, S, D) array -> (N, C, D)."""
-    n, s, d = per_pair.shape
-    out = matrix @ per_pair.transpose(1, 0, 2).reshape(s, n * d)
-    return out.reshape(matrix.shape[0], n, d).transpose(1, 0, 2)
-
-
 def _directions(pattern: CreasePattern, pos: np.ndarray):
     i, j = face_corner_pairs(pattern).T
     d = pos[:, j] - pos[:, i]
@@ -83,10 +74,8 @@ def mesh_forces(state: MeshState, stiffness: float, damping: float) -> np.ndarra
     u, length = _directions(pattern, state.pos)
     approach = np.einsum("nsi,nsi->ns", state.vel[:, j] - state.vel[:, i], u)
     tension = stiffness * (length - rest_lengths(pattern)) + damping * approach
-    face = _scatter(_pair_incidence(pattern), tension[..., None] * u)
-    voc = pattern.vertex_of_corner
-    copy = (stiffness * (vertex_means(pattern, state.pos)[:, voc] - state.pos)
-            + damping * (vertex_means(pattern, state.vel)[:, voc] - state.vel))
+    face = apply_sparse(_pair_incidence(pattern), tension[..., None] * u)
+    copy = stiffness * to_vertex_mean(pattern, state.pos) + damping * to_vertex_mean(pattern, state.vel)
     return face + copy
 
 
@@ -96,7 +85,7 @@ def explicit_step(state: MeshState, stiffness: float, damping: float, dt: float,
     if gravity is not None:
         accel = accel + np.asarray(gravity)
     vel = state.vel + accel * dt
-    _store(state, active, vel, state.pos + vel * dt)
+    store_active(state, active, vel=vel, pos=state.pos + vel * dt)
 
 
 def semi_implicit_step(state: MeshState, stiffness: float, damping: float, dt: float, gravity=None,
@@ -118,7 +107,7 @@ def semi_implicit_step(state: MeshState, stiffness: float, damping: float, dt: f
     lhs = corner_mass(pattern) * np.eye(3) + dt * damping * own_damping + dt * dt * stiffness * own_stiffness
     rhs = dt * (force - dt * stiffness * np.einsum("ncij,ncj->nci", own_stiffness, state.vel))
     vel = state.vel + np.linalg.solve(lhs, rhs[..., None])[..., 0]
-    _store(state, active, vel, state.pos + vel * dt)
+    store_active(state, active, vel=vel, pos=state.pos + vel * dt)
 
 
 def own_blocks(pattern: CreasePattern, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,17 +117,10 @@ def own_blocks(pattern: CreasePattern, pos: np.ndarray) -> tuple[np.ndarray, np.
     sideways = np.maximum(1.0 - rest_lengths(pattern) / length, 0.0)[..., None, None] * (np.eye(3) - outer)
     incidence = abs(_pair_incidence(pattern))
     shape = pos.shape[:2] + (3, 3)
-    along = _scatter(incidence, outer.reshape(*u.shape[:2], 9)).reshape(shape)
-    across = _scatter(incidence, sideways.reshape(*u.shape[:2], 9)).reshape(shape)
-    copies = (1.0 - 1.0 / pattern.copy_count[pattern.vertex_of_corner])[None, :, None, None] * np.eye(3)
+    along = apply_sparse(incidence, outer.reshape(*u.shape[:2], 9)).reshape(shape)
+    across = apply_sparse(incidence, sideways.reshape(*u.shape[:2], 9)).reshape(shape)
+    copies = own_weight(pattern)[None, :, None, None] * np.eye(3)
     return along + copies, along + across + copies
-
-
-def _store(state: MeshState, active, vel: np.ndarray, pos: np.ndarray) -> None:
-    if active is None:
-        state.vel, state.pos = vel, pos
-    else:
-        state.vel[active], state.pos[active] = vel[active], pos[active]
 
 
 # ---------------------------------------------------------------- stability of the explicit step
@@ -155,7 +137,7 @@ def stiffest_rate(pattern: CreasePattern) -> float:
         pairs = face_corner_pairs(pattern)
         u = pattern.corner_xy[pairs[:, 1]] - pattern.corner_xy[pairs[:, 0]]
         u = np.pad(u / np.linalg.norm(u, axis=1, keepdims=True), ((0, 0), (0, 1)))
-        w = 1.0 - 1.0 / pattern.copy_count[pattern.vertex_of_corner]
+        w = own_weight(pattern)
         pair_face = pattern.face_of_corner[pairs[:, 0]]
         rate = 0.0
         for n in np.unique(pattern.face_sizes):  # once per pattern, per distinct face size
@@ -178,11 +160,8 @@ def stiffest_rate(pattern: CreasePattern) -> float:
 def stability_bound(pattern: CreasePattern, stiffness: float, damping: float) -> float:
     """Largest stable explicit dt: mode by mode m x'' = -lambda m (D x' + k x), symplectic Euler
     is stable for lambda k dt^2 + 2 lambda D dt < 4 (as for the spring-hinge model)."""
-    mu, d = stiffest_rate(pattern), max(damping, 0.0)
-    return 4.0 / (mu * (d + math.sqrt(d * d + 4.0 * stiffness / mu)))
+    return explicit_bound(stiffest_rate(pattern), stiffness, damping)
 
 
 def check_stability(pattern: CreasePattern, stiffness: float, damping: float, dt: float) -> StabilityCheck:
-    bound = stability_bound(pattern, stiffness, damping)
-    substeps = 1 if dt < bound else math.ceil(dt / (STABILITY_MARGIN * bound))
-    return StabilityCheck(bound, dt, substeps, corner_mass(pattern), stiffest_rate(pattern))
+    return explicit_check(stiffest_rate(pattern), stiffness, damping, dt, corner_mass(pattern))

@@ -111,22 +111,23 @@ def read_text(path) -> str:
 
 def decode_text(raw: bytes, name: str) -> str:
     if b"\x00" in raw:
-        line = raw.count(b"\n", 0, raw.index(b"\x00")) + 1
+        line, _ = line_column(raw, raw.index(b"\x00"))
         raise SceneError([Problem(name, line, None, "", "the file is binary, not text (found a NUL byte); "
                                   "expected a UTF-8 text file")])
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as e:
-        line = raw.count(b"\n", 0, e.start) + 1
-        column = e.start - (raw.rfind(b"\n", 0, e.start) + 1) + 1
+        line, column = line_column(raw, e.start)
         raise SceneError([Problem(name, line, column, "", f"the file is not UTF-8 text (byte 0x{raw[e.start]:02x} "
                                   "cannot be decoded); save it as UTF-8")]) from None
 
 
+_EMPTY = "the file is empty; a scene file is a YAML mapping that starts with `origami-anim: 1`"
+
+
 def parse_yaml(text: str, path: str = "<string>") -> YamlDocument:
     if not _has_content(text):
-        raise SceneError([Problem(path, None, None, "", "the file is empty; a scene file is a YAML mapping "
-                                  "that starts with `origami-anim: 1`")])
+        raise SceneError([Problem(path, None, None, "", _EMPTY)])
     loader = None
     try:
         loader = _Loader(_spaces_for_inner_tabs(text))
@@ -137,7 +138,7 @@ def parse_yaml(text: str, path: str = "<string>") -> YamlDocument:
     except yaml.MarkedYAMLError as e:
         raise SceneError([_syntax_problem(e, text, path)]) from None
     except yaml.reader.ReaderError as e:
-        line, column = _line_column(text, e.position)
+        line, column = line_column(text, e.position)
         raise SceneError([Problem(path, line, column, "", f"character U+{e.character:04X} is not allowed in YAML "
                                   "(control characters must not appear in a scene file)")]) from None
     except RecursionError:
@@ -148,8 +149,7 @@ def parse_yaml(text: str, path: str = "<string>") -> YamlDocument:
     if builder.problems:
         raise SceneError(builder.problems)
     if doc.data is None:
-        raise SceneError([Problem(path, None, None, "", "the file is empty; a scene file is a YAML mapping "
-                                  "that starts with `origami-anim: 1`")])
+        raise SceneError([Problem(path, None, None, "", _EMPTY)])
     return doc
 
 
@@ -173,9 +173,11 @@ def _has_content(text: str) -> bool:
     return any(line.strip() and not line.lstrip().startswith("#") for line in text.splitlines())
 
 
-def _line_column(text: str, offset: int) -> tuple[int, int]:
-    line = text.count("\n", 0, offset) + 1
-    return line, offset - (text.rfind("\n", 0, offset) + 1) + 1
+def line_column(text: str | bytes, offset: int) -> tuple[int, int]:
+    """1-based line and column of a character (or byte) offset into the text."""
+    newline = "\n" if isinstance(text, str) else b"\n"
+    line = text.count(newline, 0, offset) + 1
+    return line, offset - (text.rfind(newline, 0, offset) + 1) + 1
 
 
 def _syntax_problem(e: yaml.MarkedYAMLError, text: str, path: str) -> Problem:
@@ -215,7 +217,7 @@ _HINTS = (
 
 def _is_tab_error(text: str, mark, what: str) -> bool:
     lines = text.splitlines()
-    if "\\t" in what or "'\\t'" in what:
+    if "\\t" in what:
         return True
     if mark.line < len(lines):
         indent = lines[mark.line][: len(lines[mark.line]) - len(lines[mark.line].lstrip())]

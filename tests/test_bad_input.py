@@ -130,26 +130,16 @@ def _load_only_scene_error(path: Path) -> None:
 FUZZ = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+@pytest.mark.parametrize("source, target", [
+    ("valley.yaml", "scene.yaml"),
+    ("valley_from_fold.yaml", "with_fold.yaml"),  # its pattern is fuzz_dir's unmutated valley.fold
+    ("valley.fold", "mutated.fold"),
+])
 @FUZZ
-@given(text=mutations((DATA / "valley.yaml").read_text()))
-def test_mutated_scene_files_give_scene_error_or_scene(fuzz_dir, text):
-    path = fuzz_dir / "scene.yaml"
-    path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    _load_only_scene_error(path)
-
-
-@FUZZ
-@given(text=mutations((DATA / "valley_from_fold.yaml").read_text()))
-def test_mutated_scenes_with_fold_pattern_give_scene_error_or_scene(fuzz_dir, text):
-    path = fuzz_dir / "with_fold.yaml"
-    path.write_text(text, encoding="utf-8", errors="surrogatepass")
-    _load_only_scene_error(path)
-
-
-@FUZZ
-@given(text=mutations((DATA / "valley.fold").read_text()))
-def test_mutated_fold_files_give_scene_error_or_scene(fuzz_dir, text):
-    path = fuzz_dir / "mutated.fold"
+@given(data=st.data())
+def test_mutated_files_give_scene_error_or_scene(fuzz_dir, source, target, data):
+    text = data.draw(mutations((DATA / source).read_text()), label="text")
+    path = fuzz_dir / target
     path.write_text(text, encoding="utf-8", errors="surrogatepass")
     _load_only_scene_error(path)
 
