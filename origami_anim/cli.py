@@ -92,7 +92,9 @@ def _noting_interrupts():
 
 # ------------------------------------------------------------------ parser
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="origami-anim", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="origami-anim", description=(
+        "Keyframed origami folds: interpolate the in-betweens, correct them with the spring-hinge model, "
+        "measure gap and penetration, render raw | corrected side by side."))
     parser.add_argument("--version", action="version", version=f"origami-anim {__version__}")
     sub = parser.add_subparsers(required=True, metavar="COMMAND")
 
