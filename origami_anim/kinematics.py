@@ -12,10 +12,11 @@ gap is what correction is for.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .gaps import face_sums
 from .pattern import CreasePattern
-from .poses import Poses, quat_from_rotvec, quat_multiply, quat_rotate
+from .poses import Poses
 
 FLAT_TOLERANCE = 1e-6
 """Radians from +-pi within which a measured fold counts as flat and takes its side from a hint."""
@@ -36,31 +37,73 @@ def forward(pattern: CreasePattern, angles: np.ndarray, root: int = 0, root_rot=
 
     The root defaults to its flat crease-pattern place.
     """
-    angles = np.atleast_2d(np.asarray(angles, dtype=float))
+    angles = np.ascontiguousarray(np.atleast_2d(np.asarray(angles, dtype=float)))
     n = angles.shape[0]
-    tree = pattern.spanning_tree(root)
     flat = Poses.flat(pattern, n)
     rot, pos = flat.rot.copy(), flat.pos.copy()
     if root_rot is not None:
         rot[:, root] = root_rot
     if root_pos is not None:
         pos[:, root] = root_pos
-    direction, point = crease_axes(pattern)
-    centroid = np.zeros((pattern.n_faces, 3))
-    centroid[:, :2] = pattern.centroids
-    left = pattern.crease_faces[:, 0]
-    for faces in tree.levels:
-        parents, creases = tree.parent[faces], tree.crease[faces]
-        # Turn the axis so the child lies on its left: then +rho lifts it toward the top side.
-        side = np.where(left[creases] == faces, 1.0, -1.0)
-        axis = direction[creases] * side[:, None]
-        q_fold = quat_from_rotvec(axis[None] * angles[:, creases, None])  # (N, L, 4)
-        a = point[creases]
-        # child centroid in the parent's frame: fold it about the crease line, then place the parent
-        folded = quat_rotate(q_fold, centroid[faces] - a) + a - centroid[parents]
-        pos[:, faces] = pos[:, parents] + quat_rotate(rot[:, parents], folded)
-        rot[:, faces] = quat_multiply(rot[:, parents], q_fold)
+    _forward_kernel(angles, rot, pos, *_tree_tables(pattern, root))
     return Poses(rot, pos)
+
+
+def _tree_tables(pattern: CreasePattern, root: int):
+    """What the compiled walk down the tree needs, per pattern and root (once)."""
+    cache = pattern.__dict__.setdefault("_forward_tables", {})
+    if root not in cache:
+        tree = pattern.spanning_tree(root)
+        direction, point = crease_axes(pattern)
+        children = np.ascontiguousarray(tree.order[1:])
+        creases = tree.crease[children]
+        # Turn the axis so the child lies on its left: then +rho lifts it toward the top side.
+        side = np.where(pattern.crease_faces[creases, 0] == children, 1.0, -1.0)
+        centroid = np.zeros((pattern.n_faces, 3))
+        centroid[:, :2] = pattern.centroids
+        cache[root] = (children, np.ascontiguousarray(tree.parent[children]), np.ascontiguousarray(creases),
+                       np.ascontiguousarray(direction[creases] * side[:, None]), np.ascontiguousarray(point[creases]),
+                       centroid)
+    return cache[root]
+
+
+@njit(cache=True)
+def _forward_kernel(angles, rot, pos, children, parents, creases, axes, points, centroid):
+    """Place every face from its parent, parents first (breadth-first order), frame by frame:
+    the child turns by its crease's angle about the crease line, then moves with the parent."""
+    for n in range(angles.shape[0]):
+        for t in range(len(children)):
+            g, p = children[t], parents[t]
+            half = 0.5 * angles[n, creases[t]]
+            s, c = np.sin(half), np.cos(half)
+            fold = np.array([axes[t, 0] * s, axes[t, 1] * s, axes[t, 2] * s, c])
+            # the child's centroid folded about the crease line, in the parent's frame
+            v = _rotate(fold, centroid[g] - points[t]) + points[t] - centroid[p]
+            pos[n, g] = pos[n, p] + _rotate(rot[n, p], v)
+            rot[n, g] = _multiply(rot[n, p], fold)
+
+
+@njit(cache=True)
+def _rotate(q, v):
+    """v turned by the unit quaternion q (scalar-last): v + 2w(u x v) + 2u x (u x v)."""
+    ux, uy, uz, w = q[0], q[1], q[2], q[3]
+    tx = 2.0 * (uy * v[2] - uz * v[1])
+    ty = 2.0 * (uz * v[0] - ux * v[2])
+    tz = 2.0 * (ux * v[1] - uy * v[0])
+    return np.array([v[0] + w * tx + (uy * tz - uz * ty),
+                     v[1] + w * ty + (uz * tx - ux * tz),
+                     v[2] + w * tz + (ux * ty - uy * tx)])
+
+
+@njit(cache=True)
+def _multiply(a, b):
+    """The Hamilton product a * b of scalar-last quaternions."""
+    ax, ay, az, aw = a[0], a[1], a[2], a[3]
+    bx, by, bz, bw = b[0], b[1], b[2], b[3]
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
 
 
 def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
