@@ -129,9 +129,10 @@ def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=None) -> np.ndarray:
-    """`fold_angles` measured on corner positions (N, C, 3): works for faces that bend too."""
-    normals = face_normals(pattern, corners)
+def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=None, normals=None) -> np.ndarray:
+    """`fold_angles` measured on corner positions (N, C, 3): works for faces that bend too.
+    `normals` (N, F, 3): the faces' normals, when the caller has them already."""
+    normals = face_normals(pattern, corners) if normals is None else normals
     left, right = pattern.crease_faces.T
     ends = pattern.crease_corners[:, 0]  # the left face's copies of i and j
     e = corners[:, ends[:, 1]] - corners[:, ends[:, 0]]

@@ -215,6 +215,11 @@ class CreasePattern:
         return _frozen(tensor)
 
     @cached_property
+    def inertia_body_inverse(self) -> np.ndarray:
+        """Inverse of each face's body inertia tensor, (F, 3, 3): once, not per frame."""
+        return _frozen(np.linalg.inv(self.inertia_body))
+
+    @cached_property
     def sheet_size(self) -> float:
         """Diagonal of the pattern's bounding box: the length scale for tolerances."""
         return float(np.linalg.norm(np.ptp(self.vertices, axis=0)))

@@ -301,7 +301,7 @@ def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tu
     prepared = []
     for corners in sequences:
         normals = face_normals(pattern, corners)
-        angles = fold_angles_from_corners(pattern, corners)  # no hint: the sides come from fold_sides
+        angles = fold_angles_from_corners(pattern, corners, normals=normals)  # sides come from fold_sides
         offsets = layer_offsets(pattern, normals, angles, fold_sides(pattern, angles), lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared

@@ -134,7 +134,7 @@ class DynamicsState:
         self.pos = poses.pos.copy()
         self.vel = np.zeros_like(self.pos)
         self.omega = np.zeros_like(self.pos)
-        self.inertia_inv = np.linalg.inv(pattern.inertia_body)
+        self.inertia_inv = pattern.inertia_body_inverse
 
     def poses(self) -> Poses:
         return Poses(self.rot, self.pos)

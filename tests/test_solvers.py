@@ -99,12 +99,16 @@ def projection_energies(pattern, start, relaxation, iterations):
     return np.array(energies)
 
 
+def perturbed_case(case, petal_scene, petal_raw):
+    """A pattern and opened-up start poses: the petal fold's frames, or a perturbed grid."""
+    if case == "petal":
+        return petal_scene.pattern, perturbed(petal_raw[::10], 0.05, 0.2, seed=3)
+    return perturbed_grid()
+
+
 @pytest.mark.parametrize("case", ["petal", "grid"])
 def test_projection_energy_never_rises(case, petal_scene, petal_raw):
-    if case == "petal":
-        pattern, start = petal_scene.pattern, perturbed(petal_raw[::10], 0.05, 0.2, seed=3)
-    else:
-        pattern, start = perturbed_grid()
+    pattern, start = perturbed_case(case, petal_scene, petal_raw)
     e = projection_energies(pattern, start, 1.0, 30)
     assert (np.diff(e, axis=0) <= 1e-12 * e[:-1] + 1e-15).all()
     assert (e[-1] < 0.01 * e[0]).all()
@@ -112,10 +116,7 @@ def test_projection_energy_never_rises(case, petal_scene, petal_raw):
 
 @pytest.mark.parametrize("case", ["petal", "grid"])
 def test_over_relaxation_converges_and_1_5_beats_1_per_iteration(case, petal_scene, petal_raw):
-    if case == "petal":
-        pattern, start = petal_scene.pattern, perturbed(petal_raw[::10], 0.05, 0.2, seed=3)
-    else:
-        pattern, start = perturbed_grid()
+    pattern, start = perturbed_case(case, petal_scene, petal_raw)
     final = {w: projection_energies(pattern, start, w, 10)[-1].sum() for w in (0.5, 1.0, 1.5, 1.9)}
     e0 = gap_energy(pattern, start.corners(pattern)).sum()
     assert all(e < 0.2 * e0 for e in final.values())  # every w in (0, 2) converges
