@@ -4,14 +4,14 @@
 
 Writes renders/convergence_A.png, renders/convergence_B.png and renders/convergence.json, and
 prints steps and milliseconds until |theta - 90| < 0.5 degrees (and the hinge closed), the final
-theta and whether each of the paper's three findings holds here (origami_anim.experiments).
+theta and whether each of the paper's three findings holds here (origami_anim.research.experiments).
 """
 import argparse
 import json
 import sys
 from pathlib import Path
 
-from origami_anim.experiments import run_convergence_experiment
+from origami_anim.research.experiments import run_convergence_experiment
 
 
 def main(argv=None) -> int:

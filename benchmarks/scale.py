@@ -34,13 +34,13 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from origami_anim import generators as gen  # noqa: E402
-from origami_anim import projection  # noqa: E402
+from origami_anim.model import generators as gen  # noqa: E402
+from origami_anim.solvers import projection  # noqa: E402
 from origami_anim.correction import correct  # noqa: E402
-from origami_anim.gaps import gap_stats  # noqa: E402
+from origami_anim.metrics.gaps import gap_stats  # noqa: E402
 from origami_anim.interpolate import interpolate  # noqa: E402
-from origami_anim.keyframes import resolve_keyframes  # noqa: E402
-from origami_anim.scene import CorrectionSettings  # noqa: E402
+from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
+from origami_anim.model.scene import CorrectionSettings  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZES = {"miura-ori": (10, 32, 100), "square grid": (10, 32, 100)}  # n x n cells: 100, 1,024, 10,000 faces
@@ -159,7 +159,7 @@ def scale_runs(repeats: int) -> tuple[list[dict], dict]:
 
 
 def petal_runs(repeats: int) -> dict:
-    from origami_anim.scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene
 
     scene = load_scene(ROOT / "keyframes" / "petal_fold.yaml")
     raw = interpolate(scene, resolve_keyframes(scene))

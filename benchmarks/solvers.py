@@ -23,13 +23,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from origami_anim import correct, interpolate, resolve_keyframes  # noqa: E402
-from origami_anim import generators as gen  # noqa: E402
-from origami_anim.gaps import gap_energy, gap_stats  # noqa: E402
-from origami_anim.kinematics import forward  # noqa: E402
-from origami_anim.pattern import CreasePattern  # noqa: E402
-from origami_anim.projection import ProjectionState, projection_step  # noqa: E402
-from origami_anim.scene_file import load_scene  # noqa: E402
-from origami_anim.spring_hinge import DynamicsState, explicit_step, semi_implicit_step, stability_bound  # noqa: E402
+from origami_anim.model import generators as gen  # noqa: E402
+from origami_anim.metrics.gaps import gap_energy, gap_stats  # noqa: E402
+from origami_anim.model.kinematics import forward  # noqa: E402
+from origami_anim.model.pattern import CreasePattern  # noqa: E402
+from origami_anim.solvers.projection import ProjectionState, projection_step  # noqa: E402
+from origami_anim.io.scene_file import load_scene  # noqa: E402
+from origami_anim.solvers.spring_hinge import DynamicsState, explicit_step, semi_implicit_step, stability_bound  # noqa: E402
 
 PETAL = Path(__file__).resolve().parent.parent / "keyframes" / "petal_fold.yaml"
 

@@ -11,27 +11,27 @@ The flow is one direction: scene -> raw frames -> corrected frames -> metrics ->
 """
 __version__ = "0.1.0"
 
-from .correction import correct
-from .interpolate import interpolate
-from .keyframes import resolve_keyframes
-from .kinematics import fold_angles, forward
-from .metrics import measure
-from .pattern import CreasePattern
-from .pipeline import Run, run
-from .poses import Poses
-from .scene import AnimationSettings, CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene
+from origami_anim.correction import correct
+from origami_anim.interpolate import interpolate
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.kinematics import fold_angles, forward
+from origami_anim.metrics.measure import measure
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.pipeline import Run, run
+from origami_anim.model.poses import Poses
+from origami_anim.model.scene import AnimationSettings, CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene
 
 
 def load_scene(path):
     """Read and validate a scene file (YAML); raises `errors.SceneError` listing every problem."""
-    from .scene_file import load_scene as _load
+    from origami_anim.io.scene_file import load_scene as _load
 
     return _load(path)
 
 
 def render_comparison(*args, **kwargs):
     """Render raw | corrected side by side to a video (needs EGL; imported only when used)."""
-    from .render import render_comparison as _render
+    from origami_anim.render.gl import render_comparison as _render
 
     return _render(*args, **kwargs)
 

@@ -42,17 +42,17 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from . import correction
-from .atomic import atomic_path, write_text
-from .correction import CorrectionError, correct
-from .gaps import pair_distances
-from .interpolate import interpolate
-from .keyframes import resolve_keyframes
-from .metrics import measure
-from .pattern import CreasePattern
-from .poses import Poses
-from .scene import Scene
-from .spring_hinge import DivergenceError, StabilityError
+from origami_anim import correction
+from origami_anim.io.atomic import atomic_path, write_text
+from origami_anim.correction import CorrectionError, correct
+from origami_anim.metrics.gaps import pair_distances
+from origami_anim.interpolate import interpolate
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.metrics.measure import measure
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses
+from origami_anim.model.scene import Scene
+from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
 
 ITERATIONS = (0, 1, 2, 5, 10, 20, 50, 100)
 UNTIL_GAP = 1e-3

@@ -15,12 +15,12 @@ import threading
 from dataclasses import replace
 from pathlib import Path
 
-from . import __version__
-from .correction import CorrectionError
-from .errors import SceneError
-from .quality import DEFAULT_QUALITY, QUALITY, quality_help
-from .scene import INTERPOLATIONS, SOLVERS, Scene
-from .spring_hinge import DivergenceError, StabilityError
+from origami_anim import __version__
+from origami_anim.correction import CorrectionError
+from origami_anim.errors import SceneError
+from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, quality_help
+from origami_anim.model.scene import INTERPOLATIONS, SOLVERS, Scene
+from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
 
 EXIT_BAD_INPUT = 2
 EXIT_NUMERICAL = 3
@@ -162,7 +162,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 
 # ------------------------------------------------------------------ commands
 def load(args) -> Scene:
-    from .scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene
 
     scene = load_scene(args.file)
     return apply_overrides(scene, args)
@@ -184,7 +184,7 @@ def apply_overrides(scene: Scene, args) -> Scene:
 
 
 def cmd_validate(args) -> int:
-    from .scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene
 
     problems = []
     for path in args.files:
@@ -202,8 +202,8 @@ def cmd_validate(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .pipeline import run
-    from .report import report_dict, summary_table, write_report
+    from origami_anim.pipeline import run
+    from origami_anim.report import report_dict, summary_table, write_report
 
     scene = load(args)
     result = run(scene)
@@ -217,8 +217,8 @@ def cmd_report(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from .pipeline import run
-    from .report import summary_table, write_report
+    from origami_anim.pipeline import run
+    from origami_anim.report import summary_table, write_report
 
     scene = load(args)
     fmt = args.format or (args.output.suffix.lstrip(".") if args.output and args.output.suffix else "mp4")
@@ -250,14 +250,14 @@ def cmd_render(args) -> int:
 
 def _render_module():
     try:
-        from . import render
+        from origami_anim.render import gl as render
     except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
 
 
 def _camera(args):
-    from .render import Camera
+    from origami_anim.render.gl import Camera
 
     defaults = Camera()
     try:
@@ -276,7 +276,7 @@ def _overlay(result) -> tuple[list[str], list[str]]:
 
 
 def cmd_bench(args) -> int:
-    from . import bench
+    from origami_anim import bench
 
     scene = load(args)
     rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats)
@@ -290,7 +290,7 @@ def cmd_bench(args) -> int:
 
 
 def cmd_experiment(args) -> int:
-    from .experiments import run_convergence_experiment
+    from origami_anim.research.experiments import run_convergence_experiment
 
     summary, table = run_convergence_experiment(args.out_dir)
     print(json.dumps(summary, indent=1) if args.json else table)

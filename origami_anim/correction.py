@@ -20,11 +20,15 @@ from typing import Callable
 
 import numpy as np
 
-from . import kinematic, metrics, projection, spring_hinge, spring_mesh
-from .gaps import gap_energy, gap_stats
-from .interpolate import slerp
-from .poses import Poses, quat_conjugate, quat_multiply
-from .scene import CorrectionSettings, Scene
+from origami_anim.solvers import kinematic
+from origami_anim.metrics import measure as metrics
+from origami_anim.solvers import projection
+from origami_anim.solvers import spring_hinge
+from origami_anim.solvers import spring_mesh
+from origami_anim.metrics.gaps import gap_energy, gap_stats
+from origami_anim.interpolate import slerp
+from origami_anim.model.poses import Poses, quat_conjugate, quat_multiply
+from origami_anim.model.scene import CorrectionSettings, Scene
 
 
 @dataclass(frozen=True)
@@ -219,7 +223,7 @@ def carry_weights(scene: Scene) -> np.ndarray:
 
 def fold_sides(scene: Scene, raw: Poses) -> np.ndarray:
     """Each crease's side (+-1) on every raw frame, followed from the first key along the frames."""
-    from .keyframes import resolve_keyframes
+    from origami_anim.model.keyframes import resolve_keyframes
 
     first = resolve_keyframes(scene)[0].angles
     return np.sign(metrics.continuous_fold_angles(scene.pattern, raw.corners(scene.pattern), first))

@@ -20,10 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kinematics
-from .keyframes import Key
-from .poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
-from .scene import Scene
+from origami_anim.model import kinematics
+from origami_anim.model.keyframes import Key
+from origami_anim.model.poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
+from origami_anim.model.scene import Scene
 
 POSE_METHODS = ("linear", "nlerp", "slerp")
 

@@ -8,12 +8,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 
-from .correction import CorrectionResult, correct
-from .interpolate import interpolate, key_frame_indices
-from .keyframes import Key, resolve_keyframes
-from .metrics import Metrics, measure
-from .poses import Poses
-from .scene import CorrectionSettings, Scene
+from origami_anim.correction import CorrectionResult, correct
+from origami_anim.interpolate import interpolate, key_frame_indices
+from origami_anim.model.keyframes import Key, resolve_keyframes
+from origami_anim.metrics.measure import Metrics, measure
+from origami_anim.model.poses import Poses
+from origami_anim.model.scene import CorrectionSettings, Scene
 
 
 @dataclass(frozen=True, eq=False)

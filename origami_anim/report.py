@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .atomic import atomic_path
-from .metrics import Metrics
-from .pipeline import Run
+from origami_anim import __version__
+from origami_anim.io.atomic import atomic_path
+from origami_anim.metrics.measure import Metrics
+from origami_anim.pipeline import Run
 
 SEQUENCES = ("raw", "corrected")
 GAP_FLOOR = 1e-16

@@ -17,7 +17,7 @@ def shipped_scenes():
 
 @pytest.fixture(scope="session")
 def petal_scene():
-    from origami_anim.scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene
 
     return load_scene(KEYFRAMES / "petal_fold.yaml")
 
@@ -25,7 +25,7 @@ def petal_scene():
 @pytest.fixture(scope="session")
 def paper_scene():
     """The Petal fold with the paper's settings: explicit dynamics, k = D = 1, dt = 0.01."""
-    from origami_anim.scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene
 
     return load_scene(KEYFRAMES / "petal_fold_paper.yaml")
 
@@ -49,7 +49,7 @@ def perturbed(poses, scale=0.05, angle=0.1, seed=0):
     """Poses with every face moved and turned a little at random (hinges opened)."""
     from scipy.spatial.transform import Rotation
 
-    from origami_anim.poses import Poses, quat_multiply
+    from origami_anim.model.poses import Poses, quat_multiply
 
     rng = np.random.default_rng(seed)
     shape = poses.pos.shape

@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from origami_anim.errors import SceneError
-from origami_anim.scene_file import load_scene, validate_scene
-from origami_anim.scene import Scene
+from origami_anim.io.scene_file import load_scene, validate_scene
+from origami_anim.model.scene import Scene
 
 CORPUS = Path(__file__).parent / "bad_inputs"
 DATA = Path(__file__).parent / "data"

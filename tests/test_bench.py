@@ -6,7 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from origami_anim import bench, correction, generators as gen, spring_hinge
+from origami_anim import bench, correction
+from origami_anim.model import generators as gen
+from origami_anim.solvers import spring_hinge
 
 ITERATIONS = (0, 1, 5, 20)
 

@@ -110,7 +110,7 @@ def test_render_end_to_end_writes_a_side_by_side_video(tmp_path, capsys):
 
 def test_every_shipped_scene_has_closed_keyframes():
     from origami_anim import load_scene, resolve_keyframes
-    from origami_anim.gaps import gap_stats
+    from origami_anim.metrics.gaps import gap_stats
 
     for path in sorted(KEYFRAMES.glob("*.yaml")):
         scene = load_scene(path)

@@ -4,11 +4,11 @@ import pytest
 from conftest import perturbed, valley_scene
 from origami_anim import correct, interpolate, resolve_keyframes, run
 from origami_anim.correction import CorrectionError, carry_weights
-from origami_anim.gaps import gap_energy, gap_stats
+from origami_anim.metrics.gaps import gap_energy, gap_stats
 from origami_anim.interpolate import key_frame_indices
-from origami_anim.poses import orthonormality_error
-from origami_anim.scene import Effect
-from origami_anim.spring_hinge import StabilityError
+from origami_anim.model.poses import orthonormality_error
+from origami_anim.model.scene import Effect
+from origami_anim.solvers.spring_hinge import StabilityError
 
 
 def raw_frames(scene):
@@ -132,7 +132,7 @@ def test_a_step_needing_millions_of_substeps_is_refused_with_alternatives(paper_
 
 
 def test_a_finite_blow_up_is_reported(paper_scene):
-    from origami_anim import spring_hinge
+    from origami_anim.solvers import spring_hinge
     from origami_anim.correction import SOLVERS, Solver, _iterate
 
     scene = paper_scene.with_correction(iterations=40, carry=False)

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from origami_anim.experiments import (RUNS, convergence, convergence_setup, half_angle, run_convergence_experiment)
-from origami_anim.gaps import gap_stats
-from origami_anim.kinematics import forward
+from origami_anim.research.experiments import (RUNS, convergence, convergence_setup, half_angle, run_convergence_experiment)
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model.kinematics import forward
 
 
 @pytest.mark.parametrize("name", ["A", "B"])

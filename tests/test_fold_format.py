@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from origami_anim.errors import SceneError
-from origami_anim.fold_format import JsonLocator, parse_fold, read_fold
-from origami_anim.pattern_checks import pattern_problems
+from origami_anim.io.fold_format import JsonLocator, parse_fold, read_fold
+from origami_anim.io.pattern_checks import pattern_problems
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "shared" / "examples"
 needs_examples = pytest.mark.skipif(not EXAMPLES.is_dir(), reason="shared/examples not present")

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from origami_anim import generators as gen
-from origami_anim.gaps import gap_stats
+from origami_anim.model import generators as gen
+from origami_anim.metrics.gaps import gap_stats
 from origami_anim.interpolate import interpolate
-from origami_anim.keyframes import resolve_keyframes
-from origami_anim.kinematics import assignment_signs
-from origami_anim.penetration import penetration
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.kinematics import assignment_signs
+from origami_anim.metrics.penetration import penetration
 
 RHOS = np.linspace(0.0, 0.999 * np.pi, 9)
 

@@ -5,10 +5,10 @@ import pytest
 
 from conftest import valley_scene
 from origami_anim import interpolate, resolve_keyframes
-from origami_anim.gaps import gap_stats
+from origami_anim.metrics.gaps import gap_stats
 from origami_anim.interpolate import key_frame_indices, slerp
-from origami_anim.metrics import measure
-from origami_anim.scene import INTERPOLATIONS
+from origami_anim.metrics.measure import measure
+from origami_anim.model.scene import INTERPOLATIONS
 
 METHODS = INTERPOLATIONS
 

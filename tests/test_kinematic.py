@@ -5,10 +5,10 @@ import pytest
 
 from conftest import perturbed
 from origami_anim import interpolate, measure, resolve_keyframes
-from origami_anim.gaps import gap_stats
-from origami_anim.generators import square_grid
-from origami_anim.kinematic import MAX_FACES, KinematicError, KinematicState, kinematic_step
-from origami_anim.poses import Poses, orthonormality_error
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model.generators import square_grid
+from origami_anim.solvers.kinematic import MAX_FACES, KinematicError, KinematicState, kinematic_step
+from origami_anim.model.poses import Poses, orthonormality_error
 
 
 def petal_raw(petal_scene, method):

@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 
 from origami_anim import forward
-from origami_anim.gaps import gap_stats
-from origami_anim.keyframes import resolve_keyframes
-from origami_anim.kinematics import fold_angles, fold_angles_from_corners
-from origami_anim.poses import orthonormality_error
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.kinematics import fold_angles, fold_angles_from_corners
+from origami_anim.model.poses import orthonormality_error
 
 
 def test_valley_90_places_the_right_half_upright(valley_pattern):

@@ -4,7 +4,7 @@ from scipy.spatial.transform import Rotation
 
 from conftest import perturbed, valley_scene
 from origami_anim import forward, interpolate, measure, resolve_keyframes
-from origami_anim.gaps import gap_energy, gap_stats, pair_distances
+from origami_anim.metrics.gaps import gap_energy, gap_stats, pair_distances
 
 
 def test_gap_is_pairwise_copy_distance(valley_pattern):

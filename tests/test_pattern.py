@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from origami_anim import CreasePattern
-from origami_anim.pattern import PatternError
+from origami_anim.model.pattern import PatternError
 
 
 def test_valley_derived_arrays(valley_pattern):

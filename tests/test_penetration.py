@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from origami_anim.kinematics import forward
-from origami_anim.pattern import CreasePattern
-from origami_anim.penetration import penetration
+from origami_anim.model.kinematics import forward
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.metrics.penetration import penetration
 
 D = np.pi / 180
 
@@ -273,7 +273,7 @@ def test_random_triangles_agree_with_edge_piercing_reference():
 
 
 def test_tree_broad_phase_matches_all_pairs(monkeypatch):
-    import origami_anim.penetration as module
+    import origami_anim.metrics.penetration as module
     pattern = petal_pattern()
     start, end = (np.array([angles.get(name, 0.0) for name in pattern.crease_names]) * D
                   for angles in (opened(PETAL_STATES["base"]), opened(dict(PETAL_STATES["petal"], **{"9-12": -170}))))

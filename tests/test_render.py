@@ -9,10 +9,10 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from origami_anim import render
-from origami_anim.kinematics import forward
-from origami_anim.pattern import CreasePattern
-from origami_anim.render import Camera, RenderError, Style, render_comparison, render_frames, render_still
+from origami_anim.render import gl as render
+from origami_anim.model.kinematics import forward
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.render.gl import Camera, RenderError, Style, render_comparison, render_frames, render_still
 
 pytestmark = pytest.mark.render
 
@@ -215,7 +215,7 @@ def test_quality_table_drives_the_help():
 
 
 def test_importing_the_package_needs_no_opengl():
-    code = "import sys, origami_anim, origami_anim.render; assert 'OpenGL' not in sys.modules and 'pyrender' not in sys.modules"
+    code = "import sys, origami_anim, origami_anim.render.gl; assert 'OpenGL' not in sys.modules and 'pyrender' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -232,7 +232,7 @@ def test_camera_orbit_and_distance():
 
 
 def test_fold_angles_from_corners_match_the_kinematics():
-    from origami_anim.kinematics import fold_angles_from_corners
+    from origami_anim.model.kinematics import fold_angles_from_corners
 
     pattern, corners = valley_fold(170.0)
     measured = fold_angles_from_corners(pattern, corners)[:, pattern.crease_index["1-4"]]

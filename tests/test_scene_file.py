@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from origami_anim.errors import Problem, SceneError
-from origami_anim.pattern import CreasePattern
-from origami_anim.pattern_checks import candidate_pairs, pattern_problems
-from origami_anim.scene_file import load_scene, validate_scene
-from origami_anim.yaml_source import parse_yaml
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.io.pattern_checks import candidate_pairs, pattern_problems
+from origami_anim.io.scene_file import load_scene, validate_scene
+from origami_anim.io.yaml_source import parse_yaml
 
 DATA = Path(__file__).parent / "data"
 VALLEY = (DATA / "valley.yaml").read_text()

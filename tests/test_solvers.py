@@ -5,13 +5,13 @@ import pytest
 
 from conftest import perturbed
 from origami_anim import correct, interpolate, resolve_keyframes
-from origami_anim import generators as gen
-from origami_anim.gaps import gap_energy, gap_stats
-from origami_anim.kinematics import forward
-from origami_anim.pattern import CreasePattern
-from origami_anim.poses import orthonormality_error, quat_to_matrix
-from origami_anim.projection import ProjectionState, projection_step
-from origami_anim.spring_hinge import DynamicsState, explicit_step, semi_implicit_step, stability_bound
+from origami_anim.model import generators as gen
+from origami_anim.metrics.gaps import gap_energy, gap_stats
+from origami_anim.model.kinematics import forward
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import orthonormality_error, quat_to_matrix
+from origami_anim.solvers.projection import ProjectionState, projection_step
+from origami_anim.solvers.spring_hinge import DynamicsState, explicit_step, semi_implicit_step, stability_bound
 
 PAPER = dict(stiffness=1.0, damping=1.0, rotation_share=0.7)
 

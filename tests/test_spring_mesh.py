@@ -7,15 +7,15 @@ import pytest
 
 from conftest import perturbed, valley_scene
 from origami_anim import correct, interpolate, resolve_keyframes, run
-from origami_anim import spring_mesh as sm
+from origami_anim.solvers import spring_mesh as sm
 from origami_anim.correction import SOLVERS
-from origami_anim.deformation import edge_length_error, face_corner_pairs, face_flatness, face_flatness_error
-from origami_anim.experiments import convergence_pattern
-from origami_anim.gaps import gap_stats
-from origami_anim.kinematics import forward
-from origami_anim.poses import Poses
-from origami_anim.scene import Effect
-from origami_anim.spring_hinge import StabilityError
+from origami_anim.metrics.deformation import edge_length_error, face_corner_pairs, face_flatness, face_flatness_error
+from origami_anim.research.experiments import convergence_pattern
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model.kinematics import forward
+from origami_anim.model.poses import Poses
+from origami_anim.model.scene import Effect
+from origami_anim.solvers.spring_hinge import StabilityError
 
 
 @pytest.fixture(scope="module")

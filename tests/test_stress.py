@@ -27,16 +27,16 @@ from scipy.spatial.transform import Rotation
 
 from origami_anim import CreasePattern, KeyframeSpec, Scene, correct, interpolate, measure, resolve_keyframes, run
 from origami_anim import correction
-from origami_anim.gaps import gap_energy, gap_stats
+from origami_anim.metrics.gaps import gap_energy, gap_stats
 from origami_anim.interpolate import key_frame_indices
-from origami_anim.kinematics import assignment_signs, forward
-from origami_anim.metrics import continuous_fold_angles
-from origami_anim.poses import Poses, orthonormality_error, quat_to_matrix
-from origami_anim.scene import AnimationSettings, CorrectionSettings, FacePose
-from origami_anim.spring_hinge import StabilityError, stability_bound
+from origami_anim.model.kinematics import assignment_signs, forward
+from origami_anim.metrics.measure import continuous_fold_angles
+from origami_anim.model.poses import Poses, orthonormality_error, quat_to_matrix
+from origami_anim.model.scene import AnimationSettings, CorrectionSettings, FacePose
+from origami_anim.solvers.spring_hinge import StabilityError, stability_bound
 
 try:
-    from origami_anim.generators import grid_pleat_angles, perturbed, square_grid
+    from origami_anim.model.generators import grid_pleat_angles, perturbed, square_grid
 except ImportError:  # generators not there yet: the few builders these tests need
     square_grid = grid_pleat_angles = None
     from conftest import perturbed as _perturbed
@@ -120,7 +120,7 @@ def scaled(pattern: CreasePattern, factor: float) -> CreasePattern:
 def petal_pattern():
     """The shipped Petal fold scene (immutable, so read once)."""
     from conftest import KEYFRAMES
-    from origami_anim.scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene
 
     return load_scene(KEYFRAMES / "petal_fold.yaml")
 

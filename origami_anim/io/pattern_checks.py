@@ -15,7 +15,7 @@ import numpy as np
 from scipy import sparse
 from scipy.spatial import cKDTree
 
-from .pattern import CreasePattern
+from origami_anim.model.pattern import CreasePattern
 
 MAX_COORDINATE = 1e9  # sheet coordinates beyond this lose the precision the checks rely on
 MAX_PER_KIND = 10  # problems of one kind listed before the rest is summed up in one line

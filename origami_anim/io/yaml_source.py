@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 
-from .errors import Problem, SceneError
+from origami_anim.errors import Problem, SceneError
 
 FLOAT_TAG = "tag:yaml.org,2002:float"
 _FLOAT_12 = re.compile(r"""^(?:

@@ -17,10 +17,10 @@ from typing import Sequence
 
 import numpy as np
 
-from . import kinematics
-from .pattern import CreasePattern
-from .poses import Poses, quat_from_rotvec, quat_multiply
-from .scene import AnimationSettings, CorrectionSettings, KeyframeSpec, Scene
+from origami_anim.model import kinematics
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply
+from origami_anim.model.scene import AnimationSettings, CorrectionSettings, KeyframeSpec, Scene
 
 SIGN_ASSIGNMENT = np.array(["M", "F", "V"])  # indexed by sign + 1
 

@@ -11,7 +11,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .pattern import CreasePattern
+from origami_anim.model.pattern import CreasePattern
 
 INTERPOLATIONS = ("linear", "nlerp", "slerp", "fold-angles")
 MODELS = ("spring-hinge", "spring-mesh", "none")

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kinematics
-from .pattern import crease_name
-from .poses import Poses, quat_normalize
-from .scene import KeyframeSpec, Scene
+from origami_anim.model import kinematics
+from origami_anim.model.pattern import crease_name
+from origami_anim.model.poses import Poses, quat_normalize
+from origami_anim.model.scene import KeyframeSpec, Scene
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import Problem, SceneError
-from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
-from .pattern_checks import MAX_COORDINATE, pattern_problems
-from .yaml_source import line_column, read_text
+from origami_anim.errors import Problem, SceneError
+from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
+from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
+from origami_anim.io.yaml_source import line_column, read_text
 
 ASSIGNMENT_NAMES = {"B": "boundary", "M": "mountain", "V": "valley", "F": "flat", "U": "unassigned",
                     "C": "cut", "J": "join"}

@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .gaps import face_sums
-from .pattern import CreasePattern
-from .poses import Poses
+from origami_anim.metrics.gaps import face_sums
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses
 
 FLAT_TOLERANCE = 1e-6
 """Radians from +-pi within which a measured fold counts as flat and takes its side from a hint."""

@@ -23,11 +23,11 @@ from __future__ import annotations
 import numpy as np
 from scipy import sparse
 
-from .deformation import face_corner_pairs, rest_lengths
-from .gaps import apply_sparse, own_weight, to_vertex_mean
-from .pattern import CreasePattern
-from .poses import Poses
-from .spring_hinge import StabilityCheck, explicit_bound, explicit_check, store_active
+from origami_anim.metrics.deformation import face_corner_pairs, rest_lengths
+from origami_anim.metrics.gaps import apply_sparse, own_weight, to_vertex_mean
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses
+from origami_anim.solvers.spring_hinge import StabilityCheck, explicit_bound, explicit_check, store_active
 
 
 class MeshState:

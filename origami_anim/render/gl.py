@@ -33,11 +33,11 @@ from typing import Sequence
 
 import numpy as np
 
-from .atomic import atomic_path
-from .kinematics import assignment_signs, face_normals, fold_angles_from_corners
-from .pattern import CreasePattern
-from .poses import checked_corners
-from .quality import DEFAULT_QUALITY, QUALITY, Quality, get_quality, quality_help
+from origami_anim.io.atomic import atomic_path
+from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import checked_corners
+from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, Quality, get_quality, quality_help
 
 __all__ = [
     "CAPTIONS", "FORMATS", "QUALITY", "Camera", "Quality", "RenderError", "RenderResult", "Style",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .pattern import CreasePattern
+from origami_anim.model.pattern import CreasePattern
 
 
 def apply_sparse(matrix, per_row: np.ndarray) -> np.ndarray:

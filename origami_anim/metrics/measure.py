@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kinematics
-from .deformation import edge_length_error, face_flatness_error
-from .gaps import gap_stats
-from .pattern import CreasePattern
-from .penetration import penetration
+from origami_anim.model import kinematics
+from origami_anim.metrics.deformation import edge_length_error, face_flatness_error
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.metrics.penetration import penetration
 
 FOLD_THROUGH_TOLERANCE = np.radians(0.01)
 """A crease counts as folded through once its angle passes +-180 degrees by more than this."""

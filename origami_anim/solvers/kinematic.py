@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kinematics
-from .pattern import CreasePattern
-from .poses import Poses, cross
+from origami_anim.model import kinematics
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses, cross
 
 MAX_FACES = 400
 INITIAL_DAMPING = 1e-6

@@ -57,13 +57,13 @@ from typing import Annotated, Any, Literal, Union, get_args
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError,
                       field_validator, model_validator)
 
-from .errors import Problem, SceneError
-from .fold_format import FoldImport, read_fold, resolve_fold_path
-from .pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
-from .pattern_checks import MAX_COORDINATE, pattern_problems
-from .scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
+from origami_anim.errors import Problem, SceneError
+from origami_anim.io.fold_format import FoldImport, read_fold, resolve_fold_path
+from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
+from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
+from origami_anim.model.scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
                     CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene)
-from .yaml_source import YamlDocument, load_yaml
+from origami_anim.io.yaml_source import YamlDocument, load_yaml
 
 FORMAT_VERSION = 1
 QUATERNION_TOLERANCE = 1e-3

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .pattern import CreasePattern
+from origami_anim.model.pattern import CreasePattern
 
 
 @dataclass(frozen=True, eq=False)

@@ -41,8 +41,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .pattern import CreasePattern
-from .poses import checked_corners
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import checked_corners
 
 REL_TOLERANCE = 1e-9
 """Default tolerance as a fraction of the sheet size (the diagonal of the crease pattern)."""

@@ -36,14 +36,14 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from . import correction
-from .atomic import atomic_path
-from .deformation import face_flatness_error
-from .gaps import gap_stats
-from .kinematics import face_normals, forward
-from .pattern import CreasePattern
-from .poses import Poses
-from .scene import CorrectionSettings
+from origami_anim import correction
+from origami_anim.io.atomic import atomic_path
+from origami_anim.metrics.deformation import face_flatness_error
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model.kinematics import face_normals, forward
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses
+from origami_anim.model.scene import CorrectionSettings
 
 PAPER_SETTINGS = dict(stiffness=1.0, damping=1.0, dt=0.01, rotation_share=0.7)
 THETA_TOLERANCE = 0.5  # degrees from 90 that count as converged

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gaps import face_sums
-from .pattern import CreasePattern, pairs_within_groups
+from origami_anim.metrics.gaps import face_sums
+from origami_anim.model.pattern import CreasePattern, pairs_within_groups
 
 
 def face_corner_pairs(pattern: CreasePattern) -> np.ndarray:

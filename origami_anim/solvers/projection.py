@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .pattern import CreasePattern
-from .poses import Poses, matrix_to_quat, quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_matrix
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses, matrix_to_quat, quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_matrix
 
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
