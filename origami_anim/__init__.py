@@ -31,7 +31,7 @@ def load_scene(path):
 
 def render_comparison(*args, **kwargs):
     """Render raw | corrected side by side to a video (needs EGL; imported only when used)."""
-    from origami_anim.render.gl import render_comparison as _render
+    from origami_anim.render import render_comparison as _render
 
     return _render(*args, **kwargs)
 

@@ -250,14 +250,14 @@ def cmd_render(args) -> int:
 
 def _render_module():
     try:
-        from origami_anim.render import gl as render
+        from origami_anim import render
     except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
 
 
 def _camera(args):
-    from origami_anim.render.gl import Camera
+    from origami_anim.render import Camera
 
     defaults = Camera()
     try:

@@ -203,7 +203,7 @@ def fail_video_writes(monkeypatch, error: BaseException, good: int = 2) -> list:
 
 
 def render_small(small_run, path, **kwargs):
-    from origami_anim.render.gl import render_comparison
+    from origami_anim.render import render_comparison
 
     return render_comparison(small_run.scene.pattern, small_run.raw_corners(), small_run.corrected_corners(), path,
                              quality="l", progress=False, **kwargs)

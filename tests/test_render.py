@@ -9,10 +9,11 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from origami_anim.render import gl as render
+from origami_anim import render
+from origami_anim.render import comparison, gl
 from origami_anim.model.kinematics import forward
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.render.gl import Camera, RenderError, Style, render_comparison, render_frames, render_still
+from origami_anim.render import Camera, RenderError, Style, render_comparison, render_frames, render_still
 
 pytestmark = pytest.mark.render
 
@@ -142,7 +143,7 @@ def test_nan_is_refused_before_rendering_and_keeps_the_old_file(tmp_path, monkey
     out.write_bytes(b"previous video")
     bad = corners.copy()
     bad[3, 2, 1] = np.nan
-    monkeypatch.setattr(render, "_Renderer", None)  # any attempt to render would fail differently
+    monkeypatch.setattr(gl, "_Renderer", None)  # any attempt to render would fail differently
     with pytest.raises(ValueError, match=r"raw_corners: frame 3 has NaN"):
         render_comparison(pattern, bad, corners, out, quality="l", progress=False)
     assert out.read_bytes() == b"previous video"
@@ -153,7 +154,7 @@ def test_interrupt_mid_video_keeps_the_old_file_and_leaves_no_partial(tmp_path, 
     pattern, corners = valley_fold()
     out = tmp_path / "valley.mp4"
     out.write_bytes(b"previous video")
-    original, calls = render._Comparison.frame, []
+    original, calls = comparison._Comparison.frame, []
 
     def frame_then_interrupt(self, i):
         calls.append(i)
@@ -161,7 +162,7 @@ def test_interrupt_mid_video_keeps_the_old_file_and_leaves_no_partial(tmp_path, 
             raise KeyboardInterrupt
         return original(self, i)
 
-    monkeypatch.setattr(render._Comparison, "frame", frame_then_interrupt)
+    monkeypatch.setattr(comparison._Comparison, "frame", frame_then_interrupt)
     with pytest.raises(KeyboardInterrupt):
         render_comparison(pattern, corners, corners, out, quality="l", progress=False)
     assert out.read_bytes() == b"previous video"
@@ -174,7 +175,7 @@ def test_missing_egl_is_one_clear_line_and_writes_nothing(tmp_path, monkeypatch)
         def OffscreenRenderer(*args):
             raise RuntimeError("eglInitialize failed:\n  EGL_NOT_INITIALIZED")
 
-    monkeypatch.setattr(render, "_import_pyrender", lambda: NoEGL)
+    monkeypatch.setattr(gl, "_import_pyrender", lambda: NoEGL)
     pattern, corners = valley_fold()
     with pytest.raises(RenderError) as error:
         render_comparison(pattern, corners, corners, tmp_path / "v.mp4", quality="l", progress=False)
@@ -215,7 +216,7 @@ def test_quality_table_drives_the_help():
 
 
 def test_importing_the_package_needs_no_opengl():
-    code = "import sys, origami_anim, origami_anim.render.gl; assert 'OpenGL' not in sys.modules and 'pyrender' not in sys.modules"
+    code = "import sys, origami_anim, origami_anim.render; assert 'OpenGL' not in sys.modules and 'pyrender' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

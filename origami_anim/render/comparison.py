@@ -1,0 +1,166 @@
+"""Rendering: frames of a fold as shaded paper; raw and corrected side by side to mp4, gif or png.
+
+pyrender (OpenGL through EGL, headless) is imported only inside the functions that render, so
+importing origami_anim never needs GL; where no EGL context can be made, `RenderError` says so
+in one line and names the system packages.
+
+How the paper is drawn:
+- Two-sided: each face is one mesh side per side of the sheet, with back-face culling: the top
+  side (the face's local +z) in the front colour, the underside (reversed winding, negated normal)
+  in the back colour. Culling shows exactly one of them, so they never fight.
+- Creases and the sheet's outline are bands cut from the faces themselves along their edges (each
+  face of a crease draws half the line). They are coplanar with their face and part of its
+  tessellation, so upper layers hide them and they never fight with their own face.
+- A flat fold puts zero-thickness layers in one plane, where they would fight in the depth
+  buffer. Each face is moved by a tiny offset so that across every crease folded (nearly) flat,
+  one face sits just on the side of the other it is folded onto; every other crease keeps its
+  faces together (a least-squares fit over all creases, see `layer_offsets`). On which side an
+  exactly flat fold lies is not in the geometry: it is the crease's assignment (M or V), else the
+  side of the nearest frame where the fold is not flat, else valley. So flat folds render in
+  the intended layer order only if the pattern carries assignments.
+"""
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass
+
+from pathlib import Path
+
+import numpy as np
+
+from origami_anim.io.atomic import atomic_path
+
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import checked_corners
+from origami_anim.render.camera import Camera
+from origami_anim.render.gl import _Painter
+from origami_anim.render.overlay import _annotate, _check_overlay, _check_texts, _legend
+from origami_anim.render.style import Style
+from origami_anim.render.video import _Progress, _frame_schedule, _open_writer, _resolve_format, _resolve_quality
+from origami_anim.render.quality import DEFAULT_QUALITY, Quality
+
+CAPTIONS = ("raw interpolation", "spring-hinge corrected")
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    path: Path
+    frames: int  # frames written
+    fps: float
+    width: int
+    height: int
+    seconds: float  # wall time of rendering and encoding
+
+    @property
+    def ms_per_frame(self) -> float:
+        return 1000.0 * self.seconds / max(self.frames, 1)
+
+
+# ------------------------------------------------------------------------------ public API
+def render_frames(pattern: CreasePattern, corners, camera: Camera | None = None, width: int = 640, height: int = 480,
+                  captions=None, style: Style | None = None, line_px: float = 2.0) -> np.ndarray:
+    """Render every frame of one sequence of corner positions (N, C, 3): (N, height, width, 3) uint8.
+
+    `captions`: None, one string for all frames or one per frame, drawn at the top left.
+    """
+    corners = checked_corners(pattern, corners, "corners")
+    texts = _check_texts(captions, len(corners), "captions")
+    style = style or Style()
+    out = np.empty((len(corners), height, width, 3), dtype=np.uint8)
+    with _Painter(pattern, [corners], camera or Camera(), width, height, line_px, style) as painter:
+        for i in range(len(corners)):
+            frame = painter.render(0, i)
+            if texts and texts[i]:
+                frame = _annotate(frame, [{"caption": " ".join(texts[i])}], style, None)
+            out[i] = frame
+    return out
+
+
+class _Comparison:
+    """Frames of the side-by-side video: raw on the left, corrected on the right."""
+
+    def __init__(self, pattern, raw, corrected, quality: Quality, camera, captions, overlay, style):
+        self.n = len(raw)
+        self.style = style
+        self.captions = tuple(captions) if captions is not None else ("", "")
+        if len(self.captions) != 2:
+            raise ValueError("captions: expected a pair (left caption, right caption)")
+        self.overlay = _check_overlay(overlay, self.n)
+        self.legend = _legend(pattern, style)
+        self.painter = _Painter(pattern, [raw, corrected], camera or Camera(), quality.width // 2, quality.height,
+                                quality.line_px, style)
+
+    def frame(self, i: int) -> np.ndarray:
+        halves = [self.painter.render(k, i) for k in (0, 1)]
+        info = [{"caption": self.captions[k], "lines": [f"frame {i} / {self.n - 1}"] + (self.overlay[k][i] if self.overlay[k] else [])}
+                for k in (0, 1)]
+        return _annotate(np.concatenate(halves, axis=1), info, self.style, self.legend)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.painter.__exit__(*exc)
+
+
+def _comparison_inputs(pattern, raw_corners, corrected_corners):
+    raw = checked_corners(pattern, raw_corners, "raw_corners")
+    corrected = checked_corners(pattern, corrected_corners, "corrected_corners")
+    if len(raw) != len(corrected):
+        raise ValueError(f"corrected_corners: {len(corrected)} frames, but raw_corners has {len(raw)} (they are shown side by side)")
+    return raw, corrected
+
+
+def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, out_path, quality=DEFAULT_QUALITY,
+                      camera: Camera | None = None, fps: float | None = None, overlay=None, progress: bool = True,
+                      format: str | None = None, captions=CAPTIONS, style: Style | None = None) -> RenderResult:
+    """Write a video: the raw sequence on the left, the corrected one on the right.
+
+    `quality`: a key of QUALITY or a Quality. `fps`: the rate the sequences were made at (the
+    scene's animation fps); above the preset's rate they are thinned to it, keeping the duration;
+    None plays every frame at the preset's rate. `overlay`: (raw lines, corrected lines), one
+    string per frame each (may hold newlines), shown under the frame number. `format`: mp4 or gif,
+    else from the suffix of out_path. The file appears only when complete; a failure or an
+    interrupt leaves any earlier file at out_path as it was.
+    """
+    out_path = Path(out_path)
+    fmt = _resolve_format(out_path, format)
+    q = _resolve_quality(quality)
+    raw, corrected = _comparison_inputs(pattern, raw_corners, corrected_corners)
+    picks, out_fps = _frame_schedule(len(raw), fps, q.fps)
+    start = time.perf_counter()
+    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style()) as comparison:
+        with atomic_path(out_path) as tmp:
+            writer = _open_writer(tmp, fmt, (q.width, q.height), out_fps)
+            bar = _Progress(len(picks), progress, f"render {out_path.name}")
+            try:
+                for i in picks:
+                    writer.append_data(comparison.frame(int(i)))
+                    bar.update()
+            except BaseException:
+                with contextlib.suppress(Exception):
+                    writer.close()
+                raise
+            finally:
+                bar.close()
+            writer.close()
+    return RenderResult(out_path, len(picks), out_fps, q.width, q.height, time.perf_counter() - start)
+
+
+def render_still(pattern: CreasePattern, raw_corners, corrected_corners, out_path, frame: int = -1,
+                 quality=DEFAULT_QUALITY, camera: Camera | None = None, overlay=None, captions=CAPTIONS,
+                 style: Style | None = None) -> Path:
+    """Write one frame of the comparison (default the last) as a PNG, e.g. for the README."""
+    from PIL import Image
+
+    out_path = Path(out_path)
+    q = _resolve_quality(quality)
+    raw, corrected = _comparison_inputs(pattern, raw_corners, corrected_corners)
+    if not -len(raw) <= frame < len(raw):
+        raise ValueError(f"frame: {frame} is out of range for {len(raw)} frames")
+    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style()) as comparison:
+        image = comparison.frame(frame % len(raw))
+        with atomic_path(out_path) as tmp:
+            Image.fromarray(image).save(tmp, format="PNG")
+    return out_path

@@ -1,0 +1,162 @@
+"""The paper as triangles (no GL): two-sided faces, crease bands cut from the faces, and the
+layer offsets that keep flat-folded layers apart in the depth buffer."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from typing import Sequence
+
+import numpy as np
+
+from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners
+from origami_anim.model.pattern import CreasePattern
+
+from origami_anim.render.style import Style, _srgb
+
+
+LAYER_OFFSET = 2e-3
+"""How far a flat-folded layer sits from the one it is folded onto, in units of the sheet's size."""
+
+
+
+# ------------------------------------------------------------------------------ geometry
+def _crease_of_corner(pattern: CreasePattern) -> np.ndarray:
+    """The crease along the edge from each corner to the next one, -1 on the sheet's outline, (C,)."""
+    edge_to_crease = np.full(len(pattern.edges), -1)
+    edge_to_crease[pattern.crease_edges] = np.arange(pattern.n_creases)
+    return edge_to_crease[pattern.edge_of_corner]
+
+
+def _fill_from_nearest(values: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """Replace unknown entries (N, K) by the last known one before them in time, else the next after."""
+    out, known = values.copy(), known.copy()
+    n, cols = len(values), np.arange(values.shape[1])
+    for t in (np.arange(n), np.arange(n)[::-1]):
+        v, k = out[t], known[t]
+        last = np.maximum.accumulate(np.where(k, np.arange(n)[:, None], -1), axis=0)
+        out[t] = np.where(last >= 0, v[np.maximum(last, 0), cols], v)
+        known[t] = last >= 0
+    return out
+
+
+FLAT_TOLERANCE = 1e-4
+"""Radians from +-180 degrees within which a fold's geometry cannot tell its side (rounding)."""
+
+
+def fold_sides(pattern: CreasePattern, angles: np.ndarray) -> np.ndarray:
+    """+1 where a crease folds valley-wise, -1 mountain-wise, (N, K), flat folds resolved (see module)."""
+    decisive = np.abs(angles) < math.pi - FLAT_TOLERANCE
+    sides = np.where(decisive, np.where(angles < 0, -1.0, 1.0), 0.0)
+    assigned = assignment_signs(pattern)
+    by_assignment = ~decisive & (assigned != 0)
+    sides[by_assignment] = np.broadcast_to(assigned, sides.shape)[by_assignment]
+    sides = _fill_from_nearest(sides, sides != 0)
+    return np.where(sides == 0, 1.0, sides)
+
+
+def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarray, sides: np.ndarray, lift: float) -> np.ndarray:
+    """Per-face world offsets (N, F, 3) that stack the layers of flat folds apart (see module).
+
+    Least squares over every crease of every frame at once (one block-diagonal sparse system):
+    a crease folded flat asks its right face to sit `lift` onto the left face's side it folds to;
+    any other crease asks the two to stay together. Where a cycle of creases cannot satisfy both,
+    the mismatch is spread thinly instead of landing on one crease.
+    """
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    n, f = normals.shape[:2]
+    t = np.clip((np.abs(angles) - 2 * math.pi / 3) / (math.pi / 3 - 0.15), 0.0, 1.0)
+    flatness = t * t * (3 - 2 * t)  # 0 up to 120 degrees, 1 from about 171: no popping
+    if n == 0 or not flatness.any():
+        return np.zeros(normals.shape)
+    left, right = pattern.crease_faces.T
+    frame = (np.arange(n) * f)[:, None]
+    li, ri = (frame + left).ravel(), (frame + right).ravel()  # unknowns: one per face per frame
+    target = ((lift * flatness * sides)[..., None] * normals[:, left]).reshape(-1, 3)  # wanted o_right - o_left
+    size, ones = n * f, np.ones(len(li))
+    # Normal equations of sum |o_right - o_left - target|^2: a graph Laplacian per frame.
+    laplacian = sparse.coo_matrix((np.concatenate([ones, ones, -ones, -ones]),
+                                   (np.concatenate([li, ri, li, ri]), np.concatenate([li, ri, ri, li]))), shape=(size, size))
+    system = (laplacian + 1e-6 * sparse.identity(size)).tocsc()  # the tiny diagonal pins the free translation
+    rhs = np.stack([np.bincount(ri, target[:, k], size) - np.bincount(li, target[:, k], size) for k in range(3)], axis=1)
+    return np.asarray(spsolve(system, rhs)).reshape(n, f, 3)
+
+
+@dataclass(frozen=True)
+class _PaperMesh:
+    """Everything about the drawn mesh that does not change per frame.
+
+    Vertices per side: the inset corners Q (C), then for each corner c its edge band
+    (P_c, P_next, Q_next, Q_c) (4C). Q_c = P_c + a_c (P_next - P_c) + b_c (P_prev - P_c).
+    """
+
+    a: np.ndarray  # (C, 1)
+    b: np.ndarray  # (C, 1)
+    next: np.ndarray  # (C,) next corner around its face
+    prev: np.ndarray  # (C,) previous corner around its face
+    band: np.ndarray  # (4C,) corner index of each band vertex's P or Q
+    band_is_inner: np.ndarray  # (4C,) True where the band vertex is a Q
+    vertex_face: np.ndarray  # (5C,) face of each vertex of one side
+    albedo: np.ndarray  # (10C, 3) linear RGB, front side then back side
+    indices: np.ndarray  # (2 (T + 2C), 3) triangles, front side then back side
+
+    @staticmethod
+    def build(pattern: CreasePattern, line_width: float, style: Style) -> "_PaperMesh":
+        c = pattern.n_corners
+        nxt = pattern.next_corner
+        prev = np.empty(c, dtype=np.int64)
+        prev[nxt] = np.arange(c)
+        xy = pattern.corner_xy
+        is_crease = pattern.edge_face_count[pattern.edge_of_corner] == 2
+        # Half the line on each face of a crease; the outline has one face, so it draws it whole.
+        width_out = np.where(is_crease, 0.5, 1.0) * line_width  # band along edge c -> next
+        d_out, d_in = xy[nxt] - xy, xy[prev] - xy
+        len_out, len_in = np.linalg.norm(d_out, axis=1), np.linalg.norm(d_in, axis=1)
+        sin = (d_out[:, 0] * d_in[:, 1] - d_out[:, 1] * d_in[:, 0]) / (len_out * len_in)
+        # Thin bands on faces too small for them: at most 0.4 of the inradius (2 area / perimeter).
+        inradius = 2 * pattern.areas / np.bincount(pattern.face_of_corner, len_out, minlength=pattern.n_faces)
+        widest = np.maximum.reduceat(width_out, pattern.corner_offsets[:-1])
+        width_out = width_out * np.minimum(1.0, 0.4 * inradius / widest)[pattern.face_of_corner]
+        a = width_out[prev] / (sin * len_out)
+        b = width_out / (sin * len_in)
+
+        band = np.stack([np.arange(c), nxt, nxt, np.arange(c)], axis=1).ravel()
+        band_is_inner = np.tile([False, False, True, True], c)
+        vertex_face = np.concatenate([pattern.face_of_corner, np.repeat(pattern.face_of_corner, 4)])
+        albedo = _PaperMesh._albedo(pattern, style)
+        base = c + 4 * np.arange(c)[:, None]
+        one_side = np.concatenate([pattern.triangles, base + [0, 1, 2], base + [0, 2, 3]])
+        indices = np.concatenate([one_side, one_side[:, ::-1] + 5 * c])
+        return _PaperMesh(a[:, None], b[:, None], nxt, prev, band, band_is_inner, vertex_face, albedo, indices)
+
+    @staticmethod
+    def _albedo(pattern: CreasePattern, style: Style) -> np.ndarray:
+        crease = _crease_of_corner(pattern)
+        palette = np.array([_srgb(style.crease_colour(a)) for a in pattern.crease_assignment] + [_srgb(style.boundary)])
+        line = palette[np.where(crease >= 0, crease, len(palette) - 1)]  # (C, 3)
+        band = np.repeat(line, 4, axis=0)
+        c = pattern.n_corners
+        sides = [np.concatenate([np.tile(_srgb(paper), (c, 1)), band]) for paper in (style.front, style.back)]
+        return np.concatenate(sides) ** 2.2  # light adds in linear light
+
+    def vertices(self, corners: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and normals (10C, 3) of both sides in one frame, from corners (C, 3), normals (F, 3)."""
+        inner = corners + self.a * (corners[self.next] - corners) + self.b * (corners[self.prev] - corners)
+        band = np.where(self.band_is_inner[:, None], inner[self.band], corners[self.band])
+        positions = np.concatenate([inner, band])
+        n = normals[self.vertex_face]
+        return np.concatenate([positions, positions]).astype(np.float32), np.concatenate([n, -n])
+
+
+def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per sequence: corners with flat layers lifted apart, and face normals."""
+    lift = LAYER_OFFSET * pattern.sheet_size
+    prepared = []
+    for corners in sequences:
+        normals = face_normals(pattern, corners)
+        angles = fold_angles_from_corners(pattern, corners, normals=normals)  # sides come from fold_sides
+        offsets = layer_offsets(pattern, normals, angles, fold_sides(pattern, angles), lift)
+        prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
+    return prepared
