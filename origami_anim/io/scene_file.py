@@ -640,7 +640,12 @@ def _parse_field(field: str) -> tuple:
 
 # ------------------------------------------------------------ FOLD scene
 def _scene_from_fold(path: Path) -> Scene:
-    """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases)."""
+    """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases).
+    A 3D folded form is unfolded into its crease pattern and animated from flat to its shape."""
+    from origami_anim.io.folded_form import fold_file_is_folded_form, scene_from_folded_form
+
+    if fold_file_is_folded_form(path):
+        return scene_from_folded_form(path)
     fold = read_fold(path)
     angles = dict(fold.fold_angles)
     if not angles:
