@@ -120,6 +120,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video")
     p.set_defaults(command=cmd_render)
 
+    p = sub.add_parser("export", help="write the fold to glTF/GLB (animation), FOLD, OBJ or STL; or save the scene as YAML")
+    _scene_arguments(p)
+    p.add_argument("-o", "--output", type=Path, help="OUT.glb | .gltf (animation), .fold (every frame, or --frame), "
+                   ".obj | .stl (one frame)")
+    p.add_argument("--frame", type=int, help="one frame: a plain folded-form .fold, or the .obj/.stl frame "
+                   "(default for meshes: the last)")
+    p.add_argument("--sequence", choices=("corrected", "raw", "both"), default="corrected",
+                   help="which frames: corrected (default), raw, or both (glTF: two animations)")
+    p.add_argument("--save-scene", type=Path, metavar="SCENE.yaml", help="also write the scene (as loaded, "
+                   "overrides applied) as a scene file")
+    p.set_defaults(command=cmd_export)
+
     p = sub.add_parser("bench", help="what accuracy costs in time: every solver x iteration count, one run")
     _scene_arguments(p, overrides=False)
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
@@ -273,6 +285,59 @@ def _overlay(result) -> tuple[list[str], list[str]]:
         return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
+
+
+EXPORT_FORMATS = ("glb", "gltf", "fold", "obj", "stl")
+
+
+def cmd_export(args) -> int:
+    if args.output is None and args.save_scene is None:
+        raise CliError(f"{args.file}: export: give -o OUT.{{{','.join(EXPORT_FORMATS)}}} and/or --save-scene SCENE.yaml",
+                       EXIT_BAD_INPUT)
+    fmt = args.output.suffix.lower().lstrip(".") if args.output else None
+    if args.output is not None and fmt not in EXPORT_FORMATS:
+        raise CliError(f"{args.output}: format: {fmt or 'no suffix'!r} is not one of {', '.join(EXPORT_FORMATS)}",
+                       EXIT_BAD_INPUT)
+    if fmt in ("glb", "gltf") and args.frame is not None:
+        raise CliError(f"{args.output}: --frame: a glTF file holds the whole animation; --frame is for .fold, .obj "
+                       "and .stl", EXIT_BAD_INPUT)
+    if fmt not in (None, "glb", "gltf") and args.sequence == "both":
+        raise CliError(f"{args.output}: --sequence: both goes into glTF only (two animations); choose corrected "
+                       "or raw", EXIT_BAD_INPUT)
+    scene = load(args)
+    written = []
+    if args.save_scene is not None:
+        from origami_anim.io.scene_writer import save_scene
+
+        written.append(save_scene(scene, args.save_scene))
+    if args.output is not None:
+        written.append(_export_run(scene, args, fmt))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _export_run(scene: Scene, args, fmt: str) -> Path:
+    from origami_anim.pipeline import run
+
+    if args.frame is not None and not -scene.n_frames <= args.frame < scene.n_frames:
+        raise CliError(f"{args.file}: --frame: {args.frame} is not a frame (the scene has {scene.n_frames}, "
+                       f"0..{scene.n_frames - 1})", EXIT_BAD_INPUT)
+    result = run(scene)
+    if fmt in ("glb", "gltf"):
+        from origami_anim.export.gltf import export_gltf
+
+        sequences = ("corrected", "raw") if args.sequence == "both" else (args.sequence,)
+        if result.corrected is None and len(sequences) > 1:
+            raise CliError(f"{args.output}: --sequence both: the {scene.correction.model} model's faces deform, so "
+                           "its frames are morph targets; export corrected or raw", EXIT_BAD_INPUT)
+        return export_gltf(result, args.output, sequences=sequences)
+    if fmt == "fold":
+        from origami_anim.export.fold import export_fold
+
+        return export_fold(result, args.output, frame=args.frame, sequence=args.sequence)
+    from origami_anim.export.mesh import export_mesh
+
+    return export_mesh(result, args.output, frame=-1 if args.frame is None else args.frame, sequence=args.sequence)
 
 
 def cmd_bench(args) -> int:

@@ -102,3 +102,9 @@ class Scene:
     @property
     def n_frames(self) -> int:
         return len(self.keyframes) + int(self.segment_inbetweens().sum())
+
+    def to_yaml(self, path) -> Path:
+        """Write this scene as a scene file (pattern inline) that loads back to an equal scene."""
+        from origami_anim.io.scene_writer import save_scene
+
+        return save_scene(self, path)

@@ -1,0 +1,112 @@
+"""A Scene written back as a scene file (YAML, format version 1) that loads to an equal scene.
+
+The pattern is always written inline (vertices, faces, assignments by crease name), so a scene
+imported from FOLD or SVG, or built in Python, becomes one self-contained file. Floats are written
+with Python's shortest round-tripping repr, so numbers come back bit for bit.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+import yaml
+
+from origami_anim.io.atomic import write_text
+from origami_anim.model.pattern import crease_name
+from origami_anim.model.scene import CorrectionSettings, Effect, KeyframeSpec, Scene
+
+FORMAT_VERSION = 1
+_ITERATION_FIELDS = ("iterations", "until_gap", "max_iterations")
+
+
+def save_scene(scene: Scene, path) -> Path:
+    """Write `scene` to `path` as YAML; the file is replaced whole or not at all."""
+    return write_text(path, scene_yaml(scene))
+
+
+def scene_yaml(scene: Scene) -> str:
+    header = f"# {scene.name}: written by origami-anim (pattern inline, {scene.pattern.n_faces} faces)\n"
+    return header + yaml.dump(scene_data(scene), Dumper=_Dumper, sort_keys=False, default_flow_style=None, width=100)
+
+
+def scene_data(scene: Scene) -> dict:
+    return {
+        "origami-anim": FORMAT_VERSION,
+        "name": scene.name,
+        "pattern": _pattern(scene.pattern),
+        "animation": {"inbetweens": scene.animation.inbetweens, "fps": scene.animation.fps,
+                      "interpolation": scene.animation.interpolation},
+        "correction": _correction(scene.correction),
+        "effects": [_effect(e) for e in scene.effects],
+        "keyframes": [_keyframe(k) for k in scene.keyframes],
+    }
+
+
+def _pattern(pattern) -> dict:
+    return {
+        "vertices": [[float(x), float(y)] for x, y in pattern.vertices],
+        "faces": [list(f) for f in pattern.faces],
+        "assignments": {crease_name(*k): v for k, v in sorted(pattern.assignments.items())},
+    }
+
+
+def _correction(c: CorrectionSettings) -> dict:
+    out = {f.name: getattr(c, f.name) for f in fields(c) if f.name not in _ITERATION_FIELDS}
+    if c.until_gap is not None:
+        out["iterations"] = {"until": c.until_gap, "max": c.max_iterations}
+    else:
+        out["iterations"] = c.iterations
+    return out
+
+
+def _effect(effect: Effect) -> dict:
+    """{kind: parameters as the scene file gives them}; derived values (gravity's vector) are left out."""
+    params = {k: _plain(v) for k, v in effect.params.items() if k != "vector"}
+    return {effect.kind: params}
+
+
+def _keyframe(k: KeyframeSpec) -> dict:
+    out: dict = {}
+    if k.name:
+        out["name"] = k.name
+    if k.flat:
+        out["pose"] = "flat"
+    if k.fold_angles:
+        out["fold_angles"] = {name: float(v) for name, v in k.fold_angles.items()}
+    if k.root:
+        out["root"] = k.root
+    if k.interpolation is not None:
+        out["interpolation"] = k.interpolation
+    if k.inbetweens is not None:
+        out["inbetweens"] = k.inbetweens
+    if k.faces:
+        out["faces"] = {int(f): {"position": [float(x) for x in p.position],
+                                 "quaternion": [float(x) for x in p.quaternion]} for f, p in k.faces.items()}
+    return out
+
+
+def _plain(value):
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if hasattr(value, "item"):  # a numpy scalar
+        return value.item()
+    return value
+
+
+class _Dumper(yaml.SafeDumper):
+    """Floats in Python's shortest repr (YAML 1.2 reads `1e-05` as a float, as the loader does)."""
+
+
+def _represent_float(dumper, value: float):
+    if value != value:
+        text = ".nan"
+    elif value in (float("inf"), float("-inf")):
+        text = ".inf" if value > 0 else "-.inf"
+    else:
+        text = repr(value)
+    return dumper.represent_scalar("tag:yaml.org,2002:float", text)
+
+
+_Dumper.add_representer(float, _represent_float)
