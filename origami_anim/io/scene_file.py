@@ -8,6 +8,7 @@ pattern:                           # inline ...
   faces: [[0, 1, 4, 5], [1, 2, 3, 4]]  # counter-clockwise convex polygons of vertex indices
   assignments: {"1-4": V}          # optional, by crease "i-j": M, V, F, U, B or C
 # pattern: {fold: patterns/bird_base.fold}   # ... or a FOLD 1.x file, relative to this file
+# pattern: {svg: crane.svg}       # ... or an SVG crease pattern in Origami Simulator's colours (io/svg.py)
 animation:                         # optional, defaults shown
   inbetweens: 60                   # 0..10000 frames between consecutive keys (0: the keys only)
   fps: 30                          # 1..240
@@ -142,11 +143,19 @@ class FoldPattern(_Model):
         return data
 
 
+class SvgPattern(_Model):
+    svg: Name = Field(description="the path of an SVG crease pattern (Origami Simulator's colours), relative to "
+                      "the scene file")
+
+
 def _pattern_form(value) -> str:
+    if isinstance(value, dict) and "svg" in value and "fold" not in value:
+        return "~svg"
     return "~fold" if isinstance(value, dict) and "fold" in value else "~inline"
 
 
-PatternSpec = Annotated[Union[Annotated[InlinePattern, Tag("~inline")], Annotated[FoldPattern, Tag("~fold")]],
+PatternSpec = Annotated[Union[Annotated[InlinePattern, Tag("~inline")], Annotated[FoldPattern, Tag("~fold")],
+                              Annotated[SvgPattern, Tag("~svg")]],
                         Discriminator(_pattern_form)]
 
 
@@ -255,7 +264,7 @@ class SceneModel(_Model):
         return value
 
 
-_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsUntil, "~count": None}
+_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~svg": SvgPattern, "~until": IterationsUntil, "~count": None}
 
 
 # ------------------------------------------------------- public functions
@@ -268,6 +277,10 @@ def validate_scene(path) -> Scene:
     """Check everything a run would use and return the Scene; raises SceneError with all problems."""
     if str(path).lower().endswith(".fold"):
         return _scene_from_fold(Path(path))
+    if str(path).lower().endswith(".svg"):
+        from origami_anim.io.svg import scene_from_svg
+
+        return scene_from_svg(Path(path))
     doc = load_yaml(path)
     model = _validate_schema(doc)
     return _SceneBuilder(doc, model, Path(path)).build()
@@ -403,7 +416,10 @@ class _SceneBuilder:
     def pattern(self) -> CreasePattern | None:
         spec = self.model.pattern
         name = self.model.name or self.path.stem
-        if isinstance(spec, FoldPattern):
+        if isinstance(spec, SvgPattern):
+            pattern = self.svg_pattern(spec)
+            locate = self.fold.problem if self.fold else None
+        elif isinstance(spec, FoldPattern):
             pattern = self.fold_pattern(spec)
             locate = self.fold.problem if self.fold else None
         else:
@@ -429,6 +445,24 @@ class _SceneBuilder:
             self.problems += e.problems
             self.report(("pattern", "fold"), f"the FOLD file {fold_path} cannot be used as it is (its problems "
                         "are listed with its own name)")
+            return None
+        return self.fold.pattern
+
+    def svg_pattern(self, spec: SvgPattern) -> CreasePattern | None:
+        """An SVG crease pattern; kept as self.fold, whose fold_angles `pose: folded` takes."""
+        from origami_anim.io.svg import read_svg
+
+        svg_path = resolve_fold_path(self.path, spec.svg)
+        if not _is_file(svg_path):
+            self.report(("pattern", "svg"), f"SVG file not found: {svg_path} (the path is relative to the folder of "
+                        "the scene file)")
+            return None
+        try:
+            self.fold = read_svg(svg_path)
+        except SceneError as e:
+            self.problems += e.problems
+            self.report(("pattern", "svg"), f"the SVG file {svg_path} cannot be used as it is (its problems are "
+                        "listed with its own name)")
             return None
         return self.fold.pattern
 
