@@ -163,14 +163,18 @@ def _assignment(colour) -> str | None:
 
 
 def _opacity(element) -> float:
+    """`opacity` times `stroke-opacity` as written (the colour's own 8-bit alpha where there is none)."""
     values = element.values if hasattr(element, "values") else {}
-    alpha = 1.0
-    for key in ("opacity", "stroke-opacity"):
-        try:
-            alpha *= float(values.get(key, 1.0))
-        except (TypeError, ValueError):
-            pass
-    return float(np.clip(alpha * element.stroke.opacity, 0.0, 1.0))
+    alpha = _number(values.get("opacity"), 1.0)
+    stroke = _number(values.get("stroke-opacity"), None)
+    return float(np.clip(alpha * (element.stroke.opacity if stroke is None else stroke), 0.0, 1.0))
+
+
+def _number(text, default):
+    try:
+        return float(text) if text is not None else default
+    except (TypeError, ValueError):
+        return default
 
 
 # ------------------------------------------------------------- planar graph
