@@ -60,3 +60,31 @@ def blender_json(expression: str, timeout: float = 300):
     lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
     assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
     return json.loads(lines[-1][len("RESULT "):])
+
+
+def need_chromium() -> str:
+    import os
+
+    chromium = os.environ.get("CHROMIUM") or shutil.which("chromium")
+    if chromium is None:
+        pytest.skip(f"Chromium is not installed ({INSTALL}, or apt-get install chromium)")
+    for package in ("playwright-core", "three"):
+        need_node_package(package)
+    return chromium
+
+
+def three_frame(glb, params: dict, out_png, timeout: float = 180) -> dict:
+    """Draw one frame of a glTF animation with three.js' GLTFLoader in headless Chromium."""
+    import os
+    import tempfile
+
+    chromium = need_chromium()
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+        json.dump(params, f)
+    try:
+        done = subprocess.run(["node", str(CLIENTS / "three_frame.js"), str(glb), f.name, str(out_png)],
+                              capture_output=True, text=True, timeout=timeout, env=dict(os.environ, CHROMIUM=chromium))
+    finally:
+        os.unlink(f.name)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout)
