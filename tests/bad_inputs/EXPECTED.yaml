@@ -20,7 +20,7 @@ face_with_two_vertices.yaml:        {line: 5, message: "needs at least 3 items, 
 fold_angle_out_of_range.fold:       {line: 58, message: "fold angle 270 is outside -180..180"}
 fold_angle_out_of_range.yaml:       {line: 10, message: "less than or equal to 180, got 270"}
 fold_edge_lengths_differ.fold:      {line: 46, message: "one value per edge of edges_vertices (5), got 3"}
-fold_folded_form_3d.fold:           {line: 6, message: "3D folded form"}
+fold_folded_form_3d.fold:           {line: 45, message: "does not unfold flat"}
 fold_invalid_json.fold:             {line: 46, message: "not valid JSON"}
 fold_nan.fold:                      {line: 15, message: "must be finite"}
 fold_no_faces.fold:                 {line: 1, message: "no faces_vertices"}
