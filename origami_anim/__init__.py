@@ -29,6 +29,13 @@ def load_scene(path):
     return _load(path)
 
 
+def validate(scene):
+    """Check a Scene as the scene-file loader checks a file; raises `errors.SceneError` listing every problem."""
+    from origami_anim.io.scene_checks import validate as _validate
+
+    return _validate(scene)
+
+
 def render_comparison(*args, **kwargs):
     """Render raw | corrected side by side to a video (needs EGL; imported only when used)."""
     from origami_anim.render import render_comparison as _render
@@ -39,5 +46,5 @@ def render_comparison(*args, **kwargs):
 __all__ = [
     "AnimationSettings", "CorrectionSettings", "CreasePattern", "Effect", "FacePose", "KeyframeSpec", "Poses",
     "Run", "Scene", "correct", "fold_angles", "forward", "interpolate", "load_scene", "measure",
-    "render_comparison", "resolve_keyframes", "run",
+    "render_comparison", "resolve_keyframes", "run", "validate",
 ]

@@ -43,9 +43,15 @@ class Run:
 
 
 def run(scene: Scene, settings: CorrectionSettings | None = None, with_metrics: bool = True) -> Run:
-    """Interpolate, correct and measure `scene` (with `settings` in place of its own, if given)."""
+    """Interpolate, correct and measure `scene` (with `settings` in place of its own, if given).
+
+    The scene is checked first as a scene file is (`io.scene_checks.validate`): a scene built in
+    code with a clockwise face or a misspelt crease raises one SceneError listing every problem."""
+    from origami_anim.io.scene_checks import validate
+
     if settings is not None:
         scene = replace(scene, correction=settings)
+    validate(scene)
     timing = {}
     start = time.perf_counter()
     keys = resolve_keyframes(scene)
