@@ -4,9 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pygltflib
 import pytest
+import trimesh
 
 import origami_anim as oa
 from origami_anim.export.gltf import export_gltf
+from origami_anim.export.mesh import export_mesh
 from origami_anim.render.style import Style, _srgb
 
 from clients import blender_json, gltf_validator_issues
@@ -33,10 +35,13 @@ def _assert_valid(path) -> None:
 
 
 @pytest.mark.parametrize("scene_path", shipped_scenes(), ids=lambda p: p.stem)
-def test_every_shipped_scene_exports_a_valid_glb(scene_path, tmp_path):
+def test_every_shipped_scene_exports_a_valid_glb_and_an_obj(scene_path, tmp_path):
     run = oa.run(oa.load_scene(scene_path), with_metrics=False)
     out = export_gltf(run, tmp_path / f"{scene_path.stem}.glb", sequences=("corrected", "raw"))
     _assert_valid(out)
+    mesh = trimesh.load(export_mesh(run, tmp_path / f"{scene_path.stem}.obj"), process=False)
+    pattern = run.scene.pattern
+    assert mesh.vertices.shape == (pattern.n_vertices, 3) and len(mesh.faces) == len(pattern.triangles)
 
 
 def test_glb_holds_the_run_poses_one_node_per_face(petal_run, tmp_path):

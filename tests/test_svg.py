@@ -124,3 +124,13 @@ def test_scene_file_takes_an_svg_pattern_and_its_folded_pose(tmp_path):
     with pytest.raises(SceneError, match="SVG file not found") as e:
         oa.load_scene(missing)
     assert e.value.problems[0].line == 2
+
+
+def test_a_face_that_is_not_convex_is_cut_into_triangles_by_flat_creases(tmp_path):
+    outline = '<polygon points="0,0 100,0 100,50 50,50 50,100 0,100" fill="none" stroke="#000000"/>'
+    svg = read_svg(_svg(tmp_path, outline + '<line x1="0" y1="75" x2="50" y2="75" stroke="#0000FF"/>'))
+    assert any("non-convex" in note for note in svg.notes)
+    assert svg.pattern.total_area == pytest.approx(0.75)  # the L-shaped sheet, scaled to a longest side of 1
+    assert "F" in svg.pattern.crease_assignment and svg.pattern.crease_assignment.count("V") == 1
+    assert all(svg.fold_angles[n] == 0.0 for n, a in zip(svg.pattern.crease_names, svg.pattern.crease_assignment)
+               if a == "F")

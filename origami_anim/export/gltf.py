@@ -163,7 +163,7 @@ class _Builder:
 
     # --------------------------------------------------------------- geometry
     def _face_geometry(self):
-        """Per corner, in each face's own frame (rigid) or the flat sheet (deforming)."""
+        """Fan triangles as corner indices within their face (uint32), and each face's first and count."""
         p = self.pattern
         tri = p.triangles - p.corner_offsets[p.triangle_face][:, None]  # corner index within its face
         tri_counts = p.face_sizes - 2

@@ -74,7 +74,10 @@ def read_folded_form(path) -> FoldedForm:
     if coords.shape[1] != 3:
         raise reader.fail(reader.src("vertices_coords"), "not a 3D folded form: the vertices are 2D")
     faces = reader.faces(len(coords))
-    problem = lambda field, message: _pattern_field_problem(path, locator, reader.sources, field, message)  # noqa: E731
+
+    def problem(field: str, message: str) -> Problem:
+        return _pattern_field_problem(path, locator, reader.sources, field, message)
+
     size = float(np.linalg.norm(np.ptp(coords, axis=0))) or 1.0
     _check_planar(coords, faces, size, problem)
     faces, flat = _unfold(coords, faces, size, problem)

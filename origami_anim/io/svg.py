@@ -15,6 +15,7 @@ up (SVG's points down), so the drawing is seen from the sheet's top side as draw
 """
 from __future__ import annotations
 
+import io
 import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,7 @@ from scipy.spatial import cKDTree
 from origami_anim.errors import Problem, SceneError
 from origami_anim.io.pattern_checks import pattern_problems
 from origami_anim.io.yaml_source import read_text
-from origami_anim.model.pattern import CreasePattern, PatternError, crease_key, crease_name
+from origami_anim.model.pattern import CreasePattern, PatternError, crease_key, crease_name, face_sides
 from origami_anim.model.scene import KeyframeSpec, Scene
 
 SNAP = 1e-3
@@ -99,8 +100,6 @@ def _element_locations(text: str, path: str) -> dict[str, list[tuple[int, int]]]
 
 
 def _segments(path: str, text: str, locations) -> _Segments:
-    import io
-
     from svgelements import SVG, Close, Line, Move, Path as SvgPath, Shape
 
     try:
@@ -197,7 +196,8 @@ def _pattern(seg: _Segments, name: str, path: str):
     faces = _faces(vertices, edges[:, :2])
     if not faces:
         raise SceneError([Problem(path, None, None, "", "the lines enclose no face; the sheet needs a closed outline")])
-    faces, used = _used_vertices(faces, len(vertices))
+    used = np.zeros(len(vertices), bool)
+    used[[v for f in faces for v in f]] = True
     vertices = vertices[used]
     renumber = np.full(len(used), -1)
     renumber[used] = np.arange(used.sum())
@@ -208,6 +208,7 @@ def _pattern(seg: _Segments, name: str, path: str):
     faces, added = _convex_faces(vertices, faces)
     if added:
         notes.append(f"{added} non-convex face(s) cut into triangles by flat creases")
+        letter_of.update({key: "F" for key in face_sides(faces) if key not in letter_of})
     assignments = {k: v for k, v in letter_of.items() if v != "U"}
     try:
         pattern = CreasePattern(vertices, faces, assignments, name=name)
@@ -336,21 +337,14 @@ def _faces(vertices: np.ndarray, edges: np.ndarray) -> list[tuple[int, ...]]:
     return faces
 
 
-def _used_vertices(faces, n_vertices: int):
-    used = np.zeros(n_vertices, bool)
-    for f in faces:
-        used[list(f)] = True
-    return faces, used
-
-
 def _convex_faces(vertices: np.ndarray, faces) -> tuple[list[tuple[int, ...]], int]:
     """Faces that turn inward somewhere, cut into triangles by ear clipping (flat creases between)."""
     out, cut = [], 0
     for face in faces:
         xy = vertices[list(face)]
         turns = _turns(xy)
-        if (turns >= -1e-12).all():
-            out.append(_without_straight_corners(face, turns))
+        if (turns >= -1e-12).all():  # convex; a vertex on a straight side stays (its neighbour's corner)
+            out.append(tuple(face))
             continue
         out += _ear_clip(list(face), vertices)
         cut += 1
@@ -362,10 +356,6 @@ def _turns(xy: np.ndarray) -> np.ndarray:
     e1, e2 = xy - prev, nxt - xy
     cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     return cross / (np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1))
-
-
-def _without_straight_corners(face, turns) -> tuple[int, ...]:
-    return tuple(face)  # a vertex on a straight side stays: it is a vertex of the neighbouring face
 
 
 def _ear_clip(face: list[int], vertices: np.ndarray) -> list[tuple[int, ...]]:
