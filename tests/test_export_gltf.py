@@ -125,3 +125,19 @@ def test_blender_imports_the_animation_and_every_face(petal_run, tmp_path):
     assert result["faces"] == n
     assert sorted(result["names"]) == sorted(f"face_{f}" for f in range(n))
     assert result["ranges"] == [[0.0, float(petal_run.scene.n_frames - 1)]]
+
+
+def test_blender_imports_a_deforming_model_as_shape_keys(tmp_path):
+    run = oa.run(valley_scene(90.0, inbetweens=6, model="spring-mesh", solver="semi-implicit"))
+    out = export_gltf(run, tmp_path / "mesh.glb")
+    result = blender_json(
+        "import bpy, json\n"
+        "bpy.ops.wm.read_factory_settings(use_empty=True)\n"
+        f"bpy.context.scene.render.fps = {run.scene.animation.fps}\n"
+        f"bpy.ops.import_scene.gltf(filepath={str(out)!r})\n"
+        "meshes = [o for o in bpy.data.objects if o.type == 'MESH']\n"
+        "keys = sorted({len(o.data.shape_keys.key_blocks) for o in meshes if o.data.shape_keys})\n"
+        "ranges = sorted({tuple(a.frame_range) for a in bpy.data.actions})\n"
+        "print('RESULT ' + json.dumps({'faces': len(meshes), 'keys': keys, 'ranges': ranges}))\n")
+    n = run.scene.n_frames
+    assert result == {"faces": run.scene.pattern.n_faces, "keys": [n + 1], "ranges": [[0.0, float(n - 1)]]}
