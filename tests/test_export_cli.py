@@ -103,3 +103,16 @@ def test_every_shipped_scene_round_trips_through_yaml(scene_path, tmp_path):
 def test_generated_scenes_round_trip_through_yaml(name, tmp_path):
     scene = _generated_scenes()[name]
     _assert_same_scene(oa.load_scene(scene.to_yaml(tmp_path / "scene.yaml")), scene)
+
+
+_EXAMPLES = next((p / "shared" / "examples" for p in (KEYFRAMES.parent.parent, KEYFRAMES.parents[2])
+                  if (p / "shared" / "examples").is_dir()), None)
+
+
+@pytest.mark.skipif(_EXAMPLES is None, reason="shared/examples not present")
+@pytest.mark.parametrize("name", ["origami-simulator/birdBase.svg", "fold-spec/box.fold",
+                                  "origami-simulator/BoxPleatPyramid.fold"])
+def test_imported_scenes_save_as_scene_files_that_load_back_equal(name, tmp_path):
+    out = tmp_path / "imported.yaml"
+    assert main(["export", str(_EXAMPLES / name), "--save-scene", str(out)]) == 0
+    _assert_same_scene(oa.load_scene(out), oa.load_scene(_EXAMPLES / name))
