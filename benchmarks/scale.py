@@ -36,18 +36,18 @@ import numpy as np  # noqa: E402
 
 from origami_anim.model import generators as gen  # noqa: E402
 from origami_anim.solvers import projection  # noqa: E402
-from origami_anim.correction import correct  # noqa: E402
+from origami_anim import correct  # noqa: E402  (the scene form)
 from origami_anim.metrics.gaps import gap_stats  # noqa: E402
 from origami_anim.interpolate import interpolate  # noqa: E402
 from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
-from origami_anim.model.scene import CorrectionSettings  # noqa: E402
+from origami_anim.model.scene import Correction  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SIZES = {"miura-ori": (10, 32, 100), "square grid": (10, 32, 100)}  # n x n cells: 100, 1,024, 10,000 faces
 ITERATIONS = 10
 FRAMES = 8
 OVER_RELAXATION = 1.6  # the projection solver's `relaxation` option, for the residual figure beside the default
-PROJECTION = CorrectionSettings(solver="projection", iterations=ITERATIONS, carry=False)
+PROJECTION = Correction.from_flat(solver="projection", iterations=ITERATIONS, carry=False)
 
 
 def pattern_and_angles(family: str, n: int):

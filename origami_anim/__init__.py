@@ -11,7 +11,7 @@ The flow is one direction: scene -> raw frames -> corrected frames -> metrics ->
 """
 __version__ = "0.1.0"
 
-from origami_anim.correction import correct
+from origami_anim.correction import correct_scene as correct
 from origami_anim.interpolate import interpolate
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.kinematics import fold_angles, forward
@@ -19,7 +19,8 @@ from origami_anim.metrics.measure import measure
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.pipeline import Run, run
 from origami_anim.model.poses import Poses
-from origami_anim.model.scene import AnimationSettings, CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene
+from origami_anim.model.scene import AnimationSettings, Correction, CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene
+from origami_anim.solvers import SOLVERS
 
 
 def load_scene(path):
@@ -37,7 +38,7 @@ def render_comparison(*args, **kwargs):
 
 
 __all__ = [
-    "AnimationSettings", "CorrectionSettings", "CreasePattern", "Effect", "FacePose", "KeyframeSpec", "Poses",
+    "AnimationSettings", "Correction", "CorrectionSettings", "SOLVERS", "CreasePattern", "Effect", "FacePose", "KeyframeSpec", "Poses",
     "Run", "Scene", "correct", "fold_angles", "forward", "interpolate", "load_scene", "measure",
     "render_comparison", "resolve_keyframes", "run",
 ]

@@ -1,7 +1,7 @@
 """What accuracy costs in time: every model/solver x iteration count on one scene, in one run.
 
 `bench(scene)` interpolates the scene's raw frames once, then corrects them with every solver
-registered in `correction.SOLVERS` (so new solvers appear by themselves) at every iteration count,
+registered in `solvers.SOLVERS` (so new solvers appear by themselves) at every iteration count,
 plus one `until` run per solver (iterate each frame until its worst gap is below a threshold, with
 a cap). Each repeat runs all settings once, interleaved, so that a noisy machine slows them alike
 and their ratios hold; a setting's time is the median over repeats of the correction alone
@@ -42,17 +42,17 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from origami_anim import correction
+from origami_anim.solvers import SOLVERS
 from origami_anim.io.atomic import atomic_path, write_text
-from origami_anim.correction import CorrectionError, correct
+from origami_anim.correction import correct
+from origami_anim.errors import BadInput, NumericalError
 from origami_anim.metrics.gaps import pair_distances
-from origami_anim.interpolate import interpolate
+from origami_anim.interpolate import Schedule, interpolate, schedule
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.metrics.measure import measure
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Scene
-from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
 
 ITERATIONS = (0, 1, 2, 5, 10, 20, 50, 100)
 UNTIL_GAP = 1e-3
@@ -95,13 +95,14 @@ def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | N
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
     start_angles = keys[0].angles
+    timing = schedule(scene, keys)
     settings = _settings(_solver_names(solvers), iterations, until, until_cap, _carries(carry))
     runs = {s: _Run(s) for s in settings}
     peer = MujocoPeer.maybe(scene.pattern, mujoco_timestep) if peers else None
     peer_times = []
     for r in range(repeats):
         for s in _rotated(settings, r):
-            runs[s].once(scene, raw, start_angles, slow_seconds)
+            runs[s].once(scene, raw, timing, start_angles, slow_seconds)
         if peer is not None and peer.available:
             peer_times.append(peer.run(raw, iterations, keep_poses=r == 0))
     rows = [run.row(raw.n_frames) for run in runs.values()]
@@ -120,7 +121,7 @@ def _check_iterations(iterations: Sequence[int]) -> tuple[int, ...]:
 
 def _solver_names(solvers) -> list[tuple[str, str]]:
     if solvers is None:
-        return list(correction.SOLVERS)
+        return list(SOLVERS)
     return [tuple(s.split("/", 1)) if isinstance(s, str) else tuple(s) for s in solvers]
 
 
@@ -154,23 +155,24 @@ class _Run:
         self.stats: dict | None = None
         self.failure: tuple[str, str] | None = None
 
-    def once(self, scene: Scene, raw: Poses, start_angles: np.ndarray, slow_seconds: float = math.inf) -> None:
+    def once(self, scene: Scene, raw: Poses, timing: Schedule, start_angles: np.ndarray,
+             slow_seconds: float = math.inf) -> None:
         if self.failure is not None or (self.ms and self.ms[0] * raw.n_frames > 1000.0 * slow_seconds):
             return
         s = self.setting
-        settings = scene.correction.with_(model=s.model, solver=s.solver, carry=s.carry, iterations=s.iterations,
-                                          until_gap=s.until_gap, max_iterations=s.cap)
         try:
+            settings = scene.correction.with_(model=s.model, solver=s.solver, carry=s.carry, iterations=s.iterations,
+                                              until_gap=s.until_gap, max_iterations=s.cap)
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore", RuntimeWarning)
-                result = correct(scene, raw, settings)
+                result = correct(scene.pattern, raw, timing, settings)
             if self.stats is None:
                 self.stats = _accuracy(scene.pattern, result.corners, start_angles)
                 self.stats.update(_solver_facts(result))
-        except (StabilityError, CorrectionError) as e:
+        except BadInput as e:  # the solver declines the setting (stability, size, effects, no such solver)
             self.failure = ("refused", str(e))
             return
-        except (DivergenceError, FloatingPointError) as e:
+        except (NumericalError, FloatingPointError) as e:
             self.failure = ("diverged", str(e))
             return
         except Exception as e:  # a bench reports a broken solver as a row; it does not stop

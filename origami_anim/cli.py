@@ -16,21 +16,22 @@ from dataclasses import replace
 from pathlib import Path
 
 from origami_anim import __version__
-from origami_anim.correction import CorrectionError
-from origami_anim.errors import SceneError
+from origami_anim.errors import BadInput, EnvironmentProblem, NumericalError, OrigamiError, SceneError
 from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, quality_help
-from origami_anim.model.scene import INTERPOLATIONS, SOLVERS, Scene
-from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
+from origami_anim.model.scene import INTERPOLATIONS, MODELS, Scene
+from origami_anim.solvers import solver_names
 
-EXIT_BAD_INPUT = 2
-EXIT_NUMERICAL = 3
-EXIT_ENVIRONMENT = 4
+EXIT_BAD_INPUT = BadInput.exit_code
+EXIT_NUMERICAL = NumericalError.exit_code
+EXIT_ENVIRONMENT = EnvironmentProblem.exit_code
 
 
-class CliError(Exception):
+class CliError(OrigamiError):
+    """A message already worded for the command line, with its exit code."""
+
     def __init__(self, message: str, code: int):
         super().__init__(message)
-        self.code = code
+        self.code = self.exit_code = code
 
 
 def main(argv=None) -> int:
@@ -44,18 +45,18 @@ def main(argv=None) -> int:
                 if interrupted:  # Ctrl-C can surface as another error (ctypes, a broken pipe to ffmpeg)
                     raise KeyboardInterrupt from None
                 raise
-    except SceneError as e:
+    except (SceneError, CliError) as e:  # worded and located already
         print(str(e), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (StabilityError, CorrectionError) as e:
-        print(f"{args.file}: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (DivergenceError, FloatingPointError) as e:
+        return e.exit_code
+    except (NumericalError, FloatingPointError) as e:
         print(f"{args.file}: numerical trouble: {e}", file=sys.stderr)
         return EXIT_NUMERICAL
-    except CliError as e:
-        print(str(e), file=sys.stderr)
-        return e.code
+    except EnvironmentProblem as e:
+        print(f"{args.file}: {e}", file=sys.stderr)
+        return e.exit_code
+    except OrigamiError as e:  # the base class: no error of ours leaves as a traceback
+        print(f"{args.file}: {e}", file=sys.stderr)
+        return e.exit_code
     except OSError as e:  # out of disk, no permission, ...: files are written whole or not at all
         where = f" in {Path(e.filename).parent}" if e.filename else ""
         print(f"{args.file}: cannot write the output{where}: {e.strerror or e}; "
@@ -141,8 +142,9 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     p.add_argument("file", type=Path, metavar="FILE", help="scene file (YAML)")
     if not overrides:
         return
-    p.add_argument("--solver", choices=SOLVERS, help="override correction.solver")
-    p.add_argument("--model", choices=("spring-hinge", "spring-mesh", "none"), help="override correction.model")
+    p.add_argument("--solver", choices=solver_names(), help="override correction.solver")
+    p.add_argument("--model", choices=MODELS, help="override correction.model (its default solver unless "
+                   "--solver or the scene's solver is one of its own)")
     p.add_argument("--iterations", type=int, help="override correction.iterations")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, help="override every segment's interpolation")
     carry = p.add_mutually_exclusive_group()
@@ -164,8 +166,12 @@ def _int_list(text: str) -> tuple[int, ...]:
 def load(args) -> Scene:
     from origami_anim.io.scene_file import load_scene
 
-    scene = load_scene(args.file)
-    return apply_overrides(scene, args)
+    scene = apply_overrides(load_scene(args.file), args)
+    problems = scene.problems()  # the file's own were refused by load_scene: these come from overrides
+    if problems:
+        raise CliError("\n".join(f"{args.file}: {p} (after the command-line overrides)" for p in problems),
+                       EXIT_BAD_INPUT)
+    return scene
 
 
 def apply_overrides(scene: Scene, args) -> Scene:

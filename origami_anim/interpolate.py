@@ -18,6 +18,8 @@ midpoint, which follows the fold's direction (its angles' signs) and also allows
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from origami_anim.model import kinematics
@@ -39,6 +41,37 @@ def interpolate(scene: Scene, keys: list[Key]) -> Poses:
             parts.append(interpolate_segment(scene, a, b, segment_times(n), method))
     parts.append(keys[-1].poses)
     return Poses.concatenate(parts)
+
+
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """What the correction needs to know of the frames' timing, as interpolation laid them out."""
+
+    key_frames: np.ndarray  # (K,) frame index of every key
+    carry_weights: np.ndarray  # (N,) share of the previous frame's correction each frame keeps (0 at keys)
+    root: int  # the face the keys hold still most often
+    first_angles: np.ndarray  # (creases,) fold angles of the first key, radians: where crease sides start
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.carry_weights)
+
+
+def schedule(scene: Scene, keys: list[Key]) -> Schedule:
+    roots = [k.root for k in scene.keyframes]
+    root = max(set(roots), key=roots.count)
+    return Schedule(key_frame_indices(scene), carry_weights(scene.segment_inbetweens()), root, keys[0].angles)
+
+
+def carry_weights(segment_inbetweens) -> np.ndarray:
+    """Share of the previous frame's correction each frame keeps: 0 at keys, shrinking toward them
+    (frame j of a segment of n in-betweens keeps (n + 1 - j) / (n + 2 - j))."""
+    weights = []
+    for n in segment_inbetweens:
+        j = np.arange(1, n + 1)
+        weights.append(np.concatenate([[0.0], (n + 1 - j) / (n + 2 - j)]))
+    weights.append([0.0])
+    return np.concatenate(weights)
 
 
 def segment_times(n_inbetweens: int) -> np.ndarray:

@@ -9,11 +9,11 @@ import time
 from dataclasses import dataclass, field, replace
 
 from origami_anim.correction import CorrectionResult, correct
-from origami_anim.interpolate import interpolate, key_frame_indices
+from origami_anim.interpolate import interpolate, key_frame_indices, schedule
 from origami_anim.model.keyframes import Key, resolve_keyframes
 from origami_anim.metrics.measure import Metrics, measure
 from origami_anim.model.poses import Poses
-from origami_anim.model.scene import CorrectionSettings, Scene
+from origami_anim.model.scene import Correction, Scene
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,7 +42,7 @@ class Run:
         return self.correction.corners
 
 
-def run(scene: Scene, settings: CorrectionSettings | None = None, with_metrics: bool = True) -> Run:
+def run(scene: Scene, settings: Correction | None = None, with_metrics: bool = True) -> Run:
     """Interpolate, correct and measure `scene` (with `settings` in place of its own, if given)."""
     if settings is not None:
         scene = replace(scene, correction=settings)
@@ -51,7 +51,7 @@ def run(scene: Scene, settings: CorrectionSettings | None = None, with_metrics: 
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
     timing["interpolate_ms"] = 1000 * (time.perf_counter() - start)
-    result = correct(scene, raw)
+    result = correct(scene.pattern, raw, schedule(scene, keys), scene.correction)
     timing["correct_ms"] = 1000 * result.seconds
     timing["correct_ms_per_frame"] = result.ms_per_frame
     raw_metrics = corrected_metrics = None

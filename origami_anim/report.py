@@ -43,7 +43,7 @@ def report_dict(run: Run) -> dict:
         "tool": {"name": "origami-anim", "version": __version__},
         "scene": {"name": scene.name, "source": str(scene.source) if scene.source else None,
                   "faces": scene.pattern.n_faces, "creases": scene.pattern.n_creases, "keyframes": len(scene.keyframes)},
-        "settings": {"animation": asdict(scene.animation), "correction": asdict(scene.correction),
+        "settings": {"animation": asdict(scene.animation), "correction": scene.correction.as_dict(),
                      "segments": [{"interpolation": m, "inbetweens": int(n)}
                                   for m, n in zip(scene.segment_interpolation(), scene.segment_inbetweens())]},
         "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],

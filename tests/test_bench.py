@@ -2,13 +2,15 @@
 import csv
 import json
 import sys
+from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import pytest
 
 from origami_anim import bench, correction
 from origami_anim.model import generators as gen
-from origami_anim.solvers import spring_hinge
+from origami_anim.solvers import catalog
 
 ITERATIONS = (0, 1, 5, 20)
 
@@ -81,11 +83,16 @@ def test_missing_mujoco_is_a_skipped_row(tiny_scene, monkeypatch):
 
 
 def test_refusing_unknown_and_diverging_solvers_are_rows(tiny_scene, monkeypatch):
-    def blow_up(state, settings, active, gravity, substeps):
-        state.pos[:] = np.nan
+    @dataclass(frozen=True)
+    class BlowUp(catalog.HingeSemiImplicit):
+        model: ClassVar[str] = "test"
+        name: ClassVar[str] = "nan"
 
-    monkeypatch.setitem(correction.SOLVERS, ("test", "nan"), correction.Solver(spring_hinge.DynamicsState, blow_up, False))
-    scene = tiny_scene.with_correction(dt=0.5, stability="refuse")
+        def step(self, state, active=None):
+            state.pos[:] = np.nan
+
+    monkeypatch.setitem(correction.SOLVERS, ("test", "nan"), BlowUp)
+    scene = tiny_scene.with_correction(solver="explicit", dt=0.5, stability="refuse")
     rows = bench.bench(scene, iterations=(0, 2), until=None, repeats=1, peers=False,
                        solvers=["spring-hinge/explicit", "no-such/solver", ("test", "nan")])
     status = {(r["model"], r["solver"], r["iterations"]): r["status"] for r in rows}

@@ -132,12 +132,13 @@ def test_a_step_needing_millions_of_substeps_is_refused_with_alternatives(paper_
 
 
 def test_a_finite_blow_up_is_reported(paper_scene):
-    from origami_anim.solvers import spring_hinge
-    from origami_anim.correction import SOLVERS, Solver, _iterate
+    from dataclasses import replace
 
-    scene = paper_scene.with_correction(iterations=40, carry=False)
-    unguarded = Solver(SOLVERS[("spring-hinge", "explicit")].make_state, SOLVERS[("spring-hinge", "explicit")].step,
-                       dynamic=True)
+    from origami_anim.solvers import spring_hinge
+    from origami_anim.correction import iterate
+
+    scene = paper_scene.with_correction(iterations=40, carry=False, dt=0.05)
+    unguarded = replace(scene.correction.method, substeps=1)  # dt 0.05 without the sub-steps its bound asks for
     start = perturbed(raw_frames(scene)[60:61], 0.01, 0.01)
     with pytest.raises(spring_hinge.DivergenceError, match="blew up"):
-        _iterate(scene, start, None, scene.correction.with_(dt=0.05), unguarded, None, substeps=1)
+        iterate(unguarded, scene.pattern, start, scene.correction)

@@ -402,7 +402,7 @@ def test_report_records_version_settings_and_effects():
     from importlib.metadata import version
 
     assert version("origami-anim") == origami_anim.__version__
-    assert data["settings"]["correction"] == json.loads(json.dumps(asdict(scene.correction)))
+    assert data["settings"]["correction"] == json.loads(json.dumps(scene.correction.as_dict()))
     assert data["settings"]["animation"] == asdict(scene.animation)
     assert [e["kind"] for e in data["effects"]] == ["gravity"]
     assert data["effects"][0]["acceleration"] == 2.5  # with what it ran, not just its name

@@ -72,27 +72,31 @@ def test_minimal_scene_takes_defaults_and_file_stem(tmp_path):
     scene = load_scene(write(tmp_path, MINIMAL, "my_fold.yaml"))
     assert scene.name == "my_fold"
     assert scene.animation.inbetweens == 60 and scene.animation.interpolation == "slerp"
-    assert scene.correction.model == "spring-hinge" and scene.correction.dt == 0.01
+    assert scene.correction.model == "spring-hinge" and scene.correction.solver == "projection"
+    assert scene.correction.momentum == 0.7  # each solver holds its own settings: the default's are projection's
     assert scene.keyframes[0].flat and not scene.keyframes[1].flat
     assert scene.effects == ()
     assert scene.source == tmp_path / "my_fold.yaml"
 
 
 def test_empty_values_count_as_absent(tmp_path):
-    scene = load_scene(write(tmp_path, MINIMAL + "animation:\ncorrection:\n  dt:\neffects:\n"))
+    scene = load_scene(write(tmp_path, MINIMAL + "animation:\ncorrection:\n  solver: explicit\n  dt:\neffects:\n"))
     assert scene.animation.fps == 30 and scene.correction.dt == 0.01
 
 
 def test_settings_and_per_key_segments(tmp_path):
     text = MINIMAL.replace("  - pose: flat\n", "  - pose: flat\n    interpolation: Linear\n    inbetweens: 0\n") + (
         "animation: {inbetweens: 0, fps: 240, interpolation: fold-angles}\n"
-        "correction:\n  solver: projection\n  iterations: {until: 1e-6, max: 50}\n  stiffness: 1e6\n"
-        "  damping: 0\n  rotation_share: 1\n  relaxation: 1.9\n  carry: false\n  stability: refuse\n")
+        "correction:\n  solver: projection\n  iterations: {until: 1e-6, max: 50}\n  relaxation: 1.9\n  carry: false\n")
     scene = load_scene(write(tmp_path, text))
     c = scene.correction
     assert (c.solver, c.until_gap, c.max_iterations, c.iterations) == ("projection", 1e-6, 50, 50)
-    assert (c.stiffness, c.damping, c.rotation_share, c.relaxation, c.carry, c.stability) == (
-        1e6, 0.0, 1.0, 1.9, False, "refuse")
+    assert (c.relaxation, c.carry) == (1.9, False)
+    explicit = load_scene(write(tmp_path, text.replace("  relaxation: 1.9\n", "  stiffness: 1e6\n  damping: 0\n"
+                                                       "  rotation_share: 1\n  stability: refuse\n  dt: 1e-9\n")
+                                .replace("solver: projection", "solver: explicit"))).correction
+    assert (explicit.stiffness, explicit.damping, explicit.rotation_share, explicit.carry, explicit.stability) == (
+        1e6, 0.0, 1.0, False, "refuse")
     assert scene.segment_interpolation() == ("linear",)
     assert scene.segment_inbetweens().tolist() == [0]
 
@@ -117,7 +121,8 @@ def test_face_poses_quaternion_normalised_and_axis_angle(tmp_path):
 
 
 def test_effects_gravity_forms(tmp_path):
-    text = MINIMAL + "effects:\n  - gravity:\n  - gravity: {acceleration: 2, direction: [0, -2, 0]}\n"
+    text = MINIMAL + ("correction: {solver: explicit}\n"
+                      "effects:\n  - gravity:\n  - gravity: {acceleration: 2, direction: [0, -2, 0]}\n")
     first, second = load_scene(write(tmp_path, text)).effects
     assert first.kind == "gravity" and first.params["vector"] == (0.0, 0.0, -9.81)
     assert second.params["direction"] == (0.0, -1.0, 0.0) and second.params["vector"] == (0.0, -2.0, 0.0)

@@ -1,6 +1,6 @@
 """Stress suite (issue 4, section 1): the inputs that break naive simulators stay numerically stable.
 
-Every case runs every model/solver in `correction.SOLVERS` (found in the registry, so solvers added
+Every case runs every model/solver in `solvers.SOLVERS` (found in the registry, so solvers added
 later are stressed too) and checks the invariants all of them owe:
 - no NaN or Inf in any pose, corner or metric;
 - rigid models keep every face exactly rigid (rotations orthonormal to 1e-12); a model whose faces
@@ -32,7 +32,7 @@ from origami_anim.interpolate import key_frame_indices
 from origami_anim.model.kinematics import assignment_signs, forward
 from origami_anim.metrics.measure import continuous_fold_angles
 from origami_anim.model.poses import Poses, orthonormality_error, quat_to_matrix
-from origami_anim.model.scene import AnimationSettings, CorrectionSettings, FacePose
+from origami_anim.model.scene import AnimationSettings, Correction, FacePose
 from origami_anim.solvers.spring_hinge import StabilityError, stability_bound
 
 try:
@@ -126,13 +126,20 @@ def petal_pattern():
 
 
 # ------------------------------------------------------------------------------ running
-def bare_scene(pattern, s: CorrectionSettings) -> Scene:
+def bare_scene(pattern, s: Correction) -> Scene:
     return Scene(pattern.name, pattern, (KeyframeSpec(flat=True), KeyframeSpec(flat=True)), correction=s)
 
 
-def solver_settings(key, **changes) -> CorrectionSettings:
+def solver_settings(key, **changes) -> Correction:
+    """The solver `key` with those of `changes` it has (each solver holds only its own settings)."""
     model, solver = key
-    return CorrectionSettings(model=model, solver=solver, carry=False).with_(**changes)
+    own = {f.name for f in correction.SOLVERS[key].settings_fields()} | {"iterations", "until_gap", "max_iterations", "carry"}
+    return Correction.from_flat(model=model, solver=solver, carry=False, **{k: v for k, v in changes.items() if k in own})
+
+
+def planned_substeps(pattern, s: Correction) -> int:
+    """The explicit sub-steps per step the solver plans on this pattern (1 for the others)."""
+    return s.method.prepare(pattern, None, None).substeps_per_step
 
 
 def rigid_model(model: str) -> bool:
@@ -152,7 +159,7 @@ def assert_finite_result(pattern, result, model="spring-hinge"):
         assert np.isfinite(getattr(m, name)).all(), f"metric {name} holds NaN/Inf"
 
 
-def iterate_one_at_a_time(pattern, start: Poses, s: CorrectionSettings, iterations: int, from_input=True):
+def iterate_one_at_a_time(pattern, start: Poses, s: Correction, iterations: int, from_input=True):
     """Run `iterations` single iterations, asserting the gap energy never rises; the last result.
 
     `from_input=False`: not checked across the first, for a solver that first moves the input
@@ -180,7 +187,7 @@ def run_case(pattern, start: Poses, key, iterations=3, probe_steps=PROBE_STEPS, 
         result = iterate_one_at_a_time(pattern, start, s, iterations, from_input=key[1] == "projection")
         outcome = "ok"
     elif solver.dynamic:
-        planned = solver.stability(pattern, s.stiffness, s.damping, s.dt).substeps if solver.stability else 1
+        planned = planned_substeps(pattern, s)
         if planned > 1:
             with pytest.raises(StabilityError, match="stability bound"):
                 correct(scene, start, s.with_(stability="refuse"))
@@ -559,7 +566,7 @@ def test_ten_thousand_faces_for_a_few_iterations(large, key):
         return
     if correction.SOLVERS[key].dynamic:  # at the default dt it must sub-step or refuse, not run wild
         s = solver_settings(key, stability="refuse")
-        planned, _ = correction._stability(bare_scene(p, s), s.with_(stability="substep"), correction.SOLVERS[key])
+        planned = planned_substeps(p, s)
         if planned > 1:
             with pytest.raises(StabilityError):
                 correct(bare_scene(p, s), start)

@@ -54,15 +54,16 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError,
-                      field_validator, model_validator)
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, Tag, ValidationError, ValidationInfo,
+                      create_model, field_validator, model_validator)
 
 from origami_anim.errors import Problem, SceneError
 from origami_anim.io.fold_format import FoldImport, read_fold, resolve_fold_path
 from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
-from origami_anim.model.scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
-                    CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene)
+from origami_anim.model.scene import (EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect, FacePose,
+                                      KeyframeSpec, Scene)
+from origami_anim.solvers import DEFAULT_SOLVER, SOLVERS as SOLVER_CLASSES, solver_names
 from origami_anim.io.yaml_source import YamlDocument, load_yaml
 
 FORMAT_VERSION = 1
@@ -160,7 +161,7 @@ class AnimationModel(_Model):
 class IterationsUntil(_Model):
     until: Annotated[Float, Field(gt=0)] = Field(description="stop once the worst gap is below this, > 0")
     max: Annotated[Int, Field(ge=0, le=MAX_ITERATIONS)] = Field(
-        CorrectionSettings.max_iterations, description=f"the most iterations per frame, 0..{MAX_ITERATIONS}")
+        Correction.max_iterations, description=f"the most iterations per frame, 0..{MAX_ITERATIONS}")
 
 
 Iterations = Annotated[
@@ -169,23 +170,88 @@ Iterations = Annotated[
     Discriminator(lambda v: "~until" if isinstance(v, dict) else "~count")]
 
 
-class CorrectionModel(_Model):
-    model: Annotated[Literal[MODELS], BeforeValidator(_lower)] = Field(CorrectionSettings.model, description=" | ".join(MODELS))
-    solver: Annotated[Literal[SOLVERS], BeforeValidator(_lower)] = Field(CorrectionSettings.solver, description=" | ".join(SOLVERS))
-    iterations: Iterations = Field(CorrectionSettings.iterations, description=(
+Model = Annotated[Literal[MODELS], BeforeValidator(_lower)]
+
+
+class CorrectionBase(_Model):
+    """What every `correction:` mapping holds: the model, its solver and the iteration loop."""
+
+    model: Model = Field("spring-hinge", description=" | ".join(MODELS))
+    iterations: Iterations = Field(Correction.iterations, description=(
         f"an integer 0..{MAX_ITERATIONS} per frame, or {{until: <gap>, max: <count>}}"))
-    stiffness: Annotated[Float, Field(gt=0)] = Field(CorrectionSettings.stiffness, description="a number > 0")
-    damping: Annotated[Float, Field(ge=0)] = Field(CorrectionSettings.damping, description="a number >= 0")
-    dt: Annotated[Float, Field(gt=0)] = Field(CorrectionSettings.dt, description="a time step > 0, e.g. 0.01")
-    rotation_share: Annotated[Float, Field(gt=0, le=1)] = Field(
-        CorrectionSettings.rotation_share, description="a number with 0 < s <= 1")
-    relaxation: Annotated[Float, Field(gt=0, lt=2)] = Field(
-        CorrectionSettings.relaxation, description="a number with 0 < w < 2")
-    momentum: Annotated[Float, Field(ge=0, lt=1)] = Field(
-        CorrectionSettings.momentum, description="a number with 0 <= b < 1")
-    carry: bool = Field(CorrectionSettings.carry, description="true or false")
-    stability: Annotated[Literal[STABILITY_POLICIES], BeforeValidator(_lower)] = Field(CorrectionSettings.stability,
-                                                   description=" | ".join(STABILITY_POLICIES))
+    carry: bool = Field(Correction.carry, description="true or false")
+
+
+_SETTING_TYPES = {"float": Float, "int": Int, "bool": bool, "str": str}
+_BOUNDS = ("gt", "ge", "lt", "le")
+
+
+def _setting_type(f):
+    """The pydantic type of one solver setting, from its dataclass field (see `solvers.protocol.setting`)."""
+    constraints = f.metadata["constraints"]
+    if "choices" in constraints:
+        return Annotated[Literal[tuple(constraints["choices"])], BeforeValidator(_lower)]
+    base = _SETTING_TYPES[f.type if isinstance(f.type, str) else f.type.__name__]
+    bounds = {k: v for k, v in constraints.items() if k in _BOUNDS}
+    return Annotated[base, Field(**bounds)] if bounds else base
+
+
+def _solver_schema(cls) -> type[CorrectionBase]:
+    """The `correction:` schema of one registered solver: the common keys and the solver's own settings."""
+    fields = {"model": (Annotated[Literal[(cls.model,)], BeforeValidator(_lower)], Field(cls.model, description=" | ".join(MODELS))),
+              "solver": (Annotated[Literal[(cls.name,)], BeforeValidator(_lower)],
+                         Field(cls.name, description=" | ".join(solver_names(cls.model))))}
+    for f in cls.settings_fields():
+        fields[f.name] = (_setting_type(f), Field(f.default, description=f.metadata["description"]))
+    name = "".join(part.capitalize() for part in re.split(r"[-/]", cls.label()))
+    return create_model(f"{name}Correction", __base__=CorrectionBase, **fields)
+
+
+class NoCorrection(CorrectionBase):
+    """`model: none`: the raw frames as they are; no solver."""
+
+    model: Annotated[Literal["none"], BeforeValidator(_lower)] = Field("none", description=" | ".join(MODELS))
+
+
+class UnknownSolver(_Model):
+    """A model/solver pair no solver is registered for: says which solvers the model has."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
+    model: Model = Field("spring-hinge", description=" | ".join(MODELS))
+    solver: Any = Field(None, description=" | ".join(solver_names()))
+
+    @field_validator("solver")
+    @classmethod
+    def _registered(cls, value, info: ValidationInfo):
+        model = info.data.get("model")
+        if model is not None and (model, value) not in SOLVER_CLASSES:
+            raise ValueError(f"{_describe(value)} is not a solver of model {model} "
+                             f"(allowed: {', '.join(solver_names(model))})")
+        return value
+
+
+SOLVER_SCHEMAS = {f"~{m}/{s}": _solver_schema(cls) for (m, s), cls in SOLVER_CLASSES.items()}
+"""Discriminator tag -> the schema of that solver's `correction:` mapping."""
+_SCHEMA_SOLVER = {schema: SOLVER_CLASSES[tag[1:].split("/", 1)[0], tag[1:].split("/", 1)[1]]
+                  for tag, schema in SOLVER_SCHEMAS.items()}
+
+
+def _correction_form(value) -> str:
+    """Which schema a `correction:` mapping is checked by: its model and solver (default: by model)."""
+    if not isinstance(value, dict):
+        return f"~spring-hinge/{DEFAULT_SOLVER['spring-hinge']}"
+    model = _lower(value.get("model")) if value.get("model") is not None else "spring-hinge"
+    if model == "none":
+        return "~none"
+    solver = _lower(value.get("solver")) if value.get("solver") is not None else DEFAULT_SOLVER.get(model)
+    tag = f"~{model}/{solver}"
+    return tag if tag in SOLVER_SCHEMAS else "~unknown"
+
+
+CorrectionSpec = Annotated[
+    Union[tuple(Annotated[schema, Tag(tag)] for tag, schema in SOLVER_SCHEMAS.items())
+          + (Annotated[NoCorrection, Tag("~none")], Annotated[UnknownSolver, Tag("~unknown")])],
+    Discriminator(_correction_form)]
 
 
 class GravityModel(_Model):
@@ -241,8 +307,8 @@ class SceneModel(_Model):
     name: Name | None = Field(None, description="a name for the scene")
     pattern: PatternSpec = Field(description="{vertices, faces, assignments} or {fold: file.fold}")
     animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation}")
-    correction: CorrectionModel = Field(CorrectionModel(), description=(
-        "{model, solver, iterations, stiffness, damping, dt, rotation_share, relaxation, momentum, carry, stability}"))
+    correction: CorrectionSpec = Field(default_factory=lambda: SOLVER_SCHEMAS[_correction_form({})](), description=(
+        "{model, solver, iterations, carry, and the solver's own settings}"))
     effects: list[EffectEntry] = Field(default_factory=list, description="a list like [{gravity: {}}]")
     keyframes: list[KeyframeModel] = Field(min_length=2, description="a list of at least 2 keyframes")
 
@@ -255,7 +321,8 @@ class SceneModel(_Model):
         return value
 
 
-_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsUntil, "~count": None}
+_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsUntil, "~count": None,
+           **SOLVER_SCHEMAS, "~none": NoCorrection, "~unknown": UnknownSolver}
 
 
 # ------------------------------------------------------- public functions
@@ -337,7 +404,12 @@ def _unknown_key(model, name) -> str:
         return f"unknown effect {name!r}; allowed: {', '.join(EFFECTS)}"
     close = difflib.get_close_matches(str(name), list(fields), n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
-    return f"unknown key {name!r}{hint} (allowed keys: {', '.join(fields)})"
+    solver = _SCHEMA_SOLVER.get(model)
+    if solver is None:
+        return f"unknown key {name!r}{hint} (allowed keys: {', '.join(fields)})"
+    owners = [f"{m}/{s}" for (m, s), cls in SOLVER_CLASSES.items() if name in {f.name for f in cls.settings_fields()}]
+    elsewhere = f"; {name} is a setting of {', '.join(owners)}" if owners else ""
+    return f"unknown key {name!r}{hint} (allowed keys for solver {solver.label()}: {', '.join(fields)}){elsewhere}"
 
 
 def _walk(loc):
@@ -395,9 +467,14 @@ class _SceneBuilder:
         effects = tuple(self.effect(i, e) for i, e in enumerate(self.model.effects))
         if self.problems:
             raise SceneError(self.problems)
-        return Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
-                     animation=AnimationSettings(**self.model.animation.model_dump()),
-                     correction=self.correction(), effects=effects, source=self.path)
+        scene = Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
+                      animation=AnimationSettings(**self.model.animation.model_dump()),
+                      correction=self.correction(), effects=effects, source=self.path)
+        # What a run would refuse (the solver's limits, an effect it cannot take), at its line.
+        problems = [self.doc.problem(p.loc, p.message) for p in scene.problems()]
+        if problems:
+            raise SceneError(problems)
+        return scene
 
     # ---------------------------------------------------------- pattern
     def pattern(self) -> CreasePattern | None:
@@ -558,14 +635,14 @@ class _SceneBuilder:
         return (pose.axis[0] * s, pose.axis[1] * s, pose.axis[2] * s, math.cos(half))
 
     # ---------------------------------------------------------- settings
-    def correction(self) -> CorrectionSettings:
+    def correction(self) -> Correction:
         c = self.model.correction.model_dump(exclude={"iterations"})
         iterations = self.model.correction.iterations
         if isinstance(iterations, IterationsUntil):
             c.update(iterations=iterations.max, until_gap=iterations.until, max_iterations=iterations.max)
         else:
             c.update(iterations=iterations)
-        return CorrectionSettings(**c)
+        return Correction.from_flat(**c)
 
     def effect(self, i: int, entry: EffectEntry) -> Effect | None:
         if entry.gravity is not None:

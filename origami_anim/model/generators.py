@@ -20,7 +20,7 @@ import numpy as np
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply
-from origami_anim.model.scene import AnimationSettings, CorrectionSettings, KeyframeSpec, Scene
+from origami_anim.model.scene import AnimationSettings, Correction, KeyframeSpec, Scene
 
 SIGN_ASSIGNMENT = np.array(["M", "F", "V"])  # indexed by sign + 1
 
@@ -137,13 +137,13 @@ def fold_keyframe(pattern: CreasePattern, angles: np.ndarray, name: str = "", ro
 
 
 def fold_scene(pattern: CreasePattern, key_angles: Sequence[np.ndarray], inbetweens: int = 60,
-               interpolation: str = "fold-angles", correction: CorrectionSettings | None = None,
+               interpolation: str = "fold-angles", correction: Correction | None = None,
                name: str | None = None) -> Scene:
     """A scene whose keys are the given fold-angle sets (radians), all from the central face."""
     root = center_face(pattern)
     keys = tuple(fold_keyframe(pattern, a, f"key {k}", root) for k, a in enumerate(key_angles))
     return Scene(name or pattern.name, pattern, keys, AnimationSettings(inbetweens=inbetweens, interpolation=interpolation),
-                 correction or CorrectionSettings())
+                 correction or Correction())
 
 
 def miura_scene(nx: int, ny: int, rhos: Sequence[float] = (0.0, 0.5 * np.pi, 0.9 * np.pi), **scene_options) -> Scene:

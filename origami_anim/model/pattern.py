@@ -24,13 +24,7 @@ ASSIGNMENTS = ("M", "V", "F", "U", "B", "C")
 """FOLD edge assignments: mountain, valley, flat (facet), unassigned, boundary, cut."""
 
 
-class PatternError(ValueError):
-    """A crease pattern that cannot be built; `field` names what is wrong."""
-
-    def __init__(self, field: str, message: str):
-        super().__init__(f"{field}: {message}")
-        self.field = field
-        self.message = message
+from origami_anim.errors import PatternError  # noqa: E402  (one hierarchy: errors.py)
 
 
 def crease_key(i: int, j: int) -> tuple[int, int]:

@@ -5,19 +5,25 @@ here are in degrees (as in files); everything downstream converts to radians onc
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
+from origami_anim.effects import EFFECT_TERMS, terms
+from origami_anim.errors import CorrectionError
 from origami_anim.model.pattern import CreasePattern
+from origami_anim.solvers import MODELS as SOLVER_MODELS, SOLVERS as SOLVER_CLASSES, Solver, catalog, solver_class, solver_names
 
 INTERPOLATIONS = ("linear", "nlerp", "slerp", "fold-angles")
-MODELS = ("spring-hinge", "spring-mesh", "none")
-SOLVERS = ("explicit", "semi-implicit", "projection", "kinematic")
-STABILITY_POLICIES = ("substep", "refuse")
-EFFECTS = ("gravity",)
+MODELS = SOLVER_MODELS
+SOLVERS = solver_names()
+STABILITY_POLICIES = catalog.STABILITY_POLICIES
+EFFECTS = tuple(EFFECT_TERMS)
+LOOP_SETTINGS = ("iterations", "until_gap", "max_iterations", "carry")
+"""The settings of the iteration loop around any solver (the rest belong to the solver)."""
 
 
 @dataclass(frozen=True)
@@ -28,23 +34,83 @@ class AnimationSettings:
 
 
 @dataclass(frozen=True)
-class CorrectionSettings:
-    model: str = "spring-hinge"
-    solver: str = "projection"  # `bench` shows it on the gap/time Pareto front; explicit is the paper's
+class Correction:
+    """How frames are corrected: a solver object (its own settings; None for `model: none`) and the
+    iteration loop around it. `model` and `solver` name the registered pair; a solver setting reads
+    as an attribute too (`correction.dt`), and `with_` takes the flat names a scene file uses."""
+
+    method: Solver | None = field(default_factory=lambda: solver_class("spring-hinge")())
     iterations: int = 10
     until_gap: float | None = None  # `iterations: {until: gap, max: n}`: stop once the worst gap is below
     max_iterations: int = 1000
-    stiffness: float = 1.0
-    damping: float = 1.0
-    dt: float = 0.01
-    rotation_share: float = 0.7
-    relaxation: float = 1.0  # projection solver's over-relaxation factor
-    momentum: float = 0.7  # projection solver's heavy-ball acceleration (0: plain alternating projection)
     carry: bool = True
-    stability: str = "substep"  # explicit solvers: split an unstable dt into sub-steps, or refuse
 
-    def with_(self, **changes) -> "CorrectionSettings":
-        return replace(self, **changes)
+    @property
+    def model(self) -> str:
+        return "none" if self.method is None else self.method.model
+
+    @property
+    def solver(self) -> str | None:
+        return None if self.method is None else self.method.name
+
+    def __getattr__(self, name: str):  # a solver setting, e.g. correction.dt
+        method = self.__dict__.get("method")
+        if method is not None and not name.startswith("_") and name in method.settings():
+            return getattr(method, name)
+        raise AttributeError(f"{type(self).__name__!s} has no attribute {name!r}" + (
+            f" (solver {method.label()} has settings: {', '.join(method.settings()) or 'none'})" if method else ""))
+
+    @classmethod
+    def from_flat(cls, model: str = "spring-hinge", solver: str | None = None, **flat) -> "Correction":
+        """From the flat names of a scene file's `correction:` mapping; the solver defaults by model."""
+        return cls(method=None).with_(model=model, solver=solver, **flat)
+
+    def with_(self, **changes) -> "Correction":
+        """A copy with loop settings and solver settings changed by name. A new model or solver
+        keeps the settings the new solver shares with the old one (dt from explicit to
+        semi-implicit); a model without `solver` keeps the solver if the model has it, else its default."""
+        loop = {k: changes.pop(k) for k in LOOP_SETTINGS if k in changes}
+        model = changes.pop("model", self.model)
+        name = changes.pop("solver", None) or (self.solver if (model, self.solver) in SOLVER_CLASSES else None)
+        method = self.method
+        if model == "none":
+            if changes:
+                raise CorrectionError(f"correction: model none corrects nothing and takes no solver settings "
+                                      f"(got {', '.join(changes)})")
+            method = None
+        elif method is None or (model, name) != method.key():
+            cls = solver_class(model, name)
+            names = {f.name for f in cls.settings_fields()}
+            kept = {k: v for k, v in (method.settings() if method else {}).items() if k in names}
+            method = cls(**kept, effects=method.effects if method else ())
+        if changes:
+            own = method.settings()
+            unknown = [k for k in changes if k not in own]
+            if unknown:
+                raise CorrectionError(_not_a_setting(unknown[0], method))
+            method = replace(method, **changes)
+        return replace(self, method=method, **loop)
+
+    def as_dict(self) -> dict:
+        """The flat settings, as a scene file's `correction:` mapping holds them."""
+        out = {"model": self.model, "solver": self.solver, "iterations": self.iterations,
+               "until_gap": self.until_gap, "max_iterations": self.max_iterations, "carry": self.carry}
+        return {**out, **(self.method.settings() if self.method else {})}
+
+
+def _not_a_setting(name: str, method: Solver) -> str:
+    owners = [f"{m}/{s}" for (m, s), cls in SOLVER_CLASSES.items() if name in {f.name for f in cls.settings_fields()}]
+    where = f"; it is a setting of {', '.join(owners)}" if owners else ""
+    return (f"correction.{name}: not a setting of solver {method.label()} (its settings: "
+            f"{', '.join(method.settings()) or 'none'}){where}")
+
+
+def CorrectionSettings(**flat) -> Correction:  # noqa: N802 (the old class name, kept callable)
+    """Deprecated: the flat bag of every solver's settings. Use `Correction.from_flat(**flat)` (or
+    `Correction(method=HingeExplicit(dt=...))`); this still works and warns."""
+    warnings.warn("CorrectionSettings is deprecated: use origami_anim.Correction.from_flat(...) or "
+                  "Scene.with_correction(...)", DeprecationWarning, stacklevel=2)
+    return Correction.from_flat(**flat)
 
 
 @dataclass(frozen=True)
@@ -84,12 +150,25 @@ class Scene:
     pattern: CreasePattern
     keyframes: tuple[KeyframeSpec, ...]
     animation: AnimationSettings = AnimationSettings()
-    correction: CorrectionSettings = CorrectionSettings()
+    correction: Correction = field(default_factory=Correction)
     effects: tuple[Effect, ...] = ()
     source: Path | None = None
 
+    def __post_init__(self):
+        # Effects are assembled into the solver here, once, whenever a scene is made or replaced.
+        method = self.correction.method
+        if method is not None:
+            assembled = method.with_effects(terms(self.effects))
+            object.__setattr__(self, "correction", replace(self.correction, method=assembled))
+
+    def problems(self) -> list:
+        """What a run of this scene would refuse: its solver's and effects' `SettingProblem`s."""
+        method = self.correction.method
+        return [] if method is None else method.problems(self.pattern)
+
     def with_correction(self, **changes) -> "Scene":
-        return replace(self, correction=replace(self.correction, **changes))
+        """A copy with correction settings changed by their scene-file names (`solver=`, `dt=`, ...)."""
+        return replace(self, correction=self.correction.with_(**changes))
 
     def segment_inbetweens(self) -> np.ndarray:
         """In-between frame count of each segment (K - 1,)."""

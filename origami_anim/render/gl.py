@@ -51,8 +51,7 @@ LAYER_OFFSET = 2e-3
 """How far a flat-folded layer sits from the one it is folded onto, in units of the sheet's size."""
 
 
-class RenderError(RuntimeError):
-    """Rendering cannot run on this machine; the message is one line a person can act on."""
+from origami_anim.errors import RenderError  # noqa: E402  (one hierarchy: errors.py)
 
 
 # ------------------------------------------------------------------------------ settings

@@ -23,7 +23,8 @@ What we chose, and why (the paper does not say):
   direction instead (theta starts at 80): it shows that no model restores the angle.
 - Settings: the paper's k = 1, D = 1, dt = 0.01, face mass = area (total 1), rotation share 0.7;
   the spring-mesh model the same k, D, dt (corner mass 1 / corners). Runs go through
-  `correction.SOLVERS`, so they are the solvers the tool corrects frames with.
+  `solvers.SOLVERS`, so they are the solvers the tool corrects frames with (each takes the
+  paper settings it has).
 - Time is wall-clock time of the steps alone (measuring theta is not counted), as in the paper's
   figures, which plot theta against milliseconds with a marker per step.
 """
@@ -36,14 +37,13 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from origami_anim import correction
+from origami_anim import solvers
 from origami_anim.io.atomic import atomic_path
 from origami_anim.metrics.deformation import face_flatness_error
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.kinematics import face_normals, forward
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
-from origami_anim.model.scene import CorrectionSettings
 
 PAPER_SETTINGS = dict(stiffness=1.0, damping=1.0, dt=0.01, rotation_share=0.7)
 THETA_TOLERANCE = 0.5  # degrees from 90 that count as converged
@@ -121,24 +121,27 @@ def convergence(pattern_name: str, model: str = "spring-hinge", solver: str = "e
     `late_flatness`, over the run's last quarter), `ms_per_step` (median).
     """
     setup = convergence_setup(pattern_name, perturbation)
-    s = CorrectionSettings(model=model, solver=solver, **{**PAPER_SETTINGS, **settings})
-    entry = correction.SOLVERS[(model, solver)]
-    substeps = entry.stability(setup.pattern, s.stiffness, s.damping, s.dt).substeps if entry.stability else 1
-    entry.step(entry.make_state(setup.pattern, setup.start), s, None, None, substeps)  # caches, not timed
-    state = entry.make_state(setup.pattern, setup.start)
-    reference = entry.make_state(setup.pattern, setup.start)
+    params = {**PAPER_SETTINGS, **settings}
+    cls = solvers.SOLVERS[(model, solver)]
+    own = {f.name for f in cls.settings_fields()}
+    entry = cls(**{k: v for k, v in params.items() if k in own}).prepare(setup.pattern, None, None)
+    substeps = entry.substeps_per_step
+    start = entry.frames(setup.pattern, setup.start)
+    entry.step(entry.init(setup.pattern, start), None)  # caches, not timed
+    state = entry.init(setup.pattern, start)
+    reference = entry.init(setup.pattern, start)
     held = setup.fixed if entry.rigid else np.flatnonzero(np.isin(setup.pattern.face_of_corner, setup.fixed))
     corners = [state.corners()[0]]
     ms = np.zeros(steps + 1)
     for k in range(1, steps + 1):
         start = time.perf_counter()
-        entry.step(state, s, None, None, substeps)
+        entry.step(state, None)
         if hold_fixed:
             _hold(state, reference, held)
         ms[k] = ms[k - 1] + 1000.0 * (time.perf_counter() - start)
         corners.append(state.corners()[0])
     corners = np.array(corners)
-    return _summarise(setup, corners, ms, s, substeps)
+    return _summarise(setup, corners, ms, model, solver, params["dt"], substeps)
 
 
 def _hold(state, reference, held: np.ndarray) -> None:
@@ -158,7 +161,7 @@ def _hold(state, reference, held: np.ndarray) -> None:
             getattr(state, name)[:, held] = 0.0
 
 
-def _summarise(setup: ConvergenceSetup, corners: np.ndarray, ms: np.ndarray, s: CorrectionSettings,
+def _summarise(setup: ConvergenceSetup, corners: np.ndarray, ms: np.ndarray, model: str, solver: str, dt: float,
                substeps: int) -> dict:
     theta = half_angle(setup, corners)
     gap = gap_stats(setup.pattern, corners)[0]
@@ -168,9 +171,9 @@ def _summarise(setup: ConvergenceSetup, corners: np.ndarray, ms: np.ndarray, s: 
     steps_to_converge = _from_then_on(near & (gap < CLOSED_GAP))
     steps = len(theta) - 1
     return {
-        "pattern": setup.pattern.name, "model": s.model, "solver": s.solver, "dt": s.dt, "substeps": substeps,
+        "pattern": setup.pattern.name, "model": model, "solver": solver, "dt": dt, "substeps": substeps,
         "theta": theta, "gap": gap, "flatness": flatness, "ms": ms,
-        "time": np.arange(steps + 1) * s.dt,
+        "time": np.arange(steps + 1) * dt,
         "steps_to_theta": steps_to_theta, "ms_to_theta": _at(ms, steps_to_theta),
         "steps_to_converge": steps_to_converge, "ms_to_converge": _at(ms, steps_to_converge),
         "final_theta": float(theta[-1]), "final_gap": float(gap[-1]),

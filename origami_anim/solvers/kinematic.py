@@ -31,8 +31,7 @@ A crease no loop constrains (a free flap) has a zero column in J: without it, it
 rounding noise over rounding noise, O(1) radians, and the flap swings (found by test_stress.py)."""
 
 
-class KinematicError(ValueError):
-    """A pattern the kinematic solver cannot take (too large)."""
+from origami_anim.errors import KinematicError  # noqa: E402  (one hierarchy: errors.py)
 
 
 class KinematicState:

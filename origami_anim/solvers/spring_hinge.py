@@ -43,12 +43,7 @@ from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
 
 
-class StabilityError(ValueError):
-    """An explicit step that the stability bound says would blow up, with `stability: refuse`."""
-
-
-class DivergenceError(FloatingPointError):
-    """The integration produced NaN/Inf or blew up: reported, never passed on."""
+from origami_anim.errors import DivergenceError, StabilityError  # noqa: E402,F401  (one hierarchy: errors.py)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ pattern:
   faces: [[0, 1, 4, 5], [1, 2, 3, 4]]
   assignments: {"0-3": V}
 correction:
-  dt: 0.01
+  solver: explicit
 keyframes:
   - fold_angles: {"1-4": 0}
   - fold_angles: {"1-4": 90}

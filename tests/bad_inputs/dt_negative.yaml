@@ -5,6 +5,7 @@ pattern:
   faces: [[0, 1, 4, 5], [1, 2, 3, 4]]
 correction:
   dt: -1e-3
+  solver: explicit
 keyframes:
   - fold_angles: {"1-4": 0}
   - fold_angles: {"1-4": 90}

@@ -7,6 +7,7 @@ correction:
   dt: 0.01
   damping: 1.0
   dt: 0.02
+  solver: explicit
 keyframes:
   - fold_angles: {"1-4": 0}
   - fold_angles: {"1-4": 90}

@@ -3,7 +3,7 @@ origami-anim: 1
 pattern:
   fold: patterns/no_such_file.fold
 correction:
-  dt: 0.01
+  solver: explicit
 keyframes:
   - fold_angles: {"1-4": 0}
   - fold_angles: {"1-4": 90}

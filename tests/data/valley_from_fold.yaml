@@ -2,6 +2,7 @@
 origami-anim: 1
 pattern: {fold: valley.fold}
 animation: {inbetweens: 5}
+correction: {solver: explicit}   # gravity is a force: a dynamics solver
 effects:
   - gravity: {acceleration: 9.81}
 keyframes:

@@ -1,0 +1,181 @@
+"""The registered solvers: one frozen dataclass per model/solver pair, wrapping its kernel module.
+
+Each holds its own settings (nothing else is one of its settings: `momentum` is the projection
+solver's alone) and implements `protocol.Solver`. The numerical kernels are in
+spring_hinge.py, spring_mesh.py, projection.py and kinematic.py; they are imported when used.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
+
+import numpy as np
+
+from origami_anim.errors import KinematicError, SettingProblem
+from origami_anim.solvers.protocol import (DeformingFrames, DynamicsSolver, RigidFrames, Solver, run_field,
+                                           setting)
+
+STABILITY_POLICIES = ("substep", "refuse")
+KINEMATIC_MAX_FACES = 400  # as solvers/kinematic.py's MAX_FACES (its kernel refuses the same)
+
+
+def _rotation_share() -> Any:
+    return setting(0.7, "a number with 0 < s <= 1", gt=0, le=1)
+
+
+def _stability_policy() -> Any:
+    return setting("substep", " | ".join(STABILITY_POLICIES), choices=STABILITY_POLICIES)
+
+
+# ------------------------------------------------------------------ spring-hinge
+@dataclass(frozen=True)
+class HingeExplicit(RigidFrames, DynamicsSolver):
+    """The paper's explicit Euler (sec. 3, eq. 5-9); sub-steps an unstable dt or refuses it."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "explicit"
+    explicit: ClassVar[bool] = True
+
+    rotation_share: float = _rotation_share()
+    stability: str = _stability_policy()
+
+    def stability_check(self, pattern):
+        from origami_anim.solvers import spring_hinge
+
+        return spring_hinge.check_stability(pattern, self.stiffness, self.damping, self.dt)
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import spring_hinge
+
+        return spring_hinge.DynamicsState(pattern, start)
+
+    def substep(self, state, h: float, active) -> None:
+        from origami_anim.solvers import spring_hinge
+
+        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity, active)
+
+
+@dataclass(frozen=True)
+class HingeSemiImplicit(RigidFrames, DynamicsSolver):
+    """Each face's own springs implicit (a 6 x 6 solve per face): stable at any dt."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "semi-implicit"
+
+    rotation_share: float = _rotation_share()
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import spring_hinge
+
+        return spring_hinge.DynamicsState(pattern, start)
+
+    def substep(self, state, h: float, active) -> None:
+        from origami_anim.solvers import spring_hinge
+
+        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity,
+                                        active)
+
+
+@dataclass(frozen=True)
+class HingeProjection(RigidFrames, Solver):
+    """Alternating projection onto rigid faces, heavy-ball accelerated: no step size."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "projection"
+
+    relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
+    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import projection
+
+        return projection.ProjectionState(pattern, start)
+
+    def step(self, state, active=None) -> None:
+        from origami_anim.solvers import projection
+
+        projection.projection_step(state, self.relaxation, active, self.momentum)
+
+
+@dataclass(frozen=True)
+class HingeKinematic(RigidFrames, Solver):
+    """Gauss-Newton on the fold angles of a spanning tree: faces rigid, tree creases closed."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "kinematic"
+
+    root: int = run_field(0)  # the face the keys hold still most often
+    sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
+
+    def setting_problems(self, pattern) -> list[SettingProblem]:
+        if pattern.n_faces > KINEMATIC_MAX_FACES:
+            return [SettingProblem(("correction", "solver"), (
+                f"kinematic handles up to {KINEMATIC_MAX_FACES} faces, this pattern has {pattern.n_faces}; "
+                "use solver: projection"), KinematicError)]
+        return []
+
+    def prepare(self, pattern, raw, schedule) -> "HingeKinematic":
+        """Crease sides followed from the first key along the raw frames, so a flat fold starts on its side."""
+        from origami_anim.metrics.measure import continuous_fold_angles
+
+        sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
+        return replace(self, root=schedule.root, sides=sides)
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import kinematic
+
+        hint = None if self.sides is None else self.sides[frames]
+        return kinematic.KinematicState(pattern, start, self.root, hint)
+
+    def step(self, state, active=None) -> None:
+        from origami_anim.solvers import kinematic
+
+        kinematic.kinematic_step(state, active)
+
+
+# ------------------------------------------------------------------ spring-mesh
+@dataclass(frozen=True)
+class MeshExplicit(DeformingFrames, DynamicsSolver):
+    """The spring-mesh model (faces deform) by symplectic Euler; sub-steps an unstable dt or refuses it."""
+
+    model: ClassVar[str] = "spring-mesh"
+    name: ClassVar[str] = "explicit"
+    explicit: ClassVar[bool] = True
+
+    stability: str = _stability_policy()
+
+    def stability_check(self, pattern):
+        from origami_anim.solvers import spring_mesh
+
+        return spring_mesh.check_stability(pattern, self.stiffness, self.damping, self.dt)
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import spring_mesh
+
+        return spring_mesh.MeshState(pattern, corners=start)
+
+    def substep(self, state, h: float, active) -> None:
+        from origami_anim.solvers import spring_mesh
+
+        spring_mesh.explicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
+
+
+@dataclass(frozen=True)
+class MeshSemiImplicit(DeformingFrames, DynamicsSolver):
+    """The spring-mesh model with each corner's own springs implicit: stable at any dt."""
+
+    model: ClassVar[str] = "spring-mesh"
+    name: ClassVar[str] = "semi-implicit"
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import spring_mesh
+
+        return spring_mesh.MeshState(pattern, corners=start)
+
+    def substep(self, state, h: float, active) -> None:
+        from origami_anim.solvers import spring_mesh
+
+        spring_mesh.semi_implicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
+
+
+ALL = (HingeExplicit, HingeSemiImplicit, HingeProjection, HingeKinematic, MeshExplicit, MeshSemiImplicit)
