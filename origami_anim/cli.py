@@ -166,12 +166,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 def load(args) -> Scene:
     from origami_anim.io.scene_file import load_scene
 
-    scene = apply_overrides(load_scene(args.file), args)
-    problems = scene.problems()  # the file's own were refused by load_scene: these come from overrides
-    if problems:
-        raise CliError("\n".join(f"{args.file}: {p} (after the command-line overrides)" for p in problems),
-                       EXIT_BAD_INPUT)
-    return scene
+    return load_scene(args.file, adjust=lambda scene: apply_overrides(scene, args))
 
 
 def apply_overrides(scene: Scene, args) -> Scene:

@@ -134,7 +134,7 @@ def solver_settings(key, **changes) -> Correction:
     """The solver `key` with those of `changes` it has (each solver holds only its own settings)."""
     model, solver = key
     own = {f.name for f in correction.SOLVERS[key].settings_fields()} | {"iterations", "until_gap", "max_iterations", "carry"}
-    return Correction.from_flat(model=model, solver=solver, carry=False, **{k: v for k, v in changes.items() if k in own})
+    return Correction.from_flat(model=model, solver=solver, **{"carry": False, **{k: v for k, v in changes.items() if k in own}})
 
 
 def planned_substeps(pattern, s: Correction) -> int:

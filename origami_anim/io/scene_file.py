@@ -12,18 +12,18 @@ animation:                         # optional, defaults shown
   inbetweens: 60                   # 0..10000 frames between consecutive keys (0: the keys only)
   fps: 30                          # 1..240
   interpolation: slerp             # linear | nlerp | slerp | fold-angles
-correction:                        # optional, defaults shown
+correction:                        # optional, defaults shown; checked by the schema of its solver
   model: spring-hinge              # spring-hinge | spring-mesh | none
-  solver: projection               # projection | kinematic | explicit | semi-implicit
+  solver: projection               # spring-hinge: projection | kinematic | explicit | semi-implicit;
+                                   # spring-mesh: explicit | semi-implicit (its default: explicit, the paper's)
   iterations: 10                   # 0..100000 per frame, or {until: <gap > 0>, max: <0..100000>}
-  stiffness: 1.0                   # > 0
-  damping: 1.0                     # >= 0
-  dt: 0.01                         # > 0 (`1e-3` is a number, as in YAML 1.2)
-  rotation_share: 0.7              # 0 < s <= 1
-  relaxation: 1.0                  # 0 < w < 2 (projection solver)
-  momentum: 0.7                    # 0 <= b < 1 (projection solver's heavy-ball acceleration)
   carry: true
-  stability: substep               # substep | refuse
+  # and the solver's own settings, nothing else (`momentum` under `solver: explicit` is an unknown key):
+  # projection:     relaxation: 1.0 (0 < w < 2), momentum: 0.7 (0 <= b < 1, heavy-ball acceleration)
+  # kinematic:      none
+  # explicit:       stiffness: 1.0 (> 0), damping: 1.0 (>= 0), dt: 0.01 (> 0; `1e-3` is a number, as in
+  #                 YAML 1.2), rotation_share: 0.7 (0 < s <= 1; spring-hinge only), stability: substep | refuse
+  # semi-implicit:  stiffness, damping, dt, rotation_share (spring-hinge only)
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
   - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
 keyframes:                         # at least 2
@@ -43,8 +43,11 @@ file is read as a scene of two keys, flat and folded (its edges_foldAngle, else 
 
 Checks, each reported as `path:line:column: field: message` with every problem found: YAML syntax,
 tabs, duplicate keys (yaml_source); unknown keys, wrong types, missing fields and ranges (pydantic
-models below, `extra='forbid'`); references (vertex and face indices, crease names, root faces);
-rotations (quaternion norm, zero axes); and the sheet's geometry (pattern_checks).
+models below, `extra='forbid'`; each solver's `correction:` schema is derived from its dataclass,
+`solvers.catalog`); references (vertex and face indices, crease names, root faces); rotations
+(quaternion norm, zero axes); the sheet's geometry (pattern_checks); and last, what a run would
+refuse: the solver's and the effects' `problems()` (kinematic above 400 faces, an explicit dt
+needing more than 10,000 sub-steps or refused as unstable, gravity on a solver without forces).
 """
 from __future__ import annotations
 
@@ -326,18 +329,26 @@ _TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsU
 
 
 # ------------------------------------------------------- public functions
-def load_scene(path) -> Scene:
+def load_scene(path, adjust=None) -> Scene:
     """Read a scene file (or a FOLD file) into a Scene; raises SceneError listing every problem."""
-    return validate_scene(path)
+    return validate_scene(path, adjust)
 
 
-def validate_scene(path) -> Scene:
-    """Check everything a run would use and return the Scene; raises SceneError with all problems."""
+def validate_scene(path, adjust=None) -> Scene:
+    """Check everything a run would use and return the Scene; raises SceneError with all problems.
+
+    `adjust` (Scene -> Scene, e.g. command-line overrides) is applied before the checks of what a
+    run would refuse, which are located in the file all the same."""
     if str(path).lower().endswith(".fold"):
-        return _scene_from_fold(Path(path))
+        scene = _scene_from_fold(Path(path))
+        scene = adjust(scene) if adjust else scene
+        problems = [Problem(str(path), None, None, p.field, p.message) for p in scene.problems()]
+        if problems:
+            raise SceneError(problems)
+        return scene
     doc = load_yaml(path)
     model = _validate_schema(doc)
-    return _SceneBuilder(doc, model, Path(path)).build()
+    return _SceneBuilder(doc, model, Path(path)).build(adjust)
 
 
 # ----------------------------------------------------------------- schema
@@ -461,7 +472,7 @@ class _SceneBuilder:
     def report(self, loc, message: str, *, key: bool = False) -> None:
         self.problems.append(self.doc.problem(loc, message, key=key))
 
-    def build(self) -> Scene:
+    def build(self, adjust=None) -> Scene:
         pattern = self.pattern()
         keyframes = tuple(self.keyframe(i, k, pattern) for i, k in enumerate(self.model.keyframes))
         effects = tuple(self.effect(i, e) for i, e in enumerate(self.model.effects))
@@ -470,11 +481,13 @@ class _SceneBuilder:
         scene = Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
                       animation=AnimationSettings(**self.model.animation.model_dump()),
                       correction=self.correction(), effects=effects, source=self.path)
+        adjusted = adjust(scene) if adjust else scene
         # What a run would refuse (the solver's limits, an effect it cannot take), at its line.
-        problems = [self.doc.problem(p.loc, p.message) for p in scene.problems()]
+        note = " (with the command-line overrides)" if adjusted.correction != scene.correction else ""
+        problems = [self.doc.problem(p.loc, p.message + note) for p in adjusted.problems()]
         if problems:
             raise SceneError(problems)
-        return scene
+        return adjusted
 
     # ---------------------------------------------------------- pattern
     def pattern(self) -> CreasePattern | None:
