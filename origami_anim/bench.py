@@ -43,7 +43,8 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from origami_anim import correction
-from origami_anim.io.atomic import atomic_path, write_text
+from origami_anim.io.atomic import write_text
+from origami_anim.plotting import new_figure, save_figure
 from origami_anim.correction import CorrectionError, correct
 from origami_anim.metrics.gaps import pair_distances
 from origami_anim.interpolate import interpolate
@@ -417,14 +418,9 @@ def write_csv(rows: list[dict], path) -> None:
 
 def plot(rows: list[dict], path, title: str = "") -> None:
     """Residual worst gap against ms per frame, log-log, one curve per solver, the Pareto front marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ok = [r for r in rows if r["status"] == "ok"]
     floor = 0.5 * min((r["gap_max"] for r in ok if r["gap_max"] > 0), default=1e-16)
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = new_figure(figsize=(8, 5.5), layout="tight")
     for label, curve in _curves(ok).items():
         x = [r["ms_per_frame"] for r in curve]
         y = [max(r["gap_max"], floor) for r in curve]
@@ -447,10 +443,7 @@ def plot(rows: list[dict], path, title: str = "") -> None:
     ax.set_title(f"{title + ': ' if title else ''}accuracy against time (numbers: iterations; stars: until)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def _curves(rows: list[dict]) -> dict[str, list[dict]]:

@@ -17,6 +17,7 @@ import numpy as np
 from origami_anim import __version__
 from origami_anim.io.atomic import atomic_path
 from origami_anim.metrics.measure import Metrics
+from origami_anim.plotting import new_figure, save_figure
 from origami_anim.pipeline import Run
 
 SEQUENCES = ("raw", "corrected")
@@ -115,12 +116,8 @@ def _cell(value) -> str:
 
 
 def plot(run: Run, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     frames = np.arange(len(run.correction.corners))
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, constrained_layout=True)
+    fig, (top, bottom) = new_figure(2, 1, figsize=(8, 5.5), sharex=True)
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
@@ -136,10 +133,7 @@ def plot(run: Run, path: Path) -> Path:
     bottom.set_xlabel("frame (grey lines: keyframes)")
     bottom.legend(fontsize=8)
     top.set_title(f"{run.scene.name}: gap and penetration per frame")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:

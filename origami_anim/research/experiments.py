@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from origami_anim import correction
-from origami_anim.io.atomic import atomic_path
+from origami_anim.plotting import new_figure, save_figure
 from origami_anim.metrics.deformation import face_flatness_error
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.kinematics import face_normals, forward
@@ -316,12 +316,7 @@ def _cell(value, fmt: str = "d") -> str:
 
 def plot_convergence(results: dict, name: str, path: Path) -> None:
     """theta and worst gap against wall milliseconds (log), a marker per step; theta of the turned start."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_theta, ax_gap, ax_turned) = plt.subplots(3, 1, figsize=(8, 10), sharex=True)
+    fig, (ax_theta, ax_gap, ax_turned) = new_figure(3, 1, figsize=(8, 10), sharex=True, layout="tight")
     for label, *_ in RUNS:
         for ax, key, perturbation in ((ax_theta, "theta", "open"), (ax_gap, "gap", "open"), (ax_turned, "theta", "turned")):
             r = results[name, perturbation, label]
@@ -337,7 +332,4 @@ def plot_convergence(results: dict, name: str, path: Path) -> None:
     ax_turned.set_xlabel("wall time (ms), one marker per step")
     ax_turned.set_xscale("log")
     ax_theta.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
