@@ -205,8 +205,8 @@ def _accuracy(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndar
         "gap_max": float(metrics.gap_max.max(initial=0.0)),
         "gap_mean": float(metrics.gap_max.mean()),
         "gap_rms": float(np.sqrt(np.mean(d * d))) if d.size else 0.0,
-        "penetrating_pairs": int(metrics.penetrating_pairs.sum()),
-        "penetrating_frames": int(np.count_nonzero(metrics.penetrating_pairs)),
+        "penetrating_pairs": int(metrics.penetrations.sum()),
+        "penetrating_frames": int(np.count_nonzero(metrics.penetrations)),
         "penetration_depth": float(metrics.penetration_depth.max(initial=0.0)),
     }
 

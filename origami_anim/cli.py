@@ -270,7 +270,7 @@ def _camera(args):
 
 def _overlay(result) -> tuple[list[str], list[str]]:
     def lines(m):
-        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
+        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)]
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
 

@@ -29,7 +29,8 @@ def sequence_dict(metrics: Metrics) -> dict:
     return {
         "gap_max": metrics.gap_max.tolist(),
         "gap_rms": metrics.gap_rms.tolist(),
-        "penetrating_pairs": metrics.penetrating_pairs.astype(int).tolist(),
+        "penetrating_pairs": metrics.penetrations.astype(int).tolist(),
+        "crossing_pairs": metrics.crossing_pairs.astype(int).tolist(),
         "penetration_depth": metrics.penetration_depth.tolist(),
         "creases_folded_through": metrics.creases_folded_through.astype(int).tolist(),
         "face_flatness": metrics.face_flatness.tolist(),
@@ -101,11 +102,12 @@ def describe_iterations(s) -> str:
 def per_frame_csv(run: Run) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    fields = ("gap_max", "gap_rms", "penetrating_pairs", "penetration_depth")
+    fields = {"gap_max": "gap_max", "gap_rms": "gap_rms", "penetrating_pairs": "penetrations",
+              "crossing_pairs": "crossing_pairs", "penetration_depth": "penetration_depth"}  # column: Metrics field
     writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields])
     keys = set(run.key_frames.tolist())
     metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
-    columns = [getattr(metrics[s], f) for s in SEQUENCES for f in fields]
+    columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()]
     for i in range(len(run.correction.corners)):
         writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
     return out.getvalue()
@@ -121,7 +123,7 @@ def plot(run: Run, path: Path) -> Path:
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
-        bottom.step(frames, m.penetrating_pairs, color=colour, where="mid", label=name)
+        bottom.step(frames, m.penetrations, color=colour, where="mid", label=name)
     for k in run.key_frames:
         for ax in (top, bottom):
             ax.axvline(k, color="0.8", lw=0.8, zorder=0)

@@ -25,7 +25,7 @@ def test_closes_the_petal_fold_to_rounding_without_fold_through(petal_scene):
     corners = state.corners()
     m = measure(scene.pattern, corners, keys[0].angles)
     assert m.gap_max.max() < 1e-9
-    assert m.penetrating_pairs.max() == 0
+    assert m.penetrations.max() == 0
     assert np.abs(m.fold_angles).max() <= 180 + 1e-9
     assert orthonormality_error(state.poses().rot) < 1e-12
 

@@ -23,7 +23,7 @@ def test_closed_flat_fold_has_no_penetration_and_no_fold_through():
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
     m = measure(scene.pattern, raw.corners(scene.pattern), keys[0].angles)
-    assert m.penetrating_pairs.max() == 0 and m.gap_max.max() < 1e-12
+    assert m.penetrations.max() == 0 and m.gap_max.max() < 1e-12
     assert np.allclose(m.fold_angles[:, 0], np.linspace(0, 180, 10))
 
 
@@ -32,7 +32,7 @@ def test_a_crease_folded_past_180_counts_as_penetration(valley_pattern):
     poses = forward(valley_pattern, angles)
     m = measure(valley_pattern, poses.corners(valley_pattern), angles[0])
     assert m.creases_folded_through.tolist() == [0, 0, 1, 1]
-    assert m.penetrating_pairs.tolist() == [0, 0, 1, 1]
+    assert m.penetrations.tolist() == [0, 0, 1, 1]
     assert m.penetration_depth[3] == pytest.approx(0.5 * np.sin(np.radians(20)))
     assert np.allclose(m.fold_angles[:, 0], [150, 175, 185, 200])
 
@@ -46,7 +46,7 @@ def test_metrics_do_not_move_with_the_whole_fold(petal_scene):
     b = measure(p, moved.corners(p), keys[0].angles)
     assert np.allclose(a.gap_max, b.gap_max, atol=1e-12)
     assert np.allclose(a.gap_rms, b.gap_rms, atol=1e-12)
-    assert (a.penetrating_pairs == b.penetrating_pairs).all()
+    assert (a.penetrations == b.penetrations).all()
     assert np.allclose(a.fold_angles, b.fold_angles, atol=1e-9)
 
 
@@ -55,3 +55,16 @@ def test_nan_is_reported_not_measured(valley_pattern):
     corners[0, 0, 0] = np.nan
     with pytest.raises(FloatingPointError, match="NaN"):
         measure(valley_pattern, corners)
+
+
+def test_crossings_and_creases_folded_through_are_counted_apart():
+    import warnings
+
+    from origami_anim.metrics.measure import Metrics
+    n = np.zeros(2)
+    m = Metrics(n, n, np.array([2, 0]), n, np.zeros((2, 1)), np.array([1, 3]), n, n)
+    assert m.penetrations.tolist() == [3, 3]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert m.penetrating_pairs.tolist() == [3, 3]  # the old name still works, and says it is old
+    assert any(issubclass(w.category, DeprecationWarning) for w in caught)

@@ -328,7 +328,7 @@ def test_flat_accordion_is_exactly_closed_and_not_penetrating():
     p, angles, poses = flat_accordion()
     m = measure(p, poses.corners(p), angles)
     assert m.gap_max[0] < 1e-15
-    assert m.penetrating_pairs[0] == 0 and m.creases_folded_through[0] == 0  # stacked layers are contact
+    assert m.penetrations[0] == 0 and m.creases_folded_through[0] == 0  # stacked layers are contact
     assert np.allclose(m.fold_angles[0], 180 * assignment_signs(p))
 
 
@@ -527,7 +527,7 @@ def test_touching_loop_is_a_fixed_point(key):
     corners = poses.corners(p)
     assert np.abs(corners[0, p.vertex_of_corner == 0] - corners[0, p.vertex_of_corner == 4]).max() < 1e-12
     m = measure(p, corners)
-    assert m.gap_max[0] < 1e-15 and m.penetrating_pairs[0] == 0
+    assert m.gap_max[0] < 1e-15 and m.penetrations[0] == 0
     result = correct(bare_scene(p, solver_settings(key, iterations=5)), poses)
     assert np.abs(result.corners - corners).max() < 1e-12
 
@@ -583,7 +583,7 @@ def test_results_equal_up_to_scale(petal_short, key, factor):
         a, b = getattr(base, name), getattr(big, name)
         assert np.allclose(b.gap_max / factor, a.gap_max, rtol=1e-9, atol=1e-12)
         assert np.allclose(b.penetration_depth / factor, a.penetration_depth, rtol=1e-9, atol=1e-12)
-        assert (b.penetrating_pairs == a.penetrating_pairs).all()
+        assert (b.penetrations == a.penetrations).all()
         assert np.allclose(b.fold_angles, a.fold_angles, atol=1e-7)
 
 
@@ -592,11 +592,11 @@ def test_metrics_unchanged_by_moving_the_whole_fold(petal_short):
     raw = raw_frames(petal_short)
     first = resolve_keyframes(petal_short)[0].angles
     before = measure(p, raw.corners(p), first)
-    assert before.penetrating_pairs.max() > 0  # a sequence with something to count
+    assert before.penetrations.max() > 0  # a sequence with something to count
     for rotvec, shift in (([0.3, -1.2, 2.0], (3.0, -2.0, 5.0)), ([np.pi, 0, 0], (0, 0, 0)), ([0, 0, 0], (1e3, 0, -1e3))):
         after = measure(p, raw.transformed(Rotation.from_rotvec(rotvec), shift).corners(p), first)
         assert np.allclose(after.gap_max, before.gap_max, rtol=1e-9, atol=1e-11)
-        assert (after.penetrating_pairs == before.penetrating_pairs).all()
+        assert (after.penetrations == before.penetrations).all()
         assert np.allclose(after.penetration_depth, before.penetration_depth, rtol=1e-9, atol=1e-11)
         assert np.allclose(after.fold_angles, before.fold_angles, atol=1e-7)
 
@@ -613,7 +613,7 @@ def test_correction_moves_with_the_fold(petal_short, key):
     there = correct(scene, raw.transformed(turn, shift)).corners
     assert np.abs(turn.apply(here.reshape(-1, 3)).reshape(here.shape) + shift - there).max() < 1e-9
     a, b = measure(p, here), measure(p, there)
-    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12) and (a.penetrating_pairs == b.penetrating_pairs).all()
+    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12) and (a.penetrations == b.penetrations).all()
 
 
 # ------------------------------------------------------------------ property-based tests
@@ -666,7 +666,7 @@ def test_property_metrics_ignore_rigid_motion(case, rotvec, shift):
     before = measure(p, poses.corners(p))
     after = measure(p, poses.transformed(Rotation.from_rotvec(rotvec), shift).corners(p))
     assert np.allclose(after.gap_max, before.gap_max, rtol=1e-9, atol=1e-11)
-    assert (after.penetrating_pairs == before.penetrating_pairs).all()
+    assert (after.penetrations == before.penetrations).all()
     assert np.allclose(after.penetration_depth, before.penetration_depth, rtol=1e-9, atol=1e-11)
 
 

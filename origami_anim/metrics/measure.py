@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,8 +27,8 @@ FOLD_THROUGH_TOLERANCE = np.radians(0.01)
 class Metrics:
     gap_max: np.ndarray  # (N,) sheet units
     gap_rms: np.ndarray  # (N,)
-    penetrating_pairs: np.ndarray  # (N,) face pairs crossing + creases folded through
-    penetration_depth: np.ndarray  # (N,) sheet units
+    crossing_pairs: np.ndarray  # (N,) face pairs whose interiors cross
+    penetration_depth: np.ndarray  # (N,) sheet units, of crossings and of creases folded through
     fold_angles: np.ndarray  # (N, K) degrees, followed continuously (may pass +-180 when folded through)
     creases_folded_through: np.ndarray  # (N,)
     face_flatness: np.ndarray  # (N,) largest distance of a corner from its face's best-fit plane
@@ -37,12 +38,24 @@ class Metrics:
     def n_frames(self) -> int:
         return len(self.gap_max)
 
+    @property
+    def penetrations(self) -> np.ndarray:
+        """(N,) everything that passes paper through paper: crossing face pairs + creases folded through."""
+        return self.crossing_pairs + self.creases_folded_through
+
+    @property
+    def penetrating_pairs(self) -> np.ndarray:
+        """Deprecated name of `penetrations` (it never counted pairs only)."""
+        warnings.warn("Metrics.penetrating_pairs is now Metrics.penetrations (crossing_pairs + creases_folded_through)",
+                      DeprecationWarning, stacklevel=2)
+        return self.penetrations
+
     def summary(self) -> dict:
         return {
             "gap_max_worst": float(self.gap_max.max(initial=0.0)),
             "gap_max_mean": float(self.gap_max.mean()) if self.n_frames else 0.0,
             "gap_rms_mean": float(self.gap_rms.mean()) if self.n_frames else 0.0,
-            "frames_with_penetration": int(np.count_nonzero(self.penetrating_pairs)),
+            "frames_with_penetration": int(np.count_nonzero(self.penetrations)),
             "penetration_depth_worst": float(self.penetration_depth.max(initial=0.0)),
             "face_flatness_worst": float(self.face_flatness.max(initial=0.0)),
             "edge_length_error_worst": float(self.edge_length_error.max(initial=0.0)),
@@ -60,7 +73,7 @@ def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarra
     through, depth = folded_through(pattern, angles)
     # Rigid models keep these at rounding; a deforming model (spring-mesh) shows its bend and stretch here.
     flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
-    return Metrics(gap_max, gap_rms, faces.pairs + through, np.maximum(faces.depth, depth), np.degrees(angles), through,
+    return Metrics(gap_max, gap_rms, faces.pairs, np.maximum(faces.depth, depth), np.degrees(angles), through,
                    flatness, stretch)
 
 
