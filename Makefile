@@ -4,13 +4,18 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all bench system-libs clean
+.PHONY: demo test test-slow test-all bench system-libs clean
 
 demo: $(STAMP) system-libs
 	$(VENV)/bin/origami-anim render keyframes/petal_fold.yaml
 
 test: $(STAMP) system-libs
 	$(PY) -m pytest -q -n 2 -m "not slow"
+
+# The slow marks alone (full stress grid, real renders, SIGINT renders, multi-process runs):
+# `make test` then `make test-slow` is `make test-all`, as CI runs it.
+test-slow: $(STAMP) system-libs
+	$(PY) -m pytest -q -n 2 -m slow
 
 test-all: $(STAMP) system-libs
 	$(PY) -m pytest -q -n 2

@@ -90,6 +90,7 @@ def test_unstable_step_refused_is_a_settings_error(tmp_path, capsys):
     assert not out_dir.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_render_end_to_end_writes_a_side_by_side_video(tmp_path, capsys):
     import imageio.v3 as iio

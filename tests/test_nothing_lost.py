@@ -334,6 +334,7 @@ def interrupt_a_real_render(directory: Path, whole_group: bool):
     return proc.returncode, err
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("whole_group", [False, True], ids=["kill-INT", "ctrl-C"])
 def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
@@ -364,6 +365,7 @@ def without_timing(data: dict) -> dict:
     return {k: v for k, v in data.items() if k != "timing"}
 
 
+@pytest.mark.slow
 def test_same_input_same_report_in_separate_processes(tmp_path):
     """Two processes per solver (different hash seeds), same scene and settings: the JSON reports
     agree in everything but `timing`, and the per-frame CSVs byte for byte."""

@@ -234,6 +234,12 @@ def assert_run_sound(result):
 solvers = pytest.mark.parametrize("key", SOLVER_KEYS, ids=SOLVER_IDS)
 
 
+def reduced(values, fast):
+    """A grid axis whose values outside `fast` run only in the slow suite (`make test-all`): the
+    fast run keeps each family's extremes, the full grid fills in between."""
+    return [v if v in fast else pytest.param(v, marks=pytest.mark.slow) for v in values]
+
+
 # ------------------------------------------------------------------- stiff springs, big dt
 def petal_lifted():
     scene = petal_pattern()
@@ -246,8 +252,8 @@ def grid_pleated():
 
 
 @solvers
-@pytest.mark.parametrize("dt", [0.01, 0.1, 0.5])
-@pytest.mark.parametrize("stiffness", [1.0, 1e2, 1e4, 1e6])
+@pytest.mark.parametrize("dt", reduced([0.01, 0.1, 0.5], fast=[0.01, 0.5]))
+@pytest.mark.parametrize("stiffness", reduced([1.0, 1e2, 1e4, 1e6], fast=[1.0, 1e6]))
 @pytest.mark.parametrize("case", [petal_lifted, grid_pleated], ids=["petal", "grid"])
 def test_stiff_springs_and_large_steps(case, key, stiffness, dt):
     p, start = case()
@@ -255,8 +261,8 @@ def test_stiff_springs_and_large_steps(case, key, stiffness, dt):
 
 
 @solvers
-@pytest.mark.parametrize("dt", [0.1, 0.5])
-@pytest.mark.parametrize("stiffness", [1e2, 1e4, 1e6])
+@pytest.mark.parametrize("dt", reduced([0.1, 0.5], fast=[0.5]))
+@pytest.mark.parametrize("stiffness", reduced([1e2, 1e4, 1e6], fast=[1e2, 1e6]))
 @pytest.mark.parametrize("name", ["tiny", "sliver"])
 def test_stiff_springs_on_tiny_faces_and_slivers(name, key, stiffness, dt):
     """The two hardest together: the lightest faces are where an explicit term blows up first
@@ -294,7 +300,7 @@ def test_explicit_substeps_decay_on_many_cornered_faces(stiffness):
 
 # -------------------------------------------------------------------- tiny faces, slivers
 @solvers
-@pytest.mark.parametrize("area", [1e-4, 1e-6, 1e-8])
+@pytest.mark.parametrize("area", reduced([1e-4, 1e-6, 1e-8], fast=[1e-8]))
 def test_tiny_face_beside_large_ones(key, area):
     p = tiny_corner(area)
     start = perturbed(forward(p, np.radians([[90.0, -60.0]]), root=1), 1e-3, 0.01, seed=3)
