@@ -43,7 +43,8 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from origami_anim.solvers import SOLVERS
-from origami_anim.io.atomic import atomic_path, write_text
+from origami_anim.io.atomic import write_text
+from origami_anim.plotting import new_figure, save_figure
 from origami_anim.correction import correct
 from origami_anim.errors import BadInput, NumericalError
 from origami_anim.metrics.gaps import pair_distances
@@ -206,8 +207,8 @@ def _accuracy(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndar
         "gap_max": float(metrics.gap_max.max(initial=0.0)),
         "gap_mean": float(metrics.gap_max.mean()),
         "gap_rms": float(np.sqrt(np.mean(d * d))) if d.size else 0.0,
-        "penetrating_pairs": int(metrics.penetrating_pairs.sum()),
-        "penetrating_frames": int(np.count_nonzero(metrics.penetrating_pairs)),
+        "penetrating_pairs": int(metrics.penetrations.sum()),
+        "penetrating_frames": int(np.count_nonzero(metrics.penetrations)),
         "penetration_depth": float(metrics.penetration_depth.max(initial=0.0)),
     }
 
@@ -419,14 +420,9 @@ def write_csv(rows: list[dict], path) -> None:
 
 def plot(rows: list[dict], path, title: str = "") -> None:
     """Residual worst gap against ms per frame, log-log, one curve per solver, the Pareto front marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     ok = [r for r in rows if r["status"] == "ok"]
     floor = 0.5 * min((r["gap_max"] for r in ok if r["gap_max"] > 0), default=1e-16)
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = new_figure(figsize=(8, 5.5), layout="tight")
     for label, curve in _curves(ok).items():
         x = [r["ms_per_frame"] for r in curve]
         y = [max(r["gap_max"], floor) for r in curve]
@@ -449,10 +445,7 @@ def plot(rows: list[dict], path, title: str = "") -> None:
     ax.set_title(f"{title + ': ' if title else ''}accuracy against time (numbers: iterations; stars: until)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1] if "." in str(path) else "png")
-    plt.close(fig)
+    save_figure(fig, path, dpi=120)
 
 
 def _curves(rows: list[dict]) -> dict[str, list[dict]]:

@@ -17,6 +17,7 @@ import numpy as np
 from origami_anim import __version__
 from origami_anim.io.atomic import atomic_path
 from origami_anim.metrics.measure import Metrics
+from origami_anim.plotting import new_figure, save_figure
 from origami_anim.pipeline import Run
 
 SEQUENCES = ("raw", "corrected")
@@ -28,7 +29,8 @@ def sequence_dict(metrics: Metrics) -> dict:
     return {
         "gap_max": metrics.gap_max.tolist(),
         "gap_rms": metrics.gap_rms.tolist(),
-        "penetrating_pairs": metrics.penetrating_pairs.astype(int).tolist(),
+        "penetrating_pairs": metrics.penetrations.astype(int).tolist(),
+        "crossing_pairs": metrics.crossing_pairs.astype(int).tolist(),
         "penetration_depth": metrics.penetration_depth.tolist(),
         "creases_folded_through": metrics.creases_folded_through.astype(int).tolist(),
         "face_flatness": metrics.face_flatness.tolist(),
@@ -100,11 +102,12 @@ def describe_iterations(s) -> str:
 def per_frame_csv(run: Run) -> str:
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
-    fields = ("gap_max", "gap_rms", "penetrating_pairs", "penetration_depth")
+    fields = {"gap_max": "gap_max", "gap_rms": "gap_rms", "penetrating_pairs": "penetrations",
+              "crossing_pairs": "crossing_pairs", "penetration_depth": "penetration_depth"}  # column: Metrics field
     writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields])
     keys = set(run.key_frames.tolist())
     metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
-    columns = [getattr(metrics[s], f) for s in SEQUENCES for f in fields]
+    columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()]
     for i in range(len(run.correction.corners)):
         writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
     return out.getvalue()
@@ -115,16 +118,12 @@ def _cell(value) -> str:
 
 
 def plot(run: Run, path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     frames = np.arange(len(run.correction.corners))
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, constrained_layout=True)
+    fig, (top, bottom) = new_figure(2, 1, figsize=(8, 5.5), sharex=True)
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
-        bottom.step(frames, m.penetrating_pairs, color=colour, where="mid", label=name)
+        bottom.step(frames, m.penetrations, color=colour, where="mid", label=name)
     for k in run.key_frames:
         for ax in (top, bottom):
             ax.axvline(k, color="0.8", lw=0.8, zorder=0)
@@ -136,10 +135,7 @@ def plot(run: Run, path: Path) -> Path:
     bottom.set_xlabel("frame (grey lines: keyframes)")
     bottom.legend(fontsize=8)
     top.set_title(f"{run.scene.name}: gap and penetration per frame")
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
