@@ -257,3 +257,26 @@ def test_scenes_with_assembled_solvers_pickle():
     scene = replace(oa.load_scene(ROOT / "keyframes" / "petal_fold_paper.yaml"), effects=(Effect("gravity", {}),))
     back = pickle.loads(pickle.dumps(scene))
     assert back.correction == scene.correction and np.array_equal(back.correction.method.gravity, [0, 0, -9.81])
+
+
+def test_a_new_setting_is_one_dataclass_field(monkeypatch):
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from pydantic import ValidationError
+
+    from origami_anim.io.scene_file import _solver_schema
+    from origami_anim.solvers.protocol import setting
+
+    @dataclass(frozen=True)
+    class Tuned(catalog.HingeProjection):
+        name: ClassVar[str] = "tuned"
+        sweeps: int = setting(3, "an integer >= 1", ge=1)
+
+    schema = _solver_schema(Tuned)
+    assert schema.model_validate({"solver": "tuned", "sweeps": 5}).sweeps == 5
+    with pytest.raises(ValidationError, match="greater than or equal to 1"):
+        schema.model_validate({"solver": "tuned", "sweeps": 0})
+    monkeypatch.setitem(SOLVERS, Tuned.key(), Tuned)
+    c = Correction().with_(solver="tuned", sweeps=4)
+    assert c.sweeps == 4 and c.as_dict()["sweeps"] == 4 and c.momentum == 0.7
