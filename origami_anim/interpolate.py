@@ -25,9 +25,6 @@ from origami_anim.model.keyframes import Key
 from origami_anim.model.poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
 from origami_anim.model.scene import Scene
 
-POSE_METHODS = ("linear", "nlerp", "slerp")
-
-
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
     """All frames: each key, then its segment's in-betweens, ..., then the last key."""
     parts = []

@@ -35,14 +35,7 @@ from origami_anim.model.poses import Poses, orthonormality_error, quat_to_matrix
 from origami_anim.model.scene import AnimationSettings, CorrectionSettings, FacePose
 from origami_anim.solvers.spring_hinge import StabilityError, stability_bound
 
-try:
-    from origami_anim.model.generators import grid_pleat_angles, perturbed, square_grid
-except ImportError:  # generators not there yet: the few builders these tests need
-    square_grid = grid_pleat_angles = None
-    from conftest import perturbed as _perturbed
-
-    def perturbed(poses, distance, angle, seed=0):
-        return _perturbed(poses, distance, angle, seed)
+from origami_anim.model.generators import grid_pleat_angles, perturbed, square_grid
 
 SOLVER_KEYS = sorted(correction.SOLVERS)
 SOLVER_IDS = [f"{m}/{s}" for m, s in SOLVER_KEYS]
@@ -94,18 +87,12 @@ def sliver(aspect=1e4) -> CreasePattern:
 
 
 def grid(nx, ny):
-    if square_grid is not None:
-        return square_grid(nx, ny)
-    i, j = np.meshgrid(np.arange(nx + 1), np.arange(ny + 1))
-    vertices = np.stack([i.ravel(), j.ravel()], 1).astype(float)
-    v = lambda a, b: b * (nx + 1) + a  # noqa: E731
-    faces = [(v(a, b), v(a + 1, b), v(a + 1, b + 1), v(a, b + 1)) for b in range(ny) for a in range(nx)]
-    return CreasePattern(vertices, faces, {}, f"grid {nx}x{ny}")
+    return square_grid(nx, ny)
 
 
 def pleated(pattern, rho=0.5 * np.pi):
     """Fold angles: every crease across x by +-rho (by assignment, else alternating), others flat."""
-    if grid_pleat_angles is not None and pattern.assignments:
+    if pattern.assignments:
         return grid_pleat_angles(pattern, rho, 0)
     i, j = pattern.creases.T
     across = np.isclose(pattern.vertices[i, 0], pattern.vertices[j, 0])

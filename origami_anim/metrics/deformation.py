@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from origami_anim.metrics.gaps import face_sums
-from origami_anim.model.pattern import CreasePattern, pairs_within_groups
+from origami_anim.model.pattern import CreasePattern
 
 
 def face_corner_pairs(pattern: CreasePattern) -> np.ndarray:
@@ -17,16 +17,12 @@ def face_corner_pairs(pattern: CreasePattern) -> np.ndarray:
 
     For a polygon these springs hold its in-plane shape; a triangle's three are its edges.
     """
-    cache = pattern.__dict__
-    if "_face_corner_pairs" not in cache:  # faces are contiguous runs of corners
-        cache["_face_corner_pairs"] = pairs_within_groups(np.arange(pattern.n_corners), pattern.face_sizes)
-    return cache["_face_corner_pairs"]
+    return pattern.face_corner_pairs
 
 
 def rest_lengths(pattern: CreasePattern) -> np.ndarray:
-    """Crease-pattern distance between the two corners of every face pair, (S,)."""
-    i, j = face_corner_pairs(pattern).T
-    return np.linalg.norm(pattern.corner_xy[j] - pattern.corner_xy[i], axis=1)
+    """Crease-pattern distance between the two corners of every face pair, (S,), cached."""
+    return pattern.face_corner_pair_lengths
 
 
 def edge_length_strain(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:

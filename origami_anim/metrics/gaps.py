@@ -30,8 +30,8 @@ def to_vertex_mean(pattern: CreasePattern, per_corner: np.ndarray) -> np.ndarray
 
 
 def own_weight(pattern: CreasePattern) -> np.ndarray:
-    """Each corner's own weight in its vertex's mean, 1 - 1/copies, (C,)."""
-    return 1.0 - 1.0 / pattern.copy_count[pattern.vertex_of_corner]
+    """Each corner's own weight in its vertex's mean, 1 - 1/copies, (C,), cached."""
+    return pattern.own_copy_weight
 
 
 def gap_energy(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:

@@ -126,11 +126,7 @@ class _Tables:
         self.all_triangles = bool((self.tri_count == 1).all())  # then triangle index = face index
         self.tri_start = pattern.corner_offsets[:-1] - 2 * np.arange(n)
         self.tri_internal = _internal_edges(pattern)
-        size = pattern.face_sizes
-        slot = np.arange(size.max())
-        # every face's corners, padded with its first corner (which changes no max and no Newell sum)
-        self.face_corners = pattern.corner_offsets[:-1, None] + np.where(slot < size[:, None], slot, 0)
-        self.real_slot = slot < size[:, None]
+        self.face_corners, self.real_slot = pattern.padded_face_corners
         self._all_pairs = None
 
     def not_adjacent(self, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
@@ -146,10 +142,7 @@ class _Tables:
 
 def _tables(pattern: CreasePattern) -> _Tables:
     """The pattern's tables, cached on it (as its other derived arrays are)."""
-    cache = pattern.__dict__
-    if "_penetration_tables" not in cache:
-        cache["_penetration_tables"] = _Tables(pattern)
-    return cache["_penetration_tables"]
+    return pattern.cached(("penetration", "tables"), _Tables)
 
 
 def _internal_edges(pattern: CreasePattern) -> np.ndarray:

@@ -51,8 +51,7 @@ def forward(pattern: CreasePattern, angles: np.ndarray, root: int = 0, root_rot=
 
 def _tree_tables(pattern: CreasePattern, root: int):
     """What the compiled walk down the tree needs, per pattern and root (once)."""
-    cache = pattern.__dict__.setdefault("_forward_tables", {})
-    if root not in cache:
+    def build(pattern: CreasePattern):
         tree = pattern.spanning_tree(root)
         direction, point = crease_axes(pattern)
         children = np.ascontiguousarray(tree.order[1:])
@@ -61,10 +60,11 @@ def _tree_tables(pattern: CreasePattern, root: int):
         side = np.where(pattern.crease_faces[creases, 0] == children, 1.0, -1.0)
         centroid = np.zeros((pattern.n_faces, 3))
         centroid[:, :2] = pattern.centroids
-        cache[root] = (children, np.ascontiguousarray(tree.parent[children]), np.ascontiguousarray(creases),
-                       np.ascontiguousarray(direction[creases] * side[:, None]), np.ascontiguousarray(point[creases]),
-                       centroid)
-    return cache[root]
+        return (children, np.ascontiguousarray(tree.parent[children]), np.ascontiguousarray(creases),
+                np.ascontiguousarray(direction[creases] * side[:, None]), np.ascontiguousarray(point[creases]),
+                centroid)
+
+    return pattern.cached(("forward", root), build)
 
 
 @njit(cache=True)

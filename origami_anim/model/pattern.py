@@ -8,14 +8,16 @@ corner c belongs to face `face_of_corner[c]` and is a copy of vertex `vertex_of_
 per-corner array in the package uses this order, so one corner array of shape (N, C, 3) holds the
 world positions of all copies of all vertices for N frames.
 
-Derived arrays are computed lazily and cached (as trimesh does) and never per frame.
+Derived arrays are computed lazily and cached (as trimesh does) and never per frame: topology
+tables as read-only cached properties here, a solver's own tables through `pattern.cached(key,
+build)`, so every derived table lives in one place and the pattern stays immutable to its users.
 """
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Mapping
+from typing import Any, Callable, Hashable, Mapping
 
 import numpy as np
 from scipy import sparse
@@ -140,6 +142,33 @@ class CreasePattern:
         c = np.arange(self.n_corners)
         start = self.corner_offsets[self.face_of_corner]
         return _frozen(start + (c - start + 1) % self.face_sizes[self.face_of_corner])
+
+    @cached_property
+    def previous_corner(self) -> np.ndarray:
+        """The corner before each corner around its face."""
+        prev = np.empty(self.n_corners, dtype=np.int64)
+        prev[self.next_corner] = np.arange(self.n_corners)
+        return _frozen(prev)
+
+    @cached_property
+    def padded_face_corners(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every face's corners as a (F, S) table, S the largest face size, padded with the face's
+        first corner (which changes no max and no Newell sum); and the (F, S) mask of real slots."""
+        size = self.face_sizes
+        slot = np.arange(size.max())
+        real = slot < size[:, None]
+        return _frozen(self.corner_offsets[:-1, None] + np.where(real, slot, 0)), _frozen(real)
+
+    @cached_property
+    def face_corner_pairs(self) -> np.ndarray:
+        """Every pair of corners of the same face (its edges and all diagonals), (S, 2)."""
+        return _frozen(pairs_within_groups(np.arange(self.n_corners), self.face_sizes))  # faces are contiguous runs
+
+    @cached_property
+    def face_corner_pair_lengths(self) -> np.ndarray:
+        """Crease-pattern distance between the two corners of every face corner pair, (S,)."""
+        i, j = self.face_corner_pairs.T
+        return _frozen(np.linalg.norm(self.corner_xy[j] - self.corner_xy[i], axis=1))
 
     @cached_property
     def corner_xy(self) -> np.ndarray:
@@ -291,12 +320,17 @@ class CreasePattern:
         return _frozen(self.face_of_corner[self.crease_corners[:, :, 0]])
 
     @cached_property
+    def crease_of_corner(self) -> np.ndarray:
+        """The crease along the side from each corner to the next one, -1 on the sheet's outline, (C,)."""
+        edge_to_crease = np.full(len(self.edges), -1)
+        edge_to_crease[self.crease_edges] = np.arange(self.n_creases)
+        return _frozen(edge_to_crease[self.edge_of_corner])
+
+    @cached_property
     def crease_corners(self) -> np.ndarray:
         """(K, 2, 2) corner indices: [side (left, right), end (i, j)] of every crease i -> j."""
         a, b = self._corner_edge_ends
-        edge_to_crease = np.full(len(self.edges), -1)
-        edge_to_crease[self.crease_edges] = np.arange(self.n_creases)
-        k = edge_to_crease[self.edge_of_corner]
+        k = self.crease_of_corner
         c = np.arange(self.n_corners)
         out = np.full((self.n_creases, 2, 2), -1)
         forward = (k >= 0) & (a < b)  # the left face runs i -> j: this corner is i, the next is j
@@ -320,6 +354,11 @@ class CreasePattern:
     def copy_count(self) -> np.ndarray:
         """How many corners (face copies) each vertex has, (V,)."""
         return _frozen(np.bincount(self.vertex_of_corner, minlength=self.n_vertices))
+
+    @cached_property
+    def own_copy_weight(self) -> np.ndarray:
+        """Each corner's own weight in its vertex's mean, 1 - 1/copies, (C,)."""
+        return _frozen(1.0 - 1.0 / self.copy_count[self.vertex_of_corner])
 
     @cached_property
     def corner_to_vertex(self) -> sparse.csr_matrix:
@@ -363,17 +402,26 @@ class CreasePattern:
         cols = np.concatenate([right, left])
         return sparse.csr_matrix((np.concatenate([k, k]), (rows, cols)), shape=(self.n_faces, self.n_faces))
 
-    @cached_property
-    def n_components(self) -> int:
-        n, _ = sparse.csgraph.connected_components(self.face_adjacency, directed=False)
-        return int(n)
-
     def spanning_tree(self, root: int = 0) -> "SpanningTree":
         """Breadth-first spanning tree of faces from `root` (cached per root)."""
-        cache = self.__dict__.setdefault("_trees", {})
-        if root not in cache:
-            cache[root] = SpanningTree.build(self, root)
-        return cache[root]
+        return self.cached(("spanning_tree", root), lambda pattern: SpanningTree.build(pattern, root))
+
+    # ------------------------------------------------------ solvers' tables
+    @cached_property
+    def _solver_tables(self) -> dict:
+        return {}
+
+    def cached(self, key: Hashable, build: Callable[["CreasePattern"], Any]) -> Any:
+        """The table `build(self)` under `key`, built on first use and kept with the pattern.
+
+        For tables that belong to one solver or measure (not to the pattern's topology, which has
+        its own properties above). Keys are tuples led by the owner's name, e.g.
+        ("kinematic", root). Build read-only arrays: every caller shares them.
+        """
+        tables = self._solver_tables
+        if key not in tables:
+            tables[key] = build(self)
+        return tables[key]
 
 
 @dataclass(frozen=True, eq=False)

@@ -69,13 +69,13 @@ class KinematicState:
 def _tables(pattern: CreasePattern, root: int):
     """Per pattern and root, once: the downstream rows of each copy pair's two faces, (P, T) each,
     and each copy pair's weight 1/sqrt(n)."""
-    cache = pattern.__dict__.setdefault("_kinematic_tables", {})
-    if root not in cache:
+    def build(pattern: CreasePattern):
         i, j = pattern.copy_pairs.T
         weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[i]])
         down = _downstream(pattern, pattern.spanning_tree(root))
-        cache[root] = ((down[pattern.face_of_corner[i]], down[pattern.face_of_corner[j]]), weights)
-    return cache[root]
+        return (down[pattern.face_of_corner[i]], down[pattern.face_of_corner[j]]), weights
+
+    return pattern.cached(("kinematic", root), build)
 
 
 def _downstream(pattern: CreasePattern, tree) -> np.ndarray:

@@ -53,10 +53,7 @@ class ProjectionArrays:
 
     @staticmethod
     def of(pattern: CreasePattern) -> "ProjectionArrays":
-        cache = pattern.__dict__
-        if "_projection_arrays" not in cache:
-            cache["_projection_arrays"] = ProjectionArrays(pattern)
-        return cache["_projection_arrays"]
+        return pattern.cached(("projection", "arrays"), ProjectionArrays)
 
 
 class ProjectionState:
@@ -153,15 +150,6 @@ def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def best_rigid_fit(state: ProjectionState, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rigid motion of every face that best fits its corners to `targets` (N, C, 3):
-    rotation matrices (N, F, 3, 3) and centroids (N, F, 3)."""
-    a = state.arrays
-    rows = np.empty_like(state.rows)
-    _fit_targets_kernel(np.ascontiguousarray(targets, dtype=float), state.rows, rows, a.eps, *a.kernel_args)
-    return _matrices(rows), rows[:, :, 0].copy()
-
-
 # ------------------------------------------------------------------ compiled loops
 # Corners are stored face by face (offsets[f]:offsets[f + 1]), so each face's rows are read once
 # and its fit sums live in a 9-number scratch array: no per-corner or per-face arrays in between.
@@ -205,17 +193,6 @@ def _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies):
             v, s = vertex[c], inv_copies[vertex[c]]
             for k in range(3):
                 means[v, k] += (rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k]) * s
-
-
-@njit(cache=True)
-def _fit_targets_kernel(targets, rows, out, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, pbx, pby):
-    acc = np.zeros(9)
-    for n in range(rows.shape[0]):
-        for f in range(rows.shape[1]):
-            acc[:] = 0.0
-            for c in range(offsets[f], offsets[f + 1]):
-                _accumulate(acc, targets[n, c], px[c], py[c])
-            _fit_face(acc, inv_count[f], rows[n, f], out[n, f], eps, pbx[f], pby[f])
 
 
 @njit(cache=True)

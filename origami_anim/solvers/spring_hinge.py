@@ -81,25 +81,26 @@ def stiffest_rate(pattern: CreasePattern) -> float:
 
     It bounds the spring and damping operators' rates over all faces together (module notes);
     computed once per pattern, as one batch of 6 x 6 symmetric eigenproblems."""
-    cache = pattern.__dict__
-    if "_stiffest_rate" not in cache:
-        arm = pattern.corner_local[None]  # (1, C, 3)
-        c = pattern.n_corners
-        polar = np.einsum("nci,nci->nc", arm, arm)[..., None, None] * np.eye(3) - np.einsum("nci,ncj->ncij", arm, arm)
-        count = pattern.face_sizes
-        moment = face_sums(pattern, arm)[0]
-        polar = face_sums(pattern, polar.reshape(1, c, 9))[0].reshape(-1, 3, 3)
-        w, v = np.linalg.eigh(pattern.inertia_body)
-        inertia_inv_sqrt = (v / np.sqrt(w)[:, None, :]) @ np.swapaxes(v, -1, -2)
-        mass_inv_sqrt = 1.0 / np.sqrt(pattern.masses)[:, None, None]
-        block = np.zeros((pattern.n_faces, 6, 6))  # M^-1/2 B M^-1/2
-        block[:, :3, :3] = (count / pattern.masses)[:, None, None] * np.eye(3)
-        # lower-left block: M_rot^-1/2 [moment]x M_trans^-1/2; row j of it is y_j x moment / sqrt(m)
-        block[:, 3:, :3] = mass_inv_sqrt * np.cross(inertia_inv_sqrt, moment[:, None, :])
-        block[:, :3, 3:] = np.swapaxes(block[:, 3:, :3], -1, -2)
-        block[:, 3:, 3:] = inertia_inv_sqrt @ polar @ inertia_inv_sqrt
-        cache["_stiffest_rate"] = float(np.linalg.eigvalsh(block)[:, -1].max())
-    return cache["_stiffest_rate"]
+    return pattern.cached(("spring_hinge", "stiffest_rate"), _build_stiffest_rate)
+
+
+def _build_stiffest_rate(pattern: CreasePattern) -> float:
+    arm = pattern.corner_local[None]  # (1, C, 3)
+    c = pattern.n_corners
+    polar = np.einsum("nci,nci->nc", arm, arm)[..., None, None] * np.eye(3) - np.einsum("nci,ncj->ncij", arm, arm)
+    count = pattern.face_sizes
+    moment = face_sums(pattern, arm)[0]
+    polar = face_sums(pattern, polar.reshape(1, c, 9))[0].reshape(-1, 3, 3)
+    w, v = np.linalg.eigh(pattern.inertia_body)
+    inertia_inv_sqrt = (v / np.sqrt(w)[:, None, :]) @ np.swapaxes(v, -1, -2)
+    mass_inv_sqrt = 1.0 / np.sqrt(pattern.masses)[:, None, None]
+    block = np.zeros((pattern.n_faces, 6, 6))  # M^-1/2 B M^-1/2
+    block[:, :3, :3] = (count / pattern.masses)[:, None, None] * np.eye(3)
+    # lower-left block: M_rot^-1/2 [moment]x M_trans^-1/2; row j of it is y_j x moment / sqrt(m)
+    block[:, 3:, :3] = mass_inv_sqrt * np.cross(inertia_inv_sqrt, moment[:, None, :])
+    block[:, :3, 3:] = np.swapaxes(block[:, 3:, :3], -1, -2)
+    block[:, 3:, 3:] = inertia_inv_sqrt @ polar @ inertia_inv_sqrt
+    return float(np.linalg.eigvalsh(block)[:, -1].max())
 
 
 def explicit_bound(rate: float, stiffness: float, damping: float) -> float:

@@ -50,14 +50,14 @@ def corner_mass(pattern: CreasePattern) -> float:
 
 def _pair_incidence(pattern: CreasePattern) -> sparse.csr_matrix:
     """Sparse (C, S): +1 at a face spring's first corner, -1 at its second (cached)."""
-    cache = pattern.__dict__
-    if "_mesh_incidence" not in cache:
-        i, j = face_corner_pairs(pattern).T
-        s = np.arange(len(i))
-        data = np.concatenate([np.ones(len(i)), -np.ones(len(i))])
-        cache["_mesh_incidence"] = sparse.csr_matrix((data, (np.concatenate([i, j]), np.concatenate([s, s]))),
-                                                     shape=(pattern.n_corners, len(i)))
-    return cache["_mesh_incidence"]
+    return pattern.cached(("spring_mesh", "incidence"), _build_pair_incidence)
+
+
+def _build_pair_incidence(pattern: CreasePattern) -> sparse.csr_matrix:
+    i, j = face_corner_pairs(pattern).T
+    s = np.arange(len(i))
+    data = np.concatenate([np.ones(len(i)), -np.ones(len(i))])
+    return sparse.csr_matrix((data, (np.concatenate([i, j]), np.concatenate([s, s]))), shape=(pattern.n_corners, len(i)))
 
 
 def _directions(pattern: CreasePattern, pos: np.ndarray):
@@ -132,29 +132,30 @@ def stiffest_rate(pattern: CreasePattern) -> float:
     lambda_max <= max over faces of lambda_max(G_f + 2 W_f) / m, each a small symmetric
     eigenproblem in the face's own frame (it does not turn with the face). Cached per pattern.
     """
-    cache = pattern.__dict__
-    if "_mesh_rate" not in cache:
-        pairs = face_corner_pairs(pattern)
-        u = pattern.corner_xy[pairs[:, 1]] - pattern.corner_xy[pairs[:, 0]]
-        u = np.pad(u / np.linalg.norm(u, axis=1, keepdims=True), ((0, 0), (0, 1)))
-        w = own_weight(pattern)
-        pair_face = pattern.face_of_corner[pairs[:, 0]]
-        rate = 0.0
-        for n in np.unique(pattern.face_sizes):  # once per pattern, per distinct face size
-            faces = np.flatnonzero(pattern.face_sizes == n)
-            rows = np.isin(pair_face, faces)
-            first = pattern.corner_offsets[pair_face[rows]]
-            a, b = pairs[rows, 0] - first, pairs[rows, 1] - first
-            vec = np.zeros((rows.sum(), n, 3))
-            vec[np.arange(len(a)), a] = u[rows]
-            vec[np.arange(len(b)), b] = -u[rows]
-            vec = vec.reshape(len(faces), -1, 3 * n)  # pairs of one face are contiguous
-            g = np.einsum("fpi,fpj->fij", vec, vec)
-            own = w[pattern.corner_offsets[faces][:, None] + np.arange(n)]
-            g = g + 2.0 * np.repeat(own, 3, axis=1)[:, :, None] * np.eye(3 * n)
-            rate = max(rate, float(np.linalg.eigvalsh(g)[:, -1].max()))
-        cache["_mesh_rate"] = rate / corner_mass(pattern)
-    return cache["_mesh_rate"]
+    return pattern.cached(("spring_mesh", "stiffest_rate"), _build_stiffest_rate)
+
+
+def _build_stiffest_rate(pattern: CreasePattern) -> float:
+    pairs = face_corner_pairs(pattern)
+    u = pattern.corner_xy[pairs[:, 1]] - pattern.corner_xy[pairs[:, 0]]
+    u = np.pad(u / np.linalg.norm(u, axis=1, keepdims=True), ((0, 0), (0, 1)))
+    w = own_weight(pattern)
+    pair_face = pattern.face_of_corner[pairs[:, 0]]
+    rate = 0.0
+    for n in np.unique(pattern.face_sizes):  # once per pattern, per distinct face size
+        faces = np.flatnonzero(pattern.face_sizes == n)
+        rows = np.isin(pair_face, faces)
+        first = pattern.corner_offsets[pair_face[rows]]
+        a, b = pairs[rows, 0] - first, pairs[rows, 1] - first
+        vec = np.zeros((rows.sum(), n, 3))
+        vec[np.arange(len(a)), a] = u[rows]
+        vec[np.arange(len(b)), b] = -u[rows]
+        vec = vec.reshape(len(faces), -1, 3 * n)  # pairs of one face are contiguous
+        g = np.einsum("fpi,fpj->fij", vec, vec)
+        own = w[pattern.corner_offsets[faces][:, None] + np.arange(n)]
+        g = g + 2.0 * np.repeat(own, 3, axis=1)[:, :, None] * np.eye(3 * n)
+        rate = max(rate, float(np.linalg.eigvalsh(g)[:, -1].max()))
+    return rate / corner_mass(pattern)
 
 
 def stability_bound(pattern: CreasePattern, stiffness: float, damping: float) -> float:
