@@ -23,6 +23,7 @@ import numpy as np
 from origami_anim.model import kinematics
 from origami_anim.model.keyframes import Key
 from origami_anim.model.poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
+from origami_anim.model.rotations import rotvec_of
 from origami_anim.model.scene import Scene
 
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
@@ -92,13 +93,7 @@ def lerp(x0: np.ndarray, x1: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def relative_rotvec(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """Rotation vector of conj(q0) * q1, keeping q1's sign: a negative w means the long way round."""
-    d = quat_multiply(quat_conjugate(q0), q1)
-    v, w = d[..., :3], d[..., 3]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)  # in [0, 2 pi]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(s > 1e-12, angle / s, 2.0 / np.where(w == 0, 1.0, w))
-    return v * scale[..., None]
+    return rotvec_of(quat_multiply(quat_conjugate(q0), q1))
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -17,6 +17,9 @@ from numba import njit
 from origami_anim.metrics.gaps import face_sums
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import axis_angle_one, compiled, multiply_one, rotate_one
+
+_axis_angle, _multiply, _rotate = compiled(axis_angle_one), compiled(multiply_one), compiled(rotate_one)
 
 FLAT_TOLERANCE = 1e-6
 """Radians from +-pi within which a measured fold counts as flat and takes its side from a hint."""
@@ -74,36 +77,11 @@ def _forward_kernel(angles, rot, pos, children, parents, creases, axes, points, 
     for n in range(angles.shape[0]):
         for t in range(len(children)):
             g, p = children[t], parents[t]
-            half = 0.5 * angles[n, creases[t]]
-            s, c = np.sin(half), np.cos(half)
-            fold = np.array([axes[t, 0] * s, axes[t, 1] * s, axes[t, 2] * s, c])
+            fold = _axis_angle(axes[t], angles[n, creases[t]])
             # the child's centroid folded about the crease line, in the parent's frame
             v = _rotate(fold, centroid[g] - points[t]) + points[t] - centroid[p]
             pos[n, g] = pos[n, p] + _rotate(rot[n, p], v)
             rot[n, g] = _multiply(rot[n, p], fold)
-
-
-@njit(cache=True)
-def _rotate(q, v):
-    """v turned by the unit quaternion q (scalar-last): v + 2w(u x v) + 2u x (u x v)."""
-    ux, uy, uz, w = q[0], q[1], q[2], q[3]
-    tx = 2.0 * (uy * v[2] - uz * v[1])
-    ty = 2.0 * (uz * v[0] - ux * v[2])
-    tz = 2.0 * (ux * v[1] - uy * v[0])
-    return np.array([v[0] + w * tx + (uy * tz - uz * ty),
-                     v[1] + w * ty + (uz * tx - ux * tz),
-                     v[2] + w * tz + (ux * ty - uy * tx)])
-
-
-@njit(cache=True)
-def _multiply(a, b):
-    """The Hamilton product a * b of scalar-last quaternions."""
-    ax, ay, az, aw = a[0], a[1], a[2], a[3]
-    bx, by, bz, bw = b[0], b[1], b[2], b[3]
-    return np.array([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz])
 
 
 def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 `rot` is (N, F, 4) unit quaternions, scalar-last [x, y, z, w] as in scipy and glTF; `pos` is
 (N, F, 3). A face's corner c is at `pos[f] + R(rot[f]) @ corner_local[c]` in world space.
-The quaternion helpers here are the few hot-path operations done on whole arrays; anything that
-is not hot goes through `scipy.spatial.transform.Rotation`.
+The quaternion math lives in `rotations` (re-exported here, where the package has always
+imported it from).
 """
 from __future__ import annotations
 
@@ -13,6 +13,17 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.rotations import (  # noqa: F401 (re-exported)
+    cross,
+    matrix_to_quat,
+    orthonormality_error,
+    quat_conjugate,
+    quat_from_rotvec,
+    quat_multiply,
+    quat_normalize,
+    quat_rotate,
+    quat_to_matrix,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,71 +107,3 @@ def checked_corners(pattern: CreasePattern, corners, name: str) -> np.ndarray:
 def corner_positions(pattern: CreasePattern, rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
     f = pattern.face_of_corner
     return pos[:, f] + quat_rotate(rot[:, f], pattern.corner_local)
-
-
-# ------------------------------------------------------------------ quaternions (scalar-last)
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a * b of broadcastable quaternion arrays."""
-    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ], axis=-1)
-
-
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    return q * np.array([-1.0, -1.0, -1.0, 1.0])
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of broadcastable (..., 3) arrays: np.cross's axis handling costs more than the sum
-    on the small arrays of a frame-by-frame loop."""
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx], axis=-1)
-
-
-def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rotate vectors v by unit quaternions q (broadcast): v + 2w(u x v) + 2u x (u x v)."""
-    u, w = q[..., :3], q[..., 3:]
-    t = 2.0 * cross(u, v)
-    return v + w * t + cross(u, t)
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def matrix_to_quat(m: np.ndarray) -> np.ndarray:
-    """Quaternions of rotation matrices of any leading shape (scipy's robust conversion)."""
-    shape = m.shape[:-2]
-    return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat().reshape(*shape, 4)
-
-
-def quat_from_rotvec(v: np.ndarray) -> np.ndarray:
-    """Unit quaternions of rotation vectors (axis * angle), stable at small angles."""
-    angle = np.linalg.norm(v, axis=-1, keepdims=True)
-    half = 0.5 * angle
-    # sin(half)/angle -> 1/2 as angle -> 0 (Taylor form below 1e-4 avoids 0/0).
-    small = angle < 1e-4
-    scale = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / np.where(small, 1.0, angle))
-    return np.concatenate([v * scale, np.cos(half)], axis=-1)
-
-
-def quat_normalize(q: np.ndarray) -> np.ndarray:
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
-def orthonormality_error(rot: np.ndarray) -> float:
-    """Largest |R^T R - I| entry over all poses: 0 for exactly rigid faces."""
-    m = quat_to_matrix(rot)
-    err = np.einsum("...ji,...jk->...ik", m, m) - np.eye(3)
-    return float(np.abs(err).max()) if err.size else 0.0

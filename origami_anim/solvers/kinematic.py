@@ -20,7 +20,8 @@ import numpy as np
 
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.model.poses import Poses, cross
+from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import cross
 
 MAX_FACES = 400
 INITIAL_DAMPING = 1e-6

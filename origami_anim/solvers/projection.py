@@ -27,7 +27,20 @@ import numpy as np
 from numba import njit
 
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.model.poses import Poses, matrix_to_quat, quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_matrix
+from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import (
+    compiled,
+    first_columns_one,
+    matrix_to_quat,
+    quat_conjugate,
+    quat_from_first_columns_one,
+    quat_from_rotvec,
+    quat_multiply,
+    quat_to_matrix,
+    rotvec_of,
+)
+
+_first_columns, _quat_from_first_columns = compiled(first_columns_one), compiled(quat_from_first_columns_one)
 
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
@@ -235,32 +248,16 @@ def _rows_from_poses(rot, pos, rows):
     """Rows (centroid, first and second rotation column) of scalar-last unit quaternions."""
     for n in range(rot.shape[0]):
         for f in range(rot.shape[1]):
-            x, y, z, w = rot[n, f, 0], rot[n, f, 1], rot[n, f, 2], rot[n, f, 3]
             rows[n, f, 0] = pos[n, f]
-            rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)
-            rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2] = 2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)
+            _first_columns(rot[n, f], rows[n, f, 1:])
 
 
 @njit(cache=True)
 def _quats_from_rows(rows, out):
-    """Scalar-last unit quaternions of the rotations whose first columns are rows 1 and 2, as
-    scipy's `from_matrix` computes them (Shepperd: from the largest of w^2, x^2, y^2, z^2)."""
+    """Scalar-last unit quaternions of the rotations whose first columns are rows 1 and 2."""
     for n in range(rows.shape[0]):
         for f in range(rows.shape[1]):
-            r00, r10, r20 = rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2]
-            r01, r11, r21 = rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2]
-            r02, r12, r22 = r10 * r21 - r20 * r11, r20 * r01 - r00 * r21, r00 * r11 - r10 * r01
-            trace = r00 + r11 + r22
-            q = out[n, f]
-            if trace >= r00 and trace >= r11 and trace >= r22:
-                q[0], q[1], q[2], q[3] = r21 - r12, r02 - r20, r10 - r01, 1 + trace
-            elif r00 >= r11 and r00 >= r22:
-                q[0], q[1], q[2], q[3] = 1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12
-            elif r11 >= r22:
-                q[0], q[1], q[2], q[3] = r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20
-            else:
-                q[0], q[1], q[2], q[3] = r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01
-            q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            _quat_from_first_columns(rows[n, f, 1:], out[n, f])
 
 
 # --------------------------------------------------------------- whole-array helpers
@@ -273,10 +270,6 @@ def _relax(mat0, pos0, mat1, pos1, omega: float):
     """Move `omega` of the way from (mat0, pos0) to the fit: omega > 1 over-relaxes."""
     rot0 = matrix_to_quat(mat0)
     d = quat_multiply(matrix_to_quat(mat1), quat_conjugate(rot0))
-    d = np.where(d[..., 3:] < 0, -d, d)
-    v, w = d[..., :3], d[..., 3]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)
-    scale = np.where(s > 1e-15, angle / np.where(s > 1e-15, s, 1.0), 2.0)
-    step = quat_from_rotvec(omega * v * scale[..., None])
+    d = np.where(d[..., 3:] < 0, -d, d)  # the short way
+    step = quat_from_rotvec(omega * rotvec_of(d))
     return quat_to_matrix(quat_multiply(step, rot0)), pos0 + omega * (pos1 - pos0)

@@ -40,7 +40,8 @@ import numpy as np
 
 from origami_anim.metrics.gaps import face_sums, own_weight, to_vertex_mean
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
+from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import quat_from_rotvec, quat_multiply, quat_normalize, quat_to_matrix
 
 
 class StabilityError(ValueError):
