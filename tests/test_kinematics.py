@@ -4,7 +4,7 @@ import pytest
 from origami_anim import forward
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.keyframes import resolve_keyframes
-from origami_anim.model.kinematics import fold_angles, fold_angles_from_corners
+from origami_anim.model.kinematics import FLAT_TOLERANCE, fold_angles, fold_angles_from_corners, fold_sides
 from origami_anim.model.poses import orthonormality_error
 
 
@@ -54,3 +54,27 @@ def test_forward_is_vectorised_over_frames(valley_pattern):
     assert poses.rot.shape == (7, 2, 4)
     got = fold_angles(valley_pattern, poses, hint=np.ones(1))[:, 0]
     assert np.allclose(got, angles[:, 0])
+
+
+def test_fold_sides_take_a_flat_folds_side_from_the_hint_then_the_nearest_frame():
+    near = np.pi - 0.5 * FLAT_TOLERANCE  # flat: its sign is the residual's lean, not a side
+    angles = np.array([[near, -near, 1.0, near],
+                       [-near, near, -1.0, -near],
+                       [-2.0, near, -1.0, near],
+                       [-near, near, -1.0, -near]])
+    hint = np.array([0.0, -1.0, 1.0, 0.0])
+    sides = fold_sides(angles, hint)
+    assert sides[:, 1].tolist() == [-1, -1, -1, -1]  # flat throughout: the hint
+    assert sides[:, 2].tolist() == [1, -1, -1, -1]  # decided by the angle: the hint does not overrule it
+    assert sides[:, 0].tolist() == [-1, -1, -1, -1]  # no hint: the nearest decided frame, here the next
+    assert sides[:, 3].tolist() == [1, 1, 1, 1]  # never decided: valley
+    decisive = np.pi - 2.0 * FLAT_TOLERANCE
+    assert fold_sides(np.array([[-decisive]]), np.ones(1)).tolist() == [[-1]]
+
+
+def test_a_flat_fold_measured_a_hair_past_pi_keeps_its_hinted_side(valley_pattern):
+    angles = np.array([[np.pi - 0.5 * FLAT_TOLERANCE], [np.pi + 0.5 * FLAT_TOLERANCE]])
+    poses = forward(valley_pattern, angles)
+    for hint in (1.0, -1.0):
+        got = fold_angles(valley_pattern, poses, hint=np.full(1, hint))[:, 0]
+        assert np.allclose(got, hint * (np.pi - 0.5 * FLAT_TOLERANCE), atol=1e-12)

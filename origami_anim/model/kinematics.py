@@ -21,8 +21,14 @@ from origami_anim.model.rotations import axis_angle_one, compiled, multiply_one,
 
 _axis_angle, _multiply, _rotate = compiled(axis_angle_one), compiled(multiply_one), compiled(rotate_one)
 
-FLAT_TOLERANCE = 1e-6
-"""Radians from +-pi within which a measured fold counts as flat and takes its side from a hint."""
+FLAT_TOLERANCE = 1e-4
+"""Radians from +-pi within which a measured fold counts as flat and `fold_sides` takes its side
+from elsewhere: the one tolerance of measuring, solving and drawing. Rounding alone leaves a flat
+fold within 1e-12 of pi, but a solver's not-quite-closed flat fold sits anywhere from 1e-9 to 1e-3
+from it (the Petal fold's corrected frames), and the sign there is where its residual leans, not a
+side: drawn from it, a layer flips for a frame. The tolerance is below the metrics'
+FOLD_THROUGH_TOLERANCE (1.7e-4), so reading a fold this close to pi as flat hides no fold-through
+the metrics count."""
 
 
 def crease_axes(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +96,7 @@ def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
     Measured from the left face's frame: rho = atan2(n_R . (n_L x e), n_R . n_L), with e the
     crease direction carried by the left face. A flat fold (|rho| ~ pi) has no side of its own
     in the geometry; `hint` (K,) or (N, K) of signs, e.g. from the assignment or the previous
-    frame, decides it (valley where it gives none), so +-180 never comes from rounding.
+    frame, decides it (see `fold_sides` where it gives none), so +-180 never comes from rounding.
     """
     m = poses.matrices()
     left, right = pattern.crease_faces.T
@@ -126,11 +132,39 @@ def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) 
 
 
 def _flat_side(rho: np.ndarray, hint) -> np.ndarray:
-    """A flat fold's side from the hint; with no hint (or a 0) it is read as a valley, so the
-    side never comes from rounding (which would differ between a fold and a moved copy of it)."""
-    side = np.ones_like(rho) if hint is None else np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
-    flat = np.pi - np.abs(rho) < FLAT_TOLERANCE
-    return np.where(flat, np.where(side != 0, side, 1.0) * np.abs(rho), rho)
+    """rho with every flat fold on the side `fold_sides` gives it."""
+    return fold_sides(rho, hint) * np.abs(rho)
+
+
+def fold_sides(angles: np.ndarray, hint=None, tolerance: float = FLAT_TOLERANCE) -> np.ndarray:
+    """The side of every fold, +1 valley-wise, -1 mountain-wise, of angles (N, K) in [-pi, pi].
+
+    A fold further than `tolerance` from +-pi has its angle's sign. A flat one has no side of its
+    own in the geometry (rounding would give one, and differently for a fold and a moved copy of
+    it), so it takes, in turn: the sign of `hint` (K,) or (N, K) where it gives one (e.g. the
+    assignment, or the previous frame); the side the crease had on the nearest frame before it,
+    else after it, that had one; else valley.
+    """
+    angles = np.asarray(angles, dtype=float)
+    decisive = np.pi - np.abs(angles) >= tolerance
+    sides = np.where(decisive, np.where(angles < 0, -1.0, 1.0), 0.0)
+    if hint is not None:
+        sides = np.where(decisive, sides, np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), angles.shape))
+    if sides.ndim == 2 and len(sides) > 1:
+        sides = _fill_from_nearest(sides, sides != 0)
+    return np.where(sides == 0, 1.0, sides)
+
+
+def _fill_from_nearest(values: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """Replace unknown entries (N, K) by the last known one before them in time, else the next after."""
+    out, known = values.copy(), known.copy()
+    n, cols = len(values), np.arange(values.shape[1])
+    for t in (np.arange(n), np.arange(n)[::-1]):
+        v, k = out[t], known[t]
+        last = np.maximum.accumulate(np.where(k, np.arange(n)[:, None], -1), axis=0)
+        out[t] = np.where(last >= 0, v[np.maximum(last, 0), cols], v)
+        known[t] = last >= 0
+    return out
 
 
 def assignment_signs(pattern: CreasePattern) -> np.ndarray:

@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 
 from origami_anim.io.atomic import atomic_path
-from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners
+from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, Quality, get_quality, quality_help
@@ -173,33 +173,6 @@ def _crease_of_corner(pattern: CreasePattern) -> np.ndarray:
     return edge_to_crease[pattern.edge_of_corner]
 
 
-def _fill_from_nearest(values: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """Replace unknown entries (N, K) by the last known one before them in time, else the next after."""
-    out, known = values.copy(), known.copy()
-    n, cols = len(values), np.arange(values.shape[1])
-    for t in (np.arange(n), np.arange(n)[::-1]):
-        v, k = out[t], known[t]
-        last = np.maximum.accumulate(np.where(k, np.arange(n)[:, None], -1), axis=0)
-        out[t] = np.where(last >= 0, v[np.maximum(last, 0), cols], v)
-        known[t] = last >= 0
-    return out
-
-
-FLAT_TOLERANCE = 1e-4
-"""Radians from +-180 degrees within which a fold's geometry cannot tell its side (rounding)."""
-
-
-def fold_sides(pattern: CreasePattern, angles: np.ndarray) -> np.ndarray:
-    """+1 where a crease folds valley-wise, -1 mountain-wise, (N, K), flat folds resolved (see module)."""
-    decisive = np.abs(angles) < math.pi - FLAT_TOLERANCE
-    sides = np.where(decisive, np.where(angles < 0, -1.0, 1.0), 0.0)
-    assigned = assignment_signs(pattern)
-    by_assignment = ~decisive & (assigned != 0)
-    sides[by_assignment] = np.broadcast_to(assigned, sides.shape)[by_assignment]
-    sides = _fill_from_nearest(sides, sides != 0)
-    return np.where(sides == 0, 1.0, sides)
-
-
 def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarray, sides: np.ndarray, lift: float) -> np.ndarray:
     """Per-face world offsets (N, F, 3) that stack the layers of flat folds apart (see module).
 
@@ -301,8 +274,9 @@ def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tu
     prepared = []
     for corners in sequences:
         normals = face_normals(pattern, corners)
-        angles = fold_angles_from_corners(pattern, corners, normals=normals)  # sides come from fold_sides
-        offsets = layer_offsets(pattern, normals, angles, fold_sides(pattern, angles), lift)
+        angles = fold_angles_from_corners(pattern, corners, normals=normals)
+        sides = fold_sides(angles, assignment_signs(pattern))
+        offsets = layer_offsets(pattern, normals, angles, sides, lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared
 
