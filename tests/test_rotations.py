@@ -38,13 +38,15 @@ def _rotate_stack(q, v, out):
 @njit
 def _first_columns_stack(q, out):
     for i in range(len(q)):
-        _first_columns(q[i], out[i])
+        c = _first_columns(q[i, 0], q[i, 1], q[i, 2], q[i, 3])
+        out[i, 0, 0], out[i, 0, 1], out[i, 0, 2], out[i, 1, 0], out[i, 1, 1], out[i, 1, 2] = c
 
 
 @njit
 def _from_first_columns_stack(columns, out):
     for i in range(len(columns)):
-        _from_first_columns(columns[i], out[i])
+        c = columns[i]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _from_first_columns(c[0, 0], c[0, 1], c[0, 2], c[1, 0], c[1, 1], c[1, 2])
 
 
 @njit

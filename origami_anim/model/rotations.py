@@ -9,7 +9,9 @@ tests/test_rotations.py runs both forms on the same random stacks and holds them
 to `scipy.spatial.transform.Rotation`. Anything that is not hot goes through scipy itself.
 
 Importing this module loads neither numba nor scipy: the scalar forms are plain Python until a
-compiled loop asks for them.
+compiled loop asks for them. numba's cache (`cache=True`) keys a compiled loop on its own file
+only: after editing a scalar form here, clear the callers' caches (`find origami_anim -name
+'*.nb[ic]' -delete`) or they keep the old code.
 """
 from __future__ import annotations
 
@@ -29,7 +31,7 @@ def compiled(fn):
     """The numba-compiled form of a scalar function of this module (one per function)."""
     from numba import njit
 
-    return njit(cache=True)(fn)
+    return njit(cache=True, inline="always")(fn)  # inlined: no call in the inner loops
 
 
 # ------------------------------------------------------------------ Hamilton product
@@ -101,12 +103,12 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ], -2)
 
 
-def first_columns_one(q, out):
-    """The first two columns of q's rotation matrix into the rows of `out` (2, 3), as `quat_to_matrix`
-    (a planar face's corners need no third)."""
-    x, y, z, w = q[0], q[1], q[2], q[3]
-    out[0, 0], out[0, 1], out[0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)
-    out[1, 0], out[1, 1], out[1, 2] = 2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)
+def first_columns_one(x, y, z, w):
+    """The first two columns of the rotation matrix of the unit quaternion (x, y, z, w), as
+    `quat_to_matrix` (a planar face's corners need no third): (r00, r10, r20, r01, r11, r21).
+    Scalars in and out, so a compiled loop makes no array views for it."""
+    return (1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w),
+            2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w))
 
 
 def matrix_to_quat(m: np.ndarray) -> np.ndarray:
@@ -117,23 +119,22 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(m.reshape(-1, 3, 3)).as_quat().reshape(*shape, 4)
 
 
-def quat_from_first_columns_one(columns, q):
-    """Into q (4,): the unit quaternion of the rotation whose first two columns are the rows of
-    `columns` (2, 3), as scipy's `from_matrix` computes it (Shepperd: from the largest of w^2,
+def quat_from_first_columns_one(r00, r10, r20, r01, r11, r21):
+    """The unit quaternion (x, y, z, w) of the rotation whose first two columns are (r00, r10, r20)
+    and (r01, r11, r21), as scipy's `from_matrix` computes it (Shepperd: from the largest of w^2,
     x^2, y^2, z^2), the sign included; `matrix_to_quat` is its whole-array form."""
-    r00, r10, r20 = columns[0, 0], columns[0, 1], columns[0, 2]
-    r01, r11, r21 = columns[1, 0], columns[1, 1], columns[1, 2]
     r02, r12, r22 = r10 * r21 - r20 * r11, r20 * r01 - r00 * r21, r00 * r11 - r10 * r01
     trace = r00 + r11 + r22
     if trace >= r00 and trace >= r11 and trace >= r22:
-        q[0], q[1], q[2], q[3] = r21 - r12, r02 - r20, r10 - r01, 1 + trace
+        x, y, z, w = r21 - r12, r02 - r20, r10 - r01, 1 + trace
     elif r00 >= r11 and r00 >= r22:
-        q[0], q[1], q[2], q[3] = 1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12
+        x, y, z, w = 1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12
     elif r11 >= r22:
-        q[0], q[1], q[2], q[3] = r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20
+        x, y, z, w = r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20
     else:
-        q[0], q[1], q[2], q[3] = r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01
-    q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        x, y, z, w = r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01
+    norm = np.sqrt(x * x + y * y + z * z + w * w)
+    return x / norm, y / norm, z / norm, w / norm
 
 
 # ------------------------------------------------------------------ rotation vectors

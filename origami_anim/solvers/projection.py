@@ -249,7 +249,9 @@ def _rows_from_poses(rot, pos, rows):
     for n in range(rot.shape[0]):
         for f in range(rot.shape[1]):
             rows[n, f, 0] = pos[n, f]
-            _first_columns(rot[n, f], rows[n, f, 1:])
+            (rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2],
+             rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2]) = _first_columns(
+                rot[n, f, 0], rot[n, f, 1], rot[n, f, 2], rot[n, f, 3])
 
 
 @njit(cache=True)
@@ -257,7 +259,8 @@ def _quats_from_rows(rows, out):
     """Scalar-last unit quaternions of the rotations whose first columns are rows 1 and 2."""
     for n in range(rows.shape[0]):
         for f in range(rows.shape[1]):
-            _quat_from_first_columns(rows[n, f, 1:], out[n, f])
+            out[n, f, 0], out[n, f, 1], out[n, f, 2], out[n, f, 3] = _quat_from_first_columns(
+                rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2], rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2])
 
 
 # --------------------------------------------------------------- whole-array helpers
