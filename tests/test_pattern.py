@@ -59,3 +59,49 @@ def test_bad_patterns_raise_with_field(faces, field):
 def test_bad_assignment_is_named():
     with pytest.raises(PatternError, match="assignments"):
         CreasePattern([[0, 0], [1, 0], [1, 1]], [[0, 1, 2]], {(0, 1): "Q"})
+
+
+TOPOLOGY_TABLES = ("previous_corner", "crease_of_corner", "face_corner_pairs", "face_corner_pair_lengths",
+                   "own_copy_weight", "next_corner", "crease_corners", "copy_pairs")
+
+
+def test_topology_tables_are_built_once_and_read_only(petal_scene):
+    p = petal_scene.pattern
+    for name in TOPOLOGY_TABLES:
+        table = getattr(p, name)
+        assert getattr(p, name) is table  # cached, not rebuilt
+        with pytest.raises(ValueError):
+            table[...] = 0
+    corners, real = p.padded_face_corners
+    assert not corners.flags.writeable and not real.flags.writeable
+    assert (p.next_corner[p.previous_corner] == np.arange(p.n_corners)).all()
+    with pytest.raises(AttributeError):  # still frozen to its users
+        p.name = "other"
+
+
+def test_crease_of_corner_and_padded_corners_agree_with_the_crease_and_face_tables(petal_scene):
+    p = petal_scene.pattern
+    k = p.crease_of_corner
+    on_crease = np.flatnonzero(k >= 0)
+    assert len(on_crease) == 2 * p.n_creases  # every crease runs along one side of each of its two faces
+    assert set(np.unique(p.face_of_corner[on_crease] * p.n_creases + k[on_crease])) == {
+        f * p.n_creases + c for c, pair in enumerate(p.crease_faces) for f in pair}
+    corners, real = p.padded_face_corners
+    assert (p.face_of_corner[corners] == np.arange(p.n_faces)[:, None]).all()
+    assert (real.sum(axis=1) == p.face_sizes).all()
+    i, j = p.face_corner_pairs.T
+    assert np.allclose(p.face_corner_pair_lengths, np.linalg.norm(p.corner_xy[i] - p.corner_xy[j], axis=1))
+
+
+def test_cached_builds_a_solver_table_once_per_key(valley_pattern):
+    calls = []
+
+    def build(pattern):
+        calls.append(pattern)
+        return np.arange(pattern.n_faces)
+
+    first = valley_pattern.cached(("test", 0), build)
+    assert valley_pattern.cached(("test", 0), build) is first
+    assert valley_pattern.cached(("test", 1), build) is not first
+    assert calls == [valley_pattern, valley_pattern]
+    assert valley_pattern.spanning_tree(0) is valley_pattern.spanning_tree(0)
