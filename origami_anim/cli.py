@@ -250,14 +250,14 @@ def cmd_render(args) -> int:
 
 def _render_module():
     try:
-        from origami_anim.render import gl as render
+        from origami_anim import render
     except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
 
 
 def _camera(args):
-    from origami_anim.render.gl import Camera
+    from origami_anim.render import Camera
 
     defaults = Camera()
     try:
@@ -270,7 +270,7 @@ def _camera(args):
 
 def _overlay(result) -> tuple[list[str], list[str]]:
     def lines(m):
-        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
+        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)]
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
 

@@ -203,7 +203,7 @@ def fail_video_writes(monkeypatch, error: BaseException, good: int = 2) -> list:
 
 
 def render_small(small_run, path, **kwargs):
-    from origami_anim.render.gl import render_comparison
+    from origami_anim.render import render_comparison
 
     return render_comparison(small_run.scene.pattern, small_run.raw_corners(), small_run.corrected_corners(), path,
                              quality="l", progress=False, **kwargs)
@@ -334,6 +334,7 @@ def interrupt_a_real_render(directory: Path, whole_group: bool):
     return proc.returncode, err
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("whole_group", [False, True], ids=["kill-INT", "ctrl-C"])
 def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
@@ -364,6 +365,7 @@ def without_timing(data: dict) -> dict:
     return {k: v for k, v in data.items() if k != "timing"}
 
 
+@pytest.mark.slow
 def test_same_input_same_report_in_separate_processes(tmp_path):
     """Two processes per solver (different hash seeds), same scene and settings: the JSON reports
     agree in everything but `timing`, and the per-frame CSVs byte for byte."""

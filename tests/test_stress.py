@@ -33,9 +33,8 @@ from origami_anim.model.kinematics import assignment_signs, forward
 from origami_anim.metrics.measure import continuous_fold_angles
 from origami_anim.model.poses import Poses, orthonormality_error, quat_to_matrix
 from origami_anim.model.scene import AnimationSettings, CorrectionSettings, FacePose
-from origami_anim.solvers.spring_hinge import StabilityError, stability_bound
-
 from origami_anim.model.generators import grid_pleat_angles, perturbed, square_grid
+from origami_anim.solvers.spring_hinge import StabilityError, stability_bound
 
 SOLVER_KEYS = sorted(correction.SOLVERS)
 SOLVER_IDS = [f"{m}/{s}" for m, s in SOLVER_KEYS]
@@ -221,6 +220,12 @@ def assert_run_sound(result):
 solvers = pytest.mark.parametrize("key", SOLVER_KEYS, ids=SOLVER_IDS)
 
 
+def reduced(values, fast):
+    """A grid axis whose values outside `fast` run only in the slow suite (`make test-all`): the
+    fast run keeps each family's extremes, the full grid fills in between."""
+    return [v if v in fast else pytest.param(v, marks=pytest.mark.slow) for v in values]
+
+
 # ------------------------------------------------------------------- stiff springs, big dt
 def petal_lifted():
     scene = petal_pattern()
@@ -233,8 +238,8 @@ def grid_pleated():
 
 
 @solvers
-@pytest.mark.parametrize("dt", [0.01, 0.1, 0.5])
-@pytest.mark.parametrize("stiffness", [1.0, 1e2, 1e4, 1e6])
+@pytest.mark.parametrize("dt", reduced([0.01, 0.1, 0.5], fast=[0.01, 0.5]))
+@pytest.mark.parametrize("stiffness", reduced([1.0, 1e2, 1e4, 1e6], fast=[1.0, 1e6]))
 @pytest.mark.parametrize("case", [petal_lifted, grid_pleated], ids=["petal", "grid"])
 def test_stiff_springs_and_large_steps(case, key, stiffness, dt):
     p, start = case()
@@ -242,8 +247,8 @@ def test_stiff_springs_and_large_steps(case, key, stiffness, dt):
 
 
 @solvers
-@pytest.mark.parametrize("dt", [0.1, 0.5])
-@pytest.mark.parametrize("stiffness", [1e2, 1e4, 1e6])
+@pytest.mark.parametrize("dt", reduced([0.1, 0.5], fast=[0.5]))
+@pytest.mark.parametrize("stiffness", reduced([1e2, 1e4, 1e6], fast=[1e2, 1e6]))
 @pytest.mark.parametrize("name", ["tiny", "sliver"])
 def test_stiff_springs_on_tiny_faces_and_slivers(name, key, stiffness, dt):
     """The two hardest together: the lightest faces are where an explicit term blows up first
@@ -281,7 +286,7 @@ def test_explicit_substeps_decay_on_many_cornered_faces(stiffness):
 
 # -------------------------------------------------------------------- tiny faces, slivers
 @solvers
-@pytest.mark.parametrize("area", [1e-4, 1e-6, 1e-8])
+@pytest.mark.parametrize("area", reduced([1e-4, 1e-6, 1e-8], fast=[1e-8]))
 def test_tiny_face_beside_large_ones(key, area):
     p = tiny_corner(area)
     start = perturbed(forward(p, np.radians([[90.0, -60.0]]), root=1), 1e-3, 0.01, seed=3)
@@ -315,7 +320,7 @@ def test_flat_accordion_is_exactly_closed_and_not_penetrating():
     p, angles, poses = flat_accordion()
     m = measure(p, poses.corners(p), angles)
     assert m.gap_max[0] < 1e-15
-    assert m.penetrating_pairs[0] == 0 and m.creases_folded_through[0] == 0  # stacked layers are contact
+    assert m.penetrations[0] == 0 and m.creases_folded_through[0] == 0  # stacked layers are contact
     assert np.allclose(m.fold_angles[0], 180 * assignment_signs(p))
 
 
@@ -514,7 +519,7 @@ def test_touching_loop_is_a_fixed_point(key):
     corners = poses.corners(p)
     assert np.abs(corners[0, p.vertex_of_corner == 0] - corners[0, p.vertex_of_corner == 4]).max() < 1e-12
     m = measure(p, corners)
-    assert m.gap_max[0] < 1e-15 and m.penetrating_pairs[0] == 0
+    assert m.gap_max[0] < 1e-15 and m.penetrations[0] == 0
     result = correct(bare_scene(p, solver_settings(key, iterations=5)), poses)
     assert np.abs(result.corners - corners).max() < 1e-12
 
@@ -570,7 +575,7 @@ def test_results_equal_up_to_scale(petal_short, key, factor):
         a, b = getattr(base, name), getattr(big, name)
         assert np.allclose(b.gap_max / factor, a.gap_max, rtol=1e-9, atol=1e-12)
         assert np.allclose(b.penetration_depth / factor, a.penetration_depth, rtol=1e-9, atol=1e-12)
-        assert (b.penetrating_pairs == a.penetrating_pairs).all()
+        assert (b.penetrations == a.penetrations).all()
         assert np.allclose(b.fold_angles, a.fold_angles, atol=1e-7)
 
 
@@ -579,11 +584,11 @@ def test_metrics_unchanged_by_moving_the_whole_fold(petal_short):
     raw = raw_frames(petal_short)
     first = resolve_keyframes(petal_short)[0].angles
     before = measure(p, raw.corners(p), first)
-    assert before.penetrating_pairs.max() > 0  # a sequence with something to count
+    assert before.penetrations.max() > 0  # a sequence with something to count
     for rotvec, shift in (([0.3, -1.2, 2.0], (3.0, -2.0, 5.0)), ([np.pi, 0, 0], (0, 0, 0)), ([0, 0, 0], (1e3, 0, -1e3))):
         after = measure(p, raw.transformed(Rotation.from_rotvec(rotvec), shift).corners(p), first)
         assert np.allclose(after.gap_max, before.gap_max, rtol=1e-9, atol=1e-11)
-        assert (after.penetrating_pairs == before.penetrating_pairs).all()
+        assert (after.penetrations == before.penetrations).all()
         assert np.allclose(after.penetration_depth, before.penetration_depth, rtol=1e-9, atol=1e-11)
         assert np.allclose(after.fold_angles, before.fold_angles, atol=1e-7)
 
@@ -600,7 +605,7 @@ def test_correction_moves_with_the_fold(petal_short, key):
     there = correct(scene, raw.transformed(turn, shift)).corners
     assert np.abs(turn.apply(here.reshape(-1, 3)).reshape(here.shape) + shift - there).max() < 1e-9
     a, b = measure(p, here), measure(p, there)
-    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12) and (a.penetrating_pairs == b.penetrating_pairs).all()
+    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12) and (a.penetrations == b.penetrations).all()
 
 
 # ------------------------------------------------------------------ property-based tests
@@ -653,7 +658,7 @@ def test_property_metrics_ignore_rigid_motion(case, rotvec, shift):
     before = measure(p, poses.corners(p))
     after = measure(p, poses.transformed(Rotation.from_rotvec(rotvec), shift).corners(p))
     assert np.allclose(after.gap_max, before.gap_max, rtol=1e-9, atol=1e-11)
-    assert (after.penetrating_pairs == before.penetrating_pairs).all()
+    assert (after.penetrations == before.penetrations).all()
     assert np.allclose(after.penetration_depth, before.penetration_depth, rtol=1e-9, atol=1e-11)
 
 
