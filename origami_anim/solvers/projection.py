@@ -20,6 +20,10 @@ numpy form (three sparse products per iteration) and ~6.2 ms for the first numpy
 16-face petal fold, one frame (the carried mode corrects frame by frame), ~3.5 us against ~39 us
 and ~98 us. Numpy left no headroom under the 16 ms per frame budget for 10 iterations on 10,000
 faces (12.5 ms of iterations alone).
+
+The compiled loops' vertex means and gap energy are `metrics.gaps.vertex_means` and `gap_energy`
+on this layout, and their rotation math is `model.rotations`' scalar forms; tests/test_rotations.py
+holds each to its whole-array form.
 """
 from __future__ import annotations
 
