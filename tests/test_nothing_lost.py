@@ -22,7 +22,7 @@ import origami_anim
 from conftest import KEYFRAMES, ROOT, valley_scene
 from origami_anim import cli, report, run
 from origami_anim.io import atomic
-from origami_anim.model.scene import AnimationSettings, CorrectionSettings, Effect
+from origami_anim.model.scene import AnimationSettings, Correction, Effect
 
 PETAL = KEYFRAMES / "petal_fold.yaml"
 
@@ -412,7 +412,7 @@ def test_report_records_version_settings_and_effects():
 
 
 def test_effects_that_did_not_run_are_not_reported():
-    scene = replace(gravity_scene(), correction=CorrectionSettings(model="none"))
+    scene = replace(gravity_scene(), correction=Correction.from_flat(model="none"))
     assert report.report_dict(run(scene))["effects"] == []
 
 
@@ -423,7 +423,7 @@ def test_report_settings_reproduce_its_numbers():
     settings = first["settings"]
     effects = tuple(Effect(e["kind"], {k: v for k, v in e.items() if k != "kind"}) for e in first["effects"])
     rebuilt = replace(scene, animation=AnimationSettings(**settings["animation"]),
-                      correction=CorrectionSettings(**settings["correction"]), effects=effects)
+                      correction=Correction.from_flat(**settings["correction"]), effects=effects)
     second = report.report_dict(run(rebuilt))
     assert without_timing(first) == without_timing(second)
     assert np.asarray(first["sequences"]["corrected"]["gap_max"]).max() > 0  # gravity opened the hinge

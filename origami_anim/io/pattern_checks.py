@@ -65,9 +65,7 @@ def _vertex_problems(pattern: CreasePattern, scale: float) -> list[tuple[str, st
 # --------------------------------------------------------------------- faces
 def _corner_turns(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
     """Signed turning angle at every corner and the sine of it (edge lengths normalised out)."""
-    nxt = pattern.next_corner
-    prev = np.empty_like(nxt)
-    prev[nxt] = np.arange(len(nxt))
+    nxt, prev = pattern.next_corner, pattern.previous_corner
     p = pattern.corner_xy
     a = p - p[prev]
     b = p[nxt] - p

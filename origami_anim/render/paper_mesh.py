@@ -21,13 +21,6 @@ LAYER_OFFSET = 2e-3
 
 
 # ------------------------------------------------------------------------------ geometry
-def _crease_of_corner(pattern: CreasePattern) -> np.ndarray:
-    """The crease along the edge from each corner to the next one, -1 on the sheet's outline, (C,)."""
-    edge_to_crease = np.full(len(pattern.edges), -1)
-    edge_to_crease[pattern.crease_edges] = np.arange(pattern.n_creases)
-    return edge_to_crease[pattern.edge_of_corner]
-
-
 def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarray, sides: np.ndarray, lift: float) -> np.ndarray:
     """Per-face world offsets (N, F, 3) that stack the layers of flat folds apart (see module).
 
@@ -78,9 +71,7 @@ class _PaperMesh:
     @staticmethod
     def build(pattern: CreasePattern, line_width: float, style: Style) -> "_PaperMesh":
         c = pattern.n_corners
-        nxt = pattern.next_corner
-        prev = np.empty(c, dtype=np.int64)
-        prev[nxt] = np.arange(c)
+        nxt, prev = pattern.next_corner, pattern.previous_corner
         xy = pattern.corner_xy
         is_crease = pattern.edge_face_count[pattern.edge_of_corner] == 2
         # Half the line on each face of a crease; the outline has one face, so it draws it whole.
@@ -106,7 +97,7 @@ class _PaperMesh:
 
     @staticmethod
     def _albedo(pattern: CreasePattern, style: Style) -> np.ndarray:
-        crease = _crease_of_corner(pattern)
+        crease = pattern.crease_of_corner
         palette = np.array([_srgb(style.crease_colour(a)) for a in pattern.crease_assignment] + [_srgb(style.boundary)])
         line = palette[np.where(crease >= 0, crease, len(palette) - 1)]  # (C, 3)
         band = np.repeat(line, 4, axis=0)
