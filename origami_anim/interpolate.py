@@ -18,15 +18,15 @@ midpoint, which follows the fold's direction (its angles' signs) and also allows
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from origami_anim.model import kinematics
 from origami_anim.model.keyframes import Key
 from origami_anim.model.poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
+from origami_anim.model.rotations import rotvec_of
 from origami_anim.model.scene import Scene
-
-POSE_METHODS = ("linear", "nlerp", "slerp")
-
 
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
     """All frames: each key, then its segment's in-betweens, ..., then the last key."""
@@ -39,6 +39,37 @@ def interpolate(scene: Scene, keys: list[Key]) -> Poses:
             parts.append(interpolate_segment(scene, a, b, segment_times(n), method))
     parts.append(keys[-1].poses)
     return Poses.concatenate(parts)
+
+
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """What the correction needs to know of the frames' timing, as interpolation laid them out."""
+
+    key_frames: np.ndarray  # (K,) frame index of every key
+    carry_weights: np.ndarray  # (N,) share of the previous frame's correction each frame keeps (0 at keys)
+    root: int  # the face the keys hold still most often
+    first_angles: np.ndarray  # (creases,) fold angles of the first key, radians: where crease sides start
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.carry_weights)
+
+
+def schedule(scene: Scene, keys: list[Key]) -> Schedule:
+    roots = [k.root for k in scene.keyframes]
+    root = max(set(roots), key=roots.count)
+    return Schedule(key_frame_indices(scene), carry_weights(scene.segment_inbetweens()), root, keys[0].angles)
+
+
+def carry_weights(segment_inbetweens) -> np.ndarray:
+    """Share of the previous frame's correction each frame keeps: 0 at keys, shrinking toward them
+    (frame j of a segment of n in-betweens keeps (n + 1 - j) / (n + 2 - j))."""
+    weights = []
+    for n in segment_inbetweens:
+        j = np.arange(1, n + 1)
+        weights.append(np.concatenate([[0.0], (n + 1 - j) / (n + 2 - j)]))
+    weights.append([0.0])
+    return np.concatenate(weights)
 
 
 def segment_times(n_inbetweens: int) -> np.ndarray:
@@ -95,13 +126,7 @@ def lerp(x0: np.ndarray, x1: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def relative_rotvec(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """Rotation vector of conj(q0) * q1, keeping q1's sign: a negative w means the long way round."""
-    d = quat_multiply(quat_conjugate(q0), q1)
-    v, w = d[..., :3], d[..., 3]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)  # in [0, 2 pi]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(s > 1e-12, angle / s, 2.0 / np.where(w == 0, 1.0, w))
-    return v * scale[..., None]
+    return rotvec_of(quat_multiply(quat_conjugate(q0), q1))
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -88,7 +88,7 @@ def _generated_scenes():
     posed = replace(valley, keyframes=valley.keyframes + (
         KeyframeSpec(name="turned", faces={1: quarter}, root=1, interpolation="nlerp", inbetweens=3),),
         effects=(Effect("gravity", {"acceleration": 2.5, "direction": (0.0, 0.6, -0.8),
-                                    "vector": (0.0, 1.5, -2.0)}),))
+                                    "vector": (0.0, 1.5, -2.0)}),)).with_correction(solver="explicit")  # gravity: dynamics
     tuned = posed.with_correction(solver="explicit", iterations=50, until_gap=1e-5, max_iterations=50, dt=1e-3, carry=False)
     return {"valley posed": posed, "until gap": tuned, "miura": miura_scene(3, 2), "grid": grid_scene(2, 2)}
 

@@ -1,6 +1,6 @@
 """Stress suite (issue 4, section 1): the inputs that break naive simulators stay numerically stable.
 
-Every case runs every model/solver in `correction.SOLVERS` (found in the registry, so solvers added
+Every case runs every model/solver in `solvers.SOLVERS` (found in the registry, so solvers added
 later are stressed too) and checks the invariants all of them owe:
 - no NaN or Inf in any pose, corner or metric;
 - rigid models keep every face exactly rigid (rotations orthonormal to 1e-12); a model whose faces
@@ -32,17 +32,9 @@ from origami_anim.interpolate import key_frame_indices
 from origami_anim.model.kinematics import assignment_signs, forward
 from origami_anim.metrics.measure import continuous_fold_angles
 from origami_anim.model.poses import Poses, orthonormality_error, quat_to_matrix
-from origami_anim.model.scene import AnimationSettings, CorrectionSettings, FacePose
+from origami_anim.model.scene import AnimationSettings, Correction, FacePose
+from origami_anim.model.generators import grid_pleat_angles, perturbed, square_grid
 from origami_anim.solvers.spring_hinge import StabilityError, stability_bound
-
-try:
-    from origami_anim.model.generators import grid_pleat_angles, perturbed, square_grid
-except ImportError:  # generators not there yet: the few builders these tests need
-    square_grid = grid_pleat_angles = None
-    from conftest import perturbed as _perturbed
-
-    def perturbed(poses, distance, angle, seed=0):
-        return _perturbed(poses, distance, angle, seed)
 
 SOLVER_KEYS = sorted(correction.SOLVERS)
 SOLVER_IDS = [f"{m}/{s}" for m, s in SOLVER_KEYS]
@@ -94,18 +86,12 @@ def sliver(aspect=1e4) -> CreasePattern:
 
 
 def grid(nx, ny):
-    if square_grid is not None:
-        return square_grid(nx, ny)
-    i, j = np.meshgrid(np.arange(nx + 1), np.arange(ny + 1))
-    vertices = np.stack([i.ravel(), j.ravel()], 1).astype(float)
-    v = lambda a, b: b * (nx + 1) + a  # noqa: E731
-    faces = [(v(a, b), v(a + 1, b), v(a + 1, b + 1), v(a, b + 1)) for b in range(ny) for a in range(nx)]
-    return CreasePattern(vertices, faces, {}, f"grid {nx}x{ny}")
+    return square_grid(nx, ny)
 
 
 def pleated(pattern, rho=0.5 * np.pi):
     """Fold angles: every crease across x by +-rho (by assignment, else alternating), others flat."""
-    if grid_pleat_angles is not None and pattern.assignments:
+    if pattern.assignments:
         return grid_pleat_angles(pattern, rho, 0)
     i, j = pattern.creases.T
     across = np.isclose(pattern.vertices[i, 0], pattern.vertices[j, 0])
@@ -126,13 +112,20 @@ def petal_pattern():
 
 
 # ------------------------------------------------------------------------------ running
-def bare_scene(pattern, s: CorrectionSettings) -> Scene:
+def bare_scene(pattern, s: Correction) -> Scene:
     return Scene(pattern.name, pattern, (KeyframeSpec(flat=True), KeyframeSpec(flat=True)), correction=s)
 
 
-def solver_settings(key, **changes) -> CorrectionSettings:
+def solver_settings(key, **changes) -> Correction:
+    """The solver `key` with those of `changes` it has (each solver holds only its own settings)."""
     model, solver = key
-    return CorrectionSettings(model=model, solver=solver, carry=False).with_(**changes)
+    own = {f.name for f in correction.SOLVERS[key].settings_fields()} | {"iterations", "until_gap", "max_iterations", "carry"}
+    return Correction.from_flat(model=model, solver=solver, **{"carry": False, **{k: v for k, v in changes.items() if k in own}})
+
+
+def planned_substeps(pattern, s: Correction) -> int:
+    """The explicit sub-steps per step the solver plans on this pattern (1 for the others)."""
+    return s.method.prepare(pattern, None, None).substeps_per_step
 
 
 def rigid_model(model: str) -> bool:
@@ -152,7 +145,7 @@ def assert_finite_result(pattern, result, model="spring-hinge"):
         assert np.isfinite(getattr(m, name)).all(), f"metric {name} holds NaN/Inf"
 
 
-def iterate_one_at_a_time(pattern, start: Poses, s: CorrectionSettings, iterations: int, from_input=True):
+def iterate_one_at_a_time(pattern, start: Poses, s: Correction, iterations: int, from_input=True):
     """Run `iterations` single iterations, asserting the gap energy never rises; the last result.
 
     `from_input=False`: not checked across the first, for a solver that first moves the input
@@ -180,7 +173,7 @@ def run_case(pattern, start: Poses, key, iterations=3, probe_steps=PROBE_STEPS, 
         result = iterate_one_at_a_time(pattern, start, s, iterations, from_input=key[1] == "projection")
         outcome = "ok"
     elif solver.dynamic:
-        planned = solver.stability(pattern, s.stiffness, s.damping, s.dt).substeps if solver.stability else 1
+        planned = planned_substeps(pattern, s)
         if planned > 1:
             with pytest.raises(StabilityError, match="stability bound"):
                 correct(scene, start, s.with_(stability="refuse"))
@@ -234,6 +227,12 @@ def assert_run_sound(result):
 solvers = pytest.mark.parametrize("key", SOLVER_KEYS, ids=SOLVER_IDS)
 
 
+def reduced(values, fast):
+    """A grid axis whose values outside `fast` run only in the slow suite (`make test-all`): the
+    fast run keeps each family's extremes, the full grid fills in between."""
+    return [v if v in fast else pytest.param(v, marks=pytest.mark.slow) for v in values]
+
+
 # ------------------------------------------------------------------- stiff springs, big dt
 def petal_lifted():
     scene = petal_pattern()
@@ -246,8 +245,8 @@ def grid_pleated():
 
 
 @solvers
-@pytest.mark.parametrize("dt", [0.01, 0.1, 0.5])
-@pytest.mark.parametrize("stiffness", [1.0, 1e2, 1e4, 1e6])
+@pytest.mark.parametrize("dt", reduced([0.01, 0.1, 0.5], fast=[0.01, 0.5]))
+@pytest.mark.parametrize("stiffness", reduced([1.0, 1e2, 1e4, 1e6], fast=[1.0, 1e6]))
 @pytest.mark.parametrize("case", [petal_lifted, grid_pleated], ids=["petal", "grid"])
 def test_stiff_springs_and_large_steps(case, key, stiffness, dt):
     p, start = case()
@@ -255,8 +254,8 @@ def test_stiff_springs_and_large_steps(case, key, stiffness, dt):
 
 
 @solvers
-@pytest.mark.parametrize("dt", [0.1, 0.5])
-@pytest.mark.parametrize("stiffness", [1e2, 1e4, 1e6])
+@pytest.mark.parametrize("dt", reduced([0.1, 0.5], fast=[0.5]))
+@pytest.mark.parametrize("stiffness", reduced([1e2, 1e4, 1e6], fast=[1e2, 1e6]))
 @pytest.mark.parametrize("name", ["tiny", "sliver"])
 def test_stiff_springs_on_tiny_faces_and_slivers(name, key, stiffness, dt):
     """The two hardest together: the lightest faces are where an explicit term blows up first
@@ -294,7 +293,7 @@ def test_explicit_substeps_decay_on_many_cornered_faces(stiffness):
 
 # -------------------------------------------------------------------- tiny faces, slivers
 @solvers
-@pytest.mark.parametrize("area", [1e-4, 1e-6, 1e-8])
+@pytest.mark.parametrize("area", reduced([1e-4, 1e-6, 1e-8], fast=[1e-8]))
 def test_tiny_face_beside_large_ones(key, area):
     p = tiny_corner(area)
     start = perturbed(forward(p, np.radians([[90.0, -60.0]]), root=1), 1e-3, 0.01, seed=3)
@@ -328,7 +327,7 @@ def test_flat_accordion_is_exactly_closed_and_not_penetrating():
     p, angles, poses = flat_accordion()
     m = measure(p, poses.corners(p), angles)
     assert m.gap_max[0] < 1e-15
-    assert m.penetrating_pairs[0] == 0 and m.creases_folded_through[0] == 0  # stacked layers are contact
+    assert m.penetrations[0] == 0 and m.creases_folded_through[0] == 0  # stacked layers are contact
     assert np.allclose(m.fold_angles[0], 180 * assignment_signs(p))
 
 
@@ -527,7 +526,7 @@ def test_touching_loop_is_a_fixed_point(key):
     corners = poses.corners(p)
     assert np.abs(corners[0, p.vertex_of_corner == 0] - corners[0, p.vertex_of_corner == 4]).max() < 1e-12
     m = measure(p, corners)
-    assert m.gap_max[0] < 1e-15 and m.penetrating_pairs[0] == 0
+    assert m.gap_max[0] < 1e-15 and m.penetrations[0] == 0
     result = correct(bare_scene(p, solver_settings(key, iterations=5)), poses)
     assert np.abs(result.corners - corners).max() < 1e-12
 
@@ -559,7 +558,7 @@ def test_ten_thousand_faces_for_a_few_iterations(large, key):
         return
     if correction.SOLVERS[key].dynamic:  # at the default dt it must sub-step or refuse, not run wild
         s = solver_settings(key, stability="refuse")
-        planned, _ = correction._stability(bare_scene(p, s), s.with_(stability="substep"), correction.SOLVERS[key])
+        planned = planned_substeps(p, s)
         if planned > 1:
             with pytest.raises(StabilityError):
                 correct(bare_scene(p, s), start)
@@ -583,7 +582,7 @@ def test_results_equal_up_to_scale(petal_short, key, factor):
         a, b = getattr(base, name), getattr(big, name)
         assert np.allclose(b.gap_max / factor, a.gap_max, rtol=1e-9, atol=1e-12)
         assert np.allclose(b.penetration_depth / factor, a.penetration_depth, rtol=1e-9, atol=1e-12)
-        assert (b.penetrating_pairs == a.penetrating_pairs).all()
+        assert (b.penetrations == a.penetrations).all()
         assert np.allclose(b.fold_angles, a.fold_angles, atol=1e-7)
 
 
@@ -592,11 +591,11 @@ def test_metrics_unchanged_by_moving_the_whole_fold(petal_short):
     raw = raw_frames(petal_short)
     first = resolve_keyframes(petal_short)[0].angles
     before = measure(p, raw.corners(p), first)
-    assert before.penetrating_pairs.max() > 0  # a sequence with something to count
+    assert before.penetrations.max() > 0  # a sequence with something to count
     for rotvec, shift in (([0.3, -1.2, 2.0], (3.0, -2.0, 5.0)), ([np.pi, 0, 0], (0, 0, 0)), ([0, 0, 0], (1e3, 0, -1e3))):
         after = measure(p, raw.transformed(Rotation.from_rotvec(rotvec), shift).corners(p), first)
         assert np.allclose(after.gap_max, before.gap_max, rtol=1e-9, atol=1e-11)
-        assert (after.penetrating_pairs == before.penetrating_pairs).all()
+        assert (after.penetrations == before.penetrations).all()
         assert np.allclose(after.penetration_depth, before.penetration_depth, rtol=1e-9, atol=1e-11)
         assert np.allclose(after.fold_angles, before.fold_angles, atol=1e-7)
 
@@ -613,7 +612,7 @@ def test_correction_moves_with_the_fold(petal_short, key):
     there = correct(scene, raw.transformed(turn, shift)).corners
     assert np.abs(turn.apply(here.reshape(-1, 3)).reshape(here.shape) + shift - there).max() < 1e-9
     a, b = measure(p, here), measure(p, there)
-    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12) and (a.penetrating_pairs == b.penetrating_pairs).all()
+    assert np.allclose(a.gap_max, b.gap_max, atol=1e-12) and (a.penetrations == b.penetrations).all()
 
 
 # ------------------------------------------------------------------ property-based tests
@@ -666,7 +665,7 @@ def test_property_metrics_ignore_rigid_motion(case, rotvec, shift):
     before = measure(p, poses.corners(p))
     after = measure(p, poses.transformed(Rotation.from_rotvec(rotvec), shift).corners(p))
     assert np.allclose(after.gap_max, before.gap_max, rtol=1e-9, atol=1e-11)
-    assert (after.penetrating_pairs == before.penetrating_pairs).all()
+    assert (after.penetrations == before.penetrations).all()
     assert np.allclose(after.penetration_depth, before.penetration_depth, rtol=1e-9, atol=1e-11)
 
 

@@ -6,14 +6,13 @@ with Python's shortest round-tripping repr, so numbers come back bit for bit.
 """
 from __future__ import annotations
 
-from dataclasses import fields
 from pathlib import Path
 
 import yaml
 
 from origami_anim.io.atomic import write_text
 from origami_anim.model.pattern import crease_name
-from origami_anim.model.scene import CorrectionSettings, Effect, KeyframeSpec, Scene
+from origami_anim.model.scene import Correction, Effect, KeyframeSpec, Scene
 
 FORMAT_VERSION = 1
 _ITERATION_FIELDS = ("iterations", "until_gap", "max_iterations")
@@ -50,8 +49,9 @@ def _pattern(pattern) -> dict:
     }
 
 
-def _correction(c: CorrectionSettings) -> dict:
-    out = {f.name: getattr(c, f.name) for f in fields(c) if f.name not in _ITERATION_FIELDS}
+def _correction(c: Correction) -> dict:
+    """The flat settings a scene file's `correction:` holds (`Correction.as_dict`), iterations in file form."""
+    out = {k: v for k, v in c.as_dict().items() if k not in _ITERATION_FIELDS and v is not None}
     if c.until_gap is not None:
         out["iterations"] = {"until": c.until_gap, "max": c.max_iterations}
     else:
