@@ -38,3 +38,14 @@ def test_run_refuses_the_scene_instead_of_failing_deep_inside():
                                    grid_scene(2, 2)], ids=lambda s: s.name)
 def test_sound_scenes_validate(scene):
     assert oa.validate(scene) is scene
+
+
+def test_validate_includes_what_the_solver_refuses():
+    from origami_anim.model.scene import Effect
+
+    scene = valley_scene().with_correction(solver="projection")
+    gravity = Effect("gravity", {"acceleration": 9.81, "direction": (0.0, 0.0, -1.0), "vector": (0.0, 0.0, -9.81)})
+    from dataclasses import replace
+
+    with pytest.raises(SceneError, match="gravity"):
+        oa.validate(replace(scene, effects=(gravity,)))

@@ -3,7 +3,7 @@
 A scene read from a file has been checked line by line already; one built in code (or changed with
 `dataclasses.replace`) gets the same checks here: the sheet's geometry (`pattern_problems`),
 assignments on edges that are not sides of faces, every key's crease names, face indices, root
-faces and rotations. One `SceneError` lists every problem, each named by its field, e.g.
+faces and rotations, and what the solver and effects refuse (`Scene.problems`). One `SceneError` lists every problem, each named by its field, e.g.
 `<scene my valley>: keyframes[1].fold_angles[1-3]: 1-3 is not a crease: ...`.
 """
 from __future__ import annotations
@@ -36,6 +36,7 @@ def scene_problems(scene: Scene) -> list[Problem]:
     sides = face_sides(pattern.faces)
     problems += [problem(f"pattern.assignments[{i}-{j}]", f"{i}-{j} is not a side of any face, so it cannot be "
                          "assigned") for (i, j) in pattern.assignments if (i, j) not in sides]
+    problems += [problem(p.field, p.message) for p in scene.problems()]  # what the solver and effects refuse
     if len(scene.keyframes) < 2:
         problems.append(problem("keyframes", f"a scene needs at least 2 keyframes, got {len(scene.keyframes)}"))
     n_faces = pattern.n_faces
