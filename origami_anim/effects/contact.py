@@ -1,0 +1,288 @@
+"""Contact with thickness: corrected frames reached without any crossing, layers held ~T apart.
+
+The sheet contact sees is the paper itself: one point per crease-pattern vertex, at the mean of
+its face copies (the place the rigid solvers pull every copy toward), and the faces' fan
+triangles over those points. Primitives that share a vertex are never tested (IPC's
+distance-constraint convention, Li et al. 2020): faces that share a crease or a vertex meet only
+there, and every corner and triangle, every two edges, that share no vertex keep apart.
+
+One operation, whichever solver calls it: `Contact.resolve(previous, proposed)` takes a
+collision-free frame and a proposed next one (corners (C, 3) each) and returns the frame reached
+from `previous` toward `proposed` without crossing, with layers pushed toward `thickness` apart:
+
+1. Crease limit: a face whose crease would fold past +-180 degrees stops at 180 (cheap, exact).
+2. Advance (continuous collision detection of the linear motion): the whole move if it is free;
+   otherwise the faces at the first time of impact stop there and the others go on, checked again
+   (`MAX_ROUNDS`), so one contact does not stall the whole sheet. Every accepted path is checked
+   by ipctk's collision-free step size with the broad phase's candidates built once per move.
+3. Separate: a Jacobi-Newton step on IPC's barrier (activation distance = thickness) pushes the
+   points of close pairs apart, each face is refitted rigidly to its pushed corners, and that
+   move goes through steps 1-2 too. The solver's gap closing pulls copies together; this pushes
+   layers apart: a projection solver alternates the two (see `Contact.frame`).
+
+Narrow phase: ipctk's `AdditiveCCD` (Li et al. 2021), chosen by measurement (issue 8 and
+benchmarks/contact.py): the default Tight-Inclusion CCD took 13.9 s on two parallel squares moving
+through each other (exactly how origami layers move: parallel, T apart), AdditiveCCD 0.2 ms.
+AdditiveCCD is conservative (it never reports a later impact than the true one), which is what
+"never cross" needs. Broad phase: ipctk's default (a BVH); `min_distance` keeps a floor of
+`MIN_SHARE * thickness` between layers even where the push has not acted yet.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import ipctk
+import numpy as np
+
+from origami_anim.model import kinematics
+from origami_anim.model.pattern import CreasePattern
+
+MIN_SHARE = 0.1
+"""The continuous check keeps layers at least this share of the thickness apart."""
+
+MAX_ROUNDS = 6
+"""Rounds of stopping the faces in contact and checking the rest again; after them the whole
+remaining move is scaled by the last collision-free step (always safe)."""
+
+PUSH_ROUNDS = 2
+"""Barrier steps per `resolve`; each closes most of the remaining shortfall below the thickness."""
+
+CONTACT_SHARE = 1.5
+"""Points closer than this times the check's floor after a clipped step are the ones that stopped."""
+
+
+class ContactError(ValueError):
+    """A sequence contact cannot start from (a first frame whose faces already cross or touch)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Contact:
+    """Contact of one pattern at one thickness (sheet units)."""
+
+    pattern: CreasePattern
+    thickness: float
+    ccd: object = field(default_factory=lambda: ipctk.AdditiveCCD())
+
+    def __post_init__(self):
+        if not np.isfinite(self.thickness) or self.thickness <= 0:
+            raise ValueError(f"thickness: {self.thickness!r} must be a positive length (sheet units)")
+
+    # ------------------------------------------------------------ the sheet
+    @cached_property
+    def triangles(self) -> np.ndarray:
+        """The faces' fan triangles over pattern vertices, (T, 3) int32."""
+        return np.ascontiguousarray(self.pattern.vertex_of_corner[self.pattern.triangles], dtype=np.int32)
+
+    @cached_property
+    def mesh(self) -> ipctk.CollisionMesh:
+        rest = np.zeros((self.pattern.n_vertices, 3))
+        rest[:, :2] = self.pattern.vertices
+        return ipctk.CollisionMesh(rest, ipctk.edges(self.triangles), self.triangles)
+
+    @cached_property
+    def _mean_weights(self) -> np.ndarray:
+        return 1.0 / np.maximum(self.pattern.copy_count, 1)[:, None]
+
+    def points(self, corners: np.ndarray) -> np.ndarray:
+        """The sheet's points: each vertex at the mean of its copies, (V, 3), from corners (C, 3)."""
+        return np.asfortranarray(self.pattern.corner_to_vertex @ corners * self._mean_weights)
+
+    # ------------------------------------------------------------ checks
+    def crossing(self, corners: np.ndarray) -> bool:
+        """Whether any two triangles that share no vertex intersect (ipctk's static test)."""
+        return bool(ipctk.has_intersections(self.mesh, self.points(corners)))
+
+    def collisions(self, points: np.ndarray, reach: float) -> ipctk.NormalCollisions:
+        """Primitive pairs (sharing no vertex) closer than `reach`."""
+        found = ipctk.NormalCollisions()
+        found.build(self.mesh, points, reach)
+        return found
+
+    def min_distance(self, corners: np.ndarray, reach: float | None = None) -> float:
+        """The smallest distance between primitives that share no vertex, up to `reach` (thickness):
+        `reach` when none is closer."""
+        reach = self.thickness if reach is None else reach
+        points = self.points(corners)
+        found = self.collisions(points, reach)
+        if len(found) == 0:
+            return float(reach)
+        return float(np.sqrt(found.compute_minimum_distance(self.mesh, points)))
+
+    def check_start(self, corners: np.ndarray) -> None:
+        """A sequence starts free: no crossing and no two layers touching."""
+        if self.crossing(corners):
+            raise ContactError("contact: the first frame already has faces passing through each other; "
+                               "start from a frame that is free of crossings (e.g. the flat sheet)")
+        if self.min_distance(corners) <= 0.0:
+            raise ContactError("contact: the first frame has layers that touch (a flat stack at zero thickness); "
+                               "start from the flat sheet, so the fold builds the layer order")
+
+    # ------------------------------------------------------------ the operation
+    def resolve(self, previous: np.ndarray, proposed: np.ndarray, push_rounds: int = PUSH_ROUNDS) -> np.ndarray:
+        """The frame reached from collision-free `previous` toward `proposed` (corners (C, 3))
+        without crossing, then pushed toward `thickness` apart; faces stay rigid except a face
+        stopped part-way through a turn (its corners interpolated: off rigid by ~angle^2 / 8)."""
+        current = self.move(previous, proposed)
+        for _ in range(push_rounds):
+            pushed = self.separated(current)
+            if pushed is None:
+                break
+            current = self.move(current, pushed)
+        return current
+
+    def move(self, previous: np.ndarray, proposed: np.ndarray) -> np.ndarray:
+        """`previous` moved toward `proposed` as far as each face can go without crossing."""
+        share = self.crease_limit(previous, proposed)
+        share *= self.advance(previous, _toward(self.pattern, previous, proposed, share))
+        return _toward(self.pattern, previous, proposed, share)
+
+    def advance(self, previous: np.ndarray, proposed: np.ndarray) -> np.ndarray:
+        """Per face, the share of its linear move from `previous` to `proposed` that is free of
+        crossings (1 where nothing is in the way), (F,)."""
+        pattern = self.pattern
+        share = np.ones(pattern.n_faces)
+        start, end = self.points(previous), self.points(proposed)
+        floor = self._floor(start)
+        candidates = ipctk.Candidates()
+        candidates.build(self.mesh, start, end, floor)  # every path below is inside this sweep: built once
+        for _ in range(MAX_ROUNDS):
+            stop = self._step(candidates, start, self.points(_toward(pattern, previous, proposed, share)), floor)
+            if stop >= 1.0:
+                return share
+            at = start + stop * (self.points(_toward(pattern, previous, proposed, share)) - start)
+            touching = self._faces_touching(candidates, at, floor)
+            if not touching.any():
+                break
+            share[touching] *= stop
+        ends = self.points(_toward(pattern, previous, proposed, share))
+        return share * self._step(candidates, start, ends, floor)
+
+    def separated(self, corners: np.ndarray) -> np.ndarray | None:
+        """Corners after one projection of the thickness constraints |d| >= T (position-based, Jacobi
+        with averaging: each pair closer than T moves its points apart along its distance vector by
+        the shortfall, shared by the stencil's barycentric weights), faces refitted rigidly; None
+        when no two primitives are closer than the thickness."""
+        points = self.points(corners)
+        ids, coefficients = self.stencils(self.collisions(points, self.thickness), points)
+        if not len(ids):
+            return None
+        vector = np.einsum("pk,pki->pi", coefficients, points[ids])  # between the closest points
+        distance = np.linalg.norm(vector, axis=1)
+        keep = distance > 0  # a pair already touching has no direction to part along (the check keeps a floor)
+        normal = vector[keep] / distance[keep, None]
+        scale = (self.thickness - distance[keep]) / np.einsum("pk,pk->p", coefficients[keep], coefficients[keep])
+        delta = (scale[:, None] * coefficients[keep])[:, :, None] * normal[:, None, :]  # (P, 4, 3)
+        touched = np.repeat(coefficients[keep] != 0, 3, axis=1).reshape(-1, 4, 3)
+        n = self.pattern.n_vertices
+        flat = ids[keep].ravel()
+        total = np.stack([np.bincount(flat, delta[:, :, k].ravel(), minlength=n) for k in range(3)], axis=1)
+        count = np.bincount(flat, touched[:, :, 0].ravel(), minlength=n)
+        push = total / np.maximum(count, 1)[:, None]
+        return rigid_fit(self.pattern, corners + push[self.pattern.vertex_of_corner])
+
+    def stencils(self, found: ipctk.NormalCollisions, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each collision's four vertex ids (unused slots: vertex 0 with weight 0) and the weights c
+        whose sum c_i x_i is the vector between its closest points, (P, 4) each. One call per pair
+        into ipctk: the pairs within the thickness only."""
+        edges, faces = self.mesh.edges, self.mesh.faces
+        ids = np.zeros((len(found), 4), dtype=np.int64)
+        coefficients = np.zeros((len(found), 4))
+        for k, stencil in enumerate(_each(found)):
+            ids[k] = stencil.vertex_ids(edges, faces)
+            c = stencil.compute_coefficients(points, edges, faces)
+            coefficients[k, :len(c)] = c
+        coefficients[ids < 0] = 0.0
+        ids[ids < 0] = 0
+        return ids, coefficients
+
+    def crease_limit(self, previous: np.ndarray, proposed: np.ndarray) -> np.ndarray:
+        """Per face, the share of its move before any of its creases folds past +-180 degrees, (F,)."""
+        pattern = self.pattern
+        share = np.ones(pattern.n_faces)
+        if pattern.n_creases == 0:
+            return share
+        before = kinematics.fold_angles_from_corners(pattern, previous[None], kinematics.assignment_signs(pattern))[0]
+        after = kinematics.fold_angles_from_corners(pattern, proposed[None], np.sign(before))[0]
+        after = before + np.angle(np.exp(1j * (after - before)))  # continuous from `before`
+        grows = np.abs(after) > np.abs(before)
+        past = grows & (np.abs(after) > np.pi)
+        if not past.any():
+            return share
+        room = np.clip((np.pi - np.abs(before[past])) / (np.abs(after[past]) - np.abs(before[past])), 0.0, 1.0)
+        faces = pattern.crease_faces[past]
+        np.minimum.at(share, faces[:, 0], room)
+        np.minimum.at(share, faces[:, 1], room)
+        return share
+
+    # ------------------------------------------------------------ helpers
+    def _floor(self, points: np.ndarray) -> float:
+        """The check's minimum distance: a share of the thickness, at most half of any pair's distance."""
+        floor = MIN_SHARE * self.thickness
+        found = self.collisions(points, 2.0 * floor)  # the check needs room above its floor: below it, AdditiveCCD misses
+        if len(found):
+            floor = min(floor, 0.5 * float(np.sqrt(found.compute_minimum_distance(self.mesh, points))))
+        return floor
+
+    def _step(self, candidates: ipctk.Candidates, start: np.ndarray, end: np.ndarray, floor: float) -> float:
+        return float(candidates.compute_collision_free_stepsize(self.mesh, start, np.asfortranarray(end), floor, self.ccd))
+
+    def _faces_touching(self, candidates: ipctk.Candidates, points: np.ndarray, floor: float) -> np.ndarray:
+        """Faces with a vertex in a pair within `CONTACT_SHARE` floors at `points`: those that stopped."""
+        found = ipctk.NormalCollisions()
+        found.build(candidates, self.mesh, points, CONTACT_SHARE * floor + 1e-12 * self.pattern.sheet_size)
+        edges, faces = self.mesh.edges, self.mesh.faces
+        ids = [v for stencil in _each(found) for v in stencil.vertex_ids(edges, faces) if v >= 0]
+        touching = np.zeros(self.pattern.n_vertices, dtype=bool)
+        touching[ids] = True
+        return np.bincount(self.pattern.face_of_corner, touching[self.pattern.vertex_of_corner],
+                           minlength=self.pattern.n_faces) > 0
+
+    # ------------------------------------------------------------ with a solver
+    def frame(self, previous: np.ndarray, start: np.ndarray, solve, rounds: int = 2) -> np.ndarray:
+        """One corrected frame: from collision-free `previous` toward the solver's `start`, then
+        `rounds` times the solver's gap closing (`solve(corners) -> corners`) and contact in turn."""
+        current = self.resolve(previous, start)
+        for _ in range(rounds):
+            current = self.resolve(current, solve(current))
+        return current
+
+    def sequence(self, frames: np.ndarray, solve=None, rounds: int = 2) -> np.ndarray:
+        """Every frame (N, C, 3) corrected in turn from the first (checked free), each reached from the
+        one before; `solve` None: the frames' own motion with contact alone."""
+        self.check_start(frames[0])
+        out = np.empty_like(frames)
+        out[0] = frames[0]
+        for j in range(1, len(frames)):  # sequential by nature: frame j is reached from frame j - 1
+            if solve is None:
+                out[j] = self.resolve(out[j - 1], frames[j])
+            else:
+                out[j] = self.frame(out[j - 1], frames[j], solve, rounds)
+        return out
+
+
+def _each(found: ipctk.NormalCollisions):
+    """Every collision of the set, from its typed lists (copies: `found[k]` hands out a view that
+    is freed twice, a crash measured with ipctk 1.6.1)."""
+    for group in (found.vv_collisions, found.ev_collisions, found.ee_collisions, found.fv_collisions):
+        yield from group
+
+
+def _toward(pattern: CreasePattern, previous: np.ndarray, proposed: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """Each face's corners `share` of the way from `previous` to `proposed`."""
+    return previous + share[pattern.face_of_corner][:, None] * (proposed - previous)
+
+
+def rigid_fit(pattern: CreasePattern, targets: np.ndarray) -> np.ndarray:
+    """Each face placed rigidly where it best fits its corners' `targets` (C, 3) (Kabsch), as corners."""
+    f, counts = pattern.face_of_corner, pattern.face_sizes[:, None]
+    local = pattern.corner_local
+    to_face = pattern.corner_to_face
+    p_bar, q_bar = (to_face @ local) / counts, (to_face @ targets) / counts
+    p, q = local - p_bar[f], targets - q_bar[f]
+    h = (to_face @ (p[:, :, None] * q[:, None, :]).reshape(-1, 9)).reshape(-1, 3, 3)
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("fij,fjk->fik", u, vt)))
+    vt[:, 2] *= d[:, None]  # a proper rotation, never a reflection
+    rot = np.einsum("fji,fkj->fik", vt, u)  # R = V diag(1, 1, d) U^T
+    return np.einsum("cij,cj->ci", rot[f], p) + q_bar[f]
