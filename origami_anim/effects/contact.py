@@ -45,8 +45,12 @@ MAX_ROUNDS = 6
 """Rounds of stopping the faces in contact and checking the rest again; after them the whole
 remaining move is scaled by the last collision-free step (always safe)."""
 
-PUSH_ROUNDS = 2
-"""Barrier steps per `resolve`; each closes most of the remaining shortfall below the thickness."""
+PUSH_ROUNDS = 3
+"""Thickness projections per `resolve`; each closes most of the remaining shortfall."""
+
+OVER_RELAXATION = 1.5
+"""Averaged Jacobi under-corrects a point held by several pairs; 1.5 as in position-based
+dynamics (Macklin et al. 2014)."""
 
 CONTACT_SHARE = 1.5
 """Points closer than this times the check's floor after a clipped step are the ones that stopped."""
@@ -178,7 +182,7 @@ class Contact:
         flat = ids[keep].ravel()
         total = np.stack([np.bincount(flat, delta[:, :, k].ravel(), minlength=n) for k in range(3)], axis=1)
         count = np.bincount(flat, touched[:, :, 0].ravel(), minlength=n)
-        push = total / np.maximum(count, 1)[:, None]
+        push = OVER_RELAXATION * total / np.maximum(count, 1)[:, None]
         return rigid_fit(self.pattern, corners + push[self.pattern.vertex_of_corner])
 
     def stencils(self, found: ipctk.NormalCollisions, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,62 @@
+"""Thickness violations per frame, and the crossings correction added over the raw frames.
+
+- `thickness(pattern, corners, T)`: per frame, how many primitive pairs that share no vertex
+  (corner-triangle, edge-edge, on the sheet of vertex means that contact keeps apart: see
+  `effects.contact`) are closer than T, and the smallest such distance. One ipctk broad phase per
+  frame (its candidates, inflated by T, feed the distance test directly); it costs about one of
+  the several broad phases contact runs per corrected frame, so measuring stays cheaper than
+  correcting (benchmarks/contact.py prints both).
+- `added_crossings(raw, corrected)`: the penetrating face pairs (`penetration.penetration`, zero
+  thickness, as before) of each corrected frame that its raw frame does not have.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import ipctk
+import numpy as np
+
+from origami_anim.effects.contact import Contact
+from origami_anim.metrics.penetration import PenetrationResult
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import checked_corners
+
+
+@dataclass(frozen=True, eq=False)
+class ThicknessResult:
+    thickness: float
+    violations: np.ndarray  # (N,) int: primitive pairs closer than the thickness
+    min_distance: np.ndarray  # (N,) float: the smallest of their distances, the thickness where none
+
+    @property
+    def frames(self) -> np.ndarray:
+        return np.flatnonzero(self.violations)
+
+
+def thickness(pattern: CreasePattern, corners: np.ndarray, thickness: float) -> ThicknessResult:
+    """Pairs closer than `thickness` per frame of corners (N, C, 3) (or one frame (C, 3))."""
+    corners = checked_corners(pattern, corners, "thickness")
+    contact = Contact(pattern, float(thickness))
+    violations = np.zeros(len(corners), dtype=np.int64)
+    smallest = np.full(len(corners), float(thickness))
+    for n, frame in enumerate(corners):  # one broad phase per frame: ipctk takes one frame at a time
+        points = contact.points(frame)
+        candidates = ipctk.Candidates()
+        candidates.build(contact.mesh, points, thickness)
+        found = ipctk.NormalCollisions()
+        found.build(candidates, contact.mesh, points, thickness)
+        violations[n] = len(found)
+        if len(found):
+            smallest[n] = np.sqrt(found.compute_minimum_distance(contact.mesh, points))
+    return ThicknessResult(float(thickness), violations, smallest)
+
+
+def added_crossings(raw: PenetrationResult, corrected: PenetrationResult) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, how many penetrating pairs correction added over the raw frame (N,), and the
+    added pairs as (frame, face_a, face_b) rows."""
+    if raw.n_frames != corrected.n_frames:
+        raise ValueError(f"added_crossings: {raw.n_frames} raw frames against {corrected.n_frames} corrected")
+    width = int(max(raw.offending[:, 1:].max(initial=0), corrected.offending[:, 1:].max(initial=0))) + 1
+    keys = lambda rows: (rows[:, 0] * width + rows[:, 1]) * width + rows[:, 2]
+    added = corrected.offending[~np.isin(keys(corrected.offending), keys(raw.offending))]
+    return np.bincount(added[:, 0], minlength=corrected.n_frames), added

@@ -1,0 +1,167 @@
+"""Contact with thickness (issue 8): frames reached without crossing, layers held about T apart."""
+from __future__ import annotations
+
+import dataclasses
+
+import ipctk
+import numpy as np
+import pytest
+
+from origami_anim.effects.contact import Contact, ContactError, rigid_fit
+from origami_anim.interpolate import interpolate
+from origami_anim.io.scene_file import load_scene
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.metrics.measure import continuous_fold_angles
+from origami_anim.metrics.penetration import penetration
+from origami_anim.metrics.thickness import added_crossings, thickness
+from origami_anim.model import generators
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses
+from origami_anim.model.scene import KeyframeSpec
+from origami_anim.solvers import projection
+
+ipctk.set_logger_level(ipctk.LoggerLevel.error)
+
+
+def two_squares() -> CreasePattern:
+    """Two unit squares that share no vertex: two separate layers."""
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    return CreasePattern(np.array(square + square, dtype=float), ((0, 1, 2, 3), (4, 5, 6, 7)))
+
+
+def layers_at(pattern: CreasePattern, heights) -> np.ndarray:
+    """Frames (N, C, 3): the first square at z = 0, the second at each height, shifted a little in x
+    so no corner lies exactly above another."""
+    frames = np.zeros((len(heights), pattern.n_corners, 3))
+    frames[:, :, :2] = pattern.corner_xy
+    frames[:, 4:, 0] += 0.01
+    frames[:, 4:, 2] = np.asarray(heights)[:, None]
+    return frames
+
+
+def accordion(nx: int, steps: int = 25) -> tuple[CreasePattern, np.ndarray]:
+    """A square grid pleated as an accordion from flat to flat-folded (rho 0 -> 180 degrees): on the
+    rigid motion, so the raw frames close every hinge and stack all nx layers in one plane at the end."""
+    pattern = generators.square_grid(nx, 1)
+    angles = generators.grid_pleat_angles(pattern, np.linspace(0.0, np.pi, steps), 0)
+    return pattern, generators.folded_poses(pattern, angles).corners(pattern)
+
+
+def test_two_layers_pushed_through_each_other_stay_a_thickness_apart():
+    pattern, t = two_squares(), 0.01
+    raw = layers_at(pattern, np.linspace(0.05, -0.05, 11))  # the top layer driven down through the bottom one
+    assert penetration(pattern, raw).pairs.sum() == 0  # zero thickness: a static test per frame sees nothing
+    contact = Contact(pattern, t)
+    out = contact.sequence(raw)
+    measured = thickness(pattern, out, t)
+    assert measured.min_distance.min() >= 0.9 * t
+    assert (out[:, 4:, 2].mean(axis=1) > out[:, :4, 2].mean(axis=1)).all()  # the top layer stays on top
+    assert not any(contact.crossing(frame) for frame in out)
+
+
+def test_a_fast_layer_cannot_tunnel_between_two_frames():
+    pattern = two_squares()
+    raw = layers_at(pattern, [0.05, -0.05])  # one step from above to below: no frame in between
+    out = Contact(pattern, 0.01).sequence(raw)
+    assert out[1, 4:, 2].min() > out[1, :4, 2].max()
+
+
+def test_an_accordion_folds_flat_with_every_frame_free_and_its_stack_a_thickness_per_layer():
+    pattern, raw = accordion(4)
+    t = 0.01
+    contact = Contact(pattern, t)
+    out = contact.sequence(raw)
+    assert penetration(pattern, out).pairs.sum() == 0
+    assert not any(contact.crossing(frame) for frame in out)
+    angles = np.abs(continuous_fold_angles(pattern, out))
+    assert angles.max() <= np.pi  # the hinges stop at 180: thickness opens them a little
+    assert angles[-1][angles[-1] > 0].min() > np.radians(170)  # ... and only a little
+    height = np.ptp(out[-1] @ np.array([1.0, 0.0, 0.0]))  # the stack's layers are planes x = const
+    assert height >= 0.9 * 3 * t  # 4 layers: 3 thicknesses tall
+    assert thickness(pattern, out, t).min_distance.min() >= 0.5 * t
+
+
+def test_layer_order_is_the_order_the_fold_built():
+    pattern, raw = accordion(4)
+    out = Contact(pattern, 0.01).sequence(raw)
+    x_raw = raw[-8, :, 0].reshape(4, 4).mean(axis=1)  # each face's place across the stack, near the end
+    x_out = out[-1, :, 0].reshape(4, 4).mean(axis=1)
+    assert (np.argsort(x_out) == np.argsort(x_raw)).all()
+
+
+def test_the_first_frame_must_start_free():
+    pattern = two_squares()
+    touching = layers_at(pattern, [0.0, 0.0])
+    with pytest.raises(ContactError, match="first frame"):
+        Contact(pattern, 0.01).sequence(touching)
+
+
+def test_a_crease_never_folds_past_180():
+    pattern = generators.square_grid(2, 1)
+    rho = np.radians(np.linspace(150.0, 200.0, 11))  # the raw fold goes 20 degrees through itself
+    raw = generators.folded_poses(pattern, generators.grid_pleat_angles(pattern, rho, 0)).corners(pattern)
+    contact = Contact(pattern, 1e-3)
+    limited = np.array([contact.crease_limit(raw[0], frame) for frame in raw])
+    assert (limited[rho <= np.pi] == 1.0).all() and (limited[-1] < 1.0).all()
+    out = contact.sequence(raw)
+    assert np.abs(continuous_fold_angles(pattern, out)).max() <= np.pi
+
+
+def test_rigid_fit_returns_rigid_corners_unchanged_and_makes_others_rigid():
+    pattern = generators.miura_ori(3, 2)
+    corners = generators.folded_poses(pattern, generators.miura_fold_angles(pattern, 1.0)).corners(pattern)[0]
+    np.testing.assert_allclose(rigid_fit(pattern, corners), corners, atol=1e-12)
+    noisy = corners + np.random.default_rng(0).normal(scale=1e-2, size=corners.shape)
+    fitted = rigid_fit(pattern, noisy)
+    np.testing.assert_allclose(rigid_fit(pattern, fitted), fitted, atol=1e-12)
+
+
+def test_added_crossings_are_those_the_raw_frame_lacks():
+    from origami_anim.correction import correct
+
+    scene = load_scene("keyframes/petal_fold.yaml")
+    scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=10),
+                                correction=scene.correction.with_(solver="projection"))
+    raw = interpolate(scene, resolve_keyframes(scene))
+    before = penetration(scene.pattern, raw.corners(scene.pattern))
+    after = penetration(scene.pattern, correct(scene, raw).corners)
+    counts, rows = added_crossings(before, after)
+    assert counts.sum() > 0  # the projection solver tilts layers through each other (issue 8)
+    assert counts.sum() <= after.pairs.sum() and (counts <= after.pairs).all()
+    raw_keys = {tuple(r) for r in before.offending}
+    assert all(tuple(r) not in raw_keys for r in rows)
+    assert added_crossings(after, after)[0].sum() == 0
+
+
+def petal_from_flat(inbetweens: int):
+    scene = load_scene("keyframes/petal_fold.yaml")
+    flat = KeyframeSpec(name="flat sheet", fold_angles={}, root=scene.keyframes[0].root)
+    scene = dataclasses.replace(scene, keyframes=(flat,) + tuple(scene.keyframes),
+                                animation=dataclasses.replace(scene.animation, inbetweens=inbetweens,
+                                                              interpolation="fold-angles"))
+    return scene, interpolate(scene, resolve_keyframes(scene)).corners(scene.pattern)
+
+
+def projection_iterations(pattern: CreasePattern, iterations: int = 5):
+    """The projection solver's gap closing as `solve(corners) -> corners`, for contact to alternate with."""
+    state = projection.ProjectionState(pattern, Poses.flat(pattern))
+
+    def solve(corners: np.ndarray) -> np.ndarray:
+        state.set_poses(*projection.best_rigid_fit(state, corners[None]))
+        state.previous_rows = state.energy = None
+        for _ in range(iterations):
+            projection.projection_step(state, 1.0, None, 0.7)
+        return state.corners()[0]
+    return solve
+
+
+def test_the_petal_fold_from_the_flat_sheet_never_crosses_with_the_projection_solver():
+    scene, raw = petal_from_flat(inbetweens=8)
+    pattern, t = scene.pattern, 0.005
+    contact = Contact(pattern, t)
+    assert any(contact.crossing(frame) for frame in raw)  # the raw frames' sheet does cross
+    out = contact.sequence(raw, projection_iterations(pattern))
+    assert not any(contact.crossing(frame) for frame in out)
+    assert thickness(pattern, out, t).min_distance.min() > 0.1 * t
+    assert gap_stats(pattern, out)[0].max() < 0.05  # the solver still closes the hinges it alternates with
