@@ -165,3 +165,21 @@ def test_the_petal_fold_from_the_flat_sheet_never_crosses_with_the_projection_so
     assert not any(contact.crossing(frame) for frame in out)
     assert thickness(pattern, out, t).min_distance.min() > 0.1 * t
     assert gap_stats(pattern, out)[0].max() < 0.05  # the solver still closes the hinges it alternates with
+
+
+def test_crossings_split_by_whether_the_faces_share_a_vertex():
+    from origami_anim.metrics.thickness import crossings_at_shared_vertex
+
+    scene, raw = petal_from_flat(inbetweens=6)
+    pattern = scene.pattern
+    solve = projection_iterations(pattern)
+    bare = np.stack([raw[0]] + [solve(solve(frame)) for frame in raw[1:]])
+    with_contact = Contact(pattern, 0.005).sequence(raw, solve)
+    faces = [set(f) for f in pattern.faces]
+    for corners in (bare, with_contact):
+        result = penetration(pattern, corners)
+        at_vertex, apart = crossings_at_shared_vertex(pattern, result)
+        expected = sum(bool(faces[a] & faces[b]) for _, a, b in result.offending)
+        assert at_vertex.sum() == expected and (at_vertex + apart == result.pairs).all()
+    assert crossings_at_shared_vertex(pattern, penetration(pattern, bare))[1].sum() > 0  # the bare solver crosses
+    assert crossings_at_shared_vertex(pattern, penetration(pattern, with_contact))[1].sum() == 0  # contact: never

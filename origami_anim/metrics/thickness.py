@@ -60,3 +60,16 @@ def added_crossings(raw: PenetrationResult, corrected: PenetrationResult) -> tup
     keys = lambda rows: (rows[:, 0] * width + rows[:, 1]) * width + rows[:, 2]
     added = corrected.offending[~np.isin(keys(corrected.offending), keys(raw.offending))]
     return np.bincount(added[:, 0], minlength=corrected.n_frames), added
+
+
+def crossings_at_shared_vertex(pattern: CreasePattern, result: PenetrationResult) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, the crossing pairs between faces that share a vertex (N,), and those between
+    faces that share none (N,). Contact keeps the second at zero; the first are where two faces
+    meet at a vertex and their own copies of it sit apart by the hinge gap (IPC tests no primitives
+    that share a vertex), so they are as deep as that gap at most."""
+    _, fa, fb = result.offending.T
+    incidence = pattern.corner_to_face.astype(bool).astype(np.int64) @ pattern.corner_to_vertex.T.astype(np.int64)
+    shared = np.asarray(incidence[fa].multiply(incidence[fb]).sum(axis=1)).ravel() > 0
+    frames = result.offending[:, 0]
+    at_vertex = np.bincount(frames[shared], minlength=result.n_frames)
+    return at_vertex, result.pairs - at_vertex
