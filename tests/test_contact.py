@@ -183,3 +183,12 @@ def test_crossings_split_by_whether_the_faces_share_a_vertex():
         assert at_vertex.sum() == expected and (at_vertex + apart == result.pairs).all()
     assert crossings_at_shared_vertex(pattern, penetration(pattern, bare))[1].sum() > 0  # the bare solver crosses
     assert crossings_at_shared_vertex(pattern, penetration(pattern, with_contact))[1].sum() == 0  # contact: never
+
+
+def test_forces_push_close_layers_apart_and_vanish_beyond_the_thickness():
+    pattern, t = two_squares(), 0.01
+    close, far = layers_at(pattern, [0.5 * t, 2.0 * t])
+    force = Contact(pattern, t).forces(close, stiffness=1.0)
+    assert (force[4:, 2] > 0).all() and (force[:4, 2] < 0).all()  # the top layer up, the bottom one down
+    np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())  # action = reaction
+    assert not Contact(pattern, t).forces(far, stiffness=1.0).any()

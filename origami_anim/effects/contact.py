@@ -147,9 +147,9 @@ class Contact:
         pattern = self.pattern
         share = np.ones(pattern.n_faces)
         start, end = self.points(previous), self.points(proposed)
-        floor = self._floor(start)
         candidates = ipctk.Candidates()
-        candidates.build(self.mesh, start, end, floor)  # every path below is inside this sweep: built once
+        candidates.build(self.mesh, start, end, 2.0 * MIN_SHARE * self.thickness)  # every path below lies in this sweep
+        floor = self._floor(candidates, start)
         for _ in range(MAX_ROUNDS):
             stop = self._step(candidates, start, self.points(_toward(pattern, previous, proposed, share)), floor)
             if stop >= 1.0:
@@ -220,10 +220,12 @@ class Contact:
         return share
 
     # ------------------------------------------------------------ helpers
-    def _floor(self, points: np.ndarray) -> float:
-        """The check's minimum distance: a share of the thickness, at most half of any pair's distance."""
+    def _floor(self, candidates: ipctk.Candidates, points: np.ndarray) -> float:
+        """The check's minimum distance: a share of the thickness, at most half of any pair's distance
+        (from the move's own candidates: no second broad phase)."""
         floor = MIN_SHARE * self.thickness
-        found = self.collisions(points, 2.0 * floor)  # the check needs room above its floor: below it, AdditiveCCD misses
+        found = ipctk.NormalCollisions()
+        found.build(candidates, self.mesh, points, 2.0 * floor)  # the check needs room above its floor: below it, AdditiveCCD misses
         if len(found):
             floor = min(floor, 0.5 * float(np.sqrt(found.compute_minimum_distance(self.mesh, points))))
         return floor
@@ -241,6 +243,19 @@ class Contact:
         touching[ids] = True
         return np.bincount(self.pattern.face_of_corner, touching[self.pattern.vertex_of_corner],
                            minlength=self.pattern.n_faces) > 0
+
+    # ------------------------------------------------------------ for dynamics
+    def forces(self, corners: np.ndarray, stiffness: float) -> np.ndarray:
+        """Contact forces on every corner (C, 3): minus the gradient of IPC's barrier (activation
+        distance = thickness, `stiffness` its scale) on the sheet's points, each point's force shared
+        by its copies (a point is their mean). Zero for pairs farther apart than the thickness."""
+        points = self.points(corners)
+        found = self.collisions(points, self.thickness)
+        if len(found) == 0:
+            return np.zeros_like(corners)
+        barrier = ipctk.BarrierPotential(self.thickness, float(stiffness))
+        force = -barrier.gradient(found, self.mesh, points).reshape(-1, 3)
+        return (force * self._mean_weights)[self.pattern.vertex_of_corner]
 
     # ------------------------------------------------------------ with a solver
     def frame(self, previous: np.ndarray, start: np.ndarray, solve, rounds: int = 2) -> np.ndarray:
