@@ -192,3 +192,17 @@ def test_forces_push_close_layers_apart_and_vanish_beyond_the_thickness():
     assert (force[4:, 2] > 0).all() and (force[:4, 2] < 0).all()  # the top layer up, the bottom one down
     np.testing.assert_allclose(force.sum(axis=0), 0.0, atol=1e-9 * np.abs(force).max())  # action = reaction
     assert not Contact(pattern, t).forces(far, stiffness=1.0).any()
+
+
+def test_contact_does_not_make_the_petal_fold_pop():
+    from origami_anim.interpolate import key_frame_indices
+    from origami_anim.metrics.smoothness import STEP_LIMIT, corner_steps, step_ratio
+
+    scene, raw = petal_from_flat(inbetweens=8)
+    out = Contact(scene.pattern, 0.005).sequence(raw, projection_iterations(scene.pattern))
+    ratio = step_ratio(raw, out, key_frame_indices(scene))
+    assert ratio.max() <= STEP_LIMIT
+    jumped = raw.copy()
+    jumped[5] += 1.0  # one frame thrown a sheet away: the measure sees it
+    assert step_ratio(raw, jumped, key_frame_indices(scene)).max() > STEP_LIMIT
+    assert corner_steps(raw)[0] == 0.0 and (corner_steps(raw)[1:] > 0).all()
