@@ -206,3 +206,28 @@ def test_contact_does_not_make_the_petal_fold_pop():
     jumped[5] += 1.0  # one frame thrown a sheet away: the measure sees it
     assert step_ratio(raw, jumped, key_frame_indices(scene)).max() > STEP_LIMIT
     assert corner_steps(raw)[0] == 0.0 and (corner_steps(raw)[1:] > 0).all()
+
+
+def test_a_contact_run_driven_like_a_solver_keeps_every_frame_free():
+    from origami_anim.effects.contact import ContactRun
+
+    scene, raw = petal_from_flat(inbetweens=6)
+    pattern = scene.pattern
+    run = ContactRun(Contact(pattern, 0.005), every=5)
+    state = projection.ProjectionState(pattern, Poses.flat(pattern))
+    out = []
+    for frame in raw:  # what a solver does with it: start, iterate, finish, frame after frame
+        state.set_poses(*projection.best_rigid_fit(state, run.begin(frame)[None]))
+        state.previous_rows = state.energy = None
+        for _ in range(10):
+            projection.projection_step(state, 1.0, None, 0.7)
+            moved = run.after_step(state.corners()[0])
+            if moved is not None:
+                state.set_poses(*projection.best_rigid_fit(state, moved[None]))
+                state.previous_rows = state.energy = None
+        out.append(run.finish(state.corners()[0]))
+    out = np.stack(out)
+    contact = run.contact
+    assert not any(contact.crossing(frame) for frame in out)
+    assert thickness(pattern, out, 0.005).min_distance.min() > 0.1 * 0.005
+    assert gap_stats(pattern, out)[0].max() < 0.05

@@ -280,6 +280,46 @@ class Contact:
         return out
 
 
+class ContactRun:
+    """Contact over one run's frames, corrected in order: what a solver holds to apply it.
+
+    `begin(corners)` at each frame's start (the first frame is checked free; later ones are reached
+    from the last corrected frame), `after_step(corners)` after each solver iteration (contact every
+    `every` iterations, None in between), `finish(corners)` once the frame's iterations are done; each
+    returns the corners the solver continues from. Every call's frame is reached from the one before
+    without crossing, so the whole run is (frame to frame, and within each frame).
+    """
+
+    def __init__(self, contact: Contact, every: int = 5):
+        self.contact = contact
+        self.every = int(every)
+        self.previous: np.ndarray | None = None  # the last corrected frame
+        self.reference: np.ndarray | None = None  # this frame's last collision-free corners
+        self.steps = 0
+
+    def begin(self, corners: np.ndarray) -> np.ndarray:
+        if self.previous is None:
+            self.contact.check_start(corners)
+            self.reference = corners
+        else:
+            self.reference = self.contact.resolve(self.previous, corners)
+        self.steps = 0
+        return self.reference
+
+    def after_step(self, corners: np.ndarray) -> np.ndarray | None:
+        self.steps += 1
+        if self.steps % self.every:
+            return None
+        self.reference = self.contact.resolve(self.reference, corners)
+        return self.reference
+
+    def finish(self, corners: np.ndarray) -> np.ndarray:
+        if self.steps % self.every or self.steps == 0:
+            self.reference = self.contact.resolve(self.reference, corners)
+        self.previous = self.reference
+        return self.reference
+
+
 def _each(found: ipctk.NormalCollisions):
     """Every collision of the set, from its typed lists (copies: `found[k]` hands out a view that
     is freed twice, a crash measured with ipctk 1.6.1)."""
