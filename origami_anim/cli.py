@@ -16,21 +16,22 @@ from dataclasses import replace
 from pathlib import Path
 
 from origami_anim import __version__
-from origami_anim.correction import CorrectionError
-from origami_anim.errors import SceneError
+from origami_anim.errors import BadInput, EnvironmentProblem, NumericalError, OrigamiError, SceneError
 from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, quality_help
-from origami_anim.model.scene import INTERPOLATIONS, SOLVERS, Scene
-from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
+from origami_anim.model.scene import INTERPOLATIONS, MODELS, Scene
+from origami_anim.solvers import solver_names
 
-EXIT_BAD_INPUT = 2
-EXIT_NUMERICAL = 3
-EXIT_ENVIRONMENT = 4
+EXIT_BAD_INPUT = BadInput.exit_code
+EXIT_NUMERICAL = NumericalError.exit_code
+EXIT_ENVIRONMENT = EnvironmentProblem.exit_code
 
 
-class CliError(Exception):
+class CliError(OrigamiError):
+    """A message already worded for the command line, with its exit code."""
+
     def __init__(self, message: str, code: int):
         super().__init__(message)
-        self.code = code
+        self.code = self.exit_code = code
 
 
 def main(argv=None) -> int:
@@ -44,18 +45,18 @@ def main(argv=None) -> int:
                 if interrupted:  # Ctrl-C can surface as another error (ctypes, a broken pipe to ffmpeg)
                     raise KeyboardInterrupt from None
                 raise
-    except SceneError as e:
+    except (SceneError, CliError) as e:  # worded and located already
         print(str(e), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (StabilityError, CorrectionError) as e:
-        print(f"{args.file}: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (DivergenceError, FloatingPointError) as e:
+        return e.exit_code
+    except (NumericalError, FloatingPointError) as e:
         print(f"{args.file}: numerical trouble: {e}", file=sys.stderr)
         return EXIT_NUMERICAL
-    except CliError as e:
-        print(str(e), file=sys.stderr)
-        return e.code
+    except EnvironmentProblem as e:
+        print(f"{args.file}: {e}", file=sys.stderr)
+        return e.exit_code
+    except OrigamiError as e:  # the base class: no error of ours leaves as a traceback
+        print(f"{args.file}: {e}", file=sys.stderr)
+        return e.exit_code
     except OSError as e:  # out of disk, no permission, ...: files are written whole or not at all
         where = f" in {Path(e.filename).parent}" if e.filename else ""
         print(f"{args.file}: cannot write the output{where}: {e.strerror or e}; "
@@ -141,8 +142,9 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     p.add_argument("file", type=Path, metavar="FILE", help="scene file (YAML)")
     if not overrides:
         return
-    p.add_argument("--solver", choices=SOLVERS, help="override correction.solver")
-    p.add_argument("--model", choices=("spring-hinge", "spring-mesh", "none"), help="override correction.model")
+    p.add_argument("--solver", choices=solver_names(), help="override correction.solver")
+    p.add_argument("--model", choices=MODELS, help="override correction.model (its default solver unless "
+                   "--solver or the scene's solver is one of its own)")
     p.add_argument("--iterations", type=int, help="override correction.iterations")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, help="override every segment's interpolation")
     carry = p.add_mutually_exclusive_group()
@@ -164,8 +166,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 def load(args) -> Scene:
     from origami_anim.io.scene_file import load_scene
 
-    scene = load_scene(args.file)
-    return apply_overrides(scene, args)
+    return load_scene(args.file, adjust=lambda scene: apply_overrides(scene, args))
 
 
 def apply_overrides(scene: Scene, args) -> Scene:
@@ -250,14 +251,14 @@ def cmd_render(args) -> int:
 
 def _render_module():
     try:
-        from origami_anim.render import gl as render
+        from origami_anim import render
     except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
 
 
 def _camera(args):
-    from origami_anim.render.gl import Camera
+    from origami_anim.render import Camera
 
     defaults = Camera()
     try:
@@ -270,7 +271,7 @@ def _camera(args):
 
 def _overlay(result) -> tuple[list[str], list[str]]:
     def lines(m):
-        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
+        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)]
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
 

@@ -17,9 +17,18 @@ from numba import njit
 from origami_anim.metrics.gaps import face_sums
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import axis_angle_one, compiled, multiply_one, rotate_one
 
-FLAT_TOLERANCE = 1e-6
-"""Radians from +-pi within which a measured fold counts as flat and takes its side from a hint."""
+_axis_angle, _multiply, _rotate = compiled(axis_angle_one), compiled(multiply_one), compiled(rotate_one)
+
+FLAT_TOLERANCE = 1e-4
+"""Radians from +-pi within which a measured fold counts as flat and `fold_sides` takes its side
+from elsewhere: the one tolerance of measuring, solving and drawing. Rounding alone leaves a flat
+fold within 1e-12 of pi, but a solver's not-quite-closed flat fold sits anywhere from 1e-9 to 1e-3
+from it (the Petal fold's corrected frames), and the sign there is where its residual leans, not a
+side: drawn from it, a layer flips for a frame. The tolerance is below the metrics'
+FOLD_THROUGH_TOLERANCE (1.7e-4), so reading a fold this close to pi as flat hides no fold-through
+the metrics count."""
 
 
 def crease_axes(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
@@ -51,8 +60,7 @@ def forward(pattern: CreasePattern, angles: np.ndarray, root: int = 0, root_rot=
 
 def _tree_tables(pattern: CreasePattern, root: int):
     """What the compiled walk down the tree needs, per pattern and root (once)."""
-    cache = pattern.__dict__.setdefault("_forward_tables", {})
-    if root not in cache:
+    def build(pattern: CreasePattern):
         tree = pattern.spanning_tree(root)
         direction, point = crease_axes(pattern)
         children = np.ascontiguousarray(tree.order[1:])
@@ -61,10 +69,11 @@ def _tree_tables(pattern: CreasePattern, root: int):
         side = np.where(pattern.crease_faces[creases, 0] == children, 1.0, -1.0)
         centroid = np.zeros((pattern.n_faces, 3))
         centroid[:, :2] = pattern.centroids
-        cache[root] = (children, np.ascontiguousarray(tree.parent[children]), np.ascontiguousarray(creases),
-                       np.ascontiguousarray(direction[creases] * side[:, None]), np.ascontiguousarray(point[creases]),
-                       centroid)
-    return cache[root]
+        return (children, np.ascontiguousarray(tree.parent[children]), np.ascontiguousarray(creases),
+                np.ascontiguousarray(direction[creases] * side[:, None]), np.ascontiguousarray(point[creases]),
+                centroid)
+
+    return pattern.cached(("forward", root), build)
 
 
 @njit(cache=True)
@@ -74,36 +83,11 @@ def _forward_kernel(angles, rot, pos, children, parents, creases, axes, points, 
     for n in range(angles.shape[0]):
         for t in range(len(children)):
             g, p = children[t], parents[t]
-            half = 0.5 * angles[n, creases[t]]
-            s, c = np.sin(half), np.cos(half)
-            fold = np.array([axes[t, 0] * s, axes[t, 1] * s, axes[t, 2] * s, c])
+            fold = _axis_angle(axes[t], angles[n, creases[t]])
             # the child's centroid folded about the crease line, in the parent's frame
             v = _rotate(fold, centroid[g] - points[t]) + points[t] - centroid[p]
             pos[n, g] = pos[n, p] + _rotate(rot[n, p], v)
             rot[n, g] = _multiply(rot[n, p], fold)
-
-
-@njit(cache=True)
-def _rotate(q, v):
-    """v turned by the unit quaternion q (scalar-last): v + 2w(u x v) + 2u x (u x v)."""
-    ux, uy, uz, w = q[0], q[1], q[2], q[3]
-    tx = 2.0 * (uy * v[2] - uz * v[1])
-    ty = 2.0 * (uz * v[0] - ux * v[2])
-    tz = 2.0 * (ux * v[1] - uy * v[0])
-    return np.array([v[0] + w * tx + (uy * tz - uz * ty),
-                     v[1] + w * ty + (uz * tx - ux * tz),
-                     v[2] + w * tz + (ux * ty - uy * tx)])
-
-
-@njit(cache=True)
-def _multiply(a, b):
-    """The Hamilton product a * b of scalar-last quaternions."""
-    ax, ay, az, aw = a[0], a[1], a[2], a[3]
-    bx, by, bz, bw = b[0], b[1], b[2], b[3]
-    return np.array([aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw,
-                     aw * bw - ax * bx - ay * by - az * bz])
 
 
 def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
@@ -112,7 +96,7 @@ def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
     Measured from the left face's frame: rho = atan2(n_R . (n_L x e), n_R . n_L), with e the
     crease direction carried by the left face. A flat fold (|rho| ~ pi) has no side of its own
     in the geometry; `hint` (K,) or (N, K) of signs, e.g. from the assignment or the previous
-    frame, decides it (valley where it gives none), so +-180 never comes from rounding.
+    frame, decides it (see `fold_sides` where it gives none), so +-180 never comes from rounding.
     """
     m = poses.matrices()
     left, right = pattern.crease_faces.T
@@ -148,11 +132,39 @@ def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) 
 
 
 def _flat_side(rho: np.ndarray, hint) -> np.ndarray:
-    """A flat fold's side from the hint; with no hint (or a 0) it is read as a valley, so the
-    side never comes from rounding (which would differ between a fold and a moved copy of it)."""
-    side = np.ones_like(rho) if hint is None else np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), rho.shape)
-    flat = np.pi - np.abs(rho) < FLAT_TOLERANCE
-    return np.where(flat, np.where(side != 0, side, 1.0) * np.abs(rho), rho)
+    """rho with every flat fold on the side `fold_sides` gives it."""
+    return fold_sides(rho, hint) * np.abs(rho)
+
+
+def fold_sides(angles: np.ndarray, hint=None, tolerance: float = FLAT_TOLERANCE) -> np.ndarray:
+    """The side of every fold, +1 valley-wise, -1 mountain-wise, of angles (N, K) in [-pi, pi].
+
+    A fold further than `tolerance` from +-pi has its angle's sign. A flat one has no side of its
+    own in the geometry (rounding would give one, and differently for a fold and a moved copy of
+    it), so it takes, in turn: the sign of `hint` (K,) or (N, K) where it gives one (e.g. the
+    assignment, or the previous frame); the side the crease had on the nearest frame before it,
+    else after it, that had one; else valley.
+    """
+    angles = np.asarray(angles, dtype=float)
+    decisive = np.pi - np.abs(angles) >= tolerance
+    sides = np.where(decisive, np.where(angles < 0, -1.0, 1.0), 0.0)
+    if hint is not None:
+        sides = np.where(decisive, sides, np.broadcast_to(np.sign(np.asarray(hint, dtype=float)), angles.shape))
+    if sides.ndim == 2 and len(sides) > 1:
+        sides = _fill_from_nearest(sides, sides != 0)
+    return np.where(sides == 0, 1.0, sides)
+
+
+def _fill_from_nearest(values: np.ndarray, known: np.ndarray) -> np.ndarray:
+    """Replace unknown entries (N, K) by the last known one before them in time, else the next after."""
+    out, known = values.copy(), known.copy()
+    n, cols = len(values), np.arange(values.shape[1])
+    for t in (np.arange(n), np.arange(n)[::-1]):
+        v, k = out[t], known[t]
+        last = np.maximum.accumulate(np.where(k, np.arange(n)[:, None], -1), axis=0)
+        out[t] = np.where(last >= 0, v[np.maximum(last, 0), cols], v)
+        known[t] = last >= 0
+    return out
 
 
 def assignment_signs(pattern: CreasePattern) -> np.ndarray:
