@@ -20,7 +20,7 @@ import time
 import ipctk
 import numpy as np
 
-from origami_anim.effects.contact import Contact
+from origami_anim.effects.contact import Contact, rigid_motions
 from origami_anim.metrics.penetration import penetration
 from origami_anim.metrics.thickness import thickness
 from origami_anim.model import generators
@@ -44,7 +44,8 @@ def solver(pattern, iterations: int):
     state = projection.ProjectionState(pattern, Poses.flat(pattern))
 
     def solve(corners: np.ndarray) -> np.ndarray:
-        state.set_poses(*projection.best_rigid_fit(state, corners[None]))
+        rot, pos = rigid_motions(pattern, corners)
+        state.set_poses(rot[None], pos[None])
         state.previous_rows = state.energy = None
         for _ in range(iterations):
             projection.projection_step(state, 1.0, None, 0.7)

@@ -7,7 +7,7 @@ import ipctk
 import numpy as np
 import pytest
 
-from origami_anim.effects.contact import Contact, ContactError, rigid_fit
+from origami_anim.effects.contact import Contact, ContactError, rigid_fit, rigid_motions
 from origami_anim.interpolate import interpolate
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.gaps import gap_stats
@@ -118,14 +118,14 @@ def test_rigid_fit_returns_rigid_corners_unchanged_and_makes_others_rigid():
 
 
 def test_added_crossings_are_those_the_raw_frame_lacks():
-    from origami_anim.correction import correct
+    from origami_anim.correction import correct_scene
 
     scene = load_scene("keyframes/petal_fold.yaml")
     scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=10),
                                 correction=scene.correction.with_(solver="projection"))
     raw = interpolate(scene, resolve_keyframes(scene))
     before = penetration(scene.pattern, raw.corners(scene.pattern))
-    after = penetration(scene.pattern, correct(scene, raw).corners)
+    after = penetration(scene.pattern, correct_scene(scene, raw).corners)
     counts, rows = added_crossings(before, after)
     assert counts.sum() > 0  # the projection solver tilts layers through each other (issue 8)
     assert counts.sum() <= after.pairs.sum() and (counts <= after.pairs).all()
@@ -143,12 +143,18 @@ def petal_from_flat(inbetweens: int):
     return scene, interpolate(scene, resolve_keyframes(scene)).corners(scene.pattern)
 
 
+def set_corners(state, corners: np.ndarray) -> None:
+    """A one-frame projection state placed at (rigid) corners."""
+    rot, pos = rigid_motions(state.pattern, corners)
+    state.set_poses(rot[None], pos[None])
+
+
 def projection_iterations(pattern: CreasePattern, iterations: int = 5):
     """The projection solver's gap closing as `solve(corners) -> corners`, for contact to alternate with."""
     state = projection.ProjectionState(pattern, Poses.flat(pattern))
 
     def solve(corners: np.ndarray) -> np.ndarray:
-        state.set_poses(*projection.best_rigid_fit(state, corners[None]))
+        set_corners(state, corners)
         state.previous_rows = state.energy = None
         for _ in range(iterations):
             projection.projection_step(state, 1.0, None, 0.7)
@@ -217,13 +223,13 @@ def test_a_contact_run_driven_like_a_solver_keeps_every_frame_free():
     state = projection.ProjectionState(pattern, Poses.flat(pattern))
     out = []
     for frame in raw:  # what a solver does with it: start, iterate, finish, frame after frame
-        state.set_poses(*projection.best_rigid_fit(state, run.begin(frame)[None]))
+        set_corners(state, run.begin(frame))
         state.previous_rows = state.energy = None
         for _ in range(10):
             projection.projection_step(state, 1.0, None, 0.7)
             moved = run.after_step(state.corners()[0])
             if moved is not None:
-                state.set_poses(*projection.best_rigid_fit(state, moved[None]))
+                set_corners(state, moved)
                 state.previous_rows = state.energy = None
         out.append(run.finish(state.corners()[0]))
     out = np.stack(out)

@@ -332,8 +332,9 @@ def _toward(pattern: CreasePattern, previous: np.ndarray, proposed: np.ndarray, 
     return previous + share[pattern.face_of_corner][:, None] * (proposed - previous)
 
 
-def rigid_fit(pattern: CreasePattern, targets: np.ndarray) -> np.ndarray:
-    """Each face placed rigidly where it best fits its corners' `targets` (C, 3) (Kabsch), as corners."""
+def rigid_motions(pattern: CreasePattern, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each face's rigid motion that best fits its corners to `targets` (C, 3) (Kabsch): rotation
+    matrices (F, 3, 3) and centroid positions (F, 3), as `Poses` and the solvers' states hold them."""
     f, counts = pattern.face_of_corner, pattern.face_sizes[:, None]
     local = pattern.corner_local
     to_face = pattern.corner_to_face
@@ -344,4 +345,11 @@ def rigid_fit(pattern: CreasePattern, targets: np.ndarray) -> np.ndarray:
     d = np.sign(np.linalg.det(np.einsum("fij,fjk->fik", u, vt)))
     vt[:, 2] *= d[:, None]  # a proper rotation, never a reflection
     rot = np.einsum("fji,fkj->fik", vt, u)  # R = V diag(1, 1, d) U^T
-    return np.einsum("cij,cj->ci", rot[f], p) + q_bar[f]
+    return rot, q_bar - np.einsum("fij,fj->fi", rot, p_bar)
+
+
+def rigid_fit(pattern: CreasePattern, targets: np.ndarray) -> np.ndarray:
+    """Each face placed rigidly where it best fits its corners' `targets` (C, 3), as corners."""
+    rot, pos = rigid_motions(pattern, targets)
+    f = pattern.face_of_corner
+    return np.einsum("cij,cj->ci", rot[f], pattern.corner_local) + pos[f]
