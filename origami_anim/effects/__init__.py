@@ -16,10 +16,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from origami_anim.effects.contact_term import ContactEffect
 from origami_anim.effects.gravity import Gravity
 from origami_anim.errors import SettingProblem
 
-EFFECT_TERMS = {Gravity.kind: Gravity}
+EFFECT_TERMS = {Gravity.kind: Gravity, ContactEffect.kind: ContactEffect}
 """Effect kind -> its term class."""
 
 
@@ -41,4 +42,4 @@ def terms(effects) -> tuple:
     return tuple(term(e) for e in effects)
 
 
-__all__ = ["EFFECT_TERMS", "Gravity", "term", "terms"]
+__all__ = ["EFFECT_TERMS", "ContactEffect", "Gravity", "term", "terms"]

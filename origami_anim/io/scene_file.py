@@ -26,6 +26,7 @@ correction:                        # optional, defaults shown; checked by the sc
   # semi-implicit:  stiffness, damping, dt, rotation_share (spring-hinge only)
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
   - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
+  - contact: {thickness: 0.005}    # > 0, pattern units: frames never cross, layers ~thickness apart
 keyframes:                         # at least 2
   - name: flat                     # optional
     pose: flat                     # every face at its crease-pattern place (stands alone)
@@ -262,8 +263,13 @@ class GravityModel(_Model):
     direction: Vec3 = Field((0.0, 0.0, -1.0), description="a nonzero direction [x, y, z]")
 
 
+class ContactModel(_Model):
+    thickness: Annotated[Float, Field(gt=0)] = Field(description="a length > 0 in the pattern's units, e.g. 0.005")
+
+
 class EffectEntry(_Model):
     gravity: GravityModel | None = Field(None, description="gravity: {acceleration: 9.81, direction: [0, 0, -1]}")
+    contact: ContactModel | None = Field(None, description="contact: {thickness: 0.005}")
 
     @field_validator("gravity", mode="before")
     @classmethod
@@ -668,6 +674,8 @@ class _SceneBuilder:
             unit = tuple(x / length for x in g.direction)
             return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
                                       "vector": tuple(g.acceleration * x for x in unit)})
+        if entry.contact is not None:
+            return Effect("contact", {"thickness": entry.contact.thickness})
         return None
 
 

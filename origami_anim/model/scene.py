@@ -164,7 +164,10 @@ class Scene:
     def problems(self) -> list:
         """What a run of this scene would refuse: its solver's and effects' `SettingProblem`s."""
         method = self.correction.method
-        return [] if method is None else method.problems(self.pattern)
+        if method is None:
+            return []
+        loop = [p for t in method.effects for p in getattr(t, "loop_problems", lambda c: [])(self.correction)]
+        return method.problems(self.pattern) + loop
 
     def with_correction(self, **changes) -> "Scene":
         """A copy with correction settings changed by their scene-file names (`solver=`, `dt=`, ...)."""

@@ -11,7 +11,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from origami_anim.errors import KinematicError, SettingProblem
+from origami_anim.errors import CorrectionError, KinematicError, SettingProblem
 from origami_anim.solvers.protocol import (DeformingFrames, DynamicsSolver, RigidFrames, Solver, run_field,
                                            setting)
 
@@ -83,18 +83,53 @@ class HingeProjection(RigidFrames, Solver):
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
 
+    accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
+
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
     momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)
+    contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
+
+    def prepare(self, pattern, raw, schedule) -> "HingeProjection":
+        term = next((t for t in self.effects if t.kind == "contact"), None)
+        if term is None:
+            return self
+        from origami_anim.effects.contact import Contact, ContactRun
+        from origami_anim.effects.contact_term import RESOLVE_EVERY
+
+        return replace(self, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY))
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import projection
 
-        return projection.ProjectionState(pattern, start)
+        state = projection.ProjectionState(pattern, start)
+        if self.contact is not None:
+            if state.n_frames != 1:
+                raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
+            _place(state, self.contact.begin(state.corners()[0]))
+        return state
 
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import projection
 
         projection.projection_step(state, self.relaxation, active, self.momentum)
+        if self.contact is not None:
+            moved = self.contact.after_step(state.corners()[0])
+            if moved is not None:
+                _place(state, moved)
+
+    def store(self, out, j: int, state) -> None:
+        if self.contact is not None:
+            _place(state, self.contact.finish(state.corners()[0]))
+        super().store(out, j, state)
+
+
+def _place(state, corners) -> None:
+    """A one-frame projection state moved to where contact put its faces; the momentum starts over."""
+    from origami_anim.effects.contact import rigid_motions
+
+    rot, pos = rigid_motions(state.pattern, corners)
+    state.set_poses(rot[None], pos[None])
+    state.previous_rows = state.energy = None
 
 
 @dataclass(frozen=True)
