@@ -237,3 +237,75 @@ def test_a_contact_run_driven_like_a_solver_keeps_every_frame_free():
     assert not any(contact.crossing(frame) for frame in out)
     assert thickness(pattern, out, 0.005).min_distance.min() > 0.1 * 0.005
     assert gap_stats(pattern, out)[0].max() < 0.05
+
+
+# ------------------------------------------------------------------ the scene-file effect
+def effect_scene(tmp_path, correction: str, effects: str):
+    from test_protocol import scene_file
+
+    return scene_file(tmp_path, correction, effects)
+
+
+def refused_line(tmp_path, capsys, correction: str, effects: str) -> str:
+    from origami_anim.cli import main
+
+    path = effect_scene(tmp_path, correction, effects)
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return err.replace(str(path), "scene.yaml")
+
+
+def test_contact_needs_a_positive_thickness_the_projection_solver_and_carry(tmp_path, capsys):
+    assert "scene.yaml:9:26: effects[0].contact.thickness: input should be greater than 0" in refused_line(
+        tmp_path, capsys, "correction: {solver: projection}\n", "effects:\n  - contact: {thickness: 0}\n")
+    assert "scene.yaml:9:14: effects[0].contact.thickness" in refused_line(
+        tmp_path, capsys, "correction: {solver: projection}\n", "effects:\n  - contact: {}\n")
+    err = refused_line(tmp_path, capsys, "correction: {solver: explicit}\n", "effects:\n  - contact: {thickness: 0.01}\n")
+    assert "effects[0].contact: contact is applied by the projection solver" in err
+    err = refused_line(tmp_path, capsys, "correction: {solver: projection, carry: false}\n",
+                       "effects:\n  - contact: {thickness: 0.01}\n")
+    assert "correction.carry: contact reaches each frame from the one before" in err
+
+
+def test_the_petal_fold_contact_scene_never_crosses_and_keeps_its_gap():
+    from origami_anim import pipeline
+    from origami_anim.metrics.thickness import crossings_at_shared_vertex
+
+    scene = load_scene("keyframes/petal_fold_contact.yaml")
+    scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=10))
+    t = scene.effects[0].params["thickness"]
+    with_contact = pipeline.run(scene, with_metrics=False)
+    bare = pipeline.run(dataclasses.replace(scene, effects=()), with_metrics=False)
+    out, pattern = with_contact.corrected_corners(), scene.pattern
+    contact = Contact(pattern, t)
+    assert not any(contact.crossing(frame) for frame in out)  # the sheet: in every frame ...
+    assert crossings_at_shared_vertex(pattern, penetration(pattern, out))[1].sum() == 0  # ... and the faces
+    assert any(contact.crossing(frame) for frame in bare.corrected_corners())  # without contact they cross
+    assert thickness(pattern, out, t).min_distance.min() > 0.5 * t
+    gap, bare_gap = gap_stats(pattern, out)[0].max(), gap_stats(pattern, bare.corrected_corners())[0].max()
+    assert gap <= max(2.0 * bare_gap, t)  # issue 8's rule for the gap
+
+
+def test_contact_off_is_the_bare_projection_solver_bit_for_bit():
+    from origami_anim import correction as correction_module
+    from origami_anim import pipeline
+    from origami_anim.solvers import catalog
+    from origami_anim.solvers.protocol import RigidFrames
+
+    scene = load_scene("keyframes/petal_fold_contact.yaml")
+    scene = dataclasses.replace(scene, effects=(), animation=dataclasses.replace(scene.animation, inbetweens=4))
+    assert scene.correction.method.contact is None and scene.correction.method.prepare(scene.pattern, None, None) \
+        == catalog.HingeProjection()
+    result = pipeline.run(scene, with_metrics=False)
+    raw = interpolate(scene, resolve_keyframes(scene))
+    weights = correction_module.carry_weights(scene)
+    frames = RigidFrames()  # the carry loop by hand around the bare kernel
+    out, carried = frames.new_output(raw), frames.no_correction(raw)
+    for j in range(raw.n_frames):
+        state = projection.ProjectionState(scene.pattern, frames.carried_start(raw, j, carried, weights[j]))
+        for _ in range(10):
+            projection.projection_step(state, 1.0, None, 0.7)
+        frames.store(out, j, state)
+        carried = frames.correction_of(raw, j, out)
+    assert np.array_equal(result.corrected_corners(), frames.carried_result(scene.pattern, out)[0])
