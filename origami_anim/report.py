@@ -9,6 +9,7 @@ import contextlib
 import csv
 import io
 import json
+import weakref
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,6 +24,22 @@ from origami_anim.pipeline import Run
 SEQUENCES = ("raw", "corrected")
 GAP_FLOOR = 1e-16
 """Gaps are drawn on a log scale; an exact zero is drawn at this floor (rounding's size)."""
+
+
+_CONTACT = weakref.WeakKeyDictionary()
+
+
+def contact_measures(run: Run) -> dict | None:
+    """With the contact effect: its per-frame figures (`metrics.thickness.contact_measures`), once per run."""
+    effect = next((e for e in run.scene.effects if e.kind == "contact" and e.kind in run.correction.effects), None)
+    if effect is None:
+        return None
+    if run not in _CONTACT:
+        from origami_anim.metrics.thickness import contact_measures as measures
+
+        _CONTACT[run] = measures(run.scene.pattern, run.raw_corners(), run.corrected_corners(), run.key_frames,
+                                 float(effect.params["thickness"]))
+    return _CONTACT[run]
 
 
 def sequence_dict(metrics: Metrics) -> dict:
@@ -56,6 +73,7 @@ def report_dict(run: Run) -> dict:
         "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
         "crease_names": list(scene.pattern.crease_names),
         "fold_angles_corrected": np.round(run.corrected_metrics.fold_angles, 9).tolist(),
+        **({"contact": {k: v.tolist() for k, v in contact.items()}} if (contact := contact_measures(run)) else {}),
         "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],
                    **{k: v for k, v in run.timing_ms.items() if k != "correct_ms_per_frame"}},
     }
@@ -78,6 +96,18 @@ def summary_table(run: Run) -> str:
         ("worst penetration depth", f"{raw['penetration_depth_worst']:.3g}", f"{cor['penetration_depth_worst']:.3g}"),
         ("correction time per frame", "", f"{run.timing_ms['correct_ms_per_frame']:.3f} ms"),
     ]
+    contact = contact_measures(run)
+    if contact is not None:
+        t = float(next(e for e in run.scene.effects if e.kind == "contact").params["thickness"])
+        rows += [
+            (f"frames with pairs closer than {t:g}", f"{np.count_nonzero(contact['raw_thickness_violations'])} / {n}",
+             f"{np.count_nonzero(contact['thickness_violations'])} / {n}"),
+            ("smallest distance / thickness", "", f"{contact['min_distance'].min() / t:.2f}"),
+            ("crossings, faces sharing no vertex", "", f"{int(contact['crossings_apart'].sum())}"),
+            ("crossings at a shared vertex", "", f"{int(contact['crossings_at_shared_vertex'].sum())}"),
+            ("crossings added over raw", "", f"{int(contact['crossings_added'].sum())}"),
+            ("worst corner step / raw", "", f"{contact['corner_step_ratio'].max():.2f}"),
+        ]
     if run.correction.poses is None:  # a model whose faces deform: say how much
         rows += [("worst face flatness error", f"{raw['face_flatness_worst']:.3g}", f"{cor['face_flatness_worst']:.3g}"),
                  ("worst edge length error", f"{raw['edge_length_error_worst']:.3g}", f"{cor['edge_length_error_worst']:.3g}")]
@@ -104,10 +134,12 @@ def per_frame_csv(run: Run) -> str:
     writer = csv.writer(out, lineterminator="\n")
     fields = {"gap_max": "gap_max", "gap_rms": "gap_rms", "penetrating_pairs": "penetrations",
               "crossing_pairs": "crossing_pairs", "penetration_depth": "penetration_depth"}  # column: Metrics field
-    writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields])
+    contact = contact_measures(run) or {}
+    writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields]
+                    + [f"contact_{name}" for name in contact])
     keys = set(run.key_frames.tolist())
     metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
-    columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()]
+    columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()] + list(contact.values())
     for i in range(len(run.correction.corners)):
         writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
     return out.getvalue()

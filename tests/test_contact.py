@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import ipctk
 import numpy as np
@@ -22,6 +23,7 @@ from origami_anim.model.scene import KeyframeSpec
 from origami_anim.solvers import projection
 
 ipctk.set_logger_level(ipctk.LoggerLevel.error)
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def two_squares() -> CreasePattern:
@@ -120,7 +122,7 @@ def test_rigid_fit_returns_rigid_corners_unchanged_and_makes_others_rigid():
 def test_added_crossings_are_those_the_raw_frame_lacks():
     from origami_anim.correction import correct_scene
 
-    scene = load_scene("keyframes/petal_fold.yaml")
+    scene = load_scene(ROOT / "keyframes" / "petal_fold.yaml")
     scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=10),
                                 correction=scene.correction.with_(solver="projection"))
     raw = interpolate(scene, resolve_keyframes(scene))
@@ -135,7 +137,7 @@ def test_added_crossings_are_those_the_raw_frame_lacks():
 
 
 def petal_from_flat(inbetweens: int):
-    scene = load_scene("keyframes/petal_fold.yaml")
+    scene = load_scene(ROOT / "keyframes" / "petal_fold.yaml")
     flat = KeyframeSpec(name="flat sheet", fold_angles={}, root=scene.keyframes[0].root)
     scene = dataclasses.replace(scene, keyframes=(flat,) + tuple(scene.keyframes),
                                 animation=dataclasses.replace(scene.animation, inbetweens=inbetweens,
@@ -272,7 +274,7 @@ def test_the_petal_fold_contact_scene_never_crosses_and_keeps_its_gap():
     from origami_anim import pipeline
     from origami_anim.metrics.thickness import crossings_at_shared_vertex
 
-    scene = load_scene("keyframes/petal_fold_contact.yaml")
+    scene = load_scene(ROOT / "keyframes" / "petal_fold_contact.yaml")
     scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=10))
     t = scene.effects[0].params["thickness"]
     with_contact = pipeline.run(scene, with_metrics=False)
@@ -293,7 +295,7 @@ def test_contact_off_is_the_bare_projection_solver_bit_for_bit():
     from origami_anim.solvers import catalog
     from origami_anim.solvers.protocol import RigidFrames
 
-    scene = load_scene("keyframes/petal_fold_contact.yaml")
+    scene = load_scene(ROOT / "keyframes" / "petal_fold_contact.yaml")
     scene = dataclasses.replace(scene, effects=(), animation=dataclasses.replace(scene.animation, inbetweens=4))
     assert scene.correction.method.contact is None and scene.correction.method.prepare(scene.pattern, None, None) \
         == catalog.HingeProjection()
@@ -309,3 +311,23 @@ def test_contact_off_is_the_bare_projection_solver_bit_for_bit():
         frames.store(out, j, state)
         carried = frames.correction_of(raw, j, out)
     assert np.array_equal(result.corrected_corners(), frames.carried_result(scene.pattern, out)[0])
+
+
+def test_the_report_has_contact_columns_only_when_the_scene_has_contact(tmp_path):
+    import csv as csv_module
+    import json
+
+    from origami_anim.cli import main
+
+    scene = tmp_path / "petal.yaml"
+    scene.write_text((ROOT / "keyframes" / "petal_fold_contact.yaml").read_text().replace("inbetweens: 30", "inbetweens: 4"))
+    assert main(["report", str(scene), "-o", str(tmp_path)]) == 0
+    rows = list(csv_module.DictReader((tmp_path / "petal.csv").open()))
+    assert all(int(r["contact_crossings_apart"]) == 0 for r in rows)
+    assert all(float(r["contact_min_distance"]) > 0 for r in rows)
+    data = json.loads((tmp_path / "petal.json").read_text())
+    assert len(data["contact"]["thickness_violations"]) == len(rows) and data["effects"][0]["kind"] == "contact"
+    bare = tmp_path / "bare.yaml"
+    bare.write_text(scene.read_text().replace("effects:\n  - contact: {thickness: 0.005}", "effects: []"))
+    assert main(["report", str(bare), "-o", str(tmp_path)]) == 0
+    assert not any(k.startswith("contact_") for k in next(csv_module.DictReader((tmp_path / "bare.csv").open())))

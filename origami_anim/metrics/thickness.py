@@ -73,3 +73,26 @@ def crossings_at_shared_vertex(pattern: CreasePattern, result: PenetrationResult
     frames = result.offending[:, 0]
     at_vertex = np.bincount(frames[shared], minlength=result.n_frames)
     return at_vertex, result.pairs - at_vertex
+
+
+def contact_measures(pattern: CreasePattern, raw: np.ndarray, corrected: np.ndarray, key_frames: np.ndarray,
+                     thickness_: float) -> dict[str, np.ndarray]:
+    """The per-frame figures a run with contact reports (N,) each: pairs closer than the thickness
+    (raw and corrected), the smallest distance, crossings between faces sharing no vertex and at a
+    shared vertex, crossings correction added over the raw frame, and the worst corner step over
+    its segment's largest raw step."""
+    from origami_anim.metrics.penetration import penetration
+    from origami_anim.metrics.smoothness import step_ratio
+
+    raw_thick, thick = thickness(pattern, raw, thickness_), thickness(pattern, corrected, thickness_)
+    raw_cross, cross = penetration(pattern, raw), penetration(pattern, corrected)
+    at_vertex, apart = crossings_at_shared_vertex(pattern, cross)
+    return {
+        "raw_thickness_violations": raw_thick.violations,
+        "thickness_violations": thick.violations,
+        "min_distance": thick.min_distance,
+        "crossings_apart": apart,
+        "crossings_at_shared_vertex": at_vertex,
+        "crossings_added": added_crossings(raw_cross, cross)[0],
+        "corner_step_ratio": step_ratio(raw, corrected, key_frames),
+    }
