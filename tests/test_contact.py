@@ -263,8 +263,8 @@ def test_contact_needs_a_positive_thickness_the_projection_solver_and_carry(tmp_
         tmp_path, capsys, "correction: {solver: projection}\n", "effects:\n  - contact: {thickness: 0}\n")
     assert "scene.yaml:9:14: effects[0].contact.thickness" in refused_line(
         tmp_path, capsys, "correction: {solver: projection}\n", "effects:\n  - contact: {}\n")
-    err = refused_line(tmp_path, capsys, "correction: {solver: explicit}\n", "effects:\n  - contact: {thickness: 0.01}\n")
-    assert "effects[0].contact: contact is applied by the projection solver" in err
+    err = refused_line(tmp_path, capsys, "correction: {solver: kinematic}\n", "effects:\n  - contact: {thickness: 0.01}\n")
+    assert "effects[0].contact: contact moves rigid faces: it needs the spring-hinge model with solver projection" in err
     err = refused_line(tmp_path, capsys, "correction: {solver: projection, carry: false}\n",
                        "effects:\n  - contact: {thickness: 0.01}\n")
     assert "correction.carry: contact reaches each frame from the one before" in err
@@ -331,3 +331,18 @@ def test_the_report_has_contact_columns_only_when_the_scene_has_contact(tmp_path
     bare.write_text(scene.read_text().replace("effects:\n  - contact: {thickness: 0.005}", "effects: []"))
     assert main(["report", str(bare), "-o", str(tmp_path)]) == 0
     assert not any(k.startswith("contact_") for k in next(csv_module.DictReader((tmp_path / "bare.csv").open())))
+
+
+@pytest.mark.parametrize("solver", ["semi-implicit", "explicit"])
+def test_the_dynamics_solvers_take_contact_too(solver):
+    from origami_anim import pipeline
+    from origami_anim.metrics.thickness import crossings_at_shared_vertex
+
+    scene = load_scene(ROOT / "keyframes" / "petal_fold_contact.yaml").with_correction(solver=solver)
+    scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=4))
+    out = pipeline.run(scene, with_metrics=False).corrected_corners()
+    bare = pipeline.run(dataclasses.replace(scene, effects=()), with_metrics=False).corrected_corners()
+    pattern, contact = scene.pattern, Contact(scene.pattern, 0.005)
+    assert not any(contact.crossing(frame) for frame in out)
+    assert crossings_at_shared_vertex(pattern, penetration(pattern, out))[1].sum() == 0
+    assert gap_stats(pattern, out)[0].max() <= 2.0 * gap_stats(pattern, bare)[0].max()

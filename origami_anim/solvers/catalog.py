@@ -27,91 +27,30 @@ def _stability_policy() -> Any:
     return setting("substep", " | ".join(STABILITY_POLICIES), choices=STABILITY_POLICIES)
 
 
-# ------------------------------------------------------------------ spring-hinge
-@dataclass(frozen=True)
-class HingeExplicit(RigidFrames, DynamicsSolver):
-    """The paper's explicit Euler (sec. 3, eq. 5-9); sub-steps an unstable dt or refuses it."""
+class ContactHooks:
+    """The contact effect for a rigid solver whose state holds face poses (`effects.contact.ContactRun`):
+    bound for a run by `prepare`, applied at each frame's start (`contact_begin`, from `init`), after
+    each iteration (`contact_after_step`) and when the frame is stored. The class declares a
+    `contact` run field; without the effect it is None and every hook returns at once."""
 
-    model: ClassVar[str] = "spring-hinge"
-    name: ClassVar[str] = "explicit"
-    explicit: ClassVar[bool] = True
-
-    rotation_share: float = _rotation_share()
-    stability: str = _stability_policy()
-
-    def stability_check(self, pattern):
-        from origami_anim.solvers import spring_hinge
-
-        return spring_hinge.check_stability(pattern, self.stiffness, self.damping, self.dt)
-
-    def init(self, pattern, start, frames: slice = slice(None)):
-        from origami_anim.solvers import spring_hinge
-
-        return spring_hinge.DynamicsState(pattern, start)
-
-    def substep(self, state, h: float, active) -> None:
-        from origami_anim.solvers import spring_hinge
-
-        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity, active)
-
-
-@dataclass(frozen=True)
-class HingeSemiImplicit(RigidFrames, DynamicsSolver):
-    """Each face's own springs implicit (a 6 x 6 solve per face): stable at any dt."""
-
-    model: ClassVar[str] = "spring-hinge"
-    name: ClassVar[str] = "semi-implicit"
-
-    rotation_share: float = _rotation_share()
-
-    def init(self, pattern, start, frames: slice = slice(None)):
-        from origami_anim.solvers import spring_hinge
-
-        return spring_hinge.DynamicsState(pattern, start)
-
-    def substep(self, state, h: float, active) -> None:
-        from origami_anim.solvers import spring_hinge
-
-        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity,
-                                        active)
-
-
-@dataclass(frozen=True)
-class HingeProjection(RigidFrames, Solver):
-    """Alternating projection onto rigid faces, heavy-ball accelerated: no step size."""
-
-    model: ClassVar[str] = "spring-hinge"
-    name: ClassVar[str] = "projection"
-
-    accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
-
-    relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
-    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)
-    contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
-
-    def prepare(self, pattern, raw, schedule) -> "HingeProjection":
+    def prepare(self, pattern, raw, schedule):
+        solver = super().prepare(pattern, raw, schedule)
         term = next((t for t in self.effects if t.kind == "contact"), None)
         if term is None:
-            return self
+            return solver
         from origami_anim.effects.contact import Contact, ContactRun
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
-        return replace(self, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY))
+        return replace(solver, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY))
 
-    def init(self, pattern, start, frames: slice = slice(None)):
-        from origami_anim.solvers import projection
-
-        state = projection.ProjectionState(pattern, start)
+    def contact_begin(self, state):
         if self.contact is not None:
-            if state.n_frames != 1:
+            if len(state.corners()) != 1:
                 raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
             _place(state, self.contact.begin(state.corners()[0]))
         return state
 
-    def step(self, state, active=None) -> None:
-        from origami_anim.solvers import projection
-
-        projection.projection_step(state, self.relaxation, active, self.momentum)
+    def contact_after_step(self, state) -> None:
         if self.contact is not None:
             moved = self.contact.after_step(state.corners()[0])
             if moved is not None:
@@ -124,12 +63,112 @@ class HingeProjection(RigidFrames, Solver):
 
 
 def _place(state, corners) -> None:
-    """A one-frame projection state moved to where contact put its faces; the momentum starts over."""
+    """A one-frame state moved to where contact put its faces. The projection solver's momentum
+    starts over; a dynamics state's faces that contact moved stop (an inelastic contact)."""
     from origami_anim.effects.contact import rigid_motions
 
     rot, pos = rigid_motions(state.pattern, corners)
-    state.set_poses(rot[None], pos[None])
-    state.previous_rows = state.energy = None
+    if hasattr(state, "rows"):  # projection
+        state.set_poses(rot[None], pos[None])
+        state.previous_rows = state.energy = None
+        return
+    from origami_anim.model.rotations import matrix_to_quat
+
+    before = state.corners()[0]
+    state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
+    shift = np.linalg.norm(state.corners()[0] - before, axis=1)
+    moved = np.bincount(state.pattern.face_of_corner, shift > 1e-12 * state.pattern.sheet_size,
+                        minlength=state.pattern.n_faces) > 0
+    state.vel[0, moved] = 0.0
+    state.omega[0, moved] = 0.0
+
+
+# ------------------------------------------------------------------ spring-hinge
+@dataclass(frozen=True)
+class HingeExplicit(ContactHooks, RigidFrames, DynamicsSolver):
+    """The paper's explicit Euler (sec. 3, eq. 5-9); sub-steps an unstable dt or refuses it."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "explicit"
+    explicit: ClassVar[bool] = True
+
+    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "contact"})
+    contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
+
+    rotation_share: float = _rotation_share()
+    stability: str = _stability_policy()
+
+    def stability_check(self, pattern):
+        from origami_anim.solvers import spring_hinge
+
+        return spring_hinge.check_stability(pattern, self.stiffness, self.damping, self.dt)
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import spring_hinge
+
+        return self.contact_begin(spring_hinge.DynamicsState(pattern, start))
+
+    def step(self, state, active=None) -> None:
+        super().step(state, active)
+        self.contact_after_step(state)
+
+    def substep(self, state, h: float, active) -> None:
+        from origami_anim.solvers import spring_hinge
+
+        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity, active)
+
+
+@dataclass(frozen=True)
+class HingeSemiImplicit(ContactHooks, RigidFrames, DynamicsSolver):
+    """Each face's own springs implicit (a 6 x 6 solve per face): stable at any dt."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "semi-implicit"
+
+    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "contact"})
+    contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
+
+    rotation_share: float = _rotation_share()
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import spring_hinge
+
+        return self.contact_begin(spring_hinge.DynamicsState(pattern, start))
+
+    def step(self, state, active=None) -> None:
+        super().step(state, active)
+        self.contact_after_step(state)
+
+    def substep(self, state, h: float, active) -> None:
+        from origami_anim.solvers import spring_hinge
+
+        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity,
+                                        active)
+
+
+@dataclass(frozen=True)
+class HingeProjection(ContactHooks, RigidFrames, Solver):
+    """Alternating projection onto rigid faces, heavy-ball accelerated: no step size."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "projection"
+
+    accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
+
+    relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
+    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)
+    contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import projection
+
+        return self.contact_begin(projection.ProjectionState(pattern, start))
+
+    def step(self, state, active=None) -> None:
+        from origami_anim.solvers import projection
+
+        projection.projection_step(state, self.relaxation, active, self.momentum)
+        self.contact_after_step(state)
 
 
 @dataclass(frozen=True)
