@@ -11,6 +11,11 @@ corrected frame (`Contact.frame`). Also the metrics per frame: thickness violati
 repeats; the machine is shared, so read the ratios (measured in one run), not the absolute times.
 
     PYTHONPATH=$PWD python benchmarks/contact.py [--sizes 7 22 50 71] [--frames 5] [--repeat 2]
+
+`--example FILE` instead runs a real pattern (a FOLD file from flat to folded, or a scene), e.g.
+../shared/examples/origami-simulator/BoxPleatPyramid.fold (2,601 faces): its frames interpolated
+by fold angles (`--inbetweens`), corrected by the projection solver with and without contact
+(thickness `--thickness` times the sheet's diagonal), with the crossings of each.
 """
 from __future__ import annotations
 
@@ -91,13 +96,44 @@ def measure(n: int, count: int, repeat: int) -> dict:
                 min_distance=float(thickness(pattern, out, THICKNESS).min_distance.min()))
 
 
+def example(path: str, inbetweens: int, share: float) -> None:
+    import dataclasses
+
+    from origami_anim import pipeline
+    from origami_anim.io.scene_file import load_scene
+    from origami_anim.metrics.gaps import gap_stats
+    from origami_anim.metrics.thickness import crossings_at_shared_vertex
+    from origami_anim.model.scene import Effect
+
+    scene = load_scene(path).with_correction(solver="projection", carry=True)
+    scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=inbetweens,
+                                                                     interpolation="fold-angles"))
+    pattern, t = scene.pattern, share * scene.pattern.sheet_size
+    contact = Contact(pattern, t)
+    print(f"{path}: {pattern.n_faces} faces, {scene.n_frames} frames, thickness {t:.3g}")
+    for label, effects in (("bare", ()), ("contact", (Effect("contact", {"thickness": t}),))):
+        run = pipeline.run(dataclasses.replace(scene, effects=effects), with_metrics=False)
+        out = run.corrected_corners()
+        at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
+        print(f"{label:>8}: {run.correction.ms_per_frame:9.1f} ms per frame; frames whose sheet crosses "
+              f"{sum(contact.crossing(f) for f in out)} / {len(out)}; crossing pair-frames: faces sharing no vertex "
+              f"{int(apart.sum())}, at a shared vertex {int(at_vertex.sum())}; worst gap {gap_stats(pattern, out)[0].max():.3g}; "
+              f"smallest distance / T {thickness(pattern, out, t).min_distance.min() / t:.2f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[7, 22, 50, 71], help="grid cells per side (2 n^2 faces)")
     parser.add_argument("--frames", type=int, default=5)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--example", help="a FOLD or scene file to fold with and without contact instead")
+    parser.add_argument("--inbetweens", type=int, default=6)
+    parser.add_argument("--thickness", type=float, default=0.005, help="as a share of the sheet's diagonal")
     args = parser.parse_args()
     ipctk.set_logger_level(ipctk.LoggerLevel.error)
+    if args.example:
+        example(args.example, args.inbetweens, args.thickness)
+        return
     print(f"ipctk {ipctk.__version__}, {ipctk.get_num_threads()} threads; thickness {THICKNESS} cell; "
           f"{args.frames} frames, {ITERATIONS} projection iterations per frame")
     print(f"{'faces':>6} {'bare ms':>9} {'contact ms':>11} {'ratio':>7} {'thick. ms':>10} {'penet. ms':>10} "
