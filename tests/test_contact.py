@@ -95,8 +95,23 @@ def test_layer_order_is_the_order_the_fold_built():
 def test_the_first_frame_must_start_free():
     pattern = two_squares()
     touching = layers_at(pattern, [0.0, 0.0])
-    with pytest.raises(ContactError, match="first frame"):
+    with pytest.raises(ContactError, match="first frame has layers that touch"):
         Contact(pattern, 0.01).sequence(touching)
+    crossing = layers_at(pattern, [0.0])
+    crossing[0, 4:, 2] = np.linspace(-0.1, 0.1, 4)  # the second square tilted through the first
+    with pytest.raises(ContactError, match="passing through each other"):
+        Contact(pattern, 0.01).check_start(crossing[0])
+
+
+def test_a_scene_starting_from_a_flat_stack_is_refused_in_one_line(tmp_path, capsys):
+    from origami_anim.cli import main
+
+    scene = tmp_path / "stack.yaml"
+    scene.write_text((ROOT / "keyframes" / "petal_fold.yaml").read_text().replace("effects: []", "effects: [{contact: {thickness: 0.005}}]")
+                     .replace("solver: kinematic", "solver: projection").replace("inbetweens: 60", "inbetweens: 2"))
+    assert main(["report", str(scene), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "contact: the first frame" in err and "flat sheet" in err and "Traceback" not in err
 
 
 def test_a_crease_never_folds_past_180():

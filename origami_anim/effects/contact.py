@@ -15,17 +15,26 @@ from `previous` toward `proposed` without crossing, with layers pushed toward `t
    otherwise the faces at the first time of impact stop there and the others go on, checked again
    (`MAX_ROUNDS`), so one contact does not stall the whole sheet. Every accepted path is checked
    by ipctk's collision-free step size with the broad phase's candidates built once per move.
-3. Separate: a Jacobi-Newton step on IPC's barrier (activation distance = thickness) pushes the
-   points of close pairs apart, each face is refitted rigidly to its pushed corners, and that
-   move goes through steps 1-2 too. The solver's gap closing pulls copies together; this pushes
-   layers apart: a projection solver alternates the two (see `Contact.frame`).
+3. Separate: every pair closer than the thickness is projected apart along the vector between its
+   closest points (position-based, averaged Jacobi, `PUSH_ROUNDS` times; a barrier's Newton step
+   was measured to grow a tiny distance only by sqrt 2 per step), each face is refitted rigidly to
+   its pushed corners, and that move goes through steps 1-2 too. The solver's gap closing pulls
+   copies together; this pushes layers apart: a solver alternates the two (`ContactRun`,
+   `Contact.frame`). Dynamics solvers may add `forces` (IPC's barrier gradient) as well.
+
+What is guaranteed is about the sheet of vertex means: no crossing, on every frame and between
+frames. Each rigid face sits off that sheet by its hinge gaps, so two faces that meet at a vertex
+can cross near it by up to the gap there (`metrics.thickness.crossings_at_shared_vertex` counts
+them apart), and where gaps exceed the thickness faces that share no vertex can too.
 
 Narrow phase: ipctk's `AdditiveCCD` (Li et al. 2021), chosen by measurement (issue 8 and
 benchmarks/contact.py): the default Tight-Inclusion CCD took 13.9 s on two parallel squares moving
 through each other (exactly how origami layers move: parallel, T apart), AdditiveCCD 0.2 ms.
-AdditiveCCD is conservative (it never reports a later impact than the true one), which is what
-"never cross" needs. Broad phase: ipctk's default (a BVH); `min_distance` keeps a floor of
-`MIN_SHARE * thickness` between layers even where the push has not acted yet.
+AdditiveCCD stops short of the impact, which is what "never cross" needs, provided the pair starts
+clear of the floor it is given: measured with ipctk 1.6.1, a pair starting exactly at the floor
+was let through, so the floor is at most half of any pair's distance (`_floor`). Broad phase:
+ipctk's default (a BVH); the floor (`MIN_SHARE * thickness`) keeps layers apart even where the
+push has not acted yet.
 """
 from __future__ import annotations
 
@@ -35,6 +44,7 @@ from functools import cached_property
 import ipctk
 import numpy as np
 
+from origami_anim.errors import CorrectionError
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 
@@ -56,7 +66,7 @@ CONTACT_SHARE = 1.5
 """Points closer than this times the check's floor after a clipped step are the ones that stopped."""
 
 
-class ContactError(ValueError):
+class ContactError(CorrectionError):
     """A sequence contact cannot start from (a first frame whose faces already cross or touch)."""
 
 
@@ -115,12 +125,12 @@ class Contact:
 
     def check_start(self, corners: np.ndarray) -> None:
         """A sequence starts free: no crossing and no two layers touching."""
-        if self.crossing(corners):
-            raise ContactError("contact: the first frame already has faces passing through each other; "
-                               "start from a frame that is free of crossings (e.g. the flat sheet)")
         if self.min_distance(corners) <= 0.0:
             raise ContactError("contact: the first frame has layers that touch (a flat stack at zero thickness); "
                                "start from the flat sheet, so the fold builds the layer order")
+        if self.crossing(corners):
+            raise ContactError("contact: the first frame already has faces passing through each other; "
+                               "start from a frame that is free of crossings (e.g. the flat sheet)")
 
     # ------------------------------------------------------------ the operation
     def resolve(self, previous: np.ndarray, proposed: np.ndarray, push_rounds: int = PUSH_ROUNDS) -> np.ndarray:
