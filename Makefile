@@ -1,4 +1,5 @@
-# Two commands for a fresh machine: `make demo` (render the Petal fold comparison) and `make test`.
+# Two commands for a fresh machine: `make demo` (render the Petal fold comparisons, without and with
+# contact) and `make test`.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -8,6 +9,7 @@ STAMP  := $(VENV)/.installed
 
 demo: $(STAMP) system-libs
 	$(VENV)/bin/origami-anim render keyframes/petal_fold.yaml
+	$(VENV)/bin/origami-anim render keyframes/petal_fold_contact.yaml
 
 test: $(STAMP) system-libs
 	$(PY) -m pytest -q -n 2 -m "not slow"
