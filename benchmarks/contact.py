@@ -15,7 +15,8 @@ repeats; the machine is shared, so read the ratios (measured in one run), not th
 `--example FILE` instead runs a real pattern (a FOLD file from flat to folded, or a scene), e.g.
 ../shared/examples/origami-simulator/BoxPleatPyramid.fold (2,601 faces): its frames interpolated
 by fold angles (`--inbetweens`), corrected by the projection solver with and without contact
-(thickness `--thickness` times the sheet's diagonal), with the crossings of each.
+(thickness `--thickness` times the sheet's diagonal), with the crossings of each. A scene with a
+contact effect (keyframes/petal_fold_contact.yaml) runs as it is, and without its effects.
 """
 from __future__ import annotations
 
@@ -105,10 +106,14 @@ def example(path: str, inbetweens: int, share: float) -> None:
     from origami_anim.metrics.thickness import crossings_at_shared_vertex
     from origami_anim.model.scene import Effect
 
-    scene = load_scene(path).with_correction(solver="projection", carry=True)
-    scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=inbetweens,
-                                                                     interpolation="fold-angles"))
-    pattern, t = scene.pattern, share * scene.pattern.sheet_size
+    scene = load_scene(path)
+    own = next((e for e in scene.effects if e.kind == "contact"), None)
+    if own is None:  # a pattern: fold it by its angles with the projection solver
+        scene = scene.with_correction(solver="projection", carry=True)
+        scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=inbetweens,
+                                                                         interpolation="fold-angles"))
+    pattern = scene.pattern
+    t = float(own.params["thickness"]) if own else share * pattern.sheet_size  # a contact scene: as it is
     contact = Contact(pattern, t)
     print(f"{path}: {pattern.n_faces} faces, {scene.n_frames} frames, thickness {t:.3g}")
     for label, effects in (("bare", ()), ("contact", (Effect("contact", {"thickness": t}),))):
