@@ -187,11 +187,10 @@ class Contact:
         normal = vector[keep] / distance[keep, None]
         scale = (self.thickness - distance[keep]) / np.einsum("pk,pk->p", coefficients[keep], coefficients[keep])
         delta = (scale[:, None] * coefficients[keep])[:, :, None] * normal[:, None, :]  # (P, 4, 3)
-        touched = np.repeat(coefficients[keep] != 0, 3, axis=1).reshape(-1, 4, 3)
         n = self.pattern.n_vertices
         flat = ids[keep].ravel()
         total = np.stack([np.bincount(flat, delta[:, :, k].ravel(), minlength=n) for k in range(3)], axis=1)
-        count = np.bincount(flat, touched[:, :, 0].ravel(), minlength=n)
+        count = np.bincount(flat, (coefficients[keep] != 0).ravel(), minlength=n)  # pairs moving each point
         push = OVER_RELAXATION * total / np.maximum(count, 1)[:, None]
         return rigid_fit(self.pattern, corners + push[self.pattern.vertex_of_corner])
 
