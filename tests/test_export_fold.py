@@ -146,3 +146,20 @@ def test_a_face_off_its_plane_is_refused(tmp_path):
     with pytest.raises(SceneError, match="not planar") as e:
         oa.load_scene(_write(tmp_path, "warped.fold", coords, faces))
     assert "faces_vertices[0]" in str(e.value)
+
+
+@pytest.mark.parametrize("angle, side", [(180.0, 1), (-180.0, -1)])
+def test_with_contact_each_frame_gives_its_layer_order(angle, side, tmp_path):
+    from dataclasses import replace
+
+    from conftest import valley_scene
+    from origami_anim.model.scene import Effect
+
+    scene = valley_scene(angle, inbetweens=10)
+    run = oa.run(replace(scene, effects=(Effect("contact", {"thickness": 0.01}),)))
+    frames = json.loads(export_fold(run, tmp_path / "layers.fold").read_text())["file_frames"]
+    # Folded flat, face 1 lies over face 0 (valley) or under it (mountain), its normal turned down:
+    # face 0 is on the side face 1's normal points to for a valley, the other side for a mountain.
+    assert frames[-1]["faceOrders"] == [[0, 1, side]]
+    assert frames[0]["faceOrders"] == []  # flat: no layers
+    assert "faceOrders" not in json.loads(export_fold(oa.run(scene), tmp_path / "bare.fold").read_text())["file_frames"][-1]

@@ -6,6 +6,8 @@ vertices, edges with assignments); `file_frames` holds one `foldedForm` frame pe
 (each vertex at the mean of its faces' copies of it; the gap is what they differ) and
 `edges_foldAngle` (degrees, valley positive, as FOLD and this project count; 0 on the boundary).
 `origami-anim:fps` and the frame's `origami-anim:time` (seconds) say when each frame is shown.
+With contact on (layers held a paper thickness apart, so their order is in the geometry), every
+frame also has `faceOrders` (`face_orders`).
 A single frame is a plain folded form with everything in one frame, which FOLD tools open alone.
 """
 from __future__ import annotations
@@ -56,8 +58,9 @@ def crease_pattern_frame(pattern: CreasePattern, title: str) -> dict:
 
 
 def fold_document(pattern: CreasePattern, corners: np.ndarray, angles_deg: np.ndarray, fps: float,
-                  title: str = "origami") -> dict:
-    """Frame 0 the crease pattern, then one folded-form frame per row of corners (N, C, 3)."""
+                  title: str = "origami", thickness: float | None = None) -> dict:
+    """Frame 0 the crease pattern, then one folded-form frame per row of corners (N, C, 3); with a
+    contact `thickness`, each frame's faceOrders too."""
     vertices = vertex_means(pattern, corners)
     edge_angles = edge_fold_angles(pattern, angles_deg)
     doc = crease_pattern_frame(pattern, title)
@@ -72,18 +75,67 @@ def fold_document(pattern: CreasePattern, corners: np.ndarray, angles_deg: np.nd
         TIME_KEY: k / fps,
         "vertices_coords": vertices[k].tolist(),
         "edges_foldAngle": edge_angles[k].tolist(),
+        **({"faceOrders": face_orders(pattern, corners[k], thickness)} if thickness else {}),
     } for k in range(len(corners))]
     return doc
 
 
 def folded_form_document(pattern: CreasePattern, corners: np.ndarray, angles_deg: np.ndarray,
-                         title: str = "origami") -> dict:
+                         title: str = "origami", thickness: float | None = None) -> dict:
     """One frame (corners (C, 3), angles (K,)) as a plain folded-form FOLD file."""
     doc = crease_pattern_frame(pattern, title)
+    if thickness:
+        doc["faceOrders"] = face_orders(pattern, corners, thickness)
     doc.update(file_classes=["singleModel"], frame_classes=["foldedForm"], frame_attributes=["3D"])
     doc["vertices_coords"] = vertex_means(pattern, corners[None])[0].tolist()
     doc["edges_foldAngle"] = edge_fold_angles(pattern, angles_deg[None])[0].tolist()
     return doc
+
+
+LAYER_PARALLEL = np.cos(np.radians(15.0))
+"""Faces whose planes are within 15 degrees of parallel may be layers of one stack (a flat fold
+held a thickness open at its crease is a thin wedge)."""
+LAYER_REACH = 3.0
+"""How close, in paper thicknesses, a face must come to another's plane to be a neighbouring layer."""
+
+
+def face_orders(pattern: CreasePattern, corners: np.ndarray, thickness: float) -> list[list[int]]:
+    """FOLD faceOrders of one frame (corners (C, 3)): [f, g, +1] where face f lies above face g (on
+    the side g's normal points to), -1 below, for every two faces that overlap as layers: nearly
+    parallel, f coming within LAYER_REACH thicknesses of g's plane, overlapping seen along g's normal."""
+    from origami_anim.io.pattern_checks import _interiors_intersect, candidate_pairs
+    from origami_anim.model.kinematics import face_normals
+
+    normals = face_normals(pattern, corners[None])[0]
+    m = int(pattern.face_sizes.max())
+    index = np.minimum(np.arange(m)[None], pattern.face_sizes[:, None] - 1) + pattern.corner_offsets[:-1, None]
+    polygons = corners[index]  # (F, m, 3), short faces padded with their last corner
+    centres = polygons.mean(axis=1)
+    radii = np.linalg.norm(polygons - centres[:, None], axis=2).max(axis=1)
+    pairs = candidate_pairs(centres, radii + LAYER_REACH * thickness)
+    f, g = pairs.T
+    parallel = np.abs(np.einsum("pi,pi->p", normals[f], normals[g])) > LAYER_PARALLEL
+    height = np.einsum("pci,pi->pc", polygons[f] - centres[g][:, None], normals[g])  # f's corners over g's plane
+    near = (np.abs(height).min(axis=1) < LAYER_REACH * thickness) & (np.abs(height.mean(axis=1)) > 1e-3 * thickness)
+    keep = parallel & near
+    f, g, height = f[keep], g[keep], height[keep]
+    u = polygons[g, 1] - polygons[g, 0]
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(normals[g], u)
+    flat = lambda p: np.stack([np.einsum("pci,pi->pc", p - centres[g][:, None], w) for w in (u, v)], axis=-1)  # noqa: E731
+    both = np.concatenate([flat(polygons[f]), flat(polygons[g])])
+    k = len(f)
+    overlap = _interiors_intersect(both, np.stack([np.arange(k), np.arange(k) + k], axis=1), 1e-9 * pattern.sheet_size)
+    side = np.sign(height.mean(axis=1)).astype(int)
+    return [[int(a), int(b), int(c)] for a, b, c in zip(f[overlap], g[overlap], side[overlap])]
+
+
+def contact_thickness(scene) -> float | None:
+    """The scene's contact thickness, if contact is on (layers are then ~thickness apart and ordered)."""
+    for effect in scene.effects:
+        if effect.kind == "contact":
+            return float(effect.params["thickness"])
+    return None
 
 
 def run_fold_angles(run, corners: np.ndarray, sequence: str) -> np.ndarray:
@@ -98,8 +150,9 @@ def export_fold(run, path, frame: int | None = None, sequence: str = "corrected"
     corners = run.corrected_corners() if sequence == "corrected" else run.raw_corners()
     angles = run_fold_angles(run, corners, sequence)
     pattern, title = run.scene.pattern, run.scene.name
+    thickness = contact_thickness(run.scene)
     if frame is None:
-        doc = fold_document(pattern, corners, angles, run.scene.animation.fps, title)
+        doc = fold_document(pattern, corners, angles, run.scene.animation.fps, title, thickness)
     else:
-        doc = folded_form_document(pattern, corners[frame], angles[frame], f"{title}: frame {frame}")
+        doc = folded_form_document(pattern, corners[frame], angles[frame], f"{title}: frame {frame}", thickness)
     return write_text(path, json.dumps(doc, indent=1) + "\n")
