@@ -8,6 +8,9 @@ STAMP  := $(VENV)/.installed
 
 demo: $(STAMP) system-libs
 	$(VENV)/bin/origami-anim render keyframes/petal_fold.yaml
+	@echo
+	@echo "next: .venv/bin/origami-anim render keyframes/petal_fold.yaml --still 60"
+	@echo "      (or '. .venv/bin/activate' once, then plain 'origami-anim --help')"
 
 test: $(STAMP) system-libs
 	$(PY) -m pytest -q -n 2 -m "not slow"

@@ -137,7 +137,7 @@ def plot(run: Run, path: Path) -> Path:
     bottom.legend(fontsize=8)
     top.set_title(f"{run.scene.name}: gap and penetration per frame")
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
+        fig.savefig(tmp, format="png", dpi=110, metadata={"Software": None})  # same bytes on every run
     plt.close(fig)
     return path
 

@@ -1,8 +1,12 @@
 """The paper's convergence experiment: patterns A and B, the start, theta, and a short run of it."""
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from origami_anim.research.experiments import (RUNS, convergence, convergence_setup, half_angle, run_convergence_experiment)
+from origami_anim.research.experiments import (RUNS, VERDICTS, _verdict, convergence, convergence_setup, half_angle,
+                                              run_convergence_experiment)
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.kinematics import forward
 
@@ -58,3 +62,26 @@ def test_the_experiment_writes_both_figures_and_checks_the_findings(tmp_path):
     assert len(summary["runs"]) == 2 * 2 * len(RUNS)
     assert len(summary["findings"]) == 6 and all(isinstance(f["holds"], bool) for f in summary["findings"])
     assert "final theta" in table and "findings:" in table
+
+
+def test_a_claim_of_parts_holds_half_holds_or_does_not():
+    assert _verdict(True, True)["verdict"] == "holds" and _verdict(True, True)["holds"]
+    assert _verdict(True, False)["verdict"] == "half holds" and not _verdict(True, False)["holds"]
+    assert _verdict(False, False)["verdict"] == "does not hold"
+    assert _verdict(False, True, causal=True)["verdict"] == "does not hold as stated"
+    assert _verdict(True, False, causal=True)["verdict"] == "half holds"
+    assert {_verdict(*p, causal=c)["verdict"] for p in ((1, 1), (1, 0), (0, 1), (0, 0)) for c in (0, 1)} == set(VERDICTS)
+
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def test_the_readme_states_the_verdicts_the_experiment_reaches(tmp_path):
+    """The README's three findings say, word for word, what `experiment convergence` prints."""
+    section = README.read_text().split("## The paper's convergence experiment", 1)[1].split("\n## ", 1)[0]
+    stated = re.findall(r"^\d\. \*[^*]+\*:\s+\*\*([^*]+)\*\*", section, flags=re.M)
+    summary, table = run_convergence_experiment(tmp_path, plots=False)
+    reached = [f["verdict"] for f in summary["findings"]]
+    assert len(stated) == 3 and reached == stated + stated  # patterns A and B, in that order
+    for verdict in stated:
+        assert f": {verdict} (" in table

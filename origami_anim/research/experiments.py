@@ -258,14 +258,14 @@ def findings(results: dict) -> list[dict]:
         per_step = hinge["ms_per_step"] / mesh["ms_per_step"]
         wall = _faster(mesh["ms_to_converge"], hinge["ms_to_converge"])
         out.append({"pattern": name, "claim": "spring-mesh is faster per step and converges quickly in wall time",
-                    "holds": bool(per_step > 1 and wall),
+                    **_verdict(per_step > 1, wall),
                     "evidence": (f"{mesh['ms_per_step']:.3f} vs {hinge['ms_per_step']:.3f} ms per step ({per_step:.1f}x); "
                                  f"converged (|theta-90| < {THETA_TOLERANCE}, gap < {CLOSED_GAP:g}) after "
                                  f"{_ms(mesh['ms_to_converge'])} vs {_ms(hinge['ms_to_converge'])}")})
         fewer = _faster(hinge["steps_to_converge"], mesh["steps_to_converge"])
         at_90 = abs(hinge["final_theta"] - 90) < THETA_TOLERANCE
         out.append({"pattern": name, "claim": "spring-hinge takes fewer steps and reaches the ideal 90 degrees",
-                    "holds": bool(fewer and at_90),
+                    **_verdict(fewer, at_90),
                     "evidence": (f"steps to converge: spring-hinge {hinge['steps_to_converge']}, spring-mesh "
                                  f"{mesh['steps_to_converge']}; final theta {hinge['final_theta']:.3f}; from the turned "
                                  f"start (theta 80) every model ends away from 90: "
@@ -274,7 +274,7 @@ def findings(results: dict) -> list[dict]:
         off_90 = abs(mesh["final_theta"] - 90) >= THETA_TOLERANCE
         twisted = mesh["max_flatness"] > 1e-3
         out.append({"pattern": name, "claim": "spring-mesh does not reach 90 degrees because its faces twist",
-                    "holds": bool(off_90 and twisted),
+                    **_verdict(off_90, twisted, causal=True),
                     "evidence": (f"spring-mesh final theta {mesh['final_theta']:.3f} (the open start is symmetric, so "
                                  f"the mean normals stay at 90), but its faces leave their plane by up to "
                                  f"{mesh['max_flatness']:.3g} ({mesh['late_flatness']:.2g} in the last quarter of the run: "
@@ -282,6 +282,26 @@ def findings(results: dict) -> list[dict]:
                                  f"(lowest {mesh['gap'].min():.2g}); spring-hinge faces stay flat to "
                                  f"{hinge['max_flatness']:.1g}, gap {hinge['final_gap']:.2g}")})
     return out
+
+
+VERDICTS = ("holds", "half holds", "does not hold as stated", "does not hold")
+"""What the CLI's table and the README say of each finding: `_verdict` is their one source."""
+
+
+def _verdict(*parts: bool, causal: bool = False) -> dict:
+    """A claim made of parts: every part true holds, some true half holds, none does not hold.
+
+    A causal claim ("A because B") with A false does not hold, whatever B: as stated, when B is
+    observed but A is not.
+    """
+    parts = [bool(p) for p in parts]
+    if all(parts):
+        verdict = "holds"
+    elif causal and not parts[0]:
+        verdict = "does not hold as stated" if any(parts[1:]) else "does not hold"
+    else:
+        verdict = "half holds" if any(parts) else "does not hold"
+    return {"holds": verdict == "holds", "verdict": verdict}
 
 
 def _faster(a, b) -> bool:
@@ -306,7 +326,7 @@ def format_table(summary: dict) -> str:
                      f"{r['final_theta']:11.3f} {r['final_gap']:9.2g} {r['max_flatness']:8.2g}")
     lines.append("findings:")
     for f in summary["findings"]:
-        lines.append(f"  {f['pattern']}: {f['claim']}: {'holds' if f['holds'] else 'does not hold'} ({f['evidence']})")
+        lines.append(f"  {f['pattern']}: {f['claim']}: {f['verdict']} ({f['evidence']})")
     return "\n".join(lines)
 
 
@@ -339,5 +359,5 @@ def plot_convergence(results: dict, name: str, path: Path) -> None:
     ax_theta.legend(fontsize=8)
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120)
+        fig.savefig(tmp, dpi=120, metadata={"Software": None})
     plt.close(fig)
