@@ -4,6 +4,11 @@
 # (carry) by the kinematic solver: the spring-hinge model's energy minimised over the fold
 # angles, which closes the gaps to rounding and never lets a crease fold through itself.
 # petal_fold_paper.yaml is the same fold with the paper's own explicit dynamics.
+# Timing: each key is held (half a second, the last one a second) so a viewer sees it; the first
+# segment eases in and out, the second leaves the half-lifted flap at full speed and eases into
+# the petal. Easing moves the in-betweens along the same path, never off it. (Starting the second
+# segment slowly, ease-in or ease-in-out, puts frames within 8 % of the middle key where 10
+# kinematic iterations end with layers crossing by up to 3e-4 in 23 to 33 frames.)
 # Geometry: shared/reference/test-folds.md. Vertices: 0 c1, 1 c2, 2 c3, 3 c4, 4 C, 5 M1, 6 M2, 7 M3, 8 M4, 9 K1, 10 K2, 11 K3, 12 K4
 origami-anim: 1
 name: Petal fold
@@ -15,6 +20,8 @@ animation:
   inbetweens: 60
   fps: 30
   interpolation: linear
+  easing: ease-in-out
+  hold: 0.5
 correction:
   model: spring-hinge
   solver: kinematic
@@ -27,7 +34,9 @@ keyframes:
     fold_angles: {"1-4": 180, "3-4": 180, "4-10": -180, "4-11": -180, "4-12": -180, "4-9": -180, "5-9": -180, "6-10": -180, "7-11": -180, "8-12": -180}
   - name: flap half lifted
     root: 3
+    easing: ease-out
     fold_angles: {"0-12": -41.882040944487684, "0-9": -41.882040944487684, "1-4": 180, "1-9": -41.882040944487684, "3-12": -41.882040944487684, "3-4": 180, "4-10": -180, "4-11": -180, "4-12": -180, "4-9": -180, "5-9": -90, "6-10": -180, "7-11": -180, "8-12": -90, "9-12": 90}
   - name: petal folded
     root: 3
+    hold: 1.0
     fold_angles: {"0-12": -180, "0-9": -180, "1-4": 180, "1-9": -180, "3-12": -180, "3-4": 180, "4-10": -180, "4-11": -180, "4-12": -180, "4-9": -180, "5-9": 0, "6-10": -180, "7-11": -180, "8-12": 0, "9-12": 180}

@@ -36,7 +36,7 @@ import json
 import math
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -92,6 +92,7 @@ def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | N
     """
     iterations = _check_iterations(iterations)
     repeats = max(int(repeats), 1)
+    scene = evenly_timed(scene)
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
     start_angles = keys[0].angles
@@ -111,6 +112,13 @@ def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | N
 
 
 # ------------------------------------------------------------------ settings
+def evenly_timed(scene: Scene) -> Scene:
+    """The scene without holds or easing: the bench times the solvers on the fold's path at even
+    steps; held copies of keys (closed already) would only dilute the per-frame costs."""
+    keys = tuple(replace(k, hold=0.0, easing="linear") for k in scene.keyframes)
+    return replace(scene, keyframes=keys, animation=replace(scene.animation, hold=0.0, easing="linear"))
+
+
 def _check_iterations(iterations: Sequence[int]) -> tuple[int, ...]:
     values = sorted({int(n) for n in iterations})
     if not values or values[0] < 0:

@@ -212,13 +212,14 @@ def _gap_max(scene: Scene, state) -> np.ndarray:
 
 
 def carry_weights(scene: Scene) -> np.ndarray:
-    """Share of the previous frame's correction each frame keeps: 0 at keys, shrinking toward them."""
-    weights = []
-    for n in scene.segment_inbetweens():
-        j = np.arange(1, n + 1)
-        weights.append(np.concatenate([[0.0], (n + 1 - j) / (n + 2 - j)]))
-    weights.append([0.0])
-    return np.concatenate(weights)
+    """Share of the previous frame's correction each frame keeps: 0 at keys (and held copies),
+    shrinking toward the next key as (1 - t) / (1 - t_previous), so the carried correction is
+    (1 - t) of the key's own and reaches 0 at the next key whatever the easing."""
+    from origami_anim.interpolate import frame_schedule
+
+    t = frame_schedule(scene).t
+    previous = np.concatenate([[0.0], t[:-1]])
+    return np.where(t == 0.0, 0.0, (1.0 - t) / (1.0 - previous))
 
 
 def fold_sides(scene: Scene, raw: Poses) -> np.ndarray:

@@ -7,7 +7,10 @@ Methods (per segment, owned by the key that starts it):
 - `slerp`: centroids linearly, rotations at constant angular speed.
 - `fold-angles`: crease angles interpolated linearly and faces placed by forward kinematics from
   the target key's root (whose own pose is slerped), so tree creases stay closed.
-For every method the key poses are reproduced exactly at their frames: the fold-angles path
+Timing is separate from shape: a key's `hold` repeats its pose for that many seconds, and a
+segment's `easing` (linear, ease-in, ease-out, ease-in-out) only moves its in-betweens' parameters
+along the same path (`frame_schedule`). For every method the key poses are reproduced exactly at
+their frames: the fold-angles path
 carries the keys' departure from forward kinematics (zero for consistent keys), blended across
 the segment.
 
@@ -17,6 +20,8 @@ comes from the fold itself: each face takes the way whose midpoint is nearer the
 midpoint, which follows the fold's direction (its angles' signs) and also allows turns past 180.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,26 +34,68 @@ POSE_METHODS = ("linear", "nlerp", "slerp")
 
 
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
-    """All frames: each key, then its segment's in-betweens, ..., then the last key."""
+    """All frames: each key (and its held copies), then its segment's in-betweens, ..., the last key."""
     parts = []
-    methods = scene.segment_interpolation()
-    counts = scene.segment_inbetweens()
-    for a, b, method, n in zip(keys[:-1], keys[1:], methods, counts):
-        parts.append(a.poses)
-        if n:
-            parts.append(interpolate_segment(scene, a, b, segment_times(n), method))
-    parts.append(keys[-1].poses)
+    methods, easings = scene.segment_interpolation(), scene.segment_easing()
+    counts, holds = scene.segment_inbetweens(), scene.key_holds()
+    for k, key in enumerate(keys):
+        parts.append(Poses(np.repeat(key.poses.rot, holds[k] + 1, axis=0), np.repeat(key.poses.pos, holds[k] + 1, axis=0)))
+        if k + 1 < len(keys) and counts[k]:
+            parts.append(interpolate_segment(scene, key, keys[k + 1], segment_times(counts[k], easings[k]), methods[k]))
     return Poses.concatenate(parts)
 
 
-def segment_times(n_inbetweens: int) -> np.ndarray:
-    """Parameters of the in-betweens of one segment, strictly between 0 (its key) and 1."""
-    return np.arange(1, n_inbetweens + 1) / (n_inbetweens + 1)
+# Timing curves of a segment's in-betweens: the parameter (0 at the key, 1 at the next) a frame
+# is drawn at, as a function of its even share of the segment. They move frames along the same
+# path, never off it. ease-in/-out are quadratic, ease-in-out is smoothstep (zero speed at both
+# keys, C1), the shapes of Blender's and manim's defaults without their handles.
+EASING = {
+    "linear": lambda u: u,
+    "ease-in": lambda u: u * u,
+    "ease-out": lambda u: u * (2.0 - u),
+    "ease-in-out": lambda u: u * u * (3.0 - 2.0 * u),
+}
+
+
+def segment_times(n_inbetweens: int, easing: str = "linear") -> np.ndarray:
+    """Parameters of the in-betweens of one segment, strictly between 0 (its key) and 1, increasing."""
+    if easing not in EASING:
+        raise ValueError(f"easing: unknown curve {easing!r} (allowed: {', '.join(EASING)})")
+    return EASING[easing](np.arange(1, n_inbetweens + 1) / (n_inbetweens + 1))
+
+
+@dataclass(frozen=True)
+class FrameSchedule:
+    """Where every frame sits: the key its segment starts at and the parameter along it.
+
+    `t` is 0 on a key's own frame and on its held copies, in (0, 1) on in-betweens; the last key's
+    frames have segment K - 1. `key_frames` is the first frame showing each key.
+    """
+
+    segment: np.ndarray  # (N,) int
+    t: np.ndarray  # (N,) float
+    key_frames: np.ndarray  # (K,) int
+
+    @property
+    def at_key(self) -> np.ndarray:
+        """(N,) bool: the frame shows a key exactly (its first frame or a held copy)."""
+        return self.t == 0.0
+
+
+def frame_schedule(scene: Scene) -> FrameSchedule:
+    counts, holds, easings = scene.segment_inbetweens(), scene.key_holds(), scene.segment_easing()
+    segment, t, starts = [], [], []
+    for k in range(len(scene.keyframes)):
+        starts.append(sum(len(s) for s in segment))
+        inbetweens = segment_times(counts[k], easings[k]) if k < len(counts) else np.zeros(0)
+        t.append(np.concatenate([np.zeros(holds[k] + 1), inbetweens]))
+        segment.append(np.full(len(t[-1]), k, dtype=np.int64))
+    return FrameSchedule(np.concatenate(segment), np.concatenate(t), np.array(starts, dtype=np.int64))
 
 
 def key_frame_indices(scene: Scene) -> np.ndarray:
-    """Frame index of every key in the interpolated sequence."""
-    return np.concatenate([[0], np.cumsum(scene.segment_inbetweens() + 1)])
+    """Frame index of every key in the interpolated sequence (the first of its held frames)."""
+    return frame_schedule(scene).key_frames
 
 
 def interpolate_segment(scene: Scene, a: Key, b: Key, t: np.ndarray, method: str) -> Poses:

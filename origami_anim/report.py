@@ -44,8 +44,10 @@ def report_dict(run: Run) -> dict:
         "scene": {"name": scene.name, "source": str(scene.source) if scene.source else None,
                   "faces": scene.pattern.n_faces, "creases": scene.pattern.n_creases, "keyframes": len(scene.keyframes)},
         "settings": {"animation": asdict(scene.animation), "correction": asdict(scene.correction),
-                     "segments": [{"interpolation": m, "inbetweens": int(n)}
-                                  for m, n in zip(scene.segment_interpolation(), scene.segment_inbetweens())]},
+                     "segments": [{"interpolation": m, "inbetweens": int(n), "easing": e}
+                                  for m, n, e in zip(scene.segment_interpolation(), scene.segment_inbetweens(),
+                                                     scene.segment_easing())],
+                     "held_frames": scene.key_holds().astype(int).tolist()},
         "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],
         "stability": correction.stability,
         "frames": int(len(correction.corners)),

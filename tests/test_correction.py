@@ -5,7 +5,7 @@ from conftest import perturbed, valley_scene
 from origami_anim import correct, interpolate, resolve_keyframes, run
 from origami_anim.correction import CorrectionError, carry_weights
 from origami_anim.metrics.gaps import gap_energy, gap_stats
-from origami_anim.interpolate import key_frame_indices
+from origami_anim.interpolate import frame_schedule, key_frame_indices
 from origami_anim.model.poses import orthonormality_error
 from origami_anim.model.scene import Effect
 from origami_anim.solvers.spring_hinge import StabilityError
@@ -19,8 +19,7 @@ def raw_frames(scene):
 def test_shipped_petal_settings_shrink_the_gap_on_every_inbetween(which, request):
     result = run(request.getfixturevalue(which))
     raw, corrected = result.raw_metrics.gap_max, result.corrected_metrics.gap_max
-    inbetween = np.ones(len(raw), bool)
-    inbetween[result.key_frames] = False
+    inbetween = ~frame_schedule(result.scene).at_key  # not a key nor a held copy of one
     assert (corrected[inbetween] < raw[inbetween]).all()
     assert corrected[result.key_frames].max() < 1e-12  # keys stay exact
 
@@ -47,7 +46,9 @@ def test_carry_weights_reach_zero_at_keys(petal_scene):
     w = carry_weights(petal_scene)
     assert len(w) == petal_scene.n_frames
     assert (w[key_frame_indices(petal_scene)] == 0).all()
-    assert np.isclose(w[1], 60 / 61)  # frame 1 keeps all but its 1/61 share of the way
+    schedule = frame_schedule(petal_scene)
+    first = int(np.argmin(schedule.at_key))  # the first in-between, after the first key's hold
+    assert (w[:first] == 0).all() and np.isclose(w[first], 1 - schedule.t[first])  # keeps all but its share of the way
 
 
 def test_carry_accumulates_the_correction(petal_scene):

@@ -18,7 +18,7 @@ def test_keys_are_reproduced_exactly(petal_scene, method):
     scene = replace(petal_scene, animation=replace(petal_scene.animation, interpolation=method))
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
-    assert raw.n_frames == 3 + 2 * 60
+    assert raw.n_frames == scene.n_frames == 3 + 2 * 60 + scene.key_holds().sum()
     for key, frame in zip(keys, key_frame_indices(scene)):
         assert np.array_equal(raw.rot[frame], key.poses.rot[0])
         assert np.array_equal(raw.pos[frame], key.poses.pos[0])

@@ -12,6 +12,8 @@ animation:                         # optional, defaults shown
   inbetweens: 60                   # 0..10000 frames between consecutive keys (0: the keys only)
   fps: 30                          # 1..240
   interpolation: slerp             # linear | nlerp | slerp | fold-angles
+  easing: linear                   # linear | ease-in | ease-out | ease-in-out: when in-betweens are shown, not their shape
+  hold: 0                          # 0..60 seconds every key stays on screen (repeated frames)
 correction:                        # optional, defaults shown
   model: spring-hinge              # spring-hinge | spring-mesh | none
   solver: projection               # projection | kinematic | explicit | semi-implicit
@@ -33,6 +35,8 @@ keyframes:                         # at least 2
     root: 0                        # the face kinematics keeps in place, default 0
     interpolation: slerp           # optional, for the segment that starts at this key
     inbetweens: 30                 # optional, likewise
+    easing: ease-in-out            # optional, likewise
+    hold: 0.5                      # optional: seconds this key is held before its segment starts
     faces:                         # optional explicit poses by face index
       1: {position: [0.75, 0.5, 0], quaternion: [0, 0, 0, 1]}   # scalar-last x, y, z, w; |q| = 1 +- 1e-3
       # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
@@ -61,13 +65,14 @@ from origami_anim.errors import Problem, SceneError
 from origami_anim.io.fold_format import FoldImport, read_fold, resolve_fold_path
 from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
-from origami_anim.model.scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
+from origami_anim.model.scene import (EASINGS, EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
                     CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene)
 from origami_anim.io.yaml_source import YamlDocument, load_yaml
 
 FORMAT_VERSION = 1
 QUATERNION_TOLERANCE = 1e-3
 MAX_INBETWEENS = 10_000
+MAX_HOLD = 60.0
 MAX_ITERATIONS = 100_000
 LIST_CREASES_UP_TO = 12
 MAX_LISTED = 10
@@ -101,6 +106,8 @@ Degrees = Annotated[Float, Field(ge=-180, le=180)]
 Assignment = Annotated[Literal[ASSIGNMENTS], BeforeValidator(_upper)]
 Interpolation = Annotated[Literal[INTERPOLATIONS], BeforeValidator(_lower)]
 Inbetweens = Annotated[Int, Field(ge=0, le=MAX_INBETWEENS)]
+Easing = Annotated[Literal[EASINGS], BeforeValidator(_lower)]
+Hold = Annotated[Float, Field(ge=0, le=MAX_HOLD)]
 Name = Annotated[str, BeforeValidator(_number_to_text)]
 
 
@@ -155,6 +162,8 @@ class AnimationModel(_Model):
                                    description=f"in-between frames per segment, 0..{MAX_INBETWEENS}")
     fps: Annotated[Int, Field(ge=1, le=240)] = Field(AnimationSettings.fps, description="frames per second, 1..240")
     interpolation: Interpolation = Field(AnimationSettings.interpolation, description=" | ".join(INTERPOLATIONS))
+    easing: Easing = Field(AnimationSettings.easing, description=" | ".join(EASINGS))
+    hold: Hold = Field(AnimationSettings.hold, description=f"seconds each key is held, 0..{MAX_HOLD:g}")
 
 
 class IterationsUntil(_Model):
@@ -232,6 +241,8 @@ class KeyframeModel(_Model):
     root: Int = Field(0, description="a face index")
     interpolation: Interpolation | None = Field(None, description=" | ".join(INTERPOLATIONS))
     inbetweens: Inbetweens | None = Field(None, description=f"in-between frames after this key, 0..{MAX_INBETWEENS}")
+    easing: Easing | None = Field(None, description=" | ".join(EASINGS) + ", for the segment after this key")
+    hold: Hold | None = Field(None, description=f"seconds this key is held, 0..{MAX_HOLD:g}")
     faces: dict[Int, FacePoseModel] = Field(
         default_factory=dict, description="face index -> {position, quaternion} or {position, axis, angle}")
 
@@ -240,7 +251,7 @@ class SceneModel(_Model):
     version: Int = Field(alias="origami-anim", description=f"the format version, `origami-anim: {FORMAT_VERSION}`")
     name: Name | None = Field(None, description="a name for the scene")
     pattern: PatternSpec = Field(description="{vertices, faces, assignments} or {fold: file.fold}")
-    animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation}")
+    animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation, easing, hold}")
     correction: CorrectionModel = Field(CorrectionModel(), description=(
         "{model, solver, iterations, stiffness, damping, dt, rotation_share, relaxation, momentum, carry, stability}"))
     effects: list[EffectEntry] = Field(default_factory=list, description="a list like [{gravity: {}}]")
@@ -489,7 +500,8 @@ class _SceneBuilder:
                 self.report(where, f"face {face} does not exist (faces are 0..{pattern.n_faces - 1})", key=True)
             faces[face] = self.face_pose(where, pose)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
-                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens)
+                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens,
+                            easing=k.easing, hold=k.hold)
 
     def folded_angles(self, loc) -> dict:
         if self.fold is None:

@@ -18,6 +18,7 @@ MODELS = ("spring-hinge", "spring-mesh", "none")
 SOLVERS = ("explicit", "semi-implicit", "projection", "kinematic")
 STABILITY_POLICIES = ("substep", "refuse")
 EFFECTS = ("gravity",)
+EASINGS = ("linear", "ease-in", "ease-out", "ease-in-out")
 
 
 @dataclass(frozen=True)
@@ -25,6 +26,8 @@ class AnimationSettings:
     inbetweens: int = 60
     fps: int = 30
     interpolation: str = "slerp"
+    easing: str = "linear"  # timing of each segment's in-betweens (interpolate.EASING), never their shape
+    hold: float = 0.0  # seconds every key is held for (repeated frames), unless the key says otherwise
 
 
 @dataclass(frozen=True)
@@ -65,8 +68,9 @@ class FacePose:
 class KeyframeSpec:
     """One keyframe as written: fold angles (degrees) and/or explicit face poses, or `pose: flat`.
 
-    `interpolation` and `inbetweens` apply to the segment that starts at this key (as Blender's
-    keys own the segment after them); None means the scene's default.
+    `interpolation`, `inbetweens` and `easing` apply to the segment that starts at this key (as
+    Blender's keys own the segment after them); `hold` is the seconds the key itself stays on screen
+    (repeated frames) before its segment starts. None means the scene's default.
     """
 
     name: str = ""
@@ -76,6 +80,8 @@ class KeyframeSpec:
     root: int = 0
     interpolation: str | None = None
     inbetweens: int | None = None
+    easing: str | None = None
+    hold: float | None = None
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,14 @@ class Scene:
     def segment_interpolation(self) -> tuple[str, ...]:
         return tuple(k.interpolation or self.animation.interpolation for k in self.keyframes[:-1])
 
+    def segment_easing(self) -> tuple[str, ...]:
+        return tuple(k.easing or self.animation.easing for k in self.keyframes[:-1])
+
+    def key_holds(self) -> np.ndarray:
+        """Extra frames each key is repeated for (K,): its hold in seconds at the scene's fps."""
+        seconds = [k.hold if k.hold is not None else self.animation.hold for k in self.keyframes]
+        return np.round(np.array(seconds, dtype=float) * self.animation.fps).astype(np.int64)
+
     @property
     def n_frames(self) -> int:
-        return len(self.keyframes) + int(self.segment_inbetweens().sum())
+        return len(self.keyframes) + int(self.key_holds().sum()) + int(self.segment_inbetweens().sum())

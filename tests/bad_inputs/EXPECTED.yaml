@@ -13,6 +13,7 @@ dt_negative.yaml:                   {line: 7, message: "greater than 0, got -0.0
 duplicate_key.yaml:                 {line: 9, message: "duplicate key 'dt' (first given at line 7)"}
 duplicate_top_level_key.yaml:       {line: 11, message: "duplicate key 'pattern'"}
 duplicate_vertices.yaml:            {line: 4, message: "vertex 6 coincides with vertex 1"}
+easing_unknown.yaml:                {line: 8, message: "got 'bounce' (allowed: linear | ease-in | ease-out | ease-in-out"}
 empty.yaml:                         {line: null, message: "the file is empty"}
 empty_faces.yaml:                   {line: 5, message: "needs at least 1 item, got 0"}
 face_index_out_of_range.yaml:       {line: 12, message: "face 7 does not exist"}
@@ -30,6 +31,7 @@ fold_reference_bad.yaml:            {line: 4, message: "cannot be used as it is"
 fold_unknown_assignment.fold:       {line: 51, message: "unknown assignment 'Q'; allowed: B (boundary)"}
 fold_vertex_index_out_of_range.fold: {line: 66, message: "vertex index 7 is not a vertex"}
 fps_zero.yaml:                      {line: 12, message: "greater than or equal to 1, got 0"}
+hold_negative.yaml:                 {line: 11, message: "greater than or equal to 0, got -0.5 (allowed: seconds this key is held"}
 inbetweens_huge.yaml:               {line: 10, message: "less than or equal to 10000, got 1000000"}
 inbetweens_negative.yaml:           {line: 12, message: "greater than or equal to 0, got -1"}
 infinite_dt.yaml:                   {line: 7, message: "finite number, got inf"}
