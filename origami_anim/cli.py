@@ -118,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--distance", type=float, help="camera distance in sheet units (default: fit the fold)")
     p.add_argument("--orbit", type=float, default=0.0, help="degrees of azimuth the camera turns over the video")
     p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video")
+    _authoring_arguments(p)
     p.set_defaults(command=cmd_render)
 
     p = sub.add_parser("bench", help="what accuracy costs in time: every solver x iteration count, one run")
@@ -148,6 +149,27 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     carry = p.add_mutually_exclusive_group()
     carry.add_argument("--carry", dest="carry", action="store_true", default=None, help="paper's carry-over mode")
     carry.add_argument("--no-carry", dest="carry", action="store_false", help="correct every frame independently")
+
+
+def _authoring_arguments(p) -> None:
+    p.add_argument("--only", choices=("corrected", "raw"), help="one pane, the video's full width, instead of both")
+    p.add_argument("--title", nargs="?", const="", metavar="TEXT",
+                   help="open with a title card (default text: the scene's name and its keys)")
+    p.add_argument("--frames", type=_frame_range, metavar="A:B", help="only frames A to B, both shown (A: or :B open)")
+    p.add_argument("--no-shadow", dest="shadow", action="store_false", help="no soft ground shadow under the fold")
+    p.add_argument("--no-key-captions", dest="key_captions", action="store_false",
+                   help="no caption of the key (or keys) each frame shows, from the keys' names")
+
+
+def _frame_range(text: str) -> tuple[int | None, int | None]:
+    first, sep, last = text.partition(":")
+    try:
+        bounds = (int(first) if first.strip() else None, int(last) if last.strip() else None)
+    except ValueError:
+        bounds = None
+    if not sep or bounds is None or any(b is not None and b < 0 for b in bounds):
+        raise argparse.ArgumentTypeError(f"expected FIRST:LAST frame numbers (0 or more, either may be left out), got {text!r}")
+    return bounds
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -231,17 +253,21 @@ def cmd_render(args) -> int:
     raw, corrected = result.raw_corners(), result.corrected_corners()
     overlay = _overlay(result)
     captions = ("raw interpolation", f"{scene.correction.model} corrected")
+    shown, extras = _shown_frames(args, len(raw)), _extras(args, scene)
     try:
-        render.render_comparison(scene.pattern, raw, corrected, output, quality=args.quality, camera=camera,
-                                 fps=scene.animation.fps, overlay=overlay, format=fmt, captions=captions)
+        render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,
+                                 camera=camera, fps=scene.animation.fps, overlay=[o[shown] for o in overlay],
+                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)))
         still = None
         if args.still is not None:
             frame = min(max(args.still, 0), len(raw) - 1)
             still = output.with_name(f"{output.stem}_frame{frame}.png")
             render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
-                                camera=camera, overlay=overlay, captions=captions)
+                                camera=camera, overlay=overlay, captions=captions, extras=extras)
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
+    except render.CameraError as e:
+        raise CliError(f"{args.file}: {e}", EXIT_BAD_INPUT) from None
     paths = write_report(result, output.parent, output.stem)
     print(summary_table(result))
     print("wrote " + ", ".join(str(p) for p in [output, *([still] if still else []), *paths]))
@@ -268,11 +294,42 @@ def _camera(args):
         raise CliError(f"{e}", EXIT_BAD_INPUT) from None
 
 
-def _overlay(result) -> tuple[list[str], list[str]]:
+def _overlay(result):
+    import numpy as np
+
     def lines(m):
-        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
+        return np.array([f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)], dtype=object)
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
+
+
+def _shown_frames(args, n: int) -> slice:
+    first, last = args.frames or (None, None)
+    first, last = (0 if first is None else first), (n - 1 if last is None else last)
+    if not first <= last < n:
+        raise CliError(f"--frames: {first}:{last} is not a range of this scene's {n} frames (0 to {n - 1})", EXIT_BAD_INPUT)
+    return slice(first, last + 1)
+
+
+def _extras(args, scene: Scene):
+    """The video's title card, key captions, single pane and shadow, as the options ask."""
+    from origami_anim.interpolate import frame_captions, key_names
+    from origami_anim.render import Extras
+
+    title = None
+    if args.title is not None:
+        panes = (f"{scene.correction.model} corrected ({scene.correction.solver})" if args.only == "corrected" else
+                 "raw interpolation" if args.only == "raw" else
+                 f"left: raw interpolation, right: {scene.correction.model} corrected ({scene.correction.solver})")
+        title = (args.title or scene.name, ", then ".join(key_names(scene)), panes)
+    banners = tuple(frame_captions(scene)) if args.key_captions else None
+    return Extras(only=args.only, banners=banners, title=title, shadow=args.shadow)
+
+
+def _range_of(extras, shown: slice, n: int):
+    """The extras of the frames `shown` of n: banners cut to them, readouts numbered as in the whole."""
+    banners = extras.banners[shown] if extras.banners else None
+    return replace(extras, banners=banners, first_frame=shown.start, total_frames=n)
 
 
 def cmd_bench(args) -> int:

@@ -93,6 +93,19 @@ def frame_schedule(scene: Scene) -> FrameSchedule:
     return FrameSchedule(np.concatenate(segment), np.concatenate(t), np.array(starts, dtype=np.int64))
 
 
+def key_names(scene: Scene) -> list[str]:
+    """Each key's name, or `key N` (from 1) where it has none."""
+    return [k.name or f"key {i + 1}" for i, k in enumerate(scene.keyframes)]
+
+
+def frame_captions(scene: Scene) -> list[str]:
+    """What each frame shows: a key's name on the key and its held copies, `A to B` in between (the bundled font has no arrow)."""
+    names = key_names(scene)
+    schedule = frame_schedule(scene)
+    per_segment = [f"{a} to {b}" for a, b in zip(names[:-1], names[1:])] + [names[-1]]
+    return [names[k] if at else per_segment[k] for k, at in zip(schedule.segment.tolist(), schedule.at_key.tolist())]
+
+
 def key_frame_indices(scene: Scene) -> np.ndarray:
     """Frame index of every key in the interpolated sequence (the first of its held frames)."""
     return frame_schedule(scene).key_frames

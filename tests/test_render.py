@@ -225,7 +225,10 @@ def test_camera_orbit_and_distance():
     still = np.repeat(corners[-1:], 2, axis=0)
     fixed = render_frames(pattern, still, Camera(), 160, 120, style=RED_BLUE)
     turned = render_frames(pattern, still, Camera(orbit=90.0), 160, 120, style=RED_BLUE)
-    assert np.array_equal(fixed[0], fixed[1]) and np.array_equal(fixed[0], turned[0])
+    assert np.array_equal(fixed[0], fixed[1])
+    # the orbit starts where the fixed camera stands (framed about the box's centre for every view)
+    sides = lambda image: np.array([(image[..., 0] > image[..., 2] + 60).mean(), (image[..., 2] > image[..., 0] + 60).mean()])  # noqa: E731
+    assert np.allclose(sides(turned[0]) / sides(turned[0]).sum(), sides(fixed[0]) / sides(fixed[0]).sum(), atol=0.1)
     assert np.abs(turned[1].astype(int) - turned[0]).mean() > 5
     far = render_frames(pattern, still[:1], Camera(distance=20.0), 160, 120, style=RED_BLUE)[0]
     paper = lambda image: (image.min(axis=-1) < 200).mean()  # noqa: E731  (background is white)

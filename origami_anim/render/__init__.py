@@ -6,14 +6,14 @@ per frame), `paper_mesh` (the paper as triangles and the layer offsets of flat f
 legend), `video` (formats, writers, frame-rate schedule) and `comparison` (the public calls).
 Importing this package never loads OpenGL.
 """
-from origami_anim.render.camera import Camera
-from origami_anim.render.comparison import CAPTIONS, RenderResult, render_comparison, render_frames, render_still
+from origami_anim.render.camera import Camera, CameraError
+from origami_anim.render.comparison import CAPTIONS, Extras, RenderResult, render_comparison, render_frames, render_still
 from origami_anim.render.gl import RenderError, check_rendering
 from origami_anim.render.quality import QUALITY, Quality, quality_help
 from origami_anim.render.style import Style
 from origami_anim.render.video import FORMATS
 
 __all__ = [
-    "CAPTIONS", "FORMATS", "QUALITY", "Camera", "Quality", "RenderError", "RenderResult", "Style",
+    "CAPTIONS", "Extras", "FORMATS", "QUALITY", "Camera", "CameraError", "Quality", "RenderError", "RenderResult", "Style",
     "check_rendering", "quality_help", "render_comparison", "render_frames", "render_still",
 ]

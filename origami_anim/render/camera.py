@@ -3,24 +3,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-
 from typing import Sequence
 
 import numpy as np
-
-
-
-
-
 
 
 @dataclass(frozen=True)
 class Camera:
     """Where the viewer stands. Angles in degrees; the sheet's top side faces +z.
 
-    The camera looks at the centre of the bounding box of all frames (of every sequence shown),
-    so it does not jump; `distance=None` fits that box in view. `orbit` turns the azimuth by that
-    many degrees over the whole sequence.
+    The camera is fitted once to every frame of the sequence it frames (the corrected one in a
+    comparison) and centred on it, so it does not jump; `distance=None` fits the fold to the
+    pane, a given distance keeps the centring. `orbit` turns the azimuth by that many degrees
+    over the whole sequence.
     """
 
     azimuth: float = -60.0  # about +z, measured from +x
@@ -61,28 +56,58 @@ def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     return pose
 
 
-def _view(camera: Camera, sequences: Sequence[np.ndarray], width: int, height: int) -> _View:
-    stacked = np.concatenate([s.reshape(-1, 3) for s in sequences])
-    lo, hi = stacked.min(axis=0), stacked.max(axis=0)
-    target = 0.5 * (lo + hi)
-    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-6)
+PAD = 0.04
+"""Share of the pane's width and of its height kept free at each edge around the framed fold."""
+
+
+class CameraError(ValueError):
+    """A camera that cannot show the fold (e.g. placed inside it); the message is one line."""
+
+
+def _view(camera: Camera, sequences: Sequence[np.ndarray], width: int, height: int, frame_on: int | None = None,
+          clear: tuple[float, float] = (0.0, 0.0)) -> _View:
+    """Per-frame camera poses for one pane of `width` x `height`, the same for every sequence shown.
+
+    The view is fitted to sequence `frame_on` (default: all of them) over all its frames, and
+    centred on it in the part of the pane that `clear` (shares of the height kept for text at the
+    top and at the bottom) leaves; the other sequences may leave the view. The clipping planes
+    take in every sequence.
+    """
+    framed = np.concatenate([s.reshape(-1, 3) for s in (sequences if frame_on is None else [sequences[frame_on]])])
+    everything = np.concatenate([s.reshape(-1, 3) for s in sequences])
+    lo, hi = framed.min(axis=0), framed.max(axis=0)
+    centre = 0.5 * (lo + hi)
     n = sequences[0].shape[0]
     az = np.radians(camera.azimuth + (np.linspace(0.0, camera.orbit, n) if n > 1 else np.zeros(1)))
     el = math.radians(camera.elevation)
     back = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.full(n, np.sin(el))], axis=1)
-    poses = np.stack([_look_at(target + b, target) for b in back])  # per frame, not per face: N small matrices
+    poses = np.stack([_look_at(centre + b, centre) for b in back])  # per frame, not per face: N small matrices
     yfov = math.radians(camera.fov)
-    if camera.distance is None:
-        # Without an orbit one view sees every frame: fit all corners. An orbit has a view per
-        # frame: fit the bounding box's corners, to keep the work small.
-        points = stacked - target if camera.orbit == 0 else _box_corners(0.5 * (hi - lo))
-        axes = poses[:1, :3, :3] if camera.orbit == 0 else poses[:, :3, :3]
-        distance = _fit_distance(axes, points, yfov, width / height)
+    window = _window(yfov, width / height, clear)
+    if camera.orbit == 0:
+        # One view sees every frame: fit every point of the framed sequence, centred.
+        axes = poses[0, :3, :3]
+        local = (framed - centre) @ axes  # right, up, back
+        shift, distance = _fit_centred(local, window, camera.distance)
+        target = centre + axes[:, :2] @ shift
     else:
-        distance = camera.distance
+        # An orbit has a view per frame: fit the framed box's corners in every view, about its centre.
+        target = centre
+        distance = camera.distance or _fit_distance(poses[:, :3, :3], _box_corners(0.5 * (hi - lo)), window)
+    _check_outside(camera, framed - target, back, distance, max(float(np.linalg.norm(hi - lo)), 1e-6))
     poses[:, :3, 3] = target + distance * back
+    radius = max(float(np.linalg.norm(everything - target, axis=1).max()), 1e-6)
     znear = max(distance - 1.5 * radius, 0.01 * distance)
     return _View(poses, yfov, znear, distance + 1.5 * radius, 2 * distance * math.tan(yfov / 2) / height)
+
+
+def _window(yfov: float, aspect: float, clear: tuple[float, float]) -> tuple[float, float, float, float]:
+    """(u_lo, u_hi, v_lo, v_hi): the part of the image plane (at unit depth) the fold may use."""
+    tan_y = math.tan(yfov / 2)
+    tan_x = tan_y * aspect
+    top, bottom = clear
+    return (-tan_x * (1 - 2 * PAD), tan_x * (1 - 2 * PAD),
+            -tan_y * (1 - 2 * (bottom + PAD)), tan_y * (1 - 2 * (top + PAD)))
 
 
 def _box_corners(half_size: np.ndarray) -> np.ndarray:
@@ -90,10 +115,60 @@ def _box_corners(half_size: np.ndarray) -> np.ndarray:
     return signs * half_size
 
 
-def _fit_distance(axes: np.ndarray, points: np.ndarray, yfov: float, aspect: float) -> float:
-    """The distance at which points (relative to the target) fit every view, leaving room for the text."""
+def _fit_distance(axes: np.ndarray, points: np.ndarray, window) -> float:
+    """The distance at which points (relative to the target) fit every view's window, about its centre."""
+    u_lo, u_hi, v_lo, v_hi = window
     local = np.einsum("pi,nij->npj", points, axes)  # camera coordinates: right, up, back
-    tan_y = 0.80 * math.tan(yfov / 2)  # captions above, readouts below
-    tan_x = 0.94 * math.tan(yfov / 2) * aspect
+    tan_x, tan_y = min(-u_lo, u_hi), min(-v_lo, v_hi)
     need = local[..., 2] + np.maximum(np.abs(local[..., 0]) / tan_x, np.abs(local[..., 1]) / tan_y)
     return max(1.03 * float(need.max()), 1e-6)
+
+
+def _fit_centred(local: np.ndarray, window, distance: float | None) -> tuple[np.ndarray, float]:
+    """Shift (right, up) of the target and the distance along `back` at which the points' image
+    fills the window and sits centred in it (perspective: a shift is not a translation of the
+    image, so both are solved for by bisection). With `distance` given, only the shift."""
+    u_lo, u_hi, v_lo, v_hi = window
+    x, y, z = local.T
+
+    def layout(d):
+        depth = d - z
+        sx, sy = _centre(x, depth, u_lo + u_hi), _centre(y, depth, v_lo + v_hi)
+        u, v = (x - sx) / depth, (y - sy) / depth
+        fill = max((u.max() - u.min()) / (u_hi - u_lo), (v.max() - v.min()) / (v_hi - v_lo))
+        return np.array([sx, sy]), fill
+
+    if distance is not None:
+        return layout(distance)[0], distance
+    near = float(z.max()) + 1e-9 * (1.0 + float(np.abs(local).max()))
+    far = near + 1.0
+    while layout(far)[1] > 1.0:
+        far = near + 2.0 * (far - near)
+    for _ in range(60):
+        mid = 0.5 * (near + far)
+        near, far = (mid, far) if layout(mid)[1] > 1.0 else (near, mid)
+    return layout(far)[0], far
+
+
+def _centre(a: np.ndarray, depth: np.ndarray, middle_twice: float) -> float:
+    """The shift s at which min and max of (a - s) / depth sum to `middle_twice` (bisection: the
+    sum falls as s grows)."""
+    reach = float(np.abs(a).max()) + abs(middle_twice) * float(depth.max()) + 1.0
+    lo, hi = -reach, reach
+    for _ in range(60):
+        s = 0.5 * (lo + hi)
+        image = (a - s) / depth
+        lo, hi = (s, hi) if image.max() + image.min() > middle_twice else (lo, s)
+    return 0.5 * (lo + hi)
+
+
+def _check_outside(camera: Camera, points: np.ndarray, back: np.ndarray, distance: float, size: float) -> None:
+    """Refuse a given distance that puts the camera inside the framed fold's extent (it would see
+    the paper from within, or nothing)."""
+    if camera.distance is None:
+        return
+    depth = distance - points @ back.T  # (P, N): how far in front of the camera each point is
+    if depth.min() < 0.02 * size:
+        needed = float((points @ back.T).max()) + 0.02 * size
+        raise CameraError(f"camera: distance {camera.distance:g} puts the camera inside the fold (it spans "
+                          f"{size:.3g} sheet units); use at least {needed:.2g}, or leave distance out to fit the fold")

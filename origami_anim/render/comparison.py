@@ -35,7 +35,7 @@ from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 from origami_anim.render.camera import Camera
 from origami_anim.render.gl import _Painter
-from origami_anim.render.overlay import _annotate, _check_overlay, _check_texts, _legend
+from origami_anim.render.overlay import _annotate, _check_overlay, _check_texts, _legend, _title_card, reserved
 from origami_anim.render.style import Style
 from origami_anim.render.video import _Progress, _frame_schedule, _open_writer, _resolve_format, _resolve_quality
 from origami_anim.render.quality import DEFAULT_QUALITY, Quality
@@ -68,7 +68,8 @@ def render_frames(pattern: CreasePattern, corners, camera: Camera | None = None,
     texts = _check_texts(captions, len(corners), "captions")
     style = style or Style()
     out = np.empty((len(corners), height, width, 3), dtype=np.uint8)
-    with _Painter(pattern, [corners], camera or Camera(), width, height, line_px, style) as painter:
+    with _Painter(pattern, [corners], camera or Camera(), width, height, line_px, style, frame_on=0,
+                  clear=reserved(height, caption=bool(texts), readout_lines=0)) as painter:
         for i in range(len(corners)):
             frame = painter.render(0, i)
             if texts and texts[i]:
@@ -77,25 +78,76 @@ def render_frames(pattern: CreasePattern, corners, camera: Camera | None = None,
     return out
 
 
-class _Comparison:
-    """Frames of the side-by-side video: raw on the left, corrected on the right."""
+PANES = {"both": (0, 1), "raw": (0,), "corrected": (1,)}
+"""Which sequences a video shows, left to right: 0 raw, 1 corrected (`only`)."""
 
-    def __init__(self, pattern, raw, corrected, quality: Quality, camera, captions, overlay, style):
+
+@dataclass(frozen=True)
+class Extras:
+    """What a video may add around the panes.
+
+    `only`: "raw" or "corrected" for one pane the video's full width (default both). `banners`:
+    one string per frame, centred above the captions (e.g. the segment's key names). `title`:
+    (heading, lines...) shown on a card for `title_seconds` before the first frame. `first_frame`
+    and `total_frames`: the numbering of the readouts when a range of a longer sequence is shown.
+    `shadow`: a soft ground shadow under the fold.
+    """
+
+    only: str | None = None
+    banners: tuple[str, ...] | None = None
+    title: tuple[str, ...] | None = None
+    title_seconds: float = 1.5
+    first_frame: int = 0
+    total_frames: int | None = None
+    shadow: bool = False
+
+    def panes(self) -> tuple[int, ...]:
+        try:
+            return PANES[self.only or "both"]
+        except KeyError:
+            raise ValueError(f"only: {self.only!r} is not one of raw, corrected") from None
+
+
+class _Comparison:
+    """Frames of the video: raw on the left, corrected on the right (or one of them), one camera
+    fitted to the corrected sequence for both, clear of the text."""
+
+    def __init__(self, pattern, raw, corrected, quality: Quality, camera, captions, overlay, style, extras: Extras | None = None):
         self.n = len(raw)
         self.style = style
+        self.extras = extras = extras or Extras()
+        self.panes = extras.panes()
         self.captions = tuple(captions) if captions is not None else ("", "")
         if len(self.captions) != 2:
             raise ValueError("captions: expected a pair (left caption, right caption)")
         self.overlay = _check_overlay(overlay, self.n)
+        self.banners = [" ".join(b) for b in _check_texts(extras.banners, self.n, "banners")] if extras.banners else None
         self.legend = _legend(pattern, style)
-        self.painter = _Painter(pattern, [raw, corrected], camera or Camera(), quality.width // 2, quality.height,
-                                quality.line_px, style)
+        self.size = (quality.width, quality.height)
+        readout_lines = 2 + max((len(o[0]) for o in self.overlay if o), default=0)
+        clear = reserved(quality.height, caption=any(self.captions[k] for k in self.panes), banner=bool(self.banners),
+                         readout_lines=readout_lines, legend_rows=len(self.legend))
+        self.painter = _Painter(pattern, [raw, corrected], camera or Camera(), quality.width // len(self.panes),
+                                quality.height, quality.line_px, style, frame_on=1, clear=clear, shadow=extras.shadow)
+        self.clipped = {k: self.painter.leaves_view(k) for k in self.panes}
 
     def frame(self, i: int) -> np.ndarray:
-        halves = [self.painter.render(k, i) for k in (0, 1)]
-        info = [{"caption": self.captions[k], "lines": [f"frame {i} / {self.n - 1}"] + (self.overlay[k][i] if self.overlay[k] else [])}
-                for k in (0, 1)]
-        return _annotate(np.concatenate(halves, axis=1), info, self.style, self.legend)
+        panes = [self.painter.render(k, i) for k in self.panes]
+        total = self.extras.total_frames or self.n
+        info, edges = [], []
+        for k in self.panes:
+            out = self.clipped[k][i]
+            lines = [f"frame {self.extras.first_frame + i} / {total - 1}"] + (self.overlay[k][i] if self.overlay[k] else [])
+            info.append({"caption": self.captions[k], "lines": lines + (["red edge: part of the fold is out of view"] if out.any() else [])})
+            edges.append(out if out.any() else None)
+        banner = self.banners[i] if self.banners else ""
+        return _annotate(np.concatenate(panes, axis=1), info, self.style, self.legend, banner=banner, edges=edges)
+
+    def title_frames(self, fps: float) -> tuple[np.ndarray, int]:
+        """The title card and how many frames it is shown for (none without a title)."""
+        if not self.extras.title:
+            return None, 0
+        return _title_card(self.size, self.extras.title, self.style), max(1, round(self.extras.title_seconds * fps))
 
     def __enter__(self):
         return self
@@ -114,7 +166,8 @@ def _comparison_inputs(pattern, raw_corners, corrected_corners):
 
 def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, out_path, quality=DEFAULT_QUALITY,
                       camera: Camera | None = None, fps: float | None = None, overlay=None, progress: bool = True,
-                      format: str | None = None, captions=CAPTIONS, style: Style | None = None) -> RenderResult:
+                      format: str | None = None, captions=CAPTIONS, style: Style | None = None,
+                      extras: Extras | None = None) -> RenderResult:
     """Write a video: the raw sequence on the left, the corrected one on the right.
 
     `quality`: a key of QUALITY or a Quality. `fps`: the rate the sequences were made at (the
@@ -122,7 +175,8 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     None plays every frame at the preset's rate. `overlay`: (raw lines, corrected lines), one
     string per frame each (may hold newlines), shown under the frame number. `format`: mp4 or gif,
     else from the suffix of out_path. The file appears only when complete; a failure or an
-    interrupt leaves any earlier file at out_path as it was.
+    interrupt leaves any earlier file at out_path as it was. `extras`: one pane, banners, a title
+    card, a shadow (see `Extras`).
     """
     out_path = Path(out_path)
     fmt = _resolve_format(out_path, format)
@@ -130,11 +184,14 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     raw, corrected = _comparison_inputs(pattern, raw_corners, corrected_corners)
     picks, out_fps = _frame_schedule(len(raw), fps, q.fps)
     start = time.perf_counter()
-    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style()) as comparison:
+    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras) as comparison:
+        card, card_frames = comparison.title_frames(out_fps)
         with atomic_path(out_path) as tmp:
             writer = _open_writer(tmp, fmt, (q.width, q.height), out_fps)
             bar = _Progress(len(picks), progress, f"render {out_path.name}")
             try:
+                for _ in range(card_frames):
+                    writer.append_data(card)
                 for i in picks:
                     writer.append_data(comparison.frame(int(i)))
                     bar.update()
@@ -145,12 +202,12 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
             finally:
                 bar.close()
             writer.close()
-    return RenderResult(out_path, len(picks), out_fps, q.width, q.height, time.perf_counter() - start)
+    return RenderResult(out_path, card_frames + len(picks), out_fps, q.width, q.height, time.perf_counter() - start)
 
 
 def render_still(pattern: CreasePattern, raw_corners, corrected_corners, out_path, frame: int = -1,
                  quality=DEFAULT_QUALITY, camera: Camera | None = None, overlay=None, captions=CAPTIONS,
-                 style: Style | None = None) -> Path:
+                 style: Style | None = None, extras: Extras | None = None) -> Path:
     """Write one frame of the comparison (default the last) as a PNG, e.g. for the README."""
     from PIL import Image
 
@@ -159,7 +216,7 @@ def render_still(pattern: CreasePattern, raw_corners, corrected_corners, out_pat
     raw, corrected = _comparison_inputs(pattern, raw_corners, corrected_corners)
     if not -len(raw) <= frame < len(raw):
         raise ValueError(f"frame: {frame} is out of range for {len(raw)} frames")
-    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style()) as comparison:
+    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras) as comparison:
         image = comparison.frame(frame % len(raw))
         with atomic_path(out_path) as tmp:
             Image.fromarray(image).save(tmp, format="PNG")

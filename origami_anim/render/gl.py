@@ -3,6 +3,7 @@ context reused for every frame; lighting is computed per vertex here and GL draw
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 
 import numpy as np
@@ -69,7 +70,9 @@ class _Renderer:
         self.material = pr.MetallicRoughnessMaterial(baseColorFactor=[1.0, 1.0, 1.0, 1.0], doubleSided=False)
         self.mesh_node = None
 
-    def render(self, positions: np.ndarray, colours: np.ndarray, indices: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    def render(self, positions: np.ndarray, colours: np.ndarray, indices: np.ndarray, pose: np.ndarray,
+               with_depth: bool = False):
+        """The colour image (and the depth image, 0 where nothing was drawn, if asked)."""
         pr = self._pyrender
         if self.mesh_node is not None:
             self.scene.remove_node(self.mesh_node)
@@ -78,12 +81,12 @@ class _Renderer:
         self.mesh_node = self.scene.add(pr.Mesh([primitive]))
         self.scene.set_pose(self.camera, pose)
         try:
-            colour, _ = self._gl.render(self.scene, flags=pr.RenderFlags.FLAT)
+            colour, depth = self._gl.render(self.scene, flags=pr.RenderFlags.FLAT)
         except Exception as exc:
             if type(exc).__module__.startswith("OpenGL"):  # the GL stack failed, not this code
                 raise RenderError(_gl_message(exc, "OpenGL failed while drawing")) from None
             raise
-        return colour
+        return (colour, depth) if with_depth else colour
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
@@ -99,21 +102,43 @@ def check_rendering() -> None:
         raise RenderError(_gl_message(exc)) from None
 
 
-class _Painter:
-    """Renders frames of one or more sequences of one pattern through one renderer and view."""
+SHADOW_STRENGTH = 0.3
+"""How much a soft ground shadow darkens the background under the fold (0: none)."""
+SHADOW_BLUR = 0.012
+"""The shadow's blur radius, as a share of the pane's height."""
 
-    def __init__(self, pattern, sequences, camera, width, height, line_px, style):
-        self.view = _view(camera, sequences, width, height)
+
+class _Painter:
+    """Renders frames of one or more sequences of one pattern through one renderer and view.
+
+    The view is fitted to sequence `frame_on` (see camera._view) and shared by all. `shadow`
+    adds a soft shadow on a ground plane under the framed fold: its faces projected straight
+    down, drawn in a second pass as a mask, blurred and laid onto the background only.
+    """
+
+    def __init__(self, pattern, sequences, camera, width, height, line_px, style, frame_on=None,
+                 clear=(0.0, 0.0), shadow: bool = False):
+        self.view = _view(camera, sequences, width, height, frame_on, clear)
         self.mesh = _PaperMesh.build(pattern, line_px * self.view.units_per_pixel, style)
         self.prepared = _prepare(pattern, sequences)
         self.renderer = _Renderer(width, height, self.view, style)
+        self.aspect = width / height
+        self.sequences = sequences
+        self.shadow = _Shadow(pattern, sequences[frame_on or 0], height) if shadow else None
 
     def render(self, sequence: int, frame: int) -> np.ndarray:
         corners, normals = self.prepared[sequence]
         pose = self.view.poses[frame]
         positions, vertex_normals = self.mesh.vertices(corners[frame], normals[frame])
         colours = _shade(self.mesh.albedo, vertex_normals, pose)
-        return self.renderer.render(positions, colours, self.mesh.indices, pose)
+        if self.shadow is None:
+            return self.renderer.render(positions, colours, self.mesh.indices, pose)
+        image, depth = self.renderer.render(positions, colours, self.mesh.indices, pose, with_depth=True)
+        return self.shadow.lay(self.renderer, self.sequences[sequence][frame], pose, image, depth == 0)
+
+    def leaves_view(self, sequence: int) -> np.ndarray:
+        """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
+        return _leaves_view(self.view, self.sequences[sequence], self.aspect)
 
     def __enter__(self):
         return self
@@ -122,4 +147,42 @@ class _Painter:
         self.renderer.close()
 
 
-# ------------------------------------------------------------------------------ text
+def _leaves_view(view: _View, corners: np.ndarray, aspect: float) -> np.ndarray:
+    rot, eye = view.poses[:, :3, :3], view.poses[:, :3, 3]
+    local = np.einsum("nci,nij->ncj", corners - eye[:, None], rot)  # right, up, back
+    depth = -local[..., 2]
+    behind = depth <= view.znear
+    safe = np.where(behind, 1.0, depth)
+    u, v = local[..., 0] / safe, local[..., 1] / safe
+    tan_y = math.tan(view.yfov / 2)
+    tan_x = tan_y * aspect
+    sides = np.stack([u < -tan_x, u > tan_x, v < -tan_y, v > tan_y], axis=-1) | behind[..., None]
+    return sides.any(axis=1)
+
+
+class _Shadow:
+    def __init__(self, pattern, framed: np.ndarray, height: int):
+        size = float(np.ptp(framed.reshape(-1, 3), axis=0).max()) or 1.0
+        self.ground = float(framed[..., 2].min()) - 0.02 * size
+        starts, sizes = pattern.corner_offsets[:-1], pattern.face_sizes
+        fans = np.array([(a, a + i, a + i + 1) for a, n in zip(starts, sizes) for i in range(1, n - 1)], dtype=np.uint32)
+        self.indices = np.concatenate([fans, fans[:, ::-1]])  # both windings: culling keeps the one facing up
+        self.colours = np.zeros((pattern.n_corners, 4), dtype=np.float32)
+        self.colours[:, 3] = 1.0
+        self.radius = max(1.0, SHADOW_BLUR * height)
+
+    def lay(self, renderer: _Renderer, corners: np.ndarray, pose: np.ndarray, image: np.ndarray,
+            background: np.ndarray) -> np.ndarray:
+        from PIL import Image, ImageFilter
+
+        flat = corners.astype(np.float32).copy()
+        flat[:, 2] = self.ground
+        saved = renderer.scene.bg_color.copy()
+        renderer.scene.bg_color = np.array([1.0, 1.0, 1.0, 1.0])
+        try:
+            mask = renderer.render(flat, self.colours, self.indices, pose)[..., 0]
+        finally:
+            renderer.scene.bg_color = saved
+        soft = np.asarray(Image.fromarray(255 - mask).filter(ImageFilter.GaussianBlur(self.radius)), dtype=np.float32)
+        darken = 1.0 - SHADOW_STRENGTH * (soft / 255.0) * background
+        return (image * darken[..., None]).astype(np.uint8)

@@ -58,31 +58,61 @@ def _blend_panel(image: np.ndarray, box, style: Style) -> None:
     region[:] = (0.22 * region + 0.78 * 255 * _srgb(style.panel)).astype(np.uint8)
 
 
-def _annotate(frame: np.ndarray, halves: list[dict], style: Style, legend: list[tuple[str, str, str]] | None) -> np.ndarray:
-    """Each half's caption (top left) and readout lines (bottom left), a divider, and a legend."""
+def _sizes(h: int) -> tuple[int, int, int]:
+    """Margin, caption font size and readout font size for a frame `h` pixels high."""
+    return max(4, h // 40), max(10, round(h * 0.042)), max(9, round(h * 0.03))
+
+
+def _block_height(size: int, lines: int) -> int:
+    return int(size * (1 + LINE_SPACING * (lines - 1))) + 2 * max(2, size // 3)
+
+
+def reserved(h: int, caption: bool = True, banner: bool = False, readout_lines: int = 0, legend_rows: int = 0) -> tuple[float, float]:
+    """Shares of a frame's height that `_annotate` covers at the top and at the bottom (the camera
+    keeps the fold clear of them)."""
+    margin, big, small = _sizes(h)
+    top = margin + (_block_height(big, 1) + margin // 2 if banner else 0) + (_block_height(big, 1) if caption else 0)
+    readouts = margin + _block_height(small, readout_lines) if readout_lines else 0
+    legend = margin + 1.3 * small * legend_rows + small // 3 if legend_rows else 0
+    return top / h, max(readouts, legend) / h
+
+
+def _annotate(frame: np.ndarray, halves: list[dict], style: Style, legend: list[tuple[str, str, str]] | None,
+              banner: str = "", edges=None) -> np.ndarray:
+    """Each half's caption (top left) and readout lines (bottom left), a divider, and a legend;
+    `banner` centred above the captions; `edges` (per half: left, right, bottom, top flags) marks
+    in red the sides of a half the fold leaves the view through."""
     from PIL import Image, ImageDraw
 
     h, w = frame.shape[:2]
     half_w = w // len(halves)
-    margin = max(4, h // 40)
-    big, small = _font(max(10, round(h * 0.042)), True), _font(max(9, round(h * 0.03)))
+    margin, big_size, small_size = _sizes(h)
+    big, small = _font(big_size, True), _font(small_size)
     measure = _measure()
     blocks = []  # (box, pad, lines, font)
+    caption_y = margin
+    if banner:
+        box, pad = _text_box(measure, [banner], big, 0, margin)
+        box = ((w - box[2]) // 2, *box[1:])
+        blocks.append((box, pad, [banner], big))
+        caption_y += box[3] + margin // 2
     for k, half in enumerate(halves):
         x = k * half_w + margin
         if half.get("caption"):
-            blocks.append((*_text_box(measure, [half["caption"]], big, x, margin), [half["caption"]], big))
+            blocks.append((*_text_box(measure, [half["caption"]], big, x, caption_y), [half["caption"]], big))
         if half.get("lines"):
             blocks.append((*_text_box(measure, half["lines"], small, x, h - margin, from_bottom=True), half["lines"], small))
     image = frame.copy()
+    if len(halves) > 1:
+        image[:, half_w - 1:half_w + 1] = (0.4 * 255 + 0.6 * 255 * _srgb(style.boundary)).astype(np.uint8)
+    if edges is not None:
+        _mark_edges(image, edges, half_w, max(3, h // 120))
     for box, *_ in blocks:
         _blend_panel(image, box, style)
     if legend:
         layout = _legend_layout(measure, legend, small, margin, w, h)
         pad = small.size // 3
         _blend_panel(image, (layout[0] - pad, layout[1] - pad, layout[2] + 2 * pad, layout[3] * len(legend) + 2 * pad), style)
-    if len(halves) > 1:
-        image[:, half_w - 1:half_w + 1] = (0.4 * 255 + 0.6 * 255 * _srgb(style.boundary)).astype(np.uint8)
     pil = Image.fromarray(image)
     draw = ImageDraw.Draw(pil)
     for (x, y, _, _), pad, lines, font in blocks:
@@ -90,6 +120,41 @@ def _annotate(frame: np.ndarray, halves: list[dict], style: Style, legend: list[
             draw.text((x + pad, y + pad + i * LINE_SPACING * font.size), line, font=font, fill=_rgb255(style.text), anchor="la")
     if legend:
         _draw_legend(draw, legend, small, layout, style)
+    return np.asarray(pil)
+
+
+CLIP_MARK = (200, 40, 30)
+
+
+def _mark_edges(image: np.ndarray, edges, half_w: int, thick: int) -> None:
+    """A red band along each side of a half that the fold leaves the view through."""
+    for k, sides in enumerate(edges):
+        if sides is None:
+            continue
+        x0, x1 = k * half_w, (k + 1) * half_w
+        left, right, bottom, top = sides
+        for flag, region in ((left, np.s_[:, x0:x0 + thick]), (right, np.s_[:, x1 - thick - 1:x1 - 1]),
+                             (bottom, np.s_[-thick:, x0:x1]), (top, np.s_[:thick, x0:x1])):
+            if flag:
+                image[region] = CLIP_MARK
+
+
+def _title_card(size: tuple[int, int], title: tuple[str, ...], style: Style) -> np.ndarray:
+    """A plain card: the heading large and centred, the lines under it."""
+    from PIL import Image, ImageDraw
+
+    w, h = size
+    heading, lines = title[0], list(title[1:])
+    big, small = _font(max(14, round(h * 0.07)), True), _font(max(10, round(h * 0.034)))
+    pil = Image.new("RGB", (w, h), _rgb255(style.background))
+    draw = ImageDraw.Draw(pil)
+    block = big.size * 1.6 + LINE_SPACING * small.size * len(lines)
+    y = (h - block) / 2
+    draw.text((w / 2, y), heading, font=big, fill=_rgb255(style.text), anchor="ma")
+    y += big.size * 1.6
+    for line in lines:
+        draw.text((w / 2, y), line, font=small, fill=_rgb255(style.text), anchor="ma")
+        y += LINE_SPACING * small.size
     return np.asarray(pil)
 
 
