@@ -61,7 +61,7 @@ UNTIL_CAP = 1000
 
 FIELDS = ("model", "solver", "mode", "carry", "iterations", "iterations_mean", "until_gap", "substeps",
           "gap_max", "gap_mean", "gap_rms", "penetrating_pairs", "penetrating_frames", "penetration_depth",
-          "ms_per_frame", "ms_per_frame_min", "ms_per_iteration", "frames", "repeats", "status", "note", "pareto")
+          "ms_per_frame", "ms_per_frame_min", "ms_per_iteration", "frames", "repeats", "resolved", "status", "note", "pareto")
 
 
 @dataclass(frozen=True)
@@ -100,6 +100,7 @@ def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | N
     runs = {s: _Run(s) for s in settings}
     peer = MujocoPeer.maybe(scene.pattern, mujoco_timestep) if peers else None
     peer_times = []
+    _warm_up(scene, raw, settings)
     for r in range(repeats):
         for s in _rotated(settings, r):
             runs[s].once(scene, raw, start_angles, slow_seconds)
@@ -144,6 +145,15 @@ def _settings(names, iterations, until, cap, carries) -> list[Setting]:
             if until is not None:
                 out.append(Setting(model, solver, cap, float(until), int(cap), c))
     return out
+
+
+def _warm_up(scene: Scene, raw: Poses, settings: list[Setting]) -> None:
+    """Run every solver once on two frames, untimed: numba compiles on a function's first call
+    (tens of milliseconds), which would otherwise land in the first timed rows."""
+    frames = raw[: min(2, raw.n_frames)]
+    for s in {(s.model, s.solver, s.carry, s.mode): s for s in settings}.values():
+        run = _Run(replace(s, iterations=min(s.iterations, 2), cap=2))
+        run.once(scene, frames, np.zeros(scene.pattern.n_creases))
 
 
 def _rotated(items: list, r: int) -> list:
@@ -193,7 +203,7 @@ class _Run:
             row["status"], row["note"] = self.failure
             return row
         row.update(self.stats)
-        row.update(_timing(self.ms, row["iterations_mean"]))
+        row.update(_timing(self.ms, row["iterations_mean"], n_frames))
         return row
 
 
@@ -226,10 +236,18 @@ def _solver_facts(result) -> dict:
     return facts
 
 
-def _timing(ms: list[float], iterations_mean: float) -> dict:
+CLOCK_TICKS = 1000
+"""A run shorter than this many ticks of the clock is below what it can time."""
+SPREAD = 0.5
+"""Repeats that spread by more than this share of their median do not resolve the time."""
+
+
+def _timing(ms: list[float], iterations_mean: float, frames: int = 1) -> dict:
     median = float(np.median(ms))
+    tick_ms = 1000.0 * time.get_clock_info("perf_counter").resolution
+    resolved = median * frames >= CLOCK_TICKS * tick_ms and (len(ms) < 3 or max(ms) - min(ms) <= SPREAD * median)
     return {"ms_per_frame": median, "ms_per_frame_min": float(min(ms)), "repeats": len(ms),
-            "ms_per_iteration": median / iterations_mean if iterations_mean > 0 else None}
+            "ms_per_iteration": median / iterations_mean if iterations_mean > 0 else None, "resolved": resolved}
 
 
 def mark_pareto(rows: list[dict]) -> list[dict]:
@@ -367,14 +385,24 @@ def _peer_rows(peer, runs: list[dict], steps: Sequence[int], n_frames: int, star
             continue
         row.update(_accuracy(peer.pattern, first["poses"][k].corners(peer.pattern), start_angles))
         ms = [1000.0 * r["seconds"][k] / max(n_frames, 1) for r in runs]
-        row.update(_timing(ms, n))
+        row.update(_timing(ms, n, n_frames))
         rows.append(row)
     return rows
 
 
 # -------------------------------------------------------------------- outputs
+TABLE_NOTES = (
+    "*: on the Pareto front (no other row is both faster and has a smaller gap max)",
+    "~: not resolved: the repeats spread by more than {spread:.0%} of their median, or one run is shorter "
+    "than {ticks} clock ticks; the figure is noise, not a cost",
+    "until < G: N max, M mean: each frame iterates until its worst gap is below G (at most {cap}); "
+    "N is the most iterations a frame needed, M their mean over frames",
+)
+
+
 def format_table(rows: list[dict]) -> str:
-    """The rows as an aligned text table; `*` marks the Pareto front."""
+    """The rows as an aligned text table, with notes on its markers: `*` marks the Pareto front,
+    `~` a time the bench could not resolve."""
     show_carry = any(r["carry"] for r in rows)
     header = ["model/solver"] + (["carry"] if show_carry else []) + ["iterations", "gap max", "gap mean", "gap rms",
                                                                     "pen. pairs", "pen. depth", "ms/frame", "", "status"]
@@ -383,11 +411,17 @@ def format_table(rows: list[dict]) -> str:
         ok = r["status"] == "ok"
         lines.append([f"{r['model']}/{r['solver']}"] + ([str(r["carry"]).lower()] if show_carry else []) + [
             _iterations_cell(r), _num(r["gap_max"]), _num(r["gap_mean"]), _num(r["gap_rms"]),
-            str(r["penetrating_pairs"]) if ok else "-", _num(r["penetration_depth"]), _num(r["ms_per_frame"], ".4f"), "*" if r["pareto"] else "",
+            str(r["penetrating_pairs"]) if ok else "-", _num(r["penetration_depth"]), _ms_cell(r), "*" if r["pareto"] else "",
             r["status"] if ok else f"{r['status']}: {r['note']}"])
     widths = [max(len(line[k]) for line in lines) for k in range(len(header))]
     text = ["  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip() for line in lines]
-    return "\n".join(text[:1] + ["-" * len(text[0])] + text[1:])
+    notes = [n.format(spread=SPREAD, ticks=CLOCK_TICKS, cap=UNTIL_CAP) for n in TABLE_NOTES]
+    return "\n".join(text[:1] + ["-" * len(text[0])] + text[1:] + [""] + notes)
+
+
+def _ms_cell(r: dict) -> str:
+    cell = _num(r["ms_per_frame"], ".4f")
+    return cell + ("~" if r.get("resolved") is False else "")
 
 
 def _iterations_cell(r: dict) -> str:

@@ -252,7 +252,8 @@ def cmd_render(args) -> int:
     result = run(scene)
     raw, corrected = result.raw_corners(), result.corrected_corners()
     overlay = _overlay(result)
-    captions = ("raw interpolation", f"{scene.correction.model} corrected")
+    captions = ("raw interpolation", "not corrected (model: none)" if scene.correction.model == "none" else
+                f"{scene.correction.model} corrected")
     shown, extras = _shown_frames(args, len(raw)), _extras(args, scene)
     try:
         render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,

@@ -86,8 +86,9 @@ def summary_table(run: Run) -> str:
         rows.append(("iterations run per frame", "", f"mean {its.mean():.1f}, max {its.max()}"))
     width = [max(len(r[i]) for r in rows) for i in range(3)]
     s = run.scene.correction
-    head = (f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; "
-            f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    method = ("no correction (model: none)" if s.model == "none" else
+              f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    head = f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; {method}"
     lines = [head] + ["  ".join(r[i].ljust(width[i]) if i == 0 else r[i].rjust(width[i]) for i in range(3)) for r in rows]
     lines.append(run.correction.stability)
     return "\n".join(lines)
