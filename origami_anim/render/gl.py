@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+from dataclasses import replace
 
 import numpy as np
 
@@ -71,8 +72,9 @@ class _Renderer:
         self.mesh_node = None
 
     def render(self, positions: np.ndarray, colours: np.ndarray, indices: np.ndarray, pose: np.ndarray,
-               with_depth: bool = False):
-        """The colour image (and the depth image, 0 where nothing was drawn, if asked)."""
+               with_coverage: bool = False):
+        """The colour image (and, if asked, where anything was drawn: the alpha of an RGBA read
+        over a transparent background, cheaper than reading depth)."""
         pr = self._pyrender
         if self.mesh_node is not None:
             self.scene.remove_node(self.mesh_node)
@@ -80,13 +82,19 @@ class _Renderer:
                                  mode=pr.constants.GLTF.TRIANGLES)
         self.mesh_node = self.scene.add(pr.Mesh([primitive]))
         self.scene.set_pose(self.camera, pose)
+        flags = pr.RenderFlags.FLAT
+        if with_coverage:
+            self.scene.bg_color[3] = 0.0
+            flags |= pr.RenderFlags.RGBA
         try:
-            colour, depth = self._gl.render(self.scene, flags=pr.RenderFlags.FLAT)
+            colour, _ = self._gl.render(self.scene, flags=flags)
         except Exception as exc:
             if type(exc).__module__.startswith("OpenGL"):  # the GL stack failed, not this code
                 raise RenderError(_gl_message(exc, "OpenGL failed while drawing")) from None
             raise
-        return (colour, depth) if with_depth else colour
+        finally:
+            self.scene.bg_color[3] = 1.0
+        return (colour[..., :3].copy(), colour[..., 3] > 0) if with_coverage else colour
 
     def close(self) -> None:
         with contextlib.suppress(Exception):
@@ -124,7 +132,7 @@ class _Painter:
         self.renderer = _Renderer(width, height, self.view, style)
         self.aspect = width / height
         self.sequences = sequences
-        self.shadow = _Shadow(pattern, sequences[frame_on or 0], height) if shadow else None
+        self.shadow = _Shadow(pattern, sequences[frame_on or 0], width, height, self.view, style) if shadow else None
 
     def render(self, sequence: int, frame: int) -> np.ndarray:
         corners, normals = self.prepared[sequence]
@@ -133,8 +141,8 @@ class _Painter:
         colours = _shade(self.mesh.albedo, vertex_normals, pose)
         if self.shadow is None:
             return self.renderer.render(positions, colours, self.mesh.indices, pose)
-        image, depth = self.renderer.render(positions, colours, self.mesh.indices, pose, with_depth=True)
-        return self.shadow.lay(self.renderer, self.sequences[sequence][frame], pose, image, depth == 0)
+        image, covered = self.renderer.render(positions, colours, self.mesh.indices, pose, with_coverage=True)
+        return self.shadow.lay(self.sequences[sequence][frame], pose, image, covered)
 
     def leaves_view(self, sequence: int) -> np.ndarray:
         """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
@@ -145,6 +153,8 @@ class _Painter:
 
     def __exit__(self, *exc):
         self.renderer.close()
+        if self.shadow is not None:
+            self.shadow.renderer.close()
 
 
 def _leaves_view(view: _View, corners: np.ndarray, aspect: float) -> np.ndarray:
@@ -160,8 +170,16 @@ def _leaves_view(view: _View, corners: np.ndarray, aspect: float) -> np.ndarray:
     return sides.any(axis=1)
 
 
+SHADOW_SCALE = 4
+"""The shadow mask is drawn and blurred at 1/SHADOW_SCALE of the pane's size, then scaled up: it is
+soft anyway, and this keeps its cost to a fraction of the paper's own pass."""
+
+
 class _Shadow:
-    def __init__(self, pattern, framed: np.ndarray, height: int):
+    """The fold's faces projected straight down onto a ground plane under the lowest point of the
+    framed sequence, drawn black on white at low resolution by a second renderer, blurred."""
+
+    def __init__(self, pattern, framed: np.ndarray, width: int, height: int, view: _View, style: Style):
         size = float(np.ptp(framed.reshape(-1, 3), axis=0).max()) or 1.0
         self.ground = float(framed[..., 2].min()) - 0.02 * size
         starts, sizes = pattern.corner_offsets[:-1], pattern.face_sizes
@@ -169,20 +187,24 @@ class _Shadow:
         self.indices = np.concatenate([fans, fans[:, ::-1]])  # both windings: culling keeps the one facing up
         self.colours = np.zeros((pattern.n_corners, 4), dtype=np.float32)
         self.colours[:, 3] = 1.0
-        self.radius = max(1.0, SHADOW_BLUR * height)
+        self.size = (width, height)
+        small = (max(8, width // SHADOW_SCALE), max(8, height // SHADOW_SCALE))
+        self.radius = max(1.0, SHADOW_BLUR * small[1])
+        self.renderer = _Renderer(*small, view, replace(style, background="#ffffff"))
 
-    def lay(self, renderer: _Renderer, corners: np.ndarray, pose: np.ndarray, image: np.ndarray,
-            background: np.ndarray) -> np.ndarray:
+    def lay(self, corners: np.ndarray, pose: np.ndarray, image: np.ndarray, covered: np.ndarray) -> np.ndarray:
+        """`image` with the shadow laid on its background (where `covered` is False), in place."""
         from PIL import Image, ImageFilter
 
         flat = corners.astype(np.float32).copy()
         flat[:, 2] = self.ground
-        saved = renderer.scene.bg_color.copy()
-        renderer.scene.bg_color = np.array([1.0, 1.0, 1.0, 1.0])
-        try:
-            mask = renderer.render(flat, self.colours, self.indices, pose)[..., 0]
-        finally:
-            renderer.scene.bg_color = saved
-        soft = np.asarray(Image.fromarray(255 - mask).filter(ImageFilter.GaussianBlur(self.radius)), dtype=np.float32)
-        darken = 1.0 - SHADOW_STRENGTH * (soft / 255.0) * background
-        return (image * darken[..., None]).astype(np.uint8)
+        mask = self.renderer.render(flat, self.colours, self.indices, pose)[..., 0]
+        soft = np.asarray(Image.fromarray(255 - mask).filter(ImageFilter.GaussianBlur(self.radius))
+                          .resize(self.size, Image.BILINEAR))
+        rows, cols = np.flatnonzero(soft.any(axis=1)), np.flatnonzero(soft.any(axis=0))
+        if not len(rows):
+            return image
+        box = np.s_[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]  # only where there is a shadow
+        keep = 65536 - ((int(SHADOW_STRENGTH * 65536) // 255) * soft[box].astype(np.uint32)) * ~covered[box]
+        image[box] = (image[box] * keep[..., None] >> 16).astype(np.uint8)
+        return image
