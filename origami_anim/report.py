@@ -128,15 +128,19 @@ def plot(run: Run, path: Path) -> Path:
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
         bottom.step(frames, m.penetrating_pairs, color=colour, where="mid", label=name)
-    for k in run.key_frames:
+    holds = run.scene.key_holds()
+    for k, held in zip(run.key_frames, holds):
         for ax in (top, bottom):
             ax.axvline(k, color="0.8", lw=0.8, zorder=0)
+            if held:
+                ax.axvspan(k, k + held, color="0.93", lw=0, zorder=0)
     top.set_ylabel(f"gap (sheet units, floor {GAP_FLOOR:g})")
     top.set_yscale("log")
     top.set_ylim(bottom=GAP_FLOOR / 2)
     top.legend(fontsize=8, ncol=2)
     bottom.set_ylabel("penetrating pairs")
-    bottom.set_xlabel("frame (grey lines: keyframes)")
+    bottom.set_xlabel("frame (grey lines: keyframes; shaded: the frames a key is held)" if holds.any() else
+                      "frame (grey lines: keyframes)")
     bottom.legend(fontsize=8)
     top.set_title(f"{run.scene.name}: gap and penetration per frame")
     with atomic_path(path) as tmp:
