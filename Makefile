@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 demo: $(STAMP) system-libs
 	$(VENV)/bin/origami-anim render keyframes/petal_fold.yaml
 	@echo
-	@echo "next: .venv/bin/origami-anim render keyframes/petal_fold.yaml --still 60"
+	@echo "next: .venv/bin/origami-anim render keyframes/petal_fold.yaml --only corrected --title"
 	@echo "      (or '. .venv/bin/activate' once, then plain 'origami-anim --help')"
 
 test: $(STAMP) system-libs

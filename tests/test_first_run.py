@@ -25,10 +25,11 @@ def test_make_demo_prints_a_next_command_the_cli_accepts():
 
 
 def test_make_demo_writes_only_ignored_files():
-    probe = ROOT / "renders" / "petal_fold_report.png"
-    out = subprocess.run(["git", "check-ignore", "-q", str(probe)], cwd=ROOT)
-    assert out.returncode == 0, "renders/ must be ignored: make demo writes there"
-    tracked = subprocess.run(["git", "ls-files", "renders"], cwd=ROOT, capture_output=True, text=True).stdout
+    outputs = [f"renders/petal_fold{suffix}" for suffix in (".mp4", ".csv", ".json", "_report.png")]
+    for path in outputs:
+        ignored = subprocess.run(["git", "check-ignore", "-q", path], cwd=ROOT)
+        assert ignored.returncode == 0, f"{path} must be ignored: make demo writes it"
+    tracked = subprocess.run(["git", "ls-files", *outputs], cwd=ROOT, capture_output=True, text=True).stdout
     assert tracked == ""
 
 
@@ -41,3 +42,13 @@ def test_the_report_is_the_same_bytes_on_every_run(tmp_path):
     second = [p.read_bytes() for p in write_report(result, tmp_path / "b", "valley")]
     assert first[2][:8] == b"\x89PNG\r\n\x1a\n" and b"Software" not in first[2]
     assert first[0] == second[0] and first[2] == second[2]
+
+
+def test_the_readme_scene_example_is_a_valid_scene_with_timing(tmp_path):
+    from origami_anim.io.scene_file import load_scene
+
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"## Scene files\n\n```yaml\n(.*?)```", text, flags=re.S).group(1)
+    (tmp_path / "example.yaml").write_text(block)
+    scene = load_scene(tmp_path / "example.yaml")
+    assert scene.key_holds().tolist() == [15, 30] and scene.segment_easing() == ("ease-in-out",)
