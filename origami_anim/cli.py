@@ -133,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "overrides applied) as a scene file")
     p.set_defaults(command=cmd_export)
 
+    p = sub.add_parser("view", help="write one self-contained HTML page to scrub the fold in (three.js, no network)")
+    _scene_arguments(p)
+    p.add_argument("-o", "--output", type=Path, help="page path (default renders/<stem>.html)")
+    p.add_argument("--serve", action="store_true", help="then serve it on http://127.0.0.1:PORT until Ctrl-C (opens nothing)")
+    p.add_argument("--port", type=int, default=8000, help="port for --serve (default 8000; 0: any free port)")
+    p.set_defaults(command=cmd_view)
+
     p = sub.add_parser("bench", help="what accuracy costs in time: every solver x iteration count, one run")
     _scene_arguments(p, overrides=False)
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
@@ -396,6 +403,26 @@ def _export_run(scene: Scene, args, fmt: str) -> Path:
     from origami_anim.export.mesh import export_mesh
 
     return export_mesh(result, args.output, frame=-1 if args.frame is None else args.frame, sequence=args.sequence)
+
+
+def cmd_view(args) -> int:
+    from origami_anim.pipeline import run
+    from origami_anim.view import serve, write_view
+
+    scene = load(args)
+    output = args.output or Path("renders") / f"{args.file.stem}.html"
+    if output.suffix.lower() not in (".html", ".htm"):
+        raise CliError(f"{output}: the page is HTML: name it .html", EXIT_BAD_INPUT)
+    page = write_view(run(scene), output)
+    print(f"wrote {page} (open it in a browser: it needs no network)")
+    if args.serve:
+        server = serve(page, args.port)
+        print(f"serving http://127.0.0.1:{server.server_address[1]}/{page.name} (Ctrl-C stops)", flush=True)
+        try:
+            server.serve_forever()
+        finally:
+            server.server_close()
+    return 0
 
 
 def cmd_bench(args) -> int:
