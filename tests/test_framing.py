@@ -153,3 +153,21 @@ def test_every_frame_is_captioned_with_its_keys():
     assert len(captions) == scene.n_frames
     assert captions[0] == "preliminary base" and captions[-1] == "petal folded"
     assert "preliminary base to flap half lifted" in captions and "flap half lifted to petal folded" in captions
+
+
+def test_a_large_pattern_is_framed_from_its_frames_boxes_and_still_fits():
+    from origami_anim.render import camera as cam
+
+    pattern, corners = valley(8)
+    raw = flying(pattern, corners)
+    exact = _view(Camera(), [raw, corners], 640, 360, frame_on=1)
+    old, cam.EXACT_FIT_POINTS = cam.EXACT_FIT_POINTS, 4
+    try:
+        boxed = _view(Camera(), [raw, corners], 640, 360, frame_on=1)
+    finally:
+        cam.EXACT_FIT_POINTS = old
+    u_lo, u_hi, v_lo, v_hi = _window(boxed.yfov, 640 / 360, (0.0, 0.0))
+    u, v = image_extent(boxed, corners, 640, 360)
+    assert u.min() >= u_lo - 1e-9 and u.max() <= u_hi + 1e-9 and v.min() >= v_lo - 1e-9 and v.max() <= v_hi + 1e-9
+    distance = lambda view: np.linalg.norm(view.poses[0, :3, 3] - corners.reshape(-1, 3).mean(axis=0))  # noqa: E731
+    assert distance(exact) <= distance(boxed) < 1.5 * distance(exact)  # a little looser, never tighter

@@ -87,7 +87,8 @@ def _view(camera: Camera, sequences: Sequence[np.ndarray], width: int, height: i
     if camera.orbit == 0:
         # One view sees every frame: fit every point of the framed sequence, centred.
         axes = poses[0, :3, :3]
-        local = (framed - centre) @ axes  # right, up, back
+        # right, up, back (einsum: numpy's (P, 3) @ (3, 3) is several times slower on millions of points)
+        local = _few_points(np.einsum("pi,ij->pj", framed - centre, axes), sequences[frame_on or 0].shape[0])
         shift, distance = _fit_centred(local, window, camera.distance)
         target = centre + axes[:, :2] @ shift
     else:
@@ -96,9 +97,24 @@ def _view(camera: Camera, sequences: Sequence[np.ndarray], width: int, height: i
         distance = camera.distance or _fit_distance(poses[:, :3, :3], _box_corners(0.5 * (hi - lo)), window)
     _check_outside(camera, framed - target, back, distance, max(float(np.linalg.norm(hi - lo)), 1e-6))
     poses[:, :3, 3] = target + distance * back
-    radius = max(float(np.linalg.norm(everything - target, axis=1).max()), 1e-6)
+    radius = max(float(np.linalg.norm(np.maximum(everything.max(axis=0) - target, target - everything.min(axis=0)))), 1e-6)
     znear = max(distance - 1.5 * radius, 0.01 * distance)
     return _View(poses, yfov, znear, distance + 1.5 * radius, 2 * distance * math.tan(yfov / 2) / height)
+
+
+EXACT_FIT_POINTS = 50_000
+"""Up to this many points the fit uses every one; beyond, each frame's box in camera coordinates."""
+
+
+def _few_points(local: np.ndarray, frames: int) -> np.ndarray:
+    """The points to fit: all of them, or for large patterns the 8 corners of each frame's
+    camera-aligned box (it holds the frame's points, so their image fits where the box's does)."""
+    if len(local) <= EXACT_FIT_POINTS:
+        return local
+    per_frame = local.reshape(frames, -1, 3)
+    lo, hi = per_frame.min(axis=1), per_frame.max(axis=1)
+    signs = _box_corners(np.ones(3)) > 0  # (8, 3): which end of each axis
+    return np.where(signs[None], hi[:, None], lo[:, None]).reshape(-1, 3)
 
 
 def _window(yfov: float, aspect: float, clear: tuple[float, float]) -> tuple[float, float, float, float]:
