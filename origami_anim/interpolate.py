@@ -28,10 +28,8 @@ import numpy as np
 from origami_anim.model import kinematics
 from origami_anim.model.keyframes import Key
 from origami_anim.model.poses import Poses, quat_conjugate, quat_from_rotvec, quat_multiply, quat_normalize
+from origami_anim.model.rotations import rotvec_of
 from origami_anim.model.scene import Scene
-
-POSE_METHODS = ("linear", "nlerp", "slerp")
-
 
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
     """All frames: each key (and its held copies), then its segment's in-betweens, ..., the last key."""
@@ -106,6 +104,36 @@ def frame_captions(scene: Scene) -> list[str]:
     return [names[k] if at else per_segment[k] for k, at in zip(schedule.segment.tolist(), schedule.at_key.tolist())]
 
 
+@dataclass(frozen=True, eq=False)
+class Schedule:
+    """What the correction needs to know of the frames' timing, as interpolation laid them out."""
+
+    key_frames: np.ndarray  # (K,) frame index of every key (the first of its held frames)
+    carry_weights: np.ndarray  # (N,) share of the previous frame's correction each frame keeps (0 at keys)
+    root: int  # the face the keys hold still most often
+    first_angles: np.ndarray  # (creases,) fold angles of the first key, radians: where crease sides start
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.carry_weights)
+
+
+def schedule(scene: Scene, keys: list[Key]) -> Schedule:
+    roots = [k.root for k in scene.keyframes]
+    root = max(set(roots), key=roots.count)
+    frames = frame_schedule(scene)
+    return Schedule(frames.key_frames, carry_weights(frames), root, keys[0].angles)
+
+
+def carry_weights(frames: FrameSchedule) -> np.ndarray:
+    """Share of the previous frame's correction each frame keeps: 0 at keys (and held copies),
+    shrinking toward the next key as (1 - t) / (1 - t_previous), so a correction made at a key
+    is carried as (1 - t) and reaches 0 at the next key whatever the easing (evenly timed: frame
+    j of a segment of n in-betweens keeps (n + 1 - j) / (n + 2 - j))."""
+    previous = np.concatenate([[0.0], frames.t[:-1]])
+    return np.where(frames.at_key, 0.0, (1.0 - frames.t) / (1.0 - previous))
+
+
 def key_frame_indices(scene: Scene) -> np.ndarray:
     """Frame index of every key in the interpolated sequence (the first of its held frames)."""
     return frame_schedule(scene).key_frames
@@ -155,13 +183,7 @@ def lerp(x0: np.ndarray, x1: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def relative_rotvec(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """Rotation vector of conj(q0) * q1, keeping q1's sign: a negative w means the long way round."""
-    d = quat_multiply(quat_conjugate(q0), q1)
-    v, w = d[..., :3], d[..., 3]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)  # in [0, 2 pi]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(s > 1e-12, angle / s, 2.0 / np.where(w == 0, 1.0, w))
-    return v * scale[..., None]
+    return rotvec_of(quat_multiply(quat_conjugate(q0), q1))
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray) -> np.ndarray:

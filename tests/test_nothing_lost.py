@@ -22,7 +22,7 @@ import origami_anim
 from conftest import KEYFRAMES, ROOT, valley_scene
 from origami_anim import cli, report, run
 from origami_anim.io import atomic
-from origami_anim.model.scene import AnimationSettings, CorrectionSettings, Effect
+from origami_anim.model.scene import AnimationSettings, Correction, Effect
 
 PETAL = KEYFRAMES / "petal_fold.yaml"
 
@@ -334,6 +334,7 @@ def interrupt_a_real_render(directory: Path, whole_group: bool):
     return proc.returncode, err
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("whole_group", [False, True], ids=["kill-INT", "ctrl-C"])
 def test_sigint_during_a_real_render_keeps_the_old_video(tmp_path, whole_group):
@@ -364,6 +365,7 @@ def without_timing(data: dict) -> dict:
     return {k: v for k, v in data.items() if k != "timing"}
 
 
+@pytest.mark.slow
 def test_same_input_same_report_in_separate_processes(tmp_path):
     """Two processes per solver (different hash seeds), same scene and settings: the JSON reports
     agree in everything but `timing`, and the per-frame CSVs byte for byte."""
@@ -402,7 +404,7 @@ def test_report_records_version_settings_and_effects():
     from importlib.metadata import version
 
     assert version("origami-anim") == origami_anim.__version__
-    assert data["settings"]["correction"] == json.loads(json.dumps(asdict(scene.correction)))
+    assert data["settings"]["correction"] == json.loads(json.dumps(scene.correction.as_dict()))
     assert data["settings"]["animation"] == asdict(scene.animation)
     assert [e["kind"] for e in data["effects"]] == ["gravity"]
     assert data["effects"][0]["acceleration"] == 2.5  # with what it ran, not just its name
@@ -410,7 +412,7 @@ def test_report_records_version_settings_and_effects():
 
 
 def test_effects_that_did_not_run_are_not_reported():
-    scene = replace(gravity_scene(), correction=CorrectionSettings(model="none"))
+    scene = replace(gravity_scene(), correction=Correction.from_flat(model="none"))
     assert report.report_dict(run(scene))["effects"] == []
 
 
@@ -421,7 +423,7 @@ def test_report_settings_reproduce_its_numbers():
     settings = first["settings"]
     effects = tuple(Effect(e["kind"], {k: v for k, v in e.items() if k != "kind"}) for e in first["effects"])
     rebuilt = replace(scene, animation=AnimationSettings(**settings["animation"]),
-                      correction=CorrectionSettings(**settings["correction"]), effects=effects)
+                      correction=Correction.from_flat(**settings["correction"]), effects=effects)
     second = report.report_dict(run(rebuilt))
     assert without_timing(first) == without_timing(second)
     assert np.asarray(first["sequences"]["corrected"]["gap_max"]).max() > 0  # gravity opened the hinge

@@ -10,8 +10,8 @@ def test_every_solver_runs_untimed_before_the_timed_repeats(monkeypatch):
     calls = []
     real = bench.correct
 
-    def recording(scene, raw, settings=None):
-        result = real(scene, raw, settings)
+    def recording(pattern, raw, timing, settings):
+        result = real(pattern, raw, timing, settings)
         calls.append((settings.solver, raw.n_frames, result.seconds))
         return result
 

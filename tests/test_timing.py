@@ -93,7 +93,7 @@ def test_the_demo_holds_each_key_and_eases_with_figures_as_good(petal_scene):
     first = result.corrected_corners()[schedule.key_frames[schedule.segment[schedule.at_key]]]
     assert np.allclose(held, first, atol=1e-9)  # a held key stays still: the carry restarts on it
     assert result.corrected_metrics.gap_max.max() < 1e-8
-    assert result.corrected_metrics.penetrating_pairs.max() == 0
+    assert result.corrected_metrics.penetrations.max() == 0
 
 
 def test_the_bench_times_the_path_at_even_steps_without_held_copies(petal_scene):

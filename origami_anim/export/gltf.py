@@ -23,7 +23,6 @@ from origami_anim.io.atomic import atomic_path
 from origami_anim.model.kinematics import face_normals
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
-from origami_anim.render.paper_mesh import _crease_of_corner
 from origami_anim.render.style import Style, _srgb
 
 Z_UP_TO_Y_UP = [-np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)]
@@ -173,7 +172,7 @@ class _Builder:
     def _line_colours(self) -> np.ndarray:
         p, s = self.pattern, self.style
         palette = np.array([_srgb(s.crease_colour(a)) for a in p.crease_assignment] + [_srgb(s.boundary)]) ** 2.2
-        crease = _crease_of_corner(p)
+        crease = p.crease_of_corner
         colour = palette[np.where(crease >= 0, crease, len(palette) - 1)]
         return np.repeat(colour, 4, axis=0).astype(np.float32)  # 4 line ends per corner
 

@@ -51,8 +51,9 @@ def _pattern(pattern) -> dict:
     }
 
 
-def _correction(c: CorrectionSettings) -> dict:
-    out = {f.name: getattr(c, f.name) for f in fields(c) if f.name not in _ITERATION_FIELDS}
+def _correction(c) -> dict:
+    """The scene file's flat `correction:` mapping of a Correction (its solver's own settings only)."""
+    out = {k: _plain(v) for k, v in c.as_dict().items() if k not in _ITERATION_FIELDS and v is not None}
     if c.until_gap is not None:
         out["iterations"] = {"until": c.until_gap, "max": c.max_iterations}
     else:

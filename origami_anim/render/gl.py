@@ -9,17 +9,12 @@ from dataclasses import replace
 
 import numpy as np
 
+from origami_anim.errors import RenderError  # one hierarchy: errors.py (importable from here as before)
 from origami_anim.render.camera import _View, _view
 from origami_anim.render.paper_mesh import _PaperMesh, _prepare
 from origami_anim.render.style import Style, _srgb
 
-
 GL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
-
-
-
-class RenderError(RuntimeError):
-    """Rendering cannot run on this machine; the message is one line a person can act on."""
 
 
 # ------------------------------------------------------------------------------ OpenGL

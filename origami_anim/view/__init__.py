@@ -65,8 +65,8 @@ def page_data(run, glb: bytes) -> dict:
         "name": scene.name, "fps": scene.animation.fps, "frames": int(len(run.correction.corners)),
         "keyFrames": run.key_frames.astype(int).tolist(), "keyNames": key_names(scene), "captions": frame_captions(scene),
         "gap": {"raw": _floats(run.raw_metrics.gap_max), "corrected": _floats(run.corrected_metrics.gap_max)},
-        "penetration": {"raw": run.raw_metrics.penetrating_pairs.astype(int).tolist(),
-                        "corrected": run.corrected_metrics.penetrating_pairs.astype(int).tolist()},
+        "penetration": {"raw": run.raw_metrics.penetrations.astype(int).tolist(),
+                        "corrected": run.corrected_metrics.penetrations.astype(int).tolist()},
         "view": first_view(run), "background": Style().background, "ambient": AMBIENT,
         # directions in camera coordinates (right, up, back): the lights turn with the orbit camera
         "lights": [[[0.0, 0.0, 1.0], HEADLIGHT], [KEY_FROM.tolist(), KEYLIGHT]],
