@@ -162,7 +162,7 @@ class _Builder:
 
     # --------------------------------------------------------------- geometry
     def _face_geometry(self):
-        """Per corner, in each face's own frame (rigid) or the flat sheet (deforming)."""
+        """Fan triangles as corner indices within their face (uint32), and each face's first and count."""
         p = self.pattern
         tri = p.triangles - p.corner_offsets[p.triangle_face][:, None]  # corner index within its face
         tri_counts = p.face_sizes - 2
@@ -172,7 +172,7 @@ class _Builder:
     def _line_colours(self) -> np.ndarray:
         p, s = self.pattern, self.style
         palette = np.array([_srgb(s.crease_colour(a)) for a in p.crease_assignment] + [_srgb(s.boundary)]) ** 2.2
-        crease = p.crease_of_corner
+        crease = p.crease_of_corner  # -1 on the outline
         colour = palette[np.where(crease >= 0, crease, len(palette) - 1)]
         return np.repeat(colour, 4, axis=0).astype(np.float32)  # 4 line ends per corner
 

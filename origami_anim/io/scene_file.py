@@ -69,8 +69,8 @@ from origami_anim.errors import Problem, SceneError
 from origami_anim.io.fold_format import FoldImport, read_fold, resolve_fold_path
 from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
-from origami_anim.model.scene import (EASINGS, EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect,
-                                      FacePose, KeyframeSpec, Scene)
+from origami_anim.model.scene import (EASINGS, EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect, FacePose,
+                                      KeyframeSpec, Scene)
 from origami_anim.solvers import DEFAULT_SOLVER, SOLVERS as SOLVER_CLASSES, solver_names
 from origami_anim.io.yaml_source import YamlDocument, load_yaml
 
@@ -344,8 +344,8 @@ class SceneModel(_Model):
         return value
 
 
-_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~svg": SvgPattern, "~until": IterationsUntil, "~count": None,
-           **SOLVER_SCHEMAS, "~none": NoCorrection, "~unknown": UnknownSolver}
+_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~svg": SvgPattern, "~until": IterationsUntil,
+           "~count": None, **SOLVER_SCHEMAS, "~none": NoCorrection, "~unknown": UnknownSolver}
 
 
 # ------------------------------------------------------- public functions
@@ -361,15 +361,16 @@ def validate_scene(path, adjust=None) -> Scene:
     run would refuse, which are located in the file all the same."""
     if str(path).lower().endswith(".fold"):
         scene = _scene_from_fold(Path(path))
+    elif str(path).lower().endswith(".svg"):
+        from origami_anim.io.svg import scene_from_svg
+
+        scene = scene_from_svg(Path(path))
+    if str(path).lower().endswith((".fold", ".svg")):
         scene = adjust(scene) if adjust else scene
         problems = [Problem(str(path), None, None, p.field, p.message) for p in scene.problems()]
         if problems:
             raise SceneError(problems)
         return scene
-    if str(path).lower().endswith(".svg"):
-        from origami_anim.io.svg import scene_from_svg
-
-        return scene_from_svg(Path(path))
     doc = load_yaml(path)
     model = _validate_schema(doc)
     return _SceneBuilder(doc, model, Path(path)).build(adjust)
