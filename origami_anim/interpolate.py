@@ -7,7 +7,10 @@ Methods (per segment, owned by the key that starts it):
 - `slerp`: centroids linearly, rotations at constant angular speed.
 - `fold-angles`: crease angles interpolated linearly and faces placed by forward kinematics from
   the target key's root (whose own pose is slerped), so tree creases stay closed.
-For every method the key poses are reproduced exactly at their frames: the fold-angles path
+Timing is separate from shape: a key's `hold` repeats its pose for that many seconds, and a
+segment's `easing` (linear, ease-in, ease-out, ease-in-out) only moves its in-betweens' parameters
+along the same path (`frame_schedule`). For every method the key poses are reproduced exactly at
+their frames: the fold-angles path
 carries the keys' departure from forward kinematics (zero for consistent keys), blended across
 the segment.
 
@@ -29,23 +32,83 @@ from origami_anim.model.rotations import rotvec_of
 from origami_anim.model.scene import Scene
 
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
-    """All frames: each key, then its segment's in-betweens, ..., then the last key."""
+    """All frames: each key (and its held copies), then its segment's in-betweens, ..., the last key."""
     parts = []
-    methods = scene.segment_interpolation()
-    counts = scene.segment_inbetweens()
-    for a, b, method, n in zip(keys[:-1], keys[1:], methods, counts):
-        parts.append(a.poses)
-        if n:
-            parts.append(interpolate_segment(scene, a, b, segment_times(n), method))
-    parts.append(keys[-1].poses)
+    methods, easings = scene.segment_interpolation(), scene.segment_easing()
+    counts, holds = scene.segment_inbetweens(), scene.key_holds()
+    for k, key in enumerate(keys):
+        parts.append(Poses(np.repeat(key.poses.rot, holds[k] + 1, axis=0), np.repeat(key.poses.pos, holds[k] + 1, axis=0)))
+        if k + 1 < len(keys) and counts[k]:
+            parts.append(interpolate_segment(scene, key, keys[k + 1], segment_times(counts[k], easings[k]), methods[k]))
     return Poses.concatenate(parts)
+
+
+# Timing curves of a segment's in-betweens: the parameter (0 at the key, 1 at the next) a frame
+# is drawn at, as a function of its even share of the segment. They move frames along the same
+# path, never off it. ease-in/-out are quadratic, ease-in-out is smoothstep (zero speed at both
+# keys, C1), the shapes of Blender's and manim's defaults without their handles.
+EASING = {
+    "linear": lambda u: u,
+    "ease-in": lambda u: u * u,
+    "ease-out": lambda u: u * (2.0 - u),
+    "ease-in-out": lambda u: u * u * (3.0 - 2.0 * u),
+}
+
+
+def segment_times(n_inbetweens: int, easing: str = "linear") -> np.ndarray:
+    """Parameters of the in-betweens of one segment, strictly between 0 (its key) and 1, increasing."""
+    if easing not in EASING:
+        raise ValueError(f"easing: unknown curve {easing!r} (allowed: {', '.join(EASING)})")
+    return EASING[easing](np.arange(1, n_inbetweens + 1) / (n_inbetweens + 1))
+
+
+@dataclass(frozen=True)
+class FrameSchedule:
+    """Where every frame sits: the key its segment starts at and the parameter along it.
+
+    `t` is 0 on a key's own frame and on its held copies, in (0, 1) on in-betweens; the last key's
+    frames have segment K - 1. `key_frames` is the first frame showing each key.
+    """
+
+    segment: np.ndarray  # (N,) int
+    t: np.ndarray  # (N,) float
+    key_frames: np.ndarray  # (K,) int
+
+    @property
+    def at_key(self) -> np.ndarray:
+        """(N,) bool: the frame shows a key exactly (its first frame or a held copy)."""
+        return self.t == 0.0
+
+
+def frame_schedule(scene: Scene) -> FrameSchedule:
+    counts, holds, easings = scene.segment_inbetweens(), scene.key_holds(), scene.segment_easing()
+    segment, t, starts = [], [], []
+    for k in range(len(scene.keyframes)):
+        starts.append(sum(len(s) for s in segment))
+        inbetweens = segment_times(counts[k], easings[k]) if k < len(counts) else np.zeros(0)
+        t.append(np.concatenate([np.zeros(holds[k] + 1), inbetweens]))
+        segment.append(np.full(len(t[-1]), k, dtype=np.int64))
+    return FrameSchedule(np.concatenate(segment), np.concatenate(t), np.array(starts, dtype=np.int64))
+
+
+def key_names(scene: Scene) -> list[str]:
+    """Each key's name, or `key N` (from 1) where it has none."""
+    return [k.name or f"key {i + 1}" for i, k in enumerate(scene.keyframes)]
+
+
+def frame_captions(scene: Scene) -> list[str]:
+    """What each frame shows: a key's name on the key and its held copies, `A to B` in between (the bundled font has no arrow)."""
+    names = key_names(scene)
+    schedule = frame_schedule(scene)
+    per_segment = [f"{a} to {b}" for a, b in zip(names[:-1], names[1:])] + [names[-1]]
+    return [names[k] if at else per_segment[k] for k, at in zip(schedule.segment.tolist(), schedule.at_key.tolist())]
 
 
 @dataclass(frozen=True, eq=False)
 class Schedule:
     """What the correction needs to know of the frames' timing, as interpolation laid them out."""
 
-    key_frames: np.ndarray  # (K,) frame index of every key
+    key_frames: np.ndarray  # (K,) frame index of every key (the first of its held frames)
     carry_weights: np.ndarray  # (N,) share of the previous frame's correction each frame keeps (0 at keys)
     root: int  # the face the keys hold still most often
     first_angles: np.ndarray  # (creases,) fold angles of the first key, radians: where crease sides start
@@ -58,28 +121,22 @@ class Schedule:
 def schedule(scene: Scene, keys: list[Key]) -> Schedule:
     roots = [k.root for k in scene.keyframes]
     root = max(set(roots), key=roots.count)
-    return Schedule(key_frame_indices(scene), carry_weights(scene.segment_inbetweens()), root, keys[0].angles)
+    frames = frame_schedule(scene)
+    return Schedule(frames.key_frames, carry_weights(frames), root, keys[0].angles)
 
 
-def carry_weights(segment_inbetweens) -> np.ndarray:
-    """Share of the previous frame's correction each frame keeps: 0 at keys, shrinking toward them
-    (frame j of a segment of n in-betweens keeps (n + 1 - j) / (n + 2 - j))."""
-    weights = []
-    for n in segment_inbetweens:
-        j = np.arange(1, n + 1)
-        weights.append(np.concatenate([[0.0], (n + 1 - j) / (n + 2 - j)]))
-    weights.append([0.0])
-    return np.concatenate(weights)
-
-
-def segment_times(n_inbetweens: int) -> np.ndarray:
-    """Parameters of the in-betweens of one segment, strictly between 0 (its key) and 1."""
-    return np.arange(1, n_inbetweens + 1) / (n_inbetweens + 1)
+def carry_weights(frames: FrameSchedule) -> np.ndarray:
+    """Share of the previous frame's correction each frame keeps: 0 at keys (and held copies),
+    shrinking toward the next key as (1 - t) / (1 - t_previous), so a correction made at a key
+    is carried as (1 - t) and reaches 0 at the next key whatever the easing (evenly timed: frame
+    j of a segment of n in-betweens keeps (n + 1 - j) / (n + 2 - j))."""
+    previous = np.concatenate([[0.0], frames.t[:-1]])
+    return np.where(frames.at_key, 0.0, (1.0 - frames.t) / (1.0 - previous))
 
 
 def key_frame_indices(scene: Scene) -> np.ndarray:
-    """Frame index of every key in the interpolated sequence."""
-    return np.concatenate([[0], np.cumsum(scene.segment_inbetweens() + 1)])
+    """Frame index of every key in the interpolated sequence (the first of its held frames)."""
+    return frame_schedule(scene).key_frames
 
 
 def interpolate_segment(scene: Scene, a: Key, b: Key, t: np.ndarray, method: str) -> Poses:

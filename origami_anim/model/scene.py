@@ -24,6 +24,7 @@ STABILITY_POLICIES = catalog.STABILITY_POLICIES
 EFFECTS = tuple(EFFECT_TERMS)
 LOOP_SETTINGS = ("iterations", "until_gap", "max_iterations", "carry")
 """The settings of the iteration loop around any solver (the rest belong to the solver)."""
+EASINGS = ("linear", "ease-in", "ease-out", "ease-in-out")
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,8 @@ class AnimationSettings:
     inbetweens: int = 60
     fps: int = 30
     interpolation: str = "slerp"
+    easing: str = "linear"  # timing of each segment's in-betweens (interpolate.EASING), never their shape
+    hold: float = 0.0  # seconds every key is held for (repeated frames), unless the key says otherwise
 
 
 @dataclass(frozen=True)
@@ -131,8 +134,9 @@ class FacePose:
 class KeyframeSpec:
     """One keyframe as written: fold angles (degrees) and/or explicit face poses, or `pose: flat`.
 
-    `interpolation` and `inbetweens` apply to the segment that starts at this key (as Blender's
-    keys own the segment after them); None means the scene's default.
+    `interpolation`, `inbetweens` and `easing` apply to the segment that starts at this key (as
+    Blender's keys own the segment after them); `hold` is the seconds the key itself stays on screen
+    (repeated frames) before its segment starts. None means the scene's default.
     """
 
     name: str = ""
@@ -142,6 +146,8 @@ class KeyframeSpec:
     root: int = 0
     interpolation: str | None = None
     inbetweens: int | None = None
+    easing: str | None = None
+    hold: float | None = None
 
 
 @dataclass(frozen=True)
@@ -181,6 +187,20 @@ class Scene:
     def segment_interpolation(self) -> tuple[str, ...]:
         return tuple(k.interpolation or self.animation.interpolation for k in self.keyframes[:-1])
 
+    def segment_easing(self) -> tuple[str, ...]:
+        return tuple(k.easing or self.animation.easing for k in self.keyframes[:-1])
+
+    def key_holds(self) -> np.ndarray:
+        """Extra frames each key is repeated for (K,): its hold in seconds at the scene's fps."""
+        seconds = [k.hold if k.hold is not None else self.animation.hold for k in self.keyframes]
+        return np.round(np.array(seconds, dtype=float) * self.animation.fps).astype(np.int64)
+
     @property
     def n_frames(self) -> int:
-        return len(self.keyframes) + int(self.segment_inbetweens().sum())
+        return len(self.keyframes) + int(self.key_holds().sum()) + int(self.segment_inbetweens().sum())
+
+    def to_yaml(self, path) -> Path:
+        """Write this scene as a scene file (pattern inline) that loads back to an equal scene."""
+        from origami_anim.io.scene_writer import save_scene
+
+        return save_scene(self, path)
