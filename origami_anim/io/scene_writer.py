@@ -34,7 +34,8 @@ def scene_data(scene: Scene) -> dict:
         "name": scene.name,
         "pattern": _pattern(scene.pattern),
         "animation": {"inbetweens": scene.animation.inbetweens, "fps": scene.animation.fps,
-                      "interpolation": scene.animation.interpolation},
+                      "interpolation": scene.animation.interpolation, "easing": scene.animation.easing,
+                      "hold": float(scene.animation.hold)},
         "correction": _correction(scene.correction),
         "effects": [_effect(e) for e in scene.effects],
         "keyframes": [_keyframe(k) for k in scene.keyframes],
@@ -79,6 +80,10 @@ def _keyframe(k: KeyframeSpec) -> dict:
         out["interpolation"] = k.interpolation
     if k.inbetweens is not None:
         out["inbetweens"] = k.inbetweens
+    if k.easing is not None:
+        out["easing"] = k.easing
+    if k.hold is not None:
+        out["hold"] = float(k.hold)
     if k.faces:
         out["faces"] = {int(f): {"position": [float(x) for x in p.position],
                                  "quaternion": [float(x) for x in p.quaternion]} for f, p in k.faces.items()}
