@@ -154,9 +154,10 @@ def test_added_crossings_are_those_the_raw_frame_lacks():
 def petal_from_flat(inbetweens: int):
     scene = load_scene(ROOT / "keyframes" / "petal_fold.yaml")
     flat = KeyframeSpec(name="flat sheet", fold_angles={}, root=scene.keyframes[0].root)
-    scene = dataclasses.replace(scene, keyframes=(flat,) + tuple(scene.keyframes),
-                                animation=dataclasses.replace(scene.animation, inbetweens=inbetweens,
-                                                              interpolation="fold-angles"))
+    moving = tuple(dataclasses.replace(k, hold=None, easing=None) for k in scene.keyframes)  # the motion, untimed
+    scene = dataclasses.replace(scene, keyframes=(flat,) + moving,
+                                animation=dataclasses.replace(scene.animation, inbetweens=inbetweens, hold=0.0,
+                                                              easing="linear", interpolation="fold-angles"))
     return scene, interpolate(scene, resolve_keyframes(scene)).corners(scene.pattern)
 
 
