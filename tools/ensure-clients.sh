@@ -26,14 +26,15 @@ fi
 
 if command -v blender >/dev/null 2>&1 && [ ! -f blender-numpy/numpy/__init__.py ]; then
   pip=""
-  for candidate in ../../.venv/bin/pip pip3; do
+  for candidate in ../../.venv/bin/pip pip3; do  # any pip: the wheel is picked for Blender's Python 3.11
     command -v "$candidate" >/dev/null 2>&1 && { pip="$candidate"; break; }
   done
+  [ -z "$pip" ] && python3 -m pip --version >/dev/null 2>&1 && pip="python3 -m pip"
   if [ -z "$pip" ]; then
     note "numpy 1.23.5 for Blender: no pip found"
   else
     echo "ensure-clients: numpy 1.23.5 for Blender's Python into tools/clients/blender-numpy"
-    "$pip" install -q --target blender-numpy --only-binary=:all: --python-version 3.11 \
+    $pip install -q --target blender-numpy --only-binary=:all: --python-version 3.11 \
       --platform manylinux2014_x86_64 numpy==1.23.5 >/dev/null 2>pip.log \
       || note "numpy 1.23.5 for Blender: pip failed (tools/clients/pip.log)"
   fi
