@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import signal
 import sys
 import threading
@@ -18,6 +19,7 @@ from pathlib import Path
 from origami_anim import __version__
 from origami_anim.correction import CorrectionError
 from origami_anim.errors import SceneError
+from origami_anim.io.atomic import OutputError, check_outputs
 from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, quality_help
 from origami_anim.model.scene import INTERPOLATIONS, SOLVERS, Scene
 from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
@@ -25,12 +27,23 @@ from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
 EXIT_BAD_INPUT = 2
 EXIT_NUMERICAL = 3
 EXIT_ENVIRONMENT = 4
+EXIT_INTERRUPTED = 130  # SIGINT (Ctrl-C); SIGTERM gives 143 and SIGHUP 129: 128 + the signal's number
+STOP_SIGNALS = tuple(s for s in (getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None)
+KEPT = "no partial file was left and unfinished outputs keep their earlier versions"
 
 
 class CliError(Exception):
     def __init__(self, message: str, code: int):
         super().__init__(message)
         self.code = code
+
+
+class Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (timeout, systemd, a container stop, a closed terminal): handled as SIGINT is."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
 
 
 def main(argv=None) -> int:
@@ -40,39 +53,54 @@ def main(argv=None) -> int:
         with _noting_interrupts() as interrupted:
             try:
                 return args.command(args) or 0
-            except BaseException:
-                if interrupted:  # Ctrl-C can surface as another error (ctypes, a broken pipe to ffmpeg)
-                    raise KeyboardInterrupt from None
+            except BaseException as e:
+                if interrupted and not isinstance(e, KeyboardInterrupt):
+                    # Ctrl-C can surface as another error (ctypes, a broken pipe to ffmpeg)
+                    raise (Stopped(interrupted[0]) if interrupted[0] != signal.SIGINT else KeyboardInterrupt()) from None
                 raise
     except SceneError as e:
+        print(str(e), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OutputError as e:
         print(str(e), file=sys.stderr)
         return EXIT_BAD_INPUT
     except (StabilityError, CorrectionError) as e:
         print(f"{args.file}: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (DivergenceError, FloatingPointError) as e:
-        print(f"{args.file}: numerical trouble: {e}", file=sys.stderr)
+        print(f"{_subject(args)}: numerical trouble: {e}", file=sys.stderr)
         return EXIT_NUMERICAL
     except CliError as e:
         print(str(e), file=sys.stderr)
         return e.code
-    except OSError as e:  # out of disk, no permission, ...: files are written whole or not at all
-        where = f" in {Path(e.filename).parent}" if e.filename else ""
-        print(f"{args.file}: cannot write the output{where}: {e.strerror or e}; "
-              "no partial file was left and unfinished outputs keep their earlier versions", file=sys.stderr)
+    except MemoryError:
+        print(f"{_subject(args)}: out of memory; nothing was written ({KEPT}). Make the scene "
+              "smaller (fewer in-betweens or faces)", file=sys.stderr)
         return EXIT_ENVIRONMENT
+    except OSError as e:  # out of disk, no permission, ...: files are written whole or not at all
+        where = f"{e.filename}: " if e.filename else f"{_subject(args)}: "
+        print(f"{where}cannot write: {e.strerror or e}; {KEPT}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
+    except Stopped as e:
+        print(f"stopped by {signal.Signals(e.signum).name}: {KEPT}", file=sys.stderr)
+        return 128 + e.signum
     except KeyboardInterrupt:
-        print("interrupted: no partial file was left and unfinished outputs keep their earlier versions", file=sys.stderr)
-        return 130
+        print(f"interrupted: {KEPT}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _subject(args) -> str:
+    return str(getattr(args, "file", "") or getattr(args, "name", "") or "origami-anim")
 
 
 @contextlib.contextmanager
 def _noting_interrupts():
-    """Record SIGINTs while a command runs (and raise KeyboardInterrupt as usual).
+    """Record SIGINT, SIGTERM and SIGHUP while a command runs and raise KeyboardInterrupt (Stopped
+    for SIGTERM and SIGHUP), so every one of them ends the same way: outputs kept, no partial file.
 
     A KeyboardInterrupt raised inside a ctypes call into OpenGL comes out as ctypes.ArgumentError,
     and Ctrl-C also stops ffmpeg, whose broken pipe may come out first as an OSError: with the
-    record, any error after a SIGINT is reported as the interrupt it is, without a traceback.
+    record, any error after a signal is reported as the interrupt it is, without a traceback.
     """
     seen: list[int] = []
     if threading.current_thread() is not threading.main_thread() or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
@@ -80,14 +108,40 @@ def _noting_interrupts():
         return
 
     def note(signum, frame):
+        first = not seen
         seen.append(signum)
-        signal.default_int_handler(signum, frame)
+        if signum == signal.SIGINT:
+            signal.default_int_handler(signum, frame)
+        elif first:
+            raise Stopped(signum)
 
+    previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     signal.signal(signal.SIGINT, note)
+    for s in STOP_SIGNALS:
+        if previous[s] in (signal.SIG_DFL, None):  # not if the caller ignores it (nohup) or handles it
+            signal.signal(s, note)
     try:
         yield seen
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        for s, handler in previous.items():
+            signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+
+
+def say(text: str) -> None:
+    """Print to stdout; a reader that went away (`| head`) ends the printing quietly, not the run."""
+    if getattr(sys.stdout, "_origami_closed", False):
+        return
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        # Point stdout at /dev/null so the interpreter's final flush does not fail again.
+        with contextlib.suppress(OSError, ValueError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        with contextlib.suppress(AttributeError):
+            sys.stdout._origami_closed = True
 
 
 # ------------------------------------------------------------------ parser
@@ -117,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--elevation", type=float, help="camera elevation above the sheet, degrees")
     p.add_argument("--distance", type=float, help="camera distance in sheet units (default: fit the fold)")
     p.add_argument("--orbit", type=float, default=0.0, help="degrees of azimuth the camera turns over the video")
-    p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video")
+    p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video (negative counts from the end: -1 is the last)")
     p.set_defaults(command=cmd_render)
 
     p = sub.add_parser("bench", help="what accuracy costs in time: every solver x iteration count, one run")
@@ -169,11 +223,14 @@ def load(args) -> Scene:
 
 
 def apply_overrides(scene: Scene, args) -> Scene:
+    from origami_anim.io.scene_file import MAX_ITERATIONS
+
     changes = {k: getattr(args, k, None) for k in ("solver", "model", "iterations", "carry")}
     changes = {k: v for k, v in changes.items() if v is not None}
     if "iterations" in changes:
-        if changes["iterations"] < 0:
-            raise CliError("--iterations: must be 0 or more", EXIT_BAD_INPUT)
+        if not 0 <= changes["iterations"] <= MAX_ITERATIONS:
+            raise CliError(f"--iterations: must be 0..{MAX_ITERATIONS} (as correction.iterations in a scene file), "
+                           f"got {changes['iterations']}", EXIT_BAD_INPUT)
         changes["until_gap"] = None
     if changes:
         scene = scene.with_correction(**changes)
@@ -181,6 +238,17 @@ def apply_overrides(scene: Scene, args) -> Scene:
         scene = replace(scene, animation=replace(scene.animation, interpolation=args.interpolation),
                         keyframes=tuple(replace(k, interpolation=None) for k in scene.keyframes))
     return scene
+
+
+def run_inputs(args) -> list[Path]:
+    """The files a run reads (the scene file and its FOLD file): no output may be one of them."""
+    from origami_anim.io.scene_file import scene_inputs
+
+    return scene_inputs(args.file)
+
+
+def report_paths(out_dir: Path, stem: str) -> list[Path]:
+    return [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
 
 
 def cmd_validate(args) -> int:
@@ -193,8 +261,8 @@ def cmd_validate(args) -> int:
         except SceneError as e:
             problems.append(str(e))
             continue
-        print(f"{path}: valid: {scene.pattern.n_faces} faces, {scene.pattern.n_creases} creases, "
-              f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames")
+        say(f"{path}: valid: {scene.pattern.n_faces} faces, {scene.pattern.n_creases} creases, "
+            f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames")
     if problems:
         print("\n".join(problems), file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -206,14 +274,41 @@ def cmd_report(args) -> int:
     from origami_anim.report import report_dict, summary_table, write_report
 
     scene = load(args)
+    check_outputs(report_paths(args.out_dir, args.file.stem), run_inputs(args))
     result = run(scene)
     paths = write_report(result, args.out_dir, args.file.stem)
     if args.json:
-        print(json.dumps(report_dict(result), indent=1))
+        say(json.dumps(report_dict(result), indent=1, allow_nan=False))
     else:
-        print(summary_table(result))
-        print("wrote " + ", ".join(str(p) for p in paths))
+        say(summary_table(result))
+        say("wrote " + ", ".join(str(p) for p in paths))
     return 0
+
+
+def video_format(args) -> str:
+    """The format from --format and -o's suffix (in any case); a mismatch of the two is an error."""
+    suffix = args.output.suffix.lstrip(".").lower() if args.output is not None else ""
+    if args.format is not None:
+        if suffix in ("mp4", "gif") and suffix != args.format:
+            raise CliError(f"{args.output}: --format {args.format} would write {args.format.upper()} into a file "
+                           f"named .{suffix}: name it .{args.format}, or drop --format", EXIT_BAD_INPUT)
+        return args.format
+    if args.output is None or not suffix:
+        return "mp4"
+    if suffix not in ("mp4", "gif"):
+        raise CliError(f"{args.output}: format: {suffix!r} is not a video format (mp4 or gif); name the file "
+                       ".mp4 or .gif, or pass --format", EXIT_BAD_INPUT)
+    return suffix
+
+
+def still_frame(args, n_frames: int) -> int | None:
+    """--still as the API takes it: 0..n-1, or negative from the end (-1: the last frame)."""
+    if args.still is None:
+        return None
+    if not -n_frames <= args.still < n_frames:
+        raise CliError(f"--still: frame {args.still} is out of range: this scene has {n_frames} frames, "
+                       f"0..{n_frames - 1} (or -{n_frames}..-1 counted from the end)", EXIT_BAD_INPUT)
+    return args.still % n_frames
 
 
 def cmd_render(args) -> int:
@@ -221,11 +316,12 @@ def cmd_render(args) -> int:
     from origami_anim.report import summary_table, write_report
 
     scene = load(args)
-    fmt = args.format or (args.output.suffix.lstrip(".") if args.output and args.output.suffix else "mp4")
-    if fmt not in ("mp4", "gif"):
-        raise CliError(f"{args.output}: format: {fmt!r} is not a video format (mp4 or gif)", EXIT_BAD_INPUT)
+    fmt = video_format(args)
     output = args.output or Path("renders") / f"{args.file.stem}.{fmt}"
-    camera = _camera(args)
+    frame = still_frame(args, scene.n_frames)
+    still = output.with_name(f"{output.stem}_frame{frame}.png") if frame is not None else None
+    check_outputs([output, *([still] if still else []), *report_paths(output.parent, output.stem)], run_inputs(args))
+    camera = _camera(args, scene)
     render = _render_module()
     result = run(scene)
     raw, corrected = result.raw_corners(), result.corrected_corners()
@@ -234,17 +330,14 @@ def cmd_render(args) -> int:
     try:
         render.render_comparison(scene.pattern, raw, corrected, output, quality=args.quality, camera=camera,
                                  fps=scene.animation.fps, overlay=overlay, format=fmt, captions=captions)
-        still = None
-        if args.still is not None:
-            frame = min(max(args.still, 0), len(raw) - 1)
-            still = output.with_name(f"{output.stem}_frame{frame}.png")
+        if still is not None:
             render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
                                 camera=camera, overlay=overlay, captions=captions)
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
     paths = write_report(result, output.parent, output.stem)
-    print(summary_table(result))
-    print("wrote " + ", ".join(str(p) for p in [output, *([still] if still else []), *paths]))
+    say(summary_table(result))
+    say("wrote " + ", ".join(str(p) for p in [output, *([still] if still else []), *paths]))
     return 0
 
 
@@ -256,10 +349,18 @@ def _render_module():
     return render
 
 
-def _camera(args):
+MAX_CAMERA_DISTANCE = 1e4  # sheet sizes: beyond this the depth range cannot be rendered
+
+
+def _camera(args, scene: Scene):
     from origami_anim.render import Camera
 
     defaults = Camera()
+    if args.distance is not None:
+        limit = MAX_CAMERA_DISTANCE * scene.pattern.sheet_size
+        if not (0 < args.distance <= limit):
+            raise CliError(f"--distance: must be a positive number of sheet units up to {limit:g} "
+                           f"({MAX_CAMERA_DISTANCE:g} sheet sizes), got {args.distance:g}", EXIT_BAD_INPUT)
     try:
         return Camera(azimuth=defaults.azimuth if args.azimuth is None else args.azimuth,
                       elevation=defaults.elevation if args.elevation is None else args.elevation,
@@ -277,23 +378,32 @@ def _overlay(result) -> tuple[list[str], list[str]]:
 
 def cmd_bench(args) -> int:
     from origami_anim import bench
+    from origami_anim.io.scene_file import MAX_ITERATIONS
 
+    if args.repeats < 1:
+        raise CliError(f"--repeats: must be 1 or more, got {args.repeats}", EXIT_BAD_INPUT)
+    if max(args.iteration_counts) > MAX_ITERATIONS:
+        raise CliError(f"--iterations: each count must be 0..{MAX_ITERATIONS}, got {max(args.iteration_counts)}",
+                       EXIT_BAD_INPUT)
     scene = load(args)
+    name = f"bench_{args.file.stem}"
+    check_outputs([args.out_dir / f"{name}.{ext}" for ext in ("csv", "json", "png")], run_inputs(args))
     rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats)
-    paths = bench.write_outputs(rows, args.out_dir, f"bench_{args.file.stem}", title=scene.name)
+    paths = bench.write_outputs(rows, args.out_dir, name, title=scene.name)
     if args.json:
-        print(bench.rows_to_json(rows))
+        say(bench.rows_to_json(rows))
     else:
-        print(bench.format_table(rows))
-        print("wrote " + ", ".join(str(p) for p in paths))
+        say(bench.format_table(rows))
+        say("wrote " + ", ".join(str(p) for p in paths))
     return 0
 
 
 def cmd_experiment(args) -> int:
     from origami_anim.research.experiments import run_convergence_experiment
 
+    check_outputs([args.out_dir / f"convergence_{name}.png" for name in ("A", "B")])
     summary, table = run_convergence_experiment(args.out_dir)
-    print(json.dumps(summary, indent=1) if args.json else table)
+    say(json.dumps(summary, indent=1, allow_nan=False) if args.json else table)
     return 0
 
 

@@ -159,30 +159,20 @@ class FailingWriter:
         self._maybe_fail()
         return self.real.write(frame, *args, **kwargs)
 
-    def frames(self):
-        """The same for imageio-ffmpeg's write_frames generator (mp4): a generator around it."""
-        self.real.send(None)
-        try:
-            while True:
-                frame = yield
-                self._maybe_fail()
-                self.real.send(frame)
-        finally:
-            self.real.close()
-
     def __getattr__(self, name):
         return getattr(self.real, name)
 
 
 def fail_video_writes(monkeypatch, error: BaseException, good: int = 2) -> list:
-    """Every way the renderer may write frames (imageio.v2, imageio.v3, imageio-ffmpeg) fails
-    after `good` frames; the wrappers made are listed in the returned list."""
+    """Every way the renderer may write frames (imageio.v2, imageio.v3 for gif, the pipe into
+    ffmpeg for mp4) fails after `good` frames; the wrappers made are listed in the returned list."""
     import imageio.v2
     import imageio.v3
-    import imageio_ffmpeg
+
+    from origami_anim.render import video
 
     made = []
-    real_get_writer, real_imopen, real_write_frames = imageio.v2.get_writer, imageio.v3.imopen, imageio_ffmpeg.write_frames
+    real_get_writer, real_imopen, real_append = imageio.v2.get_writer, imageio.v3.imopen, video._Mp4Writer.append_data
 
     def get_writer(*args, **kwargs):
         made.append(FailingWriter(real_get_writer(*args, **kwargs), good, error))
@@ -192,13 +182,15 @@ def fail_video_writes(monkeypatch, error: BaseException, good: int = 2) -> list:
         made.append(FailingWriter(real_imopen(*args, **kwargs), good, error))
         return made[-1]
 
-    def write_frames(*args, **kwargs):
-        made.append(FailingWriter(real_write_frames(*args, **kwargs), good, error))
-        return made[-1].frames()
+    def append_to_ffmpeg(self, frame):  # frames already sent are in ffmpeg's file when this fails
+        if not made or made[-1].real is not self:
+            made.append(FailingWriter(self, good, error))
+        made[-1]._maybe_fail()
+        real_append(self, frame)
 
     monkeypatch.setattr(imageio.v2, "get_writer", get_writer)
     monkeypatch.setattr(imageio.v3, "imopen", imopen)
-    monkeypatch.setattr(imageio_ffmpeg, "write_frames", write_frames)
+    monkeypatch.setattr(video._Mp4Writer, "append_data", append_to_ffmpeg)
     return made
 
 
@@ -425,3 +417,344 @@ def test_report_settings_reproduce_its_numbers():
     second = report.report_dict(run(rebuilt))
     assert without_timing(first) == without_timing(second)
     assert np.asarray(first["sequences"]["corrected"]["gap_max"]).max() > 0  # gravity opened the hinge
+
+
+# ------------------------------------------------ issue 9: outputs that are inputs, devices, folders
+def scene_beside_fold(tmp_path: Path, fold_name: str = "pattern.fold") -> Path:
+    """A scene in tmp_path whose pattern is a FOLD file named `fold_name` beside it."""
+    fold = Path(__file__).parent / "data" / "valley.fold"
+    (tmp_path / fold_name).write_text(fold.read_text())
+    scene = tmp_path / "s.yaml"
+    scene.write_text(f"origami-anim: 1\npattern: {{fold: {fold_name}}}\nanimation: {{inbetweens: 2}}\n"
+                     "keyframes:\n  - pose: flat\n  - pose: folded\n")
+    return scene
+
+
+
+
+def run_cli(capsys, *args) -> tuple[int, str]:
+    code = cli.main([str(a) for a in args])
+    return code, capsys.readouterr().err
+
+
+def assert_refused(code: int, err: str, *needles: str) -> None:
+    assert code == 2, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    for needle in needles:
+        assert needle in err, err
+
+
+@pytest.mark.parametrize("command", [
+    ["render", "{scene}", "--format", "mp4", "-o", "{scene}"],  # the scene replaced by the video
+    ["render", "{scene}", "--format", "gif", "-o", "{scene}"],
+    ["report", "{json_scene}", "-o", "{dir}"],  # s.json (valid YAML) replaced by the report's JSON
+    ["render", "{json_scene}", "-o", "{dir}/s.mp4"],  # ... by the report written beside the video
+    ["bench", "{json_scene}", "-o", "{dir}", "--repeats", "1"],  # bench_s.json is another name: see below
+], ids=["render-over-scene-mp4", "render-over-scene-gif", "report-over-json-scene", "render-report-over-json-scene",
+        "bench-beside-json-scene"])
+def test_an_output_that_is_the_scene_is_refused_and_the_scene_kept(capsys, tmp_path, command):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    json_scene = tmp_path / "s.json"
+    json_scene.write_text(scene.read_text())
+    (tmp_path / "bench_s.json").symlink_to(json_scene)  # bench's JSON would go through this link onto the scene
+    before = snapshot(tmp_path)
+    code, err = run_cli(capsys, *(a.format(scene=scene, json_scene=json_scene, dir=tmp_path) for a in command))
+    assert_refused(code, err, "is an input of the run")
+    assert snapshot(tmp_path) == before and partial_files(tmp_path) == []
+
+
+@pytest.mark.parametrize("how", ["same-path", "symlink", "hardlink", "dot-path"])
+def test_an_output_that_resolves_to_an_input_is_refused(capsys, tmp_path, how):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    out = {"same-path": scene, "symlink": tmp_path / "link.mp4", "hardlink": tmp_path / "hard.mp4",
+           "dot-path": tmp_path / "sub" / ".." / scene.name}[how]
+    if how == "symlink":
+        out.symlink_to(scene)
+    elif how == "hardlink":
+        os.link(scene, out)
+    elif how == "dot-path":
+        (tmp_path / "sub").mkdir()
+    before = scene.read_bytes()
+    code, err = run_cli(capsys, "render", scene, "--format", "mp4", "-o", out)
+    assert_refused(code, err, "is an input of the run")
+    assert scene.read_bytes() == before
+
+
+@pytest.mark.parametrize("command", [["render", "{scene}", "--format", "mp4", "-o", "{fold}"],
+                                     ["report", "{scene}", "-o", "{dir}"]], ids=["render-onto-fold", "report-json-onto-fold"])
+def test_an_output_that_is_the_scenes_fold_file_is_refused(capsys, tmp_path, command):
+    scene = scene_beside_fold(tmp_path, "s.json")  # the FOLD file is named as the report's JSON would be
+    fold = tmp_path / "s.json"
+    before = snapshot(tmp_path)
+    code, err = run_cli(capsys, *(a.format(scene=scene, fold=fold, dir=tmp_path) for a in command))
+    assert_refused(code, err, "is an input of the run", "s.json")
+    assert snapshot(tmp_path) == before
+
+
+def device_copy(tmp_path: Path) -> Path:
+    """A character device like /dev/null, made with mknod (root only); a FIFO otherwise."""
+    node = tmp_path / "null"
+    try:
+        os.mknod(node, 0o666 | __import__("stat").S_IFCHR, os.makedev(1, 3))
+    except (PermissionError, OSError):
+        os.mkfifo(node)
+    return node
+
+
+@pytest.mark.parametrize("kind", ["device", "fifo", "link-to-device", "folder"])
+@pytest.mark.parametrize("command", ["render", "report-csv", "api"])
+def test_an_output_that_is_not_a_regular_file_is_never_replaced(capsys, tmp_path, kind, command):
+    import stat
+
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    target = out_dir / ("v.mp4" if command == "render" else f"{scene.stem}.csv")
+    if kind == "device":
+        made = device_copy(tmp_path)
+        os.rename(made, target)
+    elif kind == "fifo":
+        os.mkfifo(target)
+    elif kind == "link-to-device":
+        target.symlink_to(device_copy(tmp_path))
+    else:
+        target.mkdir()
+    mode = os.lstat(target).st_mode
+    if command == "api":
+        with pytest.raises(atomic.OutputError, match="not a regular file"):
+            with atomic.atomic_path(target) as tmp:
+                tmp.write_text("x")
+    else:
+        args = ["render", scene, "-q", "l", "-o", target] if command == "render" else ["report", scene, "-o", out_dir]
+        code, err = run_cli(capsys, *args)
+        assert_refused(code, err, "not a regular file")
+    assert os.lstat(target).st_mode == mode and stat.S_IFMT(mode) != stat.S_IFREG
+    assert partial_files(out_dir) == [] and sorted(p.name for p in out_dir.iterdir()) == [target.name]
+
+
+def test_the_real_dev_null_is_refused_before_anything_runs(capsys, tmp_path):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    code, err = run_cli(capsys, "render", scene, "--format", "mp4", "-o", "/dev/null")
+    assert_refused(code, err, "/dev/null", "character device")
+    assert not any(Path("/dev").glob("null.*")) and not any(Path("/dev").glob("*.partial-*"))
+
+
+@pytest.mark.parametrize("where", ["file-as-folder", "file-deeper"])
+def test_an_output_under_a_file_names_that_file(capsys, tmp_path, where):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    out = scene / "out.mp4" if where == "file-as-folder" else scene / "a" / "b" / "out.mp4"
+    code, err = run_cli(capsys, "render", scene, "-o", out)
+    assert_refused(code, err, f"{scene} is a file, not a folder")
+
+
+def test_report_out_dir_that_is_a_file_is_refused(capsys, tmp_path):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    not_a_dir = tmp_path / "renders"
+    not_a_dir.write_text("a file, not a folder")
+    code, err = run_cli(capsys, "report", scene, "-o", not_a_dir)
+    assert_refused(code, err, "is a file, not a folder")
+    assert not_a_dir.read_text() == "a file, not a folder"
+
+
+# -------------------------------------------------------- issue 9: the encoder fails, the disk fills
+def fake_ffmpeg(tmp_path: Path, encode: str) -> Path:
+    """An ffmpeg whose encoding does `encode` (shell), and which probes with the real ffmpeg."""
+    import imageio_ffmpeg
+
+    script = tmp_path / "fake-ffmpeg"
+    real = imageio_ffmpeg.get_ffmpeg_exe()
+    script.write_text(f"""#!/bin/sh
+for last; do :; done
+case " $* " in
+  *" rawvideo "*) {encode} ;;
+  *) exec {real} "$@" ;;
+esac
+""")
+    script.chmod(0o755)
+    return script
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("encoder", [
+    "cat > /dev/null; exit 1",  # fails without writing anything
+    "cat > /dev/null; : > \"$last\"; exit 1",  # leaves a 0-byte file and fails
+    "cat > /dev/null; printf 'not a video' > \"$last\"; exit 0",  # says it succeeded: the probe finds no video
+    "head -c 100 > /dev/null; exit 0",  # stops reading early: a broken pipe
+], ids=["exit-1", "empty-file-exit-1", "garbage-exit-0", "stops-early"])
+def test_a_failing_encoder_keeps_the_old_video(monkeypatch, tmp_path, small_run, old_videos, encoder):
+    from origami_anim.render.video import EncoderError
+
+    video = tmp_path / "out" / "fold.mp4"
+    video.parent.mkdir()
+    video.write_bytes(old_videos["mp4"])
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", str(fake_ffmpeg(tmp_path, encoder)))
+    with pytest.raises(EncoderError) as caught:
+        render_small(small_run, video)
+    assert caught.value.filename == str(video)
+    assert video.read_bytes() == old_videos["mp4"] and partial_files(video.parent) == []
+
+
+@pytest.mark.render
+def test_cli_failing_encoder_exits_4_and_keeps_every_output(monkeypatch, capsys, tmp_path):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    video = tmp_path / "valley.mp4"
+    video.write_bytes(b"an earlier, complete video")
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", str(fake_ffmpeg(tmp_path, "cat > /dev/null; exit 1")))
+    code, err = run_cli(capsys, "render", scene, "-q", "l", "-o", video)
+    assert code == 4 and "ffmpeg failed (exit status 1)" in err and "Traceback" not in err, err
+    assert video.read_bytes() == b"an earlier, complete video" and not (tmp_path / "valley.json").exists()
+
+
+@pytest.mark.render
+def test_a_missing_ffmpeg_is_named(monkeypatch, capsys, tmp_path):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", str(tmp_path / "no-such-ffmpeg"))
+    code, err = run_cli(capsys, "render", scene, "-q", "l", "-o", tmp_path / "v.mp4")
+    assert code == 4 and "cannot run ffmpeg" in err and "in /" not in err and "Traceback" not in err, err
+    assert partial_files(tmp_path) == [] and not (tmp_path / "v.mp4").exists()
+
+
+def limited_file_size(limit: int):
+    """For a child process: files it (and ffmpeg) writes stop at `limit` bytes, as on a full disk."""
+    import resource
+
+    def apply():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails (EFBIG) instead of killing
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("fmt", ["mp4", "gif"])
+def test_a_full_disk_mid_video_keeps_the_old_video_and_prints_no_traceback(tmp_path, fmt):
+    """The disk fills while the video is written (a file-size limit: writes fail past 20 KB, the
+    old video's bytes are kept): exit 4, one line, the old video and no partial file."""
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    video = tmp_path / f"valley.{fmt}"
+    video.write_bytes(b"an earlier, complete video")
+    done = subprocess.run(cli_command("render", scene, "-q", "l", "-o", video), cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, preexec_fn=limited_file_size(20_000))
+    err = [line for line in done.stderr.splitlines() if "frames (" not in line]
+    assert done.returncode == 4, done.stderr
+    assert len(err) == 1 and "cannot write" in err[0] and str(video) in err[0], done.stderr
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr
+    assert video.read_bytes() == b"an earlier, complete video" and partial_files(tmp_path) == []
+
+
+# ------------------------------------------------------------- issue 9: SIGTERM, SIGHUP, SIGKILL
+def stop_a_real_render(directory: Path, signum: int):
+    video = directory / "petal.mp4"
+    video.write_bytes(b"an earlier, complete video")
+    proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=directory, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        for line in proc.stderr:
+            if "frames (" in line:
+                break
+        assert partial_files(directory), "no partial video while rendering"
+        os.killpg(proc.pid, signum)  # as timeout, systemd or a container stop do (or a closed terminal)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, err
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_sigterm_and_sighup_during_a_real_render_keep_the_old_video(tmp_path, signum):
+    for attempt in range(3):
+        directory = tmp_path / f"attempt{attempt}"
+        directory.mkdir()
+        code, err = stop_a_real_render(directory, signum)
+        assert partial_files(directory) == [] and "Traceback" not in err, err
+        if code == 0:  # the signal was lost in some library's C code: the render finished, whole
+            continue
+        assert code == 128 + signum, err
+        assert err.strip().splitlines()[-1].startswith(f"stopped by {signal.Signals(signum).name}")
+        assert (directory / "petal.mp4").read_bytes() == b"an earlier, complete video"
+        assert not (directory / "petal.json").exists()
+        return
+    pytest.fail("the signal never stopped the render in 3 attempts")
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
+def test_cli_stopped_by_a_signal_in_process_keeps_the_report(monkeypatch, capsys, tmp_path, signum):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    out = tmp_path / "out"
+    assert cli.main(["report", str(scene), "-o", str(out)]) == 0
+    before = snapshot(out)
+    real = Path.write_text
+
+    def stopped_mid_write(self, data, *args, **kwargs):
+        real(self, data[: len(data) // 2], *args, **kwargs)
+        signal.raise_signal(signum)
+        raise AssertionError("the signal did not stop the run")
+
+    monkeypatch.setattr(Path, "write_text", stopped_mid_write)
+    code, err = run_cli(capsys, "report", scene, "-o", out)
+    assert code == 128 + signum and err.startswith(f"stopped by {signal.Signals(signum).name}") and "Traceback" not in err
+    assert snapshot(out) == before and partial_files(out) == []
+    assert signal.getsignal(signum) is signal.SIG_DFL  # handler given back
+
+
+def dead_pid() -> int:
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    return child.pid
+
+
+def test_a_later_run_removes_the_partials_a_killed_run_left(tmp_path, small_run):
+    report.write_report(small_run, tmp_path, "fold")
+    prefix = atomic._partial_prefix(tmp_path / "fold.json")
+    stale = tmp_path / f"{prefix}{dead_pid()}-abcdefgh.json"  # left by a process killed with SIGKILL
+    stale.write_text("half a report")
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        live = tmp_path / f"{prefix}{sleeper.pid}-abcdefgh.json"  # another run writing the same file now
+        live.write_text("being written")
+        other = tmp_path / f"{atomic._partial_prefix(tmp_path / 'other.json')}{dead_pid()}-abcdefgh.json"
+        other.write_text("another output's partial: not ours to remove")
+        report.write_report(small_run, tmp_path, "fold")
+        assert not stale.exists() and live.exists() and other.exists()
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+
+
+@pytest.mark.render
+def test_a_sigkilled_render_leaves_a_partial_that_the_next_run_removes(tmp_path):
+    video = tmp_path / "petal.mp4"
+    proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=tmp_path, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    for line in proc.stderr:
+        if "frames (" in line:
+            break
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert partial_files(tmp_path), "SIGKILL left nothing to clean up"
+    done = subprocess.run(cli_command("render", KEYFRAMES / "valley_90.yaml", "-q", "l", "-o", video), cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert partial_files(tmp_path) == []
+
+
+# ---------------------------------------------------------------- issue 9: names near the limit
+@pytest.mark.parametrize("length", [240, 251])
+def test_an_output_name_near_the_file_system_limit_is_written(tmp_path, small_run, length):
+    stem = "n" * (length - len(".json"))
+    path = atomic.write_text(tmp_path / f"{stem}.json", "{}")
+    assert path.read_text() == "{}" and partial_files(tmp_path) == []
+
+
+def test_a_report_name_near_the_limit_is_written(tmp_path, small_run):
+    stem = "r" * (255 - len("_report.png"))  # the longest of the three names is exactly 255 bytes
+    paths = report.write_report(small_run, tmp_path, stem)
+    assert all(p.exists() for p in paths) and partial_files(tmp_path) == []
+
+
+def test_an_output_name_over_the_limit_is_one_line_before_anything_runs(capsys, tmp_path):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    code, err = run_cli(capsys, "render", scene, "-o", tmp_path / ("v" * 250 + ".mp4"))  # its report names: too long
+    assert_refused(code, err, "bytes long", "shorter name")

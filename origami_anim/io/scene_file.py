@@ -273,6 +273,22 @@ def validate_scene(path) -> Scene:
     return _SceneBuilder(doc, model, Path(path)).build()
 
 
+def scene_inputs(path) -> list[Path]:
+    """The files a run of this scene reads: the scene file and, if it names one, its FOLD file."""
+    path = Path(path)
+    inputs = [path]
+    if str(path).lower().endswith(".fold"):
+        return inputs
+    try:
+        data = load_yaml(path).data
+    except SceneError:
+        return inputs
+    pattern = data.get("pattern") if isinstance(data, dict) else None
+    if isinstance(pattern, dict) and isinstance(pattern.get("fold"), (str, int, float)):
+        inputs.append(resolve_fold_path(path, str(pattern["fold"])))
+    return inputs
+
+
 # ----------------------------------------------------------------- schema
 def _validate_schema(doc: YamlDocument) -> SceneModel:
     if not isinstance(doc.data, dict):

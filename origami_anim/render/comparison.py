@@ -131,7 +131,7 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     picks, out_fps = _frame_schedule(len(raw), fps, q.fps)
     start = time.perf_counter()
     with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style()) as comparison:
-        with atomic_path(out_path) as tmp:
+        with atomic_path(out_path) as tmp, _naming(out_path, tmp):
             writer = _open_writer(tmp, fmt, (q.width, q.height), out_fps)
             bar = _Progress(len(picks), progress, f"render {out_path.name}")
             try:
@@ -139,13 +139,23 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
                     writer.append_data(comparison.frame(int(i)))
                     bar.update()
             except BaseException:
-                with contextlib.suppress(Exception):
-                    writer.close()
+                writer.abort()  # stops the encoder and closes every file: nothing left for the GC to flush
                 raise
             finally:
                 bar.close()
             writer.close()
     return RenderResult(out_path, len(picks), out_fps, q.width, q.height, time.perf_counter() - start)
+
+
+@contextlib.contextmanager
+def _naming(out_path: Path, tmp: Path):
+    """An OSError while writing names the video, not its temporary file (or nothing)."""
+    try:
+        yield
+    except OSError as e:
+        if not e.filename or str(e.filename) == str(tmp):
+            e.filename = str(out_path)
+        raise
 
 
 def render_still(pattern: CreasePattern, raw_corners, corrected_corners, out_path, frame: int = -1,
