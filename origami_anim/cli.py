@@ -271,18 +271,29 @@ def cmd_validate(args) -> int:
 
 def cmd_report(args) -> int:
     from origami_anim.pipeline import run
-    from origami_anim.report import report_dict, summary_table, write_report
+    from origami_anim.report import check_finite, report_dict, summary_table, write_report
 
     scene = load(args)
     check_outputs(report_paths(args.out_dir, args.file.stem), run_inputs(args))
     result = run(scene)
+    check_finite(result)
     paths = write_report(result, args.out_dir, args.file.stem)
+    warn_about(result)
     if args.json:
         say(json.dumps(report_dict(result), indent=1, allow_nan=False))
     else:
         say(summary_table(result))
         say("wrote " + ", ".join(str(p) for p in paths))
     return 0
+
+
+def warn_about(result) -> None:
+    """Warnings about a run that succeeded (stderr: stdout stays the table or the JSON)."""
+    from origami_anim.report import worse_note
+
+    note = worse_note(result)
+    if note:
+        print(f"{result.scene.source or result.scene.name}: {note}", file=sys.stderr)
 
 
 def video_format(args) -> str:
@@ -313,7 +324,7 @@ def still_frame(args, n_frames: int) -> int | None:
 
 def cmd_render(args) -> int:
     from origami_anim.pipeline import run
-    from origami_anim.report import summary_table, write_report
+    from origami_anim.report import check_finite, summary_table, write_report
 
     scene = load(args)
     fmt = video_format(args)
@@ -324,6 +335,7 @@ def cmd_render(args) -> int:
     camera = _camera(args, scene)
     render = _render_module()
     result = run(scene)
+    check_finite(result)
     raw, corrected = result.raw_corners(), result.corrected_corners()
     overlay = _overlay(result)
     captions = ("raw interpolation", f"{scene.correction.model} corrected")
@@ -336,6 +348,7 @@ def cmd_render(args) -> int:
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
     paths = write_report(result, output.parent, output.stem)
+    warn_about(result)
     say(summary_table(result))
     say("wrote " + ", ".join(str(p) for p in [output, *([still] if still else []), *paths]))
     return 0

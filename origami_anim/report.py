@@ -37,7 +37,58 @@ def sequence_dict(metrics: Metrics) -> dict:
     }
 
 
+WORSE_TOLERANCE = 1e-9
+"""A corrected frame is worse than raw when its largest gap exceeds the raw one by more than this
+many sheet sizes (so rounding on frames that are closed in both never counts)."""
+
+
+class NonFiniteResult(FloatingPointError):
+    """A metric came out NaN or infinite: it is an error (exit 3), never a number in a report."""
+
+
+def check_finite(run: Run) -> None:
+    """Raise NonFiniteResult naming the first non-finite metric (strict JSON has no NaN)."""
+    for name in SEQUENCES:
+        metrics = getattr(run, f"{name}_metrics")
+        for field in ("gap_max", "gap_rms", "penetration_depth", "fold_angles", "face_flatness", "edge_length_error"):
+            values = np.asarray(getattr(metrics, field), dtype=float)
+            bad = ~np.isfinite(values.reshape(len(values), -1)).all(axis=1) if values.size else np.zeros(0, bool)
+            if bad.any():
+                frames = np.flatnonzero(bad)
+                raise NonFiniteResult(f"the {name} frames' {field.replace('_', ' ')} is NaN or infinite at frame"
+                                      f"{'s' if len(frames) > 1 else ''} {', '.join(map(str, frames[:5]))}"
+                                      f"{', ...' if len(frames) > 5 else ''} ({len(frames)} of {len(bad)}); "
+                                      "nothing was written")
+
+
+def worse_than_raw(run: Run) -> dict:
+    """Frames the correction left with a larger gap than the raw interpolation had, and by how much."""
+    raw, corrected = run.raw_metrics.gap_max, run.corrected_metrics.gap_max
+    floor = WORSE_TOLERANCE * run.scene.pattern.sheet_size
+    frames = np.flatnonzero(corrected > raw + floor)
+    out = {"count": int(len(frames)), "frames": frames.astype(int).tolist(), "tolerance": floor,
+           "worst_frame": None, "worst_ratio": None}
+    if len(frames):
+        ratio = corrected[frames] / np.maximum(raw[frames], floor)
+        k = int(np.argmax(ratio))
+        out.update(worst_frame=int(frames[k]), worst_ratio=float(ratio[k]), worst_raw_gap=float(raw[frames[k]]),
+                   worst_corrected_gap=float(corrected[frames[k]]))
+    return out
+
+
+def worse_note(run: Run) -> str | None:
+    """One line for stderr when the correction made frames worse than raw, else None."""
+    w = worse_than_raw(run)
+    if not w["count"]:
+        return None
+    s = run.scene.correction
+    return (f"warning: the correction ({s.model}/{s.solver}) left {w['count']} of {len(run.correction.corners)} frames "
+            f"with a larger gap than the raw interpolation; worst: frame {w['worst_frame']}, gap "
+            f"{w['worst_corrected_gap']:.3g} against {w['worst_raw_gap']:.3g} raw ({w['worst_ratio']:.3g} times)")
+
+
 def report_dict(run: Run) -> dict:
+    check_finite(run)
     scene, correction = run.scene, run.correction
     return {
         "tool": {"name": "origami-anim", "version": __version__},
@@ -52,6 +103,7 @@ def report_dict(run: Run) -> dict:
         "key_frames": run.key_frames.astype(int).tolist(),
         "iterations": correction.iterations.astype(int).tolist(),
         "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
+        "worse_than_raw": worse_than_raw(run),
         "crease_names": list(scene.pattern.crease_names),
         "fold_angles_corrected": np.round(run.corrected_metrics.fold_angles, 9).tolist(),
         "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],
@@ -152,6 +204,6 @@ def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
     with contextlib.ExitStack() as stack:
         csv_tmp, json_tmp, png_tmp = (stack.enter_context(atomic_path(p)) for p in paths)
         csv_tmp.write_text(per_frame_csv(run))
-        json_tmp.write_text(json.dumps(data, indent=1) + "\n")
+        json_tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
         plot(run, png_tmp)
     return paths

@@ -150,3 +150,142 @@ def test_random_bytes_give_scene_error(fuzz_dir, data, suffix):
     path = fuzz_dir / f"bytes{suffix}"
     path.write_bytes(data)
     _load_only_scene_error(path)
+
+
+# --------------------------------------------------- issue 9: what is read, and how much of it
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+from origami_anim.io.yaml_source import parse_yaml  # noqa: E402
+
+VALLEY = (DATA / "valley.yaml").read_text()
+
+
+def validate_in_a_process(*paths, env=None, timeout=60) -> subprocess.CompletedProcess:
+    """`origami-anim validate` in its own process, so a hang or a runaway read cannot take the suite."""
+    return subprocess.run([sys.executable, "-m", "origami_anim", "validate", *map(str, paths)], capture_output=True,
+                          text=True, timeout=timeout, env={**os.environ, **(env or {})})
+
+
+def assert_one_line(done: subprocess.CompletedProcess, *needles: str) -> None:
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    for needle in needles:
+        assert needle in done.stderr, done.stderr
+
+
+@pytest.mark.parametrize("source", ["/dev/zero", "/dev/urandom", "fifo", "link-to-zero", "fold-fifo"])
+def test_devices_and_fifos_are_refused_before_reading(tmp_path, source):
+    """/dev/zero grew to 3.4 GB and a MemoryError; a FIFO with no writer hung in open() forever."""
+    if source == "fifo":
+        path = tmp_path / "scene.yaml"
+        os.mkfifo(path)
+    elif source == "fold-fifo":
+        path = tmp_path / "pattern.fold"
+        os.mkfifo(path)
+    elif source == "link-to-zero":
+        path = tmp_path / "scene.yaml"
+        path.symlink_to("/dev/zero")
+    else:
+        path = Path(source)
+    started = time.monotonic()
+    done = validate_in_a_process(path, timeout=30)
+    assert_one_line(done, "not a regular file")
+    assert time.monotonic() - started < 30
+
+
+def test_a_sparse_file_over_the_size_limit_is_refused_unread(tmp_path):
+    path = tmp_path / "huge.yaml"
+    with open(path, "wb") as f:
+        f.truncate(5 * 10**9)  # 5 GB of holes: nothing on disk, everything to read
+    assert_one_line(validate_in_a_process(path), "too large to read", "5,000.0 MB", "ORIGAMI_ANIM_MAX_INPUT_MB")
+
+
+def test_the_size_limit_can_be_raised_and_lowered(tmp_path):
+    path = tmp_path / "valley.yaml"
+    path.write_text(VALLEY)
+    assert_one_line(validate_in_a_process(path, env={"ORIGAMI_ANIM_MAX_INPUT_MB": "0.0001"}), "over the 0.0001 MB limit")
+    assert validate_in_a_process(path, env={"ORIGAMI_ANIM_MAX_INPUT_MB": "1"}).returncode == 0
+
+
+@pytest.mark.parametrize("target", ["/dev/null", "/dev/zero", "fifo", "link-to-null"])
+def test_a_fold_reference_that_is_not_a_file_says_what_it_is(tmp_path, target):
+    """It said "FOLD file not found" for a device, a FIFO or a link to a device."""
+    if target == "fifo":
+        os.mkfifo(tmp_path / "p.fold")
+        target = "p.fold"
+    elif target == "link-to-null":
+        (tmp_path / "p.fold").symlink_to("/dev/null")
+        target = "p.fold"
+    scene = tmp_path / "s.yaml"
+    scene.write_text(f"origami-anim: 1\npattern: {{fold: {target}}}\nkeyframes:\n  - pose: flat\n  - pose: folded\n")
+    with pytest.raises(SceneError) as caught:
+        validate_scene(scene)
+    text = str(caught.value)
+    assert "not found" not in text and "not a regular file" in text and caught.value.problems[0].line == 2, text
+
+
+def test_a_large_list_without_aliases_is_not_called_an_alias_bomb(tmp_path, monkeypatch):
+    """2 MB of plain values was refused as "aliases expand too far" after 40 s and 1 GB. The count
+    is made while composing (the limit lowered here from 1,000,000 to keep the test fast)."""
+    from origami_anim.io import yaml_source
+
+    monkeypatch.setattr(yaml_source, "MAX_NODES", 20_000)
+    path = tmp_path / "big.yaml"
+    path.write_text(VALLEY.replace("keyframes:", "name: [" + ", ".join(["0"] * 20_001) + "]\nkeyframes:", 1))
+    with pytest.raises(SceneError) as caught:
+        validate_scene(path)
+    assert "aliases" not in str(caught.value) and "more than 20,000 values" in str(caught.value)
+    assert caught.value.problems[0].line is not None
+
+
+def test_an_alias_bomb_is_still_called_one():
+    laughs = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 10)}]\n" for p, c in zip("abcdefg", "bcdefgh"))
+    with pytest.raises(SceneError, match="aliases expand too far"):
+        parse_yaml(laughs)
+
+
+# --------------------------------------------------------------- issue 9: YAML 1.2 numbers
+@pytest.mark.parametrize("written, value", [("010", 10), ("0o17", 15), ("0x1f", 31), ("-007", -7), ("+12", 12)])
+def test_integers_are_read_as_yaml_1_2(written, value):
+    """YAML 1.1 read `010` as 8 (octal) and `1:00` as 60."""
+    assert parse_yaml(f"v: {written}").data["v"] == value
+
+
+@pytest.mark.parametrize("written", ["1:00", "1_000", "0b101", "190:20:30", "1_0.5"])
+def test_yaml_1_1_numbers_are_text(written):
+    assert parse_yaml(f"v: {written}").data["v"] == written
+
+
+@pytest.mark.parametrize("written, value", [("true", True), ("False", False), ("yes", "yes"), ("no", "no"),
+                                            ("on", "on"), ("off", "off"), ("y", "y")])
+def test_booleans_are_read_as_yaml_1_2(written, value):
+    assert parse_yaml(f"v: {written}").data["v"] == value
+
+
+def test_inbetweens_010_makes_ten_frames_not_eight(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(VALLEY.replace("keyframes:", "animation: {inbetweens: 010}\nkeyframes:", 1)
+                    if "animation:" not in VALLEY else re.sub(r"inbetweens: \d+", "inbetweens: 010", VALLEY))
+    assert validate_scene(path).segment_inbetweens().tolist() == [10] * (len(validate_scene(path).keyframes) - 1)
+
+
+@pytest.mark.parametrize("where", ["value", "key", "fold-coordinate", "fold-index"])
+def test_integers_too_long_for_python_are_one_located_line(tmp_path, where):
+    digits = "7" * 5000
+    if where.startswith("fold"):
+        path = tmp_path / "p.fold"
+        faces = f"[[0, 1, {digits}]]" if where == "fold-index" else "[[0, 1, 2]]"
+        coords = f"[[0, 0], [1, 0], [{digits}, 1]]" if where == "fold-coordinate" else "[[0, 0], [1, 0], [1, 1]]"
+        path.write_text(f'{{"vertices_coords": {coords},\n "faces_vertices": {faces}}}')
+    else:
+        path = tmp_path / "s.yaml"
+        path.write_text(VALLEY.replace("origami-anim: 1", f"origami-anim: 1\nx{digits if where == 'key' else ''}: "
+                                       f"{digits if where == 'value' else 1}", 1))
+    with pytest.raises(SceneError) as caught:
+        validate_scene(path)
+    assert all(p.line is not None for p in caught.value.problems), str(caught.value)
+    assert len(str(caught.value)) < 2000  # the number is not echoed back whole

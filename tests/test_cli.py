@@ -117,3 +117,149 @@ def test_every_shipped_scene_has_closed_keyframes():
         for key in resolve_keyframes(scene):
             gap_max, _ = gap_stats(scene.pattern, key.poses.corners(scene.pattern))
             assert gap_max[0] < 1e-12, f"{path.name}: key {key.spec.name!r} has a gap of {gap_max[0]:.3g}"
+
+
+# ------------------------------------------------------------ issue 9: one range everywhere
+@pytest.mark.parametrize("args, needle", [
+    (["report", "{scene}", "--iterations", "1000000000"], "--iterations: must be 0..100000"),
+    (["report", "{scene}", "--iterations", "-1"], "--iterations: must be 0..100000"),
+    (["bench", "{scene}", "--repeats", "0"], "--repeats: must be 1 or more"),
+    (["bench", "{scene}", "--repeats", "-3"], "--repeats: must be 1 or more"),
+    (["bench", "{scene}", "--iterations", "0,1,1000000"], "each count must be 0..100000"),
+    (["render", "{scene}", "--distance", "1e300"], "--distance: must be a positive number"),
+    (["render", "{scene}", "--distance", "-1"], "--distance: must be a positive number"),
+    (["render", "{scene}", "--still", "999"], "--still: frame 999 is out of range"),
+    (["render", "{scene}", "--still", "-999"], "--still: frame -999 is out of range"),
+    (["render", "{scene}", "--format", "gif", "-o", "{out}/v.mp4"], "would write GIF into a file named .mp4"),
+    (["render", "{scene}", "--format", "mp4", "-o", "{out}/v.GIF"], "would write MP4 into a file named .gif"),
+    (["render", "{scene}", "-o", "{out}/v.avi"], "'avi' is not a video format"),
+], ids=lambda v: " ".join(v) if isinstance(v, list) else None)
+def test_out_of_range_settings_are_one_line_before_anything_runs(tmp_path, capsys, args, needle):
+    scene = KEYFRAMES / "valley_90.yaml"
+    code = main([a.format(scene=scene, out=tmp_path) for a in args] + ([] if "-o" in args else ["-o", str(tmp_path / "x")]))
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_iterations_override_accepts_the_schemas_range(tmp_path, capsys):
+    from origami_anim.cli import apply_overrides, build_parser
+    from origami_anim.io.scene_file import MAX_ITERATIONS, load_scene
+
+    args = build_parser().parse_args(["report", str(KEYFRAMES / "valley_90.yaml"), "--iterations", str(MAX_ITERATIONS)])
+    assert apply_overrides(load_scene(args.file), args).correction.iterations == MAX_ITERATIONS
+
+
+@pytest.mark.parametrize("output, fmt", [("out.MP4", "mp4"), ("out.Gif", "gif"), ("out", "mp4"), (None, "mp4")])
+def test_video_suffixes_are_read_in_any_case(output, fmt):
+    from origami_anim.cli import build_parser, video_format
+
+    args = build_parser().parse_args(["render", "s.yaml"] + (["-o", output] if output else []))
+    assert video_format(args) == fmt
+
+
+@pytest.mark.parametrize("still, frame", [(0, 0), (-1, 31), (31, 31), (-32, 0)])
+def test_still_counts_from_the_end_as_the_api_does(still, frame):
+    """`--still -1` was frame 0 on the CLI but the last frame in the API: it is the last in both."""
+    from origami_anim.cli import build_parser, still_frame
+
+    args = build_parser().parse_args(["render", "s.yaml", "--still", str(still)])
+    assert still_frame(args, 32) == frame
+
+
+# ---------------------------------------------------- issue 9: no NaN with exit 0, strict JSON
+def test_a_non_finite_metric_is_exit_3_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    import numpy as np
+
+    from origami_anim.metrics import measure
+
+    real = measure.continuous_fold_angles
+    monkeypatch.setattr(measure, "continuous_fold_angles", lambda *a, **k: real(*a, **k) * np.nan)
+    code = main(["report", str(KEYFRAMES / "valley_90.yaml"), "-o", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 3 and "numerical trouble" in err and "fold angles is NaN" in err and "Traceback" not in err, err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_report_json_is_strict(tmp_path):
+    done = run_cli("report", KEYFRAMES / "valley_90.yaml", "--json", "-o", tmp_path)
+    assert done.returncode == 0
+    json.loads(done.stdout, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    json.loads((tmp_path / "valley_90.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+
+
+# ------------------------------------------------- issue 9, 11b: a correction worse than raw
+WORSE = """origami-anim: 1
+pattern:
+  vertices: [[0, 0], [0.5, 0], [1, 0], [1, 1], [0.5, 1], [0, 1]]
+  faces: [[0, 1, 4, 5], [1, 2, 3, 4]]
+  assignments: {"1-4": V}
+animation: {inbetweens: 20}
+correction: {solver: explicit, stiffness: 50, damping: 0, dt: 0.01, iterations: 200, carry: true}
+keyframes:
+  - pose: flat
+  - fold_angles: {"1-4": 90}
+  - fold_angles: {"1-4": 170}
+"""
+
+
+def test_an_undamped_correction_that_opens_the_hinge_says_so(tmp_path, capsys):
+    scene = tmp_path / "worse.yaml"
+    scene.write_text(WORSE)
+    code = main(["report", str(scene), "-o", str(tmp_path), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0
+    worse = json.loads(out)["worse_than_raw"]
+    assert worse["count"] >= 1 and worse["worst_ratio"] > 1.5
+    assert worse == json.loads((tmp_path / "worse.json").read_text())["worse_than_raw"]
+    assert f"left {worse['count']} of 43 frames with a larger gap than the raw" in err
+    assert f"frame {worse['worst_frame']}" in err
+
+
+@pytest.mark.parametrize("solver", ["projection", "kinematic", "explicit", "semi-implicit"])
+def test_every_solver_reports_its_frames_worse_than_raw(tmp_path, capsys, solver):
+    from origami_anim.io.scene_file import load_scene
+    from origami_anim.pipeline import run
+    from origami_anim.report import worse_than_raw
+
+    scene = tmp_path / "worse.yaml"
+    scene.write_text(WORSE.replace("solver: explicit", f"solver: {solver}"))
+    result = run(load_scene(scene))
+    expected = worse_than_raw(result)
+    assert expected["count"] == int((result.corrected_metrics.gap_max > result.raw_metrics.gap_max
+                                     + expected["tolerance"]).sum())
+    code = main(["report", str(scene), "-o", str(tmp_path), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0 and json.loads(out)["worse_than_raw"]["count"] == expected["count"]
+    assert ("larger gap than the raw" in err) == (expected["count"] > 0)
+
+
+# -------------------------------------------------------- issue 9: messages that point the right way
+def test_a_closed_stdout_pipe_ends_quietly_after_writing_everything(tmp_path):
+    """`origami-anim report ... --json | head -c 10`: the reader goes away; all files are written,
+    the exit is the command's own (0), and nothing is said about it."""
+    proc = subprocess.Popen([sys.executable, "-m", "origami_anim", "report", str(KEYFRAMES / "valley_90.yaml"), "--json",
+                             "-o", str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.read(10)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert "Traceback" not in err and "Exception ignored" not in err and "cannot write" not in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["valley_90.csv", "valley_90.json", "valley_90_report.png"]
+
+
+def test_validate_into_a_closed_pipe_keeps_its_exit_code(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("origami-anim: 2\n")
+    shell = (f"{sys.executable} -m origami_anim validate {KEYFRAMES / 'valley_90.yaml'} {KEYFRAMES / 'petal_fold.yaml'} "
+             f"{bad} | head -c 1 > /dev/null; exit ${{PIPESTATUS[0]}}")
+    done = subprocess.run(["bash", "-c", shell], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr and "unsupported format version" in done.stderr
+
+
+def test_experiment_errors_name_what_failed(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code = main(["experiment", "convergence", "-o", str(blocker / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and not err.startswith(":") and f"{blocker} is a file, not a folder" in err, err

@@ -684,3 +684,102 @@ def test_property_correction_scales_with_the_sheet(key, case, exponent):
     assert np.abs(big_result.corners / factor - small_result.corners).max() < 1e-9 * p.sheet_size
     g_small, g_big = gap_stats(p, small_result.corners)[0], gap_stats(big, big_result.corners)[0]
     assert np.allclose(g_big / factor, g_small, rtol=1e-6, atol=1e-12 * p.sheet_size)
+
+
+# ------------------------------------------- issue 9: bounded work, and the extremes that validate
+import json  # noqa: E402
+import tracemalloc  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from origami_anim.io import scene_file  # noqa: E402
+from origami_anim.model.generators import grid_scene  # noqa: E402
+
+KEYFRAMES_DIR = Path(__file__).resolve().parent.parent / "keyframes"
+
+
+def test_a_100_by_100_grid_with_10000_inbetweens_is_refused_with_the_estimate():
+    """It died in an _ArrayMemoryError traceback; the estimate is made before any frame is."""
+    scene = grid_scene(100, 100, inbetweens=10_000)
+    said = scene_file.over_budget(scene)
+    assert said and f"{scene.n_frames:,} frames of 10,000 faces" in said and "MB in memory" in said
+    assert f"{scene_file.BUDGET_VARIABLE}=" in said
+
+
+def test_the_budget_can_be_raised(monkeypatch):
+    scene = grid_scene(100, 100, inbetweens=10_000)
+    need = scene_file.estimated_bytes(scene) / 1e6
+    monkeypatch.setenv(scene_file.BUDGET_VARIABLE, str(int(need) + 1))
+    assert scene_file.over_budget(scene) is None
+    monkeypatch.setenv(scene_file.BUDGET_VARIABLE, str(int(need) - 1))
+    assert scene_file.over_budget(scene) is not None
+
+
+def test_the_shipped_scenes_are_well_within_the_budget():
+    for path in sorted(KEYFRAMES_DIR.glob("*.yaml")):
+        scene = scene_file.load_scene(path)
+        assert scene_file.estimated_bytes(scene) < scene_file.memory_budget() / 20, path
+
+
+def peak_bytes_of_a_run(scene) -> int:
+    from origami_anim.report import report_dict
+
+    tracemalloc.start()
+    try:
+        json.dumps(report_dict(run(scene)))
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def test_the_memory_estimate_is_not_below_what_a_run_holds_per_frame():
+    """The budget's estimate per frame, against what a real run and its report allocate per
+    frame (peak Python allocation at 2 x 20 and 2 x 120 in-betweens of the Petal fold)."""
+    base = scene_file.load_scene(KEYFRAMES_DIR / "petal_fold.yaml")
+
+    def at(n):
+        return replace(base, animation=replace(base.animation, inbetweens=n),
+                       keyframes=tuple(replace(k, inbetweens=None) for k in base.keyframes))
+
+    small, large = at(20), at(120)
+    peak_small, peak_large = peak_bytes_of_a_run(small), peak_bytes_of_a_run(large)
+    per_frame = (peak_large - peak_small) / (large.n_frames - small.n_frames)
+    estimate = scene_file.estimated_bytes(large) / large.n_frames
+    assert per_frame <= estimate, (per_frame, estimate)
+
+
+@pytest.mark.parametrize("key", SOLVER_KEYS, ids="/".join)
+def test_a_single_face_without_creases_runs_with_every_solver(key):
+    """The kinematic solver failed with `cannot reshape array of size 0` on a pattern with no crease."""
+    pattern = CreasePattern([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2, 3]])
+    lifted = KeyframeSpec(name="up", faces={0: FacePose(quaternion=(0, 0, 0, 1), position=(0.5, 0.5, 1.0))})
+    scene = replace(bare_scene(pattern, solver_settings(key)), keyframes=(KeyframeSpec(flat=True), lifted))
+    result = run(scene)
+    assert np.isfinite(result.corrected_corners()).all() and result.corrected_metrics.gap_max.max() == 0
+
+
+EXTREMES = {  # each at the edge of what validate accepts: it must run, finite, with every solver
+    "largest stiffness, damping and step": "correction: {stiffness: 1e6, damping: 1e6, dt: 10}",
+    "largest stiffness, tiniest step": "correction: {stiffness: 1e6, dt: 1e-300}",
+    "tiniest stiffness": "correction: {stiffness: 1e-300}",
+}
+
+
+@pytest.mark.parametrize("scale", [1.01e-6, 1.0, 1e6])  # the smallest sheet validate accepts is 1e-6 across
+@pytest.mark.parametrize("extreme", sorted(EXTREMES))
+@pytest.mark.parametrize("key", SOLVER_KEYS, ids="/".join)
+def test_the_extremes_that_validate_run_finite(tmp_path, key, extreme, scale):
+    from origami_anim.report import report_dict
+
+    vertices = [[x * scale, y * scale] for x, y in [[0, 0], [0.5, 0], [1, 0], [1, 1], [0.5, 1], [0, 1]]]
+    path = tmp_path / "s.yaml"
+    model, solver = key
+    path.write_text(f"origami-anim: 1\npattern:\n  vertices: {vertices}\n  faces: [[0, 1, 4, 5], [1, 2, 3, 4]]\n"
+                    f"animation: {{inbetweens: 3}}\n{EXTREMES[extreme][:-1]}, model: {model}, solver: {solver}, "
+                    "iterations: 20}\nkeyframes:\n  - pose: flat\n  - fold_angles: {'1-4': 90}\n")
+    scene = scene_file.load_scene(path)
+    try:
+        result = run(scene)
+    except StabilityError:
+        return  # an explicit solver refusing the sub-steps it would need: a located message, not a crash
+    json.dumps(report_dict(result), allow_nan=False)  # strict JSON: no NaN anywhere
+    assert np.isfinite(result.corrected_corners()).all()

@@ -76,7 +76,9 @@ def parse_fold(text: str, path: str = "<string>", *, check_geometry: bool = True
 
 def _parse_json(text: str, path: str) -> dict:
     try:
-        data = json.loads(text)  # NaN and Infinity parse; the checks below report them with a line
+        # NaN and Infinity parse; the checks below report them with a line. An integer too long for
+        # Python (or for numpy, past 18 digits) is read as the float it is: 1e30 is beyond the range.
+        data = json.loads(text, parse_int=_read_int)
     except json.JSONDecodeError as e:
         raise SceneError([Problem(path, e.lineno, e.colno, "", f"not valid JSON: {e.msg}; a FOLD file is "
                                   "a JSON object")]) from None
@@ -86,6 +88,10 @@ def _parse_json(text: str, path: str) -> dict:
         raise SceneError([Problem(path, 1, 1, "", f"expected a JSON object with FOLD keys (vertices_coords, "
                                   f"faces_vertices, ...), got a JSON {type(data).__name__}")])
     return data
+
+
+def _read_int(text: str):
+    return int(text) if len(text) <= 18 else float(text)
 
 
 def _pattern_field_problem(path, locator, sources, field_: str, message: str) -> Problem:

@@ -18,6 +18,8 @@ from scipy.spatial import cKDTree
 from origami_anim.model.pattern import CreasePattern
 
 MAX_COORDINATE = 1e9  # sheet coordinates beyond this lose the precision the checks rely on
+MIN_SHEET_SIZE = 1e-6  # a smaller sheet (its bounding box's diagonal) underflows the solvers' products
+MAX_OFFSET = 1e6  # sheet sizes a vertex may lie from the origin: beyond, rounding opens the creases
 MAX_PER_KIND = 10  # problems of one kind listed before the rest is summed up in one line
 COINCIDENT = 1e-9  # vertices closer than this times the sheet size are the same point
 ZERO_AREA = 1e-13  # face area below this times the sheet size squared is zero
@@ -27,7 +29,9 @@ OVERLAP = 1e-9  # interiors overlapping deeper than this times the sheet size in
 
 def pattern_problems(pattern: CreasePattern) -> list[tuple[str, str]]:
     scale = pattern.sheet_size if np.isfinite(pattern.sheet_size) and pattern.sheet_size > 0 else 1.0
-    problems: list[tuple[str, str]] = []
+    problems: list[tuple[str, str]] = _scale_problems(pattern)
+    if problems:
+        return problems  # the tolerances below are relative to a size that cannot be computed with
     problems += _vertex_problems(pattern, scale)
     bad_faces, face_problems = _face_problems(pattern, scale)
     problems += face_problems
@@ -47,6 +51,23 @@ def _listed(items, describe, what: str) -> list[tuple[str, str]]:
 
 def _point(p) -> str:
     return "(" + ", ".join(f"{x:.6g}" for x in p) + ")"
+
+
+# ------------------------------------------------------------------ scale
+def _scale_problems(pattern: CreasePattern) -> list[tuple[str, str]]:
+    """The sheet's size, and how far it lies from the origin, in the range that can be computed."""
+    size = float(pattern.sheet_size)
+    if not size >= MIN_SHEET_SIZE:
+        return [("vertices", f"the sheet is {size:.3g} across (its bounding box's diagonal), smaller than "
+                 f"{MIN_SHEET_SIZE:g}; results are equal up to scale, so give the pattern in larger units "
+                 "(a unit square is 1 x 1)")]
+    far = float(np.abs(pattern.vertices).max())
+    if far > MAX_OFFSET * size:
+        k = int(np.flatnonzero((np.abs(pattern.vertices) == far).any(axis=1))[0])
+        return [(f"vertices[{k}]", f"vertex {k} lies {far / size:.3g} sheet sizes from the origin (the sheet is "
+                 f"{size:.3g} across); at most {MAX_OFFSET:g} can be computed without rounding opening the "
+                 "creases: move the sheet near the origin")]
+    return []
 
 
 # ------------------------------------------------------------------ vertices

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args
@@ -63,12 +64,16 @@ from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError,
 from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
 from origami_anim.model.scene import (EFFECTS, INTERPOLATIONS, MODELS, SOLVERS, STABILITY_POLICIES, AnimationSettings,
                     CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene)
-from origami_anim.io.yaml_source import YamlDocument, load_yaml
+from origami_anim.io.yaml_source import YamlDocument, file_problem, load_yaml
 
 FORMAT_VERSION = 1
 QUATERNION_TOLERANCE = 1e-3
 MAX_INBETWEENS = 10_000
 MAX_ITERATIONS = 100_000
+MAX_STIFFNESS = 1e6  # with dt up to MAX_DT, the implicit systems stay solvable (k dt^2 <= 1e8)
+MAX_DAMPING = 1e6
+MAX_DT = 10.0
+MAX_POSITION = 1e3  # sheet sizes a face may be placed from the sheet's centre
 LIST_CREASES_UP_TO = 12
 MAX_LISTED = 10
 
@@ -92,8 +97,14 @@ def _number_to_text(value):
     return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
 
 
+def _not_text(value):
+    if isinstance(value, str):  # pydantic would read "1_0" as 10: a YAML 1.2 number is never quoted or split
+        raise ValueError(f"expected a valid integer (a whole number, not text), got {value!r}")
+    return value
+
+
 Float = Annotated[float, BeforeValidator(_not_bool)]
-Int = Annotated[int, BeforeValidator(_not_bool)]
+Int = Annotated[int, BeforeValidator(_not_text), BeforeValidator(_not_bool)]
 Coordinate = Annotated[Float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 Vec3 = tuple[Float, Float, Float]
 Point3 = tuple[Coordinate, Coordinate, Coordinate]
@@ -174,9 +185,12 @@ class CorrectionModel(_Model):
     solver: Annotated[Literal[SOLVERS], BeforeValidator(_lower)] = Field(CorrectionSettings.solver, description=" | ".join(SOLVERS))
     iterations: Iterations = Field(CorrectionSettings.iterations, description=(
         f"an integer 0..{MAX_ITERATIONS} per frame, or {{until: <gap>, max: <count>}}"))
-    stiffness: Annotated[Float, Field(gt=0)] = Field(CorrectionSettings.stiffness, description="a number > 0")
-    damping: Annotated[Float, Field(ge=0)] = Field(CorrectionSettings.damping, description="a number >= 0")
-    dt: Annotated[Float, Field(gt=0)] = Field(CorrectionSettings.dt, description="a time step > 0, e.g. 0.01")
+    stiffness: Annotated[Float, Field(gt=0, le=MAX_STIFFNESS)] = Field(
+        CorrectionSettings.stiffness, description=f"a number > 0, at most {MAX_STIFFNESS:g}")
+    damping: Annotated[Float, Field(ge=0, le=MAX_DAMPING)] = Field(
+        CorrectionSettings.damping, description=f"a number >= 0, at most {MAX_DAMPING:g}")
+    dt: Annotated[Float, Field(gt=0, le=MAX_DT)] = Field(
+        CorrectionSettings.dt, description=f"a time step > 0, at most {MAX_DT:g}, e.g. 0.01")
     rotation_share: Annotated[Float, Field(gt=0, le=1)] = Field(
         CorrectionSettings.rotation_share, description="a number with 0 < s <= 1")
     relaxation: Annotated[Float, Field(gt=0, lt=2)] = Field(
@@ -409,11 +423,19 @@ class _SceneBuilder:
         pattern = self.pattern()
         keyframes = tuple(self.keyframe(i, k, pattern) for i, k in enumerate(self.model.keyframes))
         effects = tuple(self.effect(i, e) for i, e in enumerate(self.model.effects))
+        self.check_repeated_effects()
         if self.problems:
             raise SceneError(self.problems)
-        return Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
-                     animation=AnimationSettings(**self.model.animation.model_dump()),
-                     correction=self.correction(), effects=effects, source=self.path)
+        scene = Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
+                      animation=AnimationSettings(**self.model.animation.model_dump()),
+                      correction=self.correction(), effects=effects, source=self.path)
+        over = over_budget(scene)
+        if over:
+            loc = ("animation", "inbetweens") if "inbetweens" in self.model.animation.model_fields_set else ("animation",)
+            if "animation" not in self.model.model_fields_set:
+                loc = ("keyframes",)
+            raise SceneError([self.doc.problem(loc, over)])
+        return scene
 
     # ---------------------------------------------------------- pattern
     def pattern(self) -> CreasePattern | None:
@@ -434,10 +456,14 @@ class _SceneBuilder:
 
     def fold_pattern(self, spec: FoldPattern) -> CreasePattern | None:
         fold_path = resolve_fold_path(self.path, spec.fold)
-        if not _is_file(fold_path):
-            what = "is a folder, not a FOLD file" if _is_dir(fold_path) else "FOLD file not found"
-            self.report(("pattern", "fold"), f"{what}: {fold_path} (the path is relative to the folder of the "
-                        "scene file)")
+        what = file_problem(fold_path)
+        if what:
+            if what.startswith("is a directory") or what == "file not found":
+                what = "is a folder, not a FOLD file" if what.startswith("is a directory") else "FOLD file not found"
+                self.report(("pattern", "fold"), f"{what}: {fold_path} (the path is relative to the folder of the "
+                            "scene file)")
+            else:
+                self.report(("pattern", "fold"), f"the FOLD file {fold_path} {what}")
             return None
         try:
             self.fold = read_fold(fold_path, check_geometry=False)
@@ -504,6 +530,8 @@ class _SceneBuilder:
             if pattern is not None and not 0 <= face < pattern.n_faces:
                 self.report(where, f"face {face} does not exist (faces are 0..{pattern.n_faces - 1})", key=True)
             faces[face] = self.face_pose(where, pose)
+            if pattern is not None:
+                self.check_position(where + ("position",), pose.position, pattern)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
                             root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens)
 
@@ -548,6 +576,14 @@ class _SceneBuilder:
                         "with angle: degrees", key=True)
         return FacePose(quaternion=q, position=tuple(float(x) for x in pose.position))
 
+    def check_position(self, where, position, pattern: CreasePattern) -> None:
+        centre = 0.5 * (pattern.vertices.min(axis=0) + pattern.vertices.max(axis=0))
+        offset = math.hypot(position[0] - centre[0], position[1] - centre[1], position[2])
+        if offset > MAX_POSITION * pattern.sheet_size:
+            self.report(where, f"position {list(position)} is {offset / pattern.sheet_size:.3g} sheet sizes from the "
+                        f"sheet's centre; at most {MAX_POSITION:g} can be computed with (the sheet is "
+                        f"{pattern.sheet_size:.3g} across)")
+
     def unit_quaternion(self, where, q) -> tuple:
         norm = math.hypot(*q)
         if norm < 1e-12:
@@ -583,6 +619,17 @@ class _SceneBuilder:
             c.update(iterations=iterations)
         return CorrectionSettings(**c)
 
+    def check_repeated_effects(self) -> None:
+        """Each effect kind once: a second entry would not apply, yet the report would list it as run."""
+        first: dict = {}
+        for i, entry in enumerate(self.model.effects):
+            for kind in sorted(entry.model_fields_set):
+                if kind in first:
+                    self.report(("effects", i, kind), f"a second {kind} effect (the first is effects[{first[kind]}]); "
+                                "each effect is given once: merge the two into one entry", key=True)
+                else:
+                    first[kind] = i
+
     def effect(self, i: int, entry: EffectEntry) -> Effect | None:
         if entry.gravity is not None:
             g = entry.gravity
@@ -597,22 +644,7 @@ class _SceneBuilder:
         return None
 
 
-def _is_file(path: Path) -> bool:
-    return _safe_test(path.is_file)
-
-
-def _is_dir(path: Path) -> bool:
-    return _safe_test(path.is_dir)
-
-
-def _safe_test(test) -> bool:
-    try:
-        return test()
-    except (OSError, ValueError):  # a name too long for the system, or with a NUL in it
-        return False
-
-
-_CREASE = re.compile(r"\s*(\d+)\s*-\s*(\d+)\s*")
+_CREASE = re.compile(r"\s*(\d{1,18})\s*-\s*(\d{1,18})\s*")  # longer indices name no vertex of any sheet
 
 
 def _parse_crease(name) -> tuple[int, int] | None:
@@ -654,6 +686,40 @@ def _parse_field(field: str) -> tuple:
     return tuple(parts)
 
 
+# --------------------------------------------------------------- budget
+BYTES_PER_FRAME_ITEM = 2000
+"""Memory a run holds per frame and per face or crease: poses, corners, metrics, fold angles and
+the report (measured on the Petal fold, 16 faces and 20 creases, at 400 and 1600 frames: 35 KB a
+frame, about 1 KB an item; tests/test_stress.py checks the estimate is not below a real run's)."""
+MEMORY_BUDGET_MB = 4000.0
+BUDGET_VARIABLE = "ORIGAMI_ANIM_MEMORY_MB"
+
+
+def memory_budget() -> float:
+    """Bytes a run may be estimated to hold: 4000 MB, or ORIGAMI_ANIM_MEMORY_MB."""
+    text = os.environ.get(BUDGET_VARIABLE, "")
+    try:
+        mb = float(text) if text.strip() else MEMORY_BUDGET_MB
+    except ValueError:
+        mb = MEMORY_BUDGET_MB
+    return (mb if math.isfinite(mb) and mb > 0 else MEMORY_BUDGET_MB) * 1e6
+
+
+def estimated_bytes(scene: Scene) -> float:
+    return float(scene.n_frames) * (scene.pattern.n_faces + scene.pattern.n_creases + 1) * BYTES_PER_FRAME_ITEM
+
+
+def over_budget(scene: Scene) -> str | None:
+    """Why the scene is too big to run (frames x faces, and the memory that takes), or None."""
+    need, budget = estimated_bytes(scene), memory_budget()
+    if need <= budget:
+        return None
+    return (f"this scene makes {scene.n_frames:,} frames of {scene.pattern.n_faces:,} faces "
+            f"({scene.n_frames * scene.pattern.n_faces:,} face-frames), about {need / 1e6:,.0f} MB in memory, over "
+            f"the {budget / 1e6:,.0f} MB budget: use fewer in-betweens, keys or faces, or raise the budget with "
+            f"{BUDGET_VARIABLE}={math.ceil(need / 1e6)}")
+
+
 # ------------------------------------------------------------ FOLD scene
 def _scene_from_fold(path: Path) -> Scene:
     """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases)."""
@@ -666,4 +732,8 @@ def _scene_from_fold(path: Path) -> Scene:
         raise SceneError([Problem(str(path), None, None, "", "nothing to fold: the FOLD file has no "
                                   "edges_foldAngle and no M or V creases; write a scene file with keyframes")])
     keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles))
-    return Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)
+    scene = Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)
+    over = over_budget(scene)
+    if over:
+        raise SceneError([Problem(str(path), None, None, "", over)])
+    return scene

@@ -12,7 +12,10 @@ shown as `keyframes[1].faces.5.quaternion`.
 """
 from __future__ import annotations
 
+import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,14 +26,23 @@ from yaml.nodes import MappingNode, ScalarNode, SequenceNode
 from origami_anim.errors import Problem, SceneError
 
 FLOAT_TAG = "tag:yaml.org,2002:float"
+INT_TAG = "tag:yaml.org,2002:int"
+BOOL_TAG = "tag:yaml.org,2002:bool"
+# YAML 1.2 core schema: decimal integers (`010` is ten), `0o`/`0x` explicit; no sexagesimal
+# (`1:00` is text, not 60), no underscores; booleans are true/false only (`no` and `on` are text).
+_INT_12 = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_BOOL_12 = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
 _FLOAT_12 = re.compile(r"""^(?:
-    [-+]?(?:[0-9][0-9_]*\.[0-9_]*|\.[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)?   # 1.5  .5  1.  1.5e3
-  | [-+]?[0-9][0-9_]*[eE][-+]?[0-9]+                                    # 1e-3  1E5
+    [-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?   # 1.5  .5  1.  1.5e3
+  | [-+]?[0-9]+[eE][-+]?[0-9]+                           # 1e-3  1E5
   | [-+]?\.(?:inf|Inf|INF)
   | \.(?:nan|NaN|NAN)
 )$""", re.X)
-_DROPPED_TAGS = (FLOAT_TAG, "tag:yaml.org,2002:value", "tag:yaml.org,2002:yaml")
-MAX_NODES = 1_000_000  # aliases can expand a small file exponentially ("billion laughs")
+_DROPPED_TAGS = (FLOAT_TAG, INT_TAG, BOOL_TAG, "tag:yaml.org,2002:value", "tag:yaml.org,2002:yaml")
+MAX_NODES = 1_000_000  # values in a file, and values reached through aliases ("billion laughs")
+MAX_DIGITS = 4000  # Python refuses to read integers of more than 4300 digits
+MAX_INPUT_MB = 64.0
+INPUT_LIMIT_VARIABLE = "ORIGAMI_ANIM_MAX_INPUT_MB"
 
 
 class _Limit(yaml.MarkedYAMLError):
@@ -38,14 +50,48 @@ class _Limit(yaml.MarkedYAMLError):
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 floats; `=` and `!` read as plain strings."""
+    """SafeLoader with the YAML 1.2 core schema's numbers and booleans; `=` and `!` read as plain strings."""
+
+    def compose_node(self, parent, index):
+        # Counted while composing, so a huge file is refused before it is all held as nodes.
+        self._composed = getattr(self, "_composed", 0) + 1
+        if self._composed > MAX_NODES:
+            raise _Limit(problem=f"the file holds more than {MAX_NODES:,} values, more than a scene file may; "
+                         "a pattern this large belongs in a FOLD file (pattern: {fold: file.fold})",
+                         problem_mark=self.peek_event().start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_yaml_int(self, node):
+        text = self.construct_scalar(node)
+        digits = text.lstrip("+-")
+        if len(digits) > MAX_DIGITS:
+            raise _Limit(problem=f"a number of {len(digits):,} digits is too long to read (at most {MAX_DIGITS})",
+                         problem_mark=node.start_mark)
+        sign = -1 if text.startswith("-") else 1
+        base = {"0o": 8, "0x": 16}.get(digits[:2], 10)
+        return sign * int(digits[2:] if base != 10 else digits, base)
+
+    def construct_yaml_float(self, node):
+        text = self.construct_scalar(node)
+        if len(text) > MAX_DIGITS:
+            raise _Limit(problem=f"a number of {len(text):,} characters is too long to read (at most {MAX_DIGITS})",
+                         problem_mark=node.start_mark)
+        return super().construct_yaml_float(node)
+
+    def construct_yaml_bool(self, node):
+        return self.construct_scalar(node).lower() == "true"
 
 
 _Loader.yaml_implicit_resolvers = {
     first: [(tag, rx) for tag, rx in resolvers if tag not in _DROPPED_TAGS]
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
 }
+_Loader.add_implicit_resolver(BOOL_TAG, _BOOL_12, list("tTfF"))
+_Loader.add_implicit_resolver(INT_TAG, _INT_12, list("-+0123456789"))
 _Loader.add_implicit_resolver(FLOAT_TAG, _FLOAT_12, list("-+0123456789."))
+_Loader.add_constructor(INT_TAG, _Loader.construct_yaml_int)
+_Loader.add_constructor(FLOAT_TAG, _Loader.construct_yaml_float)
+_Loader.add_constructor(BOOL_TAG, _Loader.construct_yaml_bool)
 
 
 def _key(loc) -> tuple[str, ...]:
@@ -94,19 +140,59 @@ def load_yaml(path) -> YamlDocument:
 
 
 def read_text(path) -> str:
-    """The file as text; binary or undecodable content and missing files are SceneErrors."""
+    """The file as text; binary or undecodable content, missing files, devices, FIFOs and files over
+    the size limit are SceneErrors (checked before reading: a FIFO would block, /dev/zero never end)."""
     name = str(path)
+    what = file_problem(path)
+    if what:
+        raise SceneError([Problem(name, None, None, "", what)])
+    limit = input_limit()
     try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise SceneError([Problem(name, None, None, "", "file not found")]) from None
-    except IsADirectoryError:
-        raise SceneError([Problem(name, None, None, "", "is a directory, not a file")]) from None
+        with open(path, "rb") as f:
+            raw = f.read(limit + 1)
     except OSError as e:
         raise SceneError([Problem(name, None, None, "", f"cannot read the file: {e.strerror}")]) from None
-    except ValueError:
-        raise SceneError([Problem(name, None, None, "", "the file name contains a NUL character")]) from None
+    if len(raw) > limit:
+        raise SceneError([Problem(name, None, None, "", _too_large(limit))])
     return decode_text(raw, name)
+
+
+def file_problem(path) -> str | None:
+    """Why `path` cannot be read as an input file (missing, a folder, a device, too large), or None."""
+    try:
+        info = os.stat(path)  # follows links: a link to a device is a device
+    except FileNotFoundError:
+        return "file not found"
+    except ValueError:
+        return "the file name contains a NUL character"
+    except OSError as e:
+        return f"cannot read the file: {e.strerror}"
+    if stat.S_ISDIR(info.st_mode):
+        return "is a directory, not a file"
+    if not stat.S_ISREG(info.st_mode):
+        kind = ("a character device" if stat.S_ISCHR(info.st_mode) else "a block device" if stat.S_ISBLK(info.st_mode)
+                else "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "a socket" if stat.S_ISSOCK(info.st_mode)
+                else "not a regular file")
+        return f"is {kind}, not a regular file; origami-anim reads scene and FOLD files from regular files"
+    if info.st_size > input_limit():
+        return _too_large(input_limit(), info.st_size)
+    return None
+
+
+def input_limit() -> int:
+    """Bytes an input file may hold: 64 MB, or ORIGAMI_ANIM_MAX_INPUT_MB."""
+    text = os.environ.get(INPUT_LIMIT_VARIABLE, "")
+    try:
+        mb = float(text) if text.strip() else MAX_INPUT_MB
+    except ValueError:
+        mb = MAX_INPUT_MB
+    return int(mb * 1e6) if math.isfinite(mb) and mb > 0 else int(MAX_INPUT_MB * 1e6)
+
+
+def _too_large(limit: int, size: int | None = None) -> str:
+    held = f"{size / 1e6:,.1f} MB" if size is not None else "more than that"
+    return (f"the file is too large to read: {held}, over the {limit / 1e6:g} MB limit for input files "
+            f"(set {INPUT_LIMIT_VARIABLE} to raise it)")
 
 
 def decode_text(raw: bytes, name: str) -> str:
@@ -240,8 +326,8 @@ class _Builder:
             return None
         self.count += 1
         if self.count > MAX_NODES:
-            raise _Limit(problem="too many values (aliases expand too far)",
-                                       problem_mark=node.start_mark)
+            raise _Limit(problem=f"aliases expand too far: the values they repeat add up to more than {MAX_NODES:,}",
+                         problem_mark=node.start_mark)
         k = _key(loc)
         self.doc.values[k] = (node.start_mark.line + 1, node.start_mark.column + 1)
         if isinstance(node, ScalarNode):

@@ -102,6 +102,8 @@ def kinematic_step(state: KinematicState, active=None) -> None:
     plain Gauss-Newton overshoots).
     """
     tree = state.tree
+    if len(tree.order) < 2:  # a single face, no crease: no angle to move (issue 9)
+        return
     corners = state.corners()
     residual = _residuals(state, corners)  # (N, 3P)
     jac = _jacobian(state, corners)  # (N, 3P, T)
