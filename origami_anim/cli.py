@@ -251,8 +251,18 @@ def report_paths(out_dir: Path, stem: str) -> list[Path]:
     return [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
 
 
+def _closure_gaps(scene) -> str:
+    from origami_anim.io.key_checks import key_closure_gaps
+
+    gaps = key_closure_gaps(scene)
+    if len(gaps) <= 12:
+        return "key closure gaps " + ", ".join(f"{g:.3g}" for g in gaps)
+    worst = int(gaps.argmax())
+    return f"largest key closure gap {gaps[worst]:.3g} (key {worst})"
+
+
 def cmd_validate(args) -> int:
-    from origami_anim.io.scene_file import load_scene
+    from origami_anim.io.scene_file import load_scene, scene_warnings
 
     problems = []
     for path in args.files:
@@ -262,7 +272,9 @@ def cmd_validate(args) -> int:
             problems.append(str(e))
             continue
         say(f"{path}: valid: {scene.pattern.n_faces} faces, {scene.pattern.n_creases} creases, "
-            f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames")
+            f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames; {_closure_gaps(scene)}")
+        for warning in scene_warnings(path, scene):
+            print(warning, file=sys.stderr)
     if problems:
         print("\n".join(problems), file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -289,11 +301,16 @@ def cmd_report(args) -> int:
 
 def warn_about(result) -> None:
     """Warnings about a run that succeeded (stderr: stdout stays the table or the JSON)."""
+    from origami_anim.io.key_checks import moved_notes
+    from origami_anim.io.scene_file import scene_warnings
     from origami_anim.report import worse_note
 
-    note = worse_note(result)
-    if note:
-        print(f"{result.scene.source or result.scene.name}: {note}", file=sys.stderr)
+    where = result.scene.source or result.scene.name
+    for warning in scene_warnings(where, result.scene, result.keys):
+        print(warning, file=sys.stderr)
+    for note in [worse_note(result), *moved_notes(result)]:
+        if note:
+            print(f"{where}: {note}", file=sys.stderr)
 
 
 def video_format(args) -> str:
@@ -332,6 +349,7 @@ def cmd_render(args) -> int:
     frame = still_frame(args, scene.n_frames)
     still = output.with_name(f"{output.stem}_frame{frame}.png") if frame is not None else None
     check_outputs([output, *([still] if still else []), *report_paths(output.parent, output.stem)], run_inputs(args))
+    _check_gif_memory(scene, fmt, args.quality, output)
     camera = _camera(args, scene)
     render = _render_module()
     result = run(scene)
@@ -360,6 +378,24 @@ def _render_module():
     except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
+
+
+def _check_gif_memory(scene, fmt: str, quality: str, output: Path) -> None:
+    """A GIF is held whole until it is written (pillow): its frames count against the memory budget."""
+    if fmt != "gif":
+        return
+    from origami_anim.io.scene_file import BUDGET_VARIABLE, estimated_bytes, memory_budget
+    from origami_anim.render.quality import get_quality
+    from origami_anim.render.video import _frame_schedule
+
+    q = get_quality(quality)
+    picks, _ = _frame_schedule(scene.n_frames, scene.animation.fps, q.fps)
+    need = len(picks) * q.width * q.height * 3 + estimated_bytes(scene)
+    if need > memory_budget():
+        raise CliError(f"{output}: a GIF of {len(picks):,} frames at {q.width}x{q.height} is held in memory until it "
+                       f"is written: about {need / 1e6:,.0f} MB, over the {memory_budget() / 1e6:,.0f} MB budget; "
+                       f"write an mp4 (streamed), use a lower -q, or raise the budget with "
+                       f"{BUDGET_VARIABLE}={int(need / 1e6) + 1}", EXIT_BAD_INPUT)
 
 
 MAX_CAMERA_DISTANCE = 1e4  # sheet sizes: beyond this the depth range cannot be rendered

@@ -16,6 +16,7 @@ import numpy as np
 
 from origami_anim import __version__
 from origami_anim.io.atomic import atomic_path
+from origami_anim.io.key_checks import key_report
 from origami_anim.metrics.measure import Metrics
 from origami_anim.pipeline import Run
 
@@ -104,6 +105,7 @@ def report_dict(run: Run) -> dict:
         "iterations": correction.iterations.astype(int).tolist(),
         "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
         "worse_than_raw": worse_than_raw(run),
+        "keys": key_report(run),
         "crease_names": list(scene.pattern.crease_names),
         "fold_angles_corrected": np.round(run.corrected_metrics.fold_angles, 9).tolist(),
         "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],

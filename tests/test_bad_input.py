@@ -249,13 +249,14 @@ def test_an_alias_bomb_is_still_called_one():
 
 
 # --------------------------------------------------------------- issue 9: YAML 1.2 numbers
-@pytest.mark.parametrize("written, value", [("010", 10), ("0o17", 15), ("0x1f", 31), ("-007", -7), ("+12", 12)])
+@pytest.mark.parametrize("written, value", [("010", 10), ("0o17", 15), ("0x1f", 31), ("-007", -7), ("+12", 12),
+                                            ("1_000", 1000), ("1_000.5", 1000.5)])
 def test_integers_are_read_as_yaml_1_2(written, value):
     """YAML 1.1 read `010` as 8 (octal) and `1:00` as 60."""
     assert parse_yaml(f"v: {written}").data["v"] == value
 
 
-@pytest.mark.parametrize("written", ["1:00", "1_000", "0b101", "190:20:30", "1_0.5"])
+@pytest.mark.parametrize("written", ["1:00", "0b101", "190:20:30", "1:30.5"])
 def test_yaml_1_1_numbers_are_text(written):
     assert parse_yaml(f"v: {written}").data["v"] == written
 

@@ -263,3 +263,81 @@ def test_experiment_errors_name_what_failed(tmp_path, capsys):
     code = main(["experiment", "convergence", "-o", str(blocker / "out")])
     err = capsys.readouterr().err
     assert code == 2 and not err.startswith(":") and f"{blocker} is a file, not a folder" in err, err
+
+
+# ----------------------------------------------------- issue 9: keyframes that cannot be folded
+WATERBOMB = """origami-anim: 1
+name: Waterbomb, unfoldable keys
+pattern:
+  vertices: [[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0], [1, 0.5], [0.5, 1], [0, 0.5], [0.5, 0.5]]
+  faces: [[8, 0, 4], [8, 4, 1], [8, 1, 5], [8, 5, 2], [8, 2, 6], [8, 6, 3], [8, 3, 7], [8, 7, 0]]
+  assignments: {"0-8": V, "1-8": V, "2-8": V, "3-8": V, "4-8": M, "5-8": M, "6-8": M, "7-8": M}
+animation: {inbetweens: 6}
+correction: {solver: kinematic, iterations: 50}
+keyframes:
+  - pose: flat
+  - name: all at 90
+    fold_angles: {"0-8": 90, "1-8": 90, "2-8": 90, "3-8": 90, "4-8": -90, "5-8": -90, "6-8": -90, "7-8": -90}
+"""
+
+
+def test_validate_gives_each_keys_closure_gap_and_warns_on_an_unfoldable_key(tmp_path, capsys):
+    scene = tmp_path / "waterbomb.yaml"
+    scene.write_text(WATERBOMB)
+    assert main(["validate", str(scene)]) == 0  # warnings do not change the exit code
+    out, err = capsys.readouterr()
+    assert "key closure gaps 0, 0.7" in out
+    (warning,) = err.strip().splitlines()
+    assert warning.startswith(f"{scene}:11:5: keyframes[1]: warning: key 1 ('all at 90') cannot be folded rigidly")
+
+
+def test_validate_warns_when_an_angle_contradicts_the_assignment(tmp_path, capsys):
+    scene = tmp_path / "valley.yaml"
+    scene.write_text((KEYFRAMES / "valley_90.yaml").read_text().replace('fold_angles: {"1-4": 90}',
+                                                                        'fold_angles: {"4-1": -90}'))
+    assert main(["validate", str(scene)]) == 0
+    out, err = capsys.readouterr()
+    assert "key closure gaps 0, " in out
+    (warning,) = err.strip().splitlines()
+    assert ": keyframes[1].fold_angles.4-1: warning: -90 folds crease 1-4 as a mountain (negative), but the pattern " \
+           "assigns it V" in warning
+    assert LINE.match(warning), warning
+
+
+LINE = __import__("re").compile(r"^[^\n:]+:\d+:\d+: [^:]+: warning: .+$")
+
+
+def test_a_foldable_scene_gets_no_warning(capsys):
+    assert main(["validate", str(KEYFRAMES / "valley_90.yaml"), str(KEYFRAMES / "petal_fold.yaml")]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_report_says_per_crease_when_the_correction_moved_a_key(tmp_path, capsys):
+    from origami_anim.io.key_checks import KEY_ANGLE_TOLERANCE
+
+    scene = tmp_path / "waterbomb.yaml"
+    scene.write_text(WATERBOMB)
+    assert main(["report", str(scene), "-o", str(tmp_path), "--json"]) == 0
+    out, err = capsys.readouterr()
+    keys = json.loads(out)["keys"]
+    assert [k["frame"] for k in keys] == [0, 7] and keys[0]["closure_gap"] == 0 and keys[1]["closure_gap"] > 0.5
+    moved = keys[1]["moved_creases"]
+    assert moved and all(abs(m["corrected"] - m["written"]) > KEY_ANGLE_TOLERANCE for m in moved)
+    assert "note: key 1 ('all at 90') (frame 7): the corrected pose differs from the written one" in err
+    assert f"{moved[0]['crease']} written {moved[0]['written']:g}, corrected {moved[0]['corrected']:.1f}" in err
+    assert "cannot be folded rigidly" in err
+
+
+def test_report_of_a_key_kept_as_written_has_no_note(tmp_path, capsys):
+    assert main(["report", str(KEYFRAMES / "valley_90.yaml"), "-o", str(tmp_path), "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert all(not k["moved_creases"] and not k["assignment_conflicts"] for k in json.loads(out)["keys"])
+    assert "note:" not in err and "warning:" not in err
+
+
+def test_a_gif_too_large_to_hold_is_refused_with_the_estimate(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("ORIGAMI_ANIM_MEMORY_MB", "50")  # valley_90 at m: 32 frames x 2.8 MB = 88 MB
+    code = main(["render", str(KEYFRAMES / "valley_90.yaml"), "-o", str(tmp_path / "v.gif")])
+    err = capsys.readouterr().err
+    assert code == 2 and "held in memory until it is written" in err and "ORIGAMI_ANIM_MEMORY_MB=" in err, err
+    assert list(tmp_path.iterdir()) == []

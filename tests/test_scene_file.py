@@ -117,8 +117,9 @@ def test_face_poses_quaternion_normalised_and_axis_angle(tmp_path):
 
 
 def test_effects_gravity_forms(tmp_path):
-    text = MINIMAL + "effects:\n  - gravity:\n  - gravity: {acceleration: 2, direction: [0, -2, 0]}\n"
-    first, second = load_scene(write(tmp_path, text)).effects
+    (first,) = load_scene(write(tmp_path, MINIMAL + "effects:\n  - gravity:\n")).effects
+    text = MINIMAL + "effects:\n  - gravity: {acceleration: 2, direction: [0, -2, 0]}\n"
+    (second,) = load_scene(write(tmp_path, text)).effects
     assert first.kind == "gravity" and first.params["vector"] == (0.0, 0.0, -9.81)
     assert second.params["direction"] == (0.0, -1.0, 0.0) and second.params["vector"] == (0.0, -2.0, 0.0)
 

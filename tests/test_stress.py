@@ -731,16 +731,18 @@ def peak_bytes_of_a_run(scene) -> int:
         tracemalloc.stop()
 
 
-def test_the_memory_estimate_is_not_below_what_a_run_holds_per_frame():
+def at_inbetweens(scene, n):
+    return replace(scene, animation=replace(scene.animation, inbetweens=n),
+                   keyframes=tuple(replace(k, inbetweens=None) for k in scene.keyframes))
+
+
+@pytest.mark.parametrize("case", ["petal", "grid 30x30"])
+def test_the_memory_estimate_is_not_below_what_a_run_holds_per_frame(case):
     """The budget's estimate per frame, against what a real run and its report allocate per
-    frame (peak Python allocation at 2 x 20 and 2 x 120 in-betweens of the Petal fold)."""
-    base = scene_file.load_scene(KEYFRAMES_DIR / "petal_fold.yaml")
-
-    def at(n):
-        return replace(base, animation=replace(base.animation, inbetweens=n),
-                       keyframes=tuple(replace(k, inbetweens=None) for k in base.keyframes))
-
-    small, large = at(20), at(120)
+    frame: the growth of the peak Python allocation from 5 to 25 in-betweens a segment."""
+    base = (scene_file.load_scene(KEYFRAMES_DIR / "petal_fold.yaml") if case == "petal"
+            else grid_scene(30, 30).with_correction(solver="projection"))
+    small, large = at_inbetweens(base, 5), at_inbetweens(base, 25)
     peak_small, peak_large = peak_bytes_of_a_run(small), peak_bytes_of_a_run(large)
     per_frame = (peak_large - peak_small) / (large.n_frames - small.n_frames)
     estimate = scene_file.estimated_bytes(large) / large.n_frames

@@ -303,6 +303,19 @@ def scene_inputs(path) -> list[Path]:
     return inputs
 
 
+def scene_warnings(path, scene: Scene, keys=None) -> list[Problem]:
+    """Warnings about keys that cannot be folded as written, located in the scene file."""
+    from origami_anim.io.key_checks import key_warnings
+
+    doc = None
+    if not str(path).lower().endswith(".fold"):
+        try:
+            doc = load_yaml(path)
+        except SceneError:
+            doc = None
+    return key_warnings(scene, doc, keys)
+
+
 # ----------------------------------------------------------------- schema
 def _validate_schema(doc: YamlDocument) -> SceneModel:
     if not isinstance(doc.data, dict):
@@ -687,10 +700,12 @@ def _parse_field(field: str) -> tuple:
 
 
 # --------------------------------------------------------------- budget
-BYTES_PER_FRAME_ITEM = 2000
-"""Memory a run holds per frame and per face or crease: poses, corners, metrics, fold angles and
-the report (measured on the Petal fold, 16 faces and 20 creases, at 400 and 1600 frames: 35 KB a
-frame, about 1 KB an item; tests/test_stress.py checks the estimate is not below a real run's)."""
+BYTES_PER_FRAME = 20_000
+BYTES_PER_FRAME_ITEM = 600
+"""Memory a run and its report hold per frame, and per frame and face or crease: poses, corners,
+metrics, fold angles, the report's lists. Measured (peak Python allocation, its growth with the
+frame count): the Petal fold (16 faces, 20 creases) 35 KB a frame, a 30 x 30 grid (900 faces,
+1740 creases) 1.25 MB a frame; tests/test_stress.py checks the estimate is not below either."""
 MEMORY_BUDGET_MB = 4000.0
 BUDGET_VARIABLE = "ORIGAMI_ANIM_MEMORY_MB"
 
@@ -706,7 +721,8 @@ def memory_budget() -> float:
 
 
 def estimated_bytes(scene: Scene) -> float:
-    return float(scene.n_frames) * (scene.pattern.n_faces + scene.pattern.n_creases + 1) * BYTES_PER_FRAME_ITEM
+    items = scene.pattern.n_faces + scene.pattern.n_creases
+    return float(scene.n_frames) * (BYTES_PER_FRAME + items * BYTES_PER_FRAME_ITEM)
 
 
 def over_budget(scene: Scene) -> str | None:

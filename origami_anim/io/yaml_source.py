@@ -29,12 +29,13 @@ FLOAT_TAG = "tag:yaml.org,2002:float"
 INT_TAG = "tag:yaml.org,2002:int"
 BOOL_TAG = "tag:yaml.org,2002:bool"
 # YAML 1.2 core schema: decimal integers (`010` is ten), `0o`/`0x` explicit; no sexagesimal
-# (`1:00` is text, not 60), no underscores; booleans are true/false only (`no` and `on` are text).
-_INT_12 = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+# (`1:00` is text, not 60); booleans are true/false only (`no` and `on` are text). Underscores
+# between digits (`1_000`) are still read, as YAML 1.1 does: they never change the value.
+_INT_12 = re.compile(r"^(?:[-+]?[0-9][0-9_]*|0o[0-7_]+|0x[0-9a-fA-F_]+)$")
 _BOOL_12 = re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$")
 _FLOAT_12 = re.compile(r"""^(?:
-    [-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?   # 1.5  .5  1.  1.5e3
-  | [-+]?[0-9]+[eE][-+]?[0-9]+                           # 1e-3  1E5
+    [-+]?(?:[0-9][0-9_]*\.[0-9_]*|\.[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)?   # 1.5  .5  1.  1.5e3
+  | [-+]?[0-9][0-9_]*[eE][-+]?[0-9]+                                    # 1e-3  1E5
   | [-+]?\.(?:inf|Inf|INF)
   | \.(?:nan|NaN|NAN)
 )$""", re.X)
@@ -62,7 +63,7 @@ class _Loader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
     def construct_yaml_int(self, node):
-        text = self.construct_scalar(node)
+        text = self.construct_scalar(node).replace("_", "")
         digits = text.lstrip("+-")
         if len(digits) > MAX_DIGITS:
             raise _Limit(problem=f"a number of {len(digits):,} digits is too long to read (at most {MAX_DIGITS})",

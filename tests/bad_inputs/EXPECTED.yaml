@@ -41,7 +41,6 @@ fps_zero.yaml:                      {line: 12, message: "greater than or equal t
 inbetweens_huge.yaml:               {line: 10, message: "less than or equal to 10000, got 1000000"}
 inbetweens_negative.yaml:           {line: 12, message: "greater than or equal to 0, got -1"}
 inbetweens_sexagesimal.yaml:        {line: 7, message: "valid integer"}
-inbetweens_underscore.yaml:         {line: 7, message: "valid integer"}
 infinite_dt.yaml:                   {line: 7, message: "finite number, got inf"}
 integer_too_long.yaml:              {line: 7, message: "5,000 digits is too long to read"}
 iterations_too_many.yaml:           {line: 8, message: "less than or equal to 100000"}
