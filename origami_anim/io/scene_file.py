@@ -16,9 +16,9 @@ correction:                        # optional, defaults shown
   model: spring-hinge              # spring-hinge | spring-mesh | none
   solver: projection               # projection | kinematic | explicit | semi-implicit
   iterations: 10                   # 0..100000 per frame, or {until: <gap > 0>, max: <0..100000>}
-  stiffness: 1.0                   # > 0
-  damping: 1.0                     # >= 0
-  dt: 0.01                         # > 0 (`1e-3` is a number, as in YAML 1.2)
+  stiffness: 1.0                   # 0 < k <= 1e6
+  damping: 1.0                     # 0..1e6
+  dt: 0.01                         # 0 < dt <= 10 (`1e-3` is a number, as in YAML 1.2)
   rotation_share: 0.7              # 0 < s <= 1
   relaxation: 1.0                  # 0 < w < 2 (projection solver)
   momentum: 0.7                    # 0 <= b < 1 (projection solver's heavy-ball acceleration)
@@ -38,13 +38,16 @@ keyframes:                         # at least 2
       # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
   - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle
 ```
-A key with an empty value (`fps:`) counts as not given. A `.fold` file given instead of a scene
+A key with an empty value (`fps:`) counts as not given. Numbers and booleans are YAML 1.2's:
+`010` is ten, `1:00` and `yes` are text (refused where a number or true/false is asked for). A `.fold` file given instead of a scene
 file is read as a scene of two keys, flat and folded (its edges_foldAngle, else +-180 for V/M).
 
 Checks, each reported as `path:line:column: field: message` with every problem found: YAML syntax,
 tabs, duplicate keys (yaml_source); unknown keys, wrong types, missing fields and ranges (pydantic
 models below, `extra='forbid'`); references (vertex and face indices, crease names, root faces);
-rotations (quaternion norm, zero axes); and the sheet's geometry (pattern_checks).
+rotations (quaternion norm, zero axes); positions and the sheet's size and geometry (pattern_checks);
+each effect given once; and the memory a run would take (`over_budget`). Keys that cannot be
+folded as written are warnings (`io/key_checks.py`), not errors.
 """
 from __future__ import annotations
 
