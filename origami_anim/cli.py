@@ -17,25 +17,26 @@ from dataclasses import replace
 from pathlib import Path
 
 from origami_anim import __version__
-from origami_anim.correction import CorrectionError
-from origami_anim.errors import SceneError
+from origami_anim.errors import BadInput, EnvironmentProblem, NumericalError, OrigamiError, SceneError
 from origami_anim.io.atomic import OutputError, check_outputs
 from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, quality_help
-from origami_anim.model.scene import INTERPOLATIONS, SOLVERS, Scene
-from origami_anim.solvers.spring_hinge import DivergenceError, StabilityError
+from origami_anim.model.scene import INTERPOLATIONS, MODELS, Scene
+from origami_anim.solvers import solver_names
 
-EXIT_BAD_INPUT = 2
-EXIT_NUMERICAL = 3
-EXIT_ENVIRONMENT = 4
+EXIT_BAD_INPUT = BadInput.exit_code
+EXIT_NUMERICAL = NumericalError.exit_code
+EXIT_ENVIRONMENT = EnvironmentProblem.exit_code
 EXIT_INTERRUPTED = 130  # SIGINT (Ctrl-C); SIGTERM gives 143 and SIGHUP 129: 128 + the signal's number
 STOP_SIGNALS = tuple(s for s in (getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None)) if s is not None)
 KEPT = "no partial file was left and unfinished outputs keep their earlier versions"
 
 
-class CliError(Exception):
+class CliError(OrigamiError):
+    """A message already worded for the command line, with its exit code."""
+
     def __init__(self, message: str, code: int):
         super().__init__(message)
-        self.code = code
+        self.code = self.exit_code = code
 
 
 class Stopped(KeyboardInterrupt):
@@ -58,21 +59,18 @@ def main(argv=None) -> int:
                     # Ctrl-C can surface as another error (ctypes, a broken pipe to ffmpeg)
                     raise (Stopped(interrupted[0]) if interrupted[0] != signal.SIGINT else KeyboardInterrupt()) from None
                 raise
-    except SceneError as e:
+    except (SceneError, CliError, OutputError) as e:  # worded and located already
         print(str(e), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except OutputError as e:
-        print(str(e), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (StabilityError, CorrectionError) as e:
-        print(f"{args.file}: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (DivergenceError, FloatingPointError) as e:
+        return e.exit_code
+    except (NumericalError, FloatingPointError) as e:
         print(f"{_subject(args)}: numerical trouble: {e}", file=sys.stderr)
         return EXIT_NUMERICAL
-    except CliError as e:
-        print(str(e), file=sys.stderr)
-        return e.code
+    except EnvironmentProblem as e:
+        print(f"{_subject(args)}: {e}", file=sys.stderr)
+        return e.exit_code
+    except OrigamiError as e:  # the base class: no error of ours leaves as a traceback
+        print(f"{_subject(args)}: {e}", file=sys.stderr)
+        return e.exit_code
     except MemoryError:
         print(f"{_subject(args)}: out of memory; nothing was written ({KEPT}). Make the scene "
               "smaller (fewer in-betweens or faces)", file=sys.stderr)
@@ -195,8 +193,9 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     p.add_argument("file", type=Path, metavar="FILE", help="scene file (YAML)")
     if not overrides:
         return
-    p.add_argument("--solver", choices=SOLVERS, help="override correction.solver")
-    p.add_argument("--model", choices=("spring-hinge", "spring-mesh", "none"), help="override correction.model")
+    p.add_argument("--solver", choices=solver_names(), help="override correction.solver")
+    p.add_argument("--model", choices=MODELS, help="override correction.model (its default solver unless "
+                   "--solver or the scene's solver is one of its own)")
     p.add_argument("--iterations", type=int, help="override correction.iterations")
     p.add_argument("--interpolation", choices=INTERPOLATIONS, help="override every segment's interpolation")
     carry = p.add_mutually_exclusive_group()
@@ -218,8 +217,7 @@ def _int_list(text: str) -> tuple[int, ...]:
 def load(args) -> Scene:
     from origami_anim.io.scene_file import load_scene
 
-    scene = load_scene(args.file)
-    return apply_overrides(scene, args)
+    return load_scene(args.file, adjust=lambda scene: apply_overrides(scene, args))
 
 
 def apply_overrides(scene: Scene, args) -> Scene:
@@ -420,7 +418,7 @@ def _camera(args, scene: Scene):
 
 def _overlay(result) -> tuple[list[str], list[str]]:
     def lines(m):
-        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrating_pairs)]
+        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)]
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
 

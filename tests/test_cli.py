@@ -90,6 +90,7 @@ def test_unstable_step_refused_is_a_settings_error(tmp_path, capsys):
     assert not out_dir.exists()
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_render_end_to_end_writes_a_side_by_side_video(tmp_path, capsys):
     import imageio.v3 as iio
@@ -223,7 +224,9 @@ def test_every_solver_reports_its_frames_worse_than_raw(tmp_path, capsys, solver
     from origami_anim.report import worse_than_raw
 
     scene = tmp_path / "worse.yaml"
-    scene.write_text(WORSE.replace("solver: explicit", f"solver: {solver}"))
+    settings = "stiffness: 50, damping: 0, dt: 0.01, " if solver in ("explicit", "semi-implicit") else ""
+    scene.write_text(WORSE.replace("{solver: explicit, stiffness: 50, damping: 0, dt: 0.01, ",
+                                   f"{{solver: {solver}, {settings}"))
     result = run(load_scene(scene))
     expected = worse_than_raw(result)
     assert expected["count"] == int((result.corrected_metrics.gap_max > result.raw_metrics.gap_max

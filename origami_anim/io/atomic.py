@@ -16,10 +16,12 @@ import stat
 import tempfile
 from pathlib import Path
 
+from origami_anim.errors import BadInput
+
 NAME_MAX = 255  # bytes in one file name, where the file system does not say
 
 
-class OutputError(ValueError):
+class OutputError(BadInput, ValueError):
     """An output path that cannot or must not be written; the message is one plain line."""
 
 

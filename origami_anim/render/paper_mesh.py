@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners
+from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides
 from origami_anim.model.pattern import CreasePattern
 
 from origami_anim.render.style import Style, _srgb
@@ -21,40 +21,6 @@ LAYER_OFFSET = 2e-3
 
 
 # ------------------------------------------------------------------------------ geometry
-def _crease_of_corner(pattern: CreasePattern) -> np.ndarray:
-    """The crease along the edge from each corner to the next one, -1 on the sheet's outline, (C,)."""
-    edge_to_crease = np.full(len(pattern.edges), -1)
-    edge_to_crease[pattern.crease_edges] = np.arange(pattern.n_creases)
-    return edge_to_crease[pattern.edge_of_corner]
-
-
-def _fill_from_nearest(values: np.ndarray, known: np.ndarray) -> np.ndarray:
-    """Replace unknown entries (N, K) by the last known one before them in time, else the next after."""
-    out, known = values.copy(), known.copy()
-    n, cols = len(values), np.arange(values.shape[1])
-    for t in (np.arange(n), np.arange(n)[::-1]):
-        v, k = out[t], known[t]
-        last = np.maximum.accumulate(np.where(k, np.arange(n)[:, None], -1), axis=0)
-        out[t] = np.where(last >= 0, v[np.maximum(last, 0), cols], v)
-        known[t] = last >= 0
-    return out
-
-
-FLAT_TOLERANCE = 1e-4
-"""Radians from +-180 degrees within which a fold's geometry cannot tell its side (rounding)."""
-
-
-def fold_sides(pattern: CreasePattern, angles: np.ndarray) -> np.ndarray:
-    """+1 where a crease folds valley-wise, -1 mountain-wise, (N, K), flat folds resolved (see module)."""
-    decisive = np.abs(angles) < math.pi - FLAT_TOLERANCE
-    sides = np.where(decisive, np.where(angles < 0, -1.0, 1.0), 0.0)
-    assigned = assignment_signs(pattern)
-    by_assignment = ~decisive & (assigned != 0)
-    sides[by_assignment] = np.broadcast_to(assigned, sides.shape)[by_assignment]
-    sides = _fill_from_nearest(sides, sides != 0)
-    return np.where(sides == 0, 1.0, sides)
-
-
 def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarray, sides: np.ndarray, lift: float) -> np.ndarray:
     """Per-face world offsets (N, F, 3) that stack the layers of flat folds apart (see module).
 
@@ -105,9 +71,7 @@ class _PaperMesh:
     @staticmethod
     def build(pattern: CreasePattern, line_width: float, style: Style) -> "_PaperMesh":
         c = pattern.n_corners
-        nxt = pattern.next_corner
-        prev = np.empty(c, dtype=np.int64)
-        prev[nxt] = np.arange(c)
+        nxt, prev = pattern.next_corner, pattern.previous_corner
         xy = pattern.corner_xy
         is_crease = pattern.edge_face_count[pattern.edge_of_corner] == 2
         # Half the line on each face of a crease; the outline has one face, so it draws it whole.
@@ -133,7 +97,7 @@ class _PaperMesh:
 
     @staticmethod
     def _albedo(pattern: CreasePattern, style: Style) -> np.ndarray:
-        crease = _crease_of_corner(pattern)
+        crease = pattern.crease_of_corner
         palette = np.array([_srgb(style.crease_colour(a)) for a in pattern.crease_assignment] + [_srgb(style.boundary)])
         line = palette[np.where(crease >= 0, crease, len(palette) - 1)]  # (C, 3)
         band = np.repeat(line, 4, axis=0)
@@ -156,7 +120,8 @@ def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tu
     prepared = []
     for corners in sequences:
         normals = face_normals(pattern, corners)
-        angles = fold_angles_from_corners(pattern, corners, normals=normals)  # sides come from fold_sides
-        offsets = layer_offsets(pattern, normals, angles, fold_sides(pattern, angles), lift)
+        angles = fold_angles_from_corners(pattern, corners, normals=normals)
+        sides = fold_sides(angles, assignment_signs(pattern))
+        offsets = layer_offsets(pattern, normals, angles, sides, lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from origami_anim.render.gl import RenderError
+from origami_anim.errors import RenderError
 from origami_anim.render.quality import Quality, get_quality
 
 FORMATS = ("mp4", "gif")

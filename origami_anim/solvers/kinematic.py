@@ -20,7 +20,8 @@ import numpy as np
 
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.model.poses import Poses, cross
+from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import cross
 
 MAX_FACES = 400
 INITIAL_DAMPING = 1e-6
@@ -31,8 +32,7 @@ A crease no loop constrains (a free flap) has a zero column in J: without it, it
 rounding noise over rounding noise, O(1) radians, and the flap swings (found by test_stress.py)."""
 
 
-class KinematicError(ValueError):
-    """A pattern the kinematic solver cannot take (too large)."""
+from origami_anim.errors import KinematicError  # noqa: E402  (one hierarchy: errors.py)
 
 
 class KinematicState:
@@ -69,13 +69,13 @@ class KinematicState:
 def _tables(pattern: CreasePattern, root: int):
     """Per pattern and root, once: the downstream rows of each copy pair's two faces, (P, T) each,
     and each copy pair's weight 1/sqrt(n)."""
-    cache = pattern.__dict__.setdefault("_kinematic_tables", {})
-    if root not in cache:
+    def build(pattern: CreasePattern):
         i, j = pattern.copy_pairs.T
         weights = 1.0 / np.sqrt(pattern.copy_count[pattern.vertex_of_corner[i]])
         down = _downstream(pattern, pattern.spanning_tree(root))
-        cache[root] = ((down[pattern.face_of_corner[i]], down[pattern.face_of_corner[j]]), weights)
-    return cache[root]
+        return (down[pattern.face_of_corner[i]], down[pattern.face_of_corner[j]]), weights
+
+    return pattern.cached(("kinematic", root), build)
 
 
 def _downstream(pattern: CreasePattern, tree) -> np.ndarray:

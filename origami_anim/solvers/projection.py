@@ -20,6 +20,10 @@ numpy form (three sparse products per iteration) and ~6.2 ms for the first numpy
 16-face petal fold, one frame (the carried mode corrects frame by frame), ~3.5 us against ~39 us
 and ~98 us. Numpy left no headroom under the 16 ms per frame budget for 10 iterations on 10,000
 faces (12.5 ms of iterations alone).
+
+The compiled loops' vertex means and gap energy are `metrics.gaps.vertex_means` and `gap_energy`
+on this layout, and their rotation math is `model.rotations`' scalar forms; tests/test_rotations.py
+holds each to its whole-array form.
 """
 from __future__ import annotations
 
@@ -27,7 +31,20 @@ import numpy as np
 from numba import njit
 
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.model.poses import Poses, matrix_to_quat, quat_conjugate, quat_from_rotvec, quat_multiply, quat_to_matrix
+from origami_anim.model.poses import Poses
+from origami_anim.model.rotations import (
+    compiled,
+    first_columns_one,
+    matrix_to_quat,
+    quat_conjugate,
+    quat_from_first_columns_one,
+    quat_from_rotvec,
+    quat_multiply,
+    quat_to_matrix,
+    rotvec_of,
+)
+
+_first_columns, _quat_from_first_columns = compiled(first_columns_one), compiled(quat_from_first_columns_one)
 
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
@@ -53,10 +70,7 @@ class ProjectionArrays:
 
     @staticmethod
     def of(pattern: CreasePattern) -> "ProjectionArrays":
-        cache = pattern.__dict__
-        if "_projection_arrays" not in cache:
-            cache["_projection_arrays"] = ProjectionArrays(pattern)
-        return cache["_projection_arrays"]
+        return pattern.cached(("projection", "arrays"), ProjectionArrays)
 
 
 class ProjectionState:
@@ -153,15 +167,6 @@ def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
     return out
 
 
-def best_rigid_fit(state: ProjectionState, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rigid motion of every face that best fits its corners to `targets` (N, C, 3):
-    rotation matrices (N, F, 3, 3) and centroids (N, F, 3)."""
-    a = state.arrays
-    rows = np.empty_like(state.rows)
-    _fit_targets_kernel(np.ascontiguousarray(targets, dtype=float), state.rows, rows, a.eps, *a.kernel_args)
-    return _matrices(rows), rows[:, :, 0].copy()
-
-
 # ------------------------------------------------------------------ compiled loops
 # Corners are stored face by face (offsets[f]:offsets[f + 1]), so each face's rows are read once
 # and its fit sums live in a 9-number scratch array: no per-corner or per-face arrays in between.
@@ -208,17 +213,6 @@ def _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies):
 
 
 @njit(cache=True)
-def _fit_targets_kernel(targets, rows, out, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, pbx, pby):
-    acc = np.zeros(9)
-    for n in range(rows.shape[0]):
-        for f in range(rows.shape[1]):
-            acc[:] = 0.0
-            for c in range(offsets[f], offsets[f + 1]):
-                _accumulate(acc, targets[n, c], px[c], py[c])
-            _fit_face(acc, inv_count[f], rows[n, f], out[n, f], eps, pbx[f], pby[f])
-
-
-@njit(cache=True)
 def _accumulate(acc, target, px, py):
     """Add one corner's target to its face's sums: sum q (0:3), sum q p_x (3:6), sum q p_y (6:9)."""
     for k in range(3):
@@ -258,32 +252,19 @@ def _rows_from_poses(rot, pos, rows):
     """Rows (centroid, first and second rotation column) of scalar-last unit quaternions."""
     for n in range(rot.shape[0]):
         for f in range(rot.shape[1]):
-            x, y, z, w = rot[n, f, 0], rot[n, f, 1], rot[n, f, 2], rot[n, f, 3]
             rows[n, f, 0] = pos[n, f]
-            rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y + z * w), 2 * (x * z - y * w)
-            rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2] = 2 * (x * y - z * w), 1 - 2 * (x * x + z * z), 2 * (y * z + x * w)
+            (rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2],
+             rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2]) = _first_columns(
+                rot[n, f, 0], rot[n, f, 1], rot[n, f, 2], rot[n, f, 3])
 
 
 @njit(cache=True)
 def _quats_from_rows(rows, out):
-    """Scalar-last unit quaternions of the rotations whose first columns are rows 1 and 2, as
-    scipy's `from_matrix` computes them (Shepperd: from the largest of w^2, x^2, y^2, z^2)."""
+    """Scalar-last unit quaternions of the rotations whose first columns are rows 1 and 2."""
     for n in range(rows.shape[0]):
         for f in range(rows.shape[1]):
-            r00, r10, r20 = rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2]
-            r01, r11, r21 = rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2]
-            r02, r12, r22 = r10 * r21 - r20 * r11, r20 * r01 - r00 * r21, r00 * r11 - r10 * r01
-            trace = r00 + r11 + r22
-            q = out[n, f]
-            if trace >= r00 and trace >= r11 and trace >= r22:
-                q[0], q[1], q[2], q[3] = r21 - r12, r02 - r20, r10 - r01, 1 + trace
-            elif r00 >= r11 and r00 >= r22:
-                q[0], q[1], q[2], q[3] = 1 + r00 - r11 - r22, r01 + r10, r02 + r20, r21 - r12
-            elif r11 >= r22:
-                q[0], q[1], q[2], q[3] = r01 + r10, 1 - r00 + r11 - r22, r12 + r21, r02 - r20
-            else:
-                q[0], q[1], q[2], q[3] = r02 + r20, r12 + r21, 1 - r00 - r11 + r22, r10 - r01
-            q /= np.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            out[n, f, 0], out[n, f, 1], out[n, f, 2], out[n, f, 3] = _quat_from_first_columns(
+                rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2], rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2])
 
 
 # --------------------------------------------------------------- whole-array helpers
@@ -296,10 +277,6 @@ def _relax(mat0, pos0, mat1, pos1, omega: float):
     """Move `omega` of the way from (mat0, pos0) to the fit: omega > 1 over-relaxes."""
     rot0 = matrix_to_quat(mat0)
     d = quat_multiply(matrix_to_quat(mat1), quat_conjugate(rot0))
-    d = np.where(d[..., 3:] < 0, -d, d)
-    v, w = d[..., :3], d[..., 3]
-    s = np.linalg.norm(v, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)
-    scale = np.where(s > 1e-15, angle / np.where(s > 1e-15, s, 1.0), 2.0)
-    step = quat_from_rotvec(omega * v * scale[..., None])
+    d = np.where(d[..., 3:] < 0, -d, d)  # the short way
+    step = quat_from_rotvec(omega * rotvec_of(d))
     return quat_to_matrix(quat_multiply(step, rot0)), pos0 + omega * (pos1 - pos0)
