@@ -107,7 +107,7 @@ def test_gravity_on_a_solver_without_forces_is_refused_at_the_effects_line(tmp_p
 
 
 def test_explicit_needing_too_many_substeps_is_refused_by_validate(tmp_path, capsys):
-    path = scene_file(tmp_path, "correction:\n  solver: explicit\n  stiffness: 1e9\n  dt: 5\n")
+    path = scene_file(tmp_path, "correction:\n  solver: explicit\n  stiffness: 1e6\n  dt: 5\n")
     err = refused(path, capsys)
     assert f"{path}:10:7: correction.dt: 5 would need" in err and "semi-implicit, projection or kinematic" in err
 
