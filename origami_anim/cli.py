@@ -281,7 +281,7 @@ def cmd_validate(args) -> int:
 
 def cmd_report(args) -> int:
     from origami_anim.pipeline import run
-    from origami_anim.report import check_finite, report_dict, summary_table, write_report
+    from origami_anim.report import check_finite, report_dict, strict_json, summary_table, write_report
 
     scene = load(args)
     check_outputs(report_paths(args.out_dir, args.file.stem), run_inputs(args))
@@ -290,7 +290,7 @@ def cmd_report(args) -> int:
     paths = write_report(result, args.out_dir, args.file.stem)
     warn_about(result)
     if args.json:
-        say(json.dumps(report_dict(result), indent=1, allow_nan=False))
+        say(strict_json(report_dict(result)))
     else:
         say(summary_table(result))
         say("wrote " + ", ".join(str(p) for p in paths))

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from origami_anim import __version__
-from origami_anim.io.atomic import atomic_path
+from origami_anim.io.atomic import atomic_path, check_outputs
 from origami_anim.io.key_checks import key_report
+from origami_anim.io.scene_file import scene_inputs
 from origami_anim.metrics.measure import Metrics
 from origami_anim.plotting import new_figure, save_figure
 from origami_anim.pipeline import Run
@@ -88,6 +89,14 @@ def worse_note(run: Run) -> str | None:
     return (f"warning: the correction ({s.model}/{s.solver}) left {w['count']} of {len(run.correction.corners)} frames "
             f"with a larger gap than the raw interpolation; worst: frame {w['worst_frame']}, gap "
             f"{w['worst_corrected_gap']:.3g} against {w['worst_raw_gap']:.3g} raw ({w['worst_ratio']:.3g} times)")
+
+
+def strict_json(data: dict) -> str:
+    """The report as strict JSON (no NaN or Infinity); a non-finite number is a NonFiniteResult."""
+    try:
+        return json.dumps(data, indent=1, allow_nan=False)
+    except ValueError as e:
+        raise NonFiniteResult(f"the report holds a non-finite number ({e}); nothing was written") from None
 
 
 def report_dict(run: Run) -> dict:
@@ -199,9 +208,11 @@ def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
     out_dir = Path(out_dir)
     data = report_dict(run)
     paths = [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
+    check_outputs(paths, scene_inputs(run.scene.source) if run.scene.source else ())  # never over the scene
+    text = strict_json(data)
     with contextlib.ExitStack() as stack:
         csv_tmp, json_tmp, png_tmp = (stack.enter_context(atomic_path(p)) for p in paths)
         csv_tmp.write_text(per_frame_csv(run))
-        json_tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+        json_tmp.write_text(text + "\n")
         plot(run, png_tmp)
     return paths

@@ -760,3 +760,21 @@ def test_an_output_name_over_the_limit_is_one_line_before_anything_runs(capsys, 
     scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
     code, err = run_cli(capsys, "render", scene, "-o", tmp_path / ("v" * 250 + ".mp4"))  # its report names: too long
     assert_refused(code, err, "bytes long", "shorter name")
+
+
+def test_write_report_in_the_api_never_writes_over_its_scene(tmp_path):
+    from origami_anim.io.scene_file import load_scene
+
+    scene_path = tmp_path / "s.json"
+    scene_path.write_text((KEYFRAMES / "valley_90.yaml").read_text())
+    before = scene_path.read_bytes()
+    with pytest.raises(atomic.OutputError, match="is an input of the run"):
+        report.write_report(run(load_scene(scene_path)), tmp_path, "s")
+    assert scene_path.read_bytes() == before and partial_files(tmp_path) == []
+
+
+@pytest.mark.skipif(not Path("/proc/1").is_dir(), reason="needs /proc (a folder where no file can be made)")
+def test_a_folder_that_refuses_files_is_named_with_the_output_not_the_temporary(capsys, tmp_path):
+    scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
+    code, err = run_cli(capsys, "report", scene, "-o", "/proc/1")
+    assert code == 4 and err.startswith(f"/proc/1/{scene.stem}.csv: cannot write") and ".partial-" not in err, err

@@ -35,19 +35,31 @@ def atomic_path(path: str | os.PathLike):
     """
     path = Path(path)
     check_output(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    remove_stale_partials(path)
-    fd, tmp = tempfile.mkstemp(prefix=_partial_prefix(path) + f"{os.getpid()}-", suffix=path.suffix[:12],
-                               dir=path.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes files private; the output is an ordinary file
+    with _naming_the_output(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_partials(path)
+        fd, tmp = tempfile.mkstemp(prefix=_partial_prefix(path) + f"{os.getpid()}-", suffix=path.suffix[:12],
+                                   dir=path.parent)
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes files private; the output is an ordinary file
+        try:
+            yield Path(tmp)
+            check_output(path)  # something may have taken the name meanwhile: still never replace a device
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+            raise
+
+
+@contextlib.contextmanager
+def _naming_the_output(path: Path):
+    """An OSError about the temporary file names the output it stands for (the user never named the temporary)."""
     try:
-        yield Path(tmp)
-        check_output(path)  # something may have taken the name meanwhile: still never replace a device
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        yield
+    except OSError as e:
+        if e.filename and os.path.basename(os.fsdecode(e.filename)).startswith(_partial_prefix(path)):
+            e.filename = str(path)
         raise
 
 
