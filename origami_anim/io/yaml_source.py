@@ -1,8 +1,15 @@
 """YAML with positions: plain Python data plus the 1-based line and column of every key and value.
 
-Built on PyYAML's composer (its nodes carry marks), with three changes to what PyYAML does:
-- floats are resolved as YAML 1.2 does: `1e-3`, `1E5`, `-2.5e+3` are floats (PyYAML's YAML 1.1
-  resolver reads them as strings); `.inf` and `.nan` stay floats, rejected later where not allowed;
+Built on PyYAML's composer (its nodes carry marks), with these changes to what PyYAML does:
+- only regular files are read (a device, a FIFO or /dev/zero is refused before it is opened), of
+  at most 64 MB (`ORIGAMI_ANIM_MAX_INPUT_MB`), read with that bound;
+- numbers and booleans are resolved as YAML 1.2's core schema does: `1e-3`, `1E5`, `-2.5e+3` are
+  floats (PyYAML's YAML 1.1 resolver reads them as strings), `010` is ten (not octal 8), `1:00` is
+  text (not 60), only true/false are booleans (`yes`, `no`, `on` are text); `.inf` and `.nan`
+  stay floats, rejected later where not allowed; an integer of more than 4000 digits is an error
+  at its position (Python refuses to read it);
+- at most 1,000,000 values are composed, and aliases may not expand past that ("billion laughs"),
+  each with its own message;
 - a mapping that repeats a key is an error at the repeated key, not a silent overwrite;
 - a tab inside a line (`dt:<TAB>0.01`) reads as a space; a tab in indentation is an error;
 - every failure (syntax, tabs, undecodable bytes, empty file) is a `SceneError` with a position.
@@ -17,7 +24,6 @@ import os
 import re
 import stat
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import yaml
