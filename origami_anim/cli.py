@@ -170,7 +170,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--distance", type=float, help="camera distance in sheet units (default: fit the fold)")
     p.add_argument("--orbit", type=float, default=0.0, help="degrees of azimuth the camera turns over the video")
     p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video (negative counts from the end: -1 is the last)")
+    _authoring_arguments(p)
     p.set_defaults(command=cmd_render)
+
+    p = sub.add_parser("export", help="write the fold to glTF/GLB (animation), FOLD, OBJ or STL; or save the scene as YAML")
+    _scene_arguments(p)
+    p.add_argument("-o", "--output", type=Path, help="OUT.glb | .gltf (animation), .fold (every frame, or --frame), "
+                   ".obj | .stl (one frame)")
+    p.add_argument("--frame", type=int, help="one frame: a plain folded-form .fold, or the .obj/.stl frame "
+                   "(default for meshes: the last)")
+    p.add_argument("--sequence", choices=("corrected", "raw", "both"), default="corrected",
+                   help="which frames: corrected (default), raw, or both (glTF: two animations)")
+    p.add_argument("--save-scene", type=Path, metavar="SCENE.yaml", help="also write the scene (as loaded, "
+                   "overrides applied) as a scene file")
+    p.set_defaults(command=cmd_export)
+
+    p = sub.add_parser("view", help="write one self-contained HTML page to scrub the fold in (three.js, no network)")
+    _scene_arguments(p)
+    p.add_argument("-o", "--output", type=Path, help="page path (default renders/<stem>.html)")
+    p.add_argument("--serve", action="store_true", help="then serve it on http://127.0.0.1:PORT until Ctrl-C (opens nothing)")
+    p.add_argument("--port", type=int, default=8000, help="port for --serve (default 8000; 0: any free port)")
+    p.set_defaults(command=cmd_view)
 
     p = sub.add_parser("bench", help="what accuracy costs in time: every solver x iteration count, one run")
     _scene_arguments(p, overrides=False)
@@ -201,6 +221,27 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     carry = p.add_mutually_exclusive_group()
     carry.add_argument("--carry", dest="carry", action="store_true", default=None, help="paper's carry-over mode")
     carry.add_argument("--no-carry", dest="carry", action="store_false", help="correct every frame independently")
+
+
+def _authoring_arguments(p) -> None:
+    p.add_argument("--only", choices=("corrected", "raw"), help="one pane, the video's full width, instead of both")
+    p.add_argument("--title", nargs="?", const="", metavar="TEXT",
+                   help="open with a title card (default text: the scene's name and its keys)")
+    p.add_argument("--frames", type=_frame_range, metavar="A:B", help="only frames A to B, both shown (A: or :B open)")
+    p.add_argument("--no-shadow", dest="shadow", action="store_false", help="no soft ground shadow under the fold")
+    p.add_argument("--no-key-captions", dest="key_captions", action="store_false",
+                   help="no caption of the key (or keys) each frame shows, from the keys' names")
+
+
+def _frame_range(text: str) -> tuple[int | None, int | None]:
+    first, sep, last = text.partition(":")
+    try:
+        bounds = (int(first) if first.strip() else None, int(last) if last.strip() else None)
+    except ValueError:
+        bounds = None
+    if not sep or bounds is None or any(b is not None and b < 0 for b in bounds):
+        raise argparse.ArgumentTypeError(f"expected FIRST:LAST frame numbers (0 or more, either may be left out), got {text!r}")
+    return bounds
 
 
 def _int_list(text: str) -> tuple[int, ...]:
@@ -354,15 +395,20 @@ def cmd_render(args) -> int:
     check_finite(result)
     raw, corrected = result.raw_corners(), result.corrected_corners()
     overlay = _overlay(result)
-    captions = ("raw interpolation", f"{scene.correction.model} corrected")
+    captions = ("raw interpolation", "not corrected (model: none)" if scene.correction.model == "none" else
+                f"{scene.correction.model} corrected")
+    shown, extras = _shown_frames(args, len(raw)), _extras(args, scene)
     try:
-        render.render_comparison(scene.pattern, raw, corrected, output, quality=args.quality, camera=camera,
-                                 fps=scene.animation.fps, overlay=overlay, format=fmt, captions=captions)
+        render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,
+                                 camera=camera, fps=scene.animation.fps, overlay=[o[shown] for o in overlay],
+                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)))
         if still is not None:
             render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
-                                camera=camera, overlay=overlay, captions=captions)
+                                camera=camera, overlay=overlay, captions=captions, extras=extras)
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
+    except render.CameraError as e:
+        raise CliError(f"{args.file}: {e}", EXIT_BAD_INPUT) from None
     paths = write_report(result, output.parent, output.stem)
     warn_about(result)
     say(summary_table(result))
@@ -416,11 +462,116 @@ def _camera(args, scene: Scene):
         raise CliError(f"{e}", EXIT_BAD_INPUT) from None
 
 
-def _overlay(result) -> tuple[list[str], list[str]]:
+def _overlay(result):
+    import numpy as np
+
     def lines(m):
-        return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)]
+        return np.array([f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)], dtype=object)
 
     return lines(result.raw_metrics), lines(result.corrected_metrics)
+
+
+def _shown_frames(args, n: int) -> slice:
+    first, last = args.frames or (None, None)
+    first, last = (0 if first is None else first), (n - 1 if last is None else last)
+    if not first <= last < n:
+        raise CliError(f"--frames: {first}:{last} is not a range of this scene's {n} frames (0 to {n - 1})", EXIT_BAD_INPUT)
+    return slice(first, last + 1)
+
+
+def _extras(args, scene: Scene):
+    """The video's title card, key captions, single pane and shadow, as the options ask."""
+    from origami_anim.interpolate import frame_captions, key_names
+    from origami_anim.render import Extras
+
+    title = None
+    if args.title is not None:
+        panes = (f"{scene.correction.model} corrected ({scene.correction.solver})" if args.only == "corrected" else
+                 "raw interpolation" if args.only == "raw" else
+                 f"left: raw interpolation, right: {scene.correction.model} corrected ({scene.correction.solver})")
+        title = (args.title or scene.name, ", then ".join(key_names(scene)), panes)
+    banners = tuple(frame_captions(scene)) if args.key_captions else None
+    return Extras(only=args.only, banners=banners, title=title, shadow=args.shadow)
+
+
+def _range_of(extras, shown: slice, n: int):
+    """The extras of the frames `shown` of n: banners cut to them, readouts numbered as in the whole."""
+    banners = extras.banners[shown] if extras.banners else None
+    return replace(extras, banners=banners, first_frame=shown.start, total_frames=n)
+
+
+EXPORT_FORMATS = ("glb", "gltf", "fold", "obj", "stl")
+
+
+def cmd_export(args) -> int:
+    if args.output is None and args.save_scene is None:
+        raise CliError(f"{args.file}: export: give -o OUT.{{{','.join(EXPORT_FORMATS)}}} and/or --save-scene SCENE.yaml",
+                       EXIT_BAD_INPUT)
+    fmt = args.output.suffix.lower().lstrip(".") if args.output else None
+    if args.output is not None and fmt not in EXPORT_FORMATS:
+        raise CliError(f"{args.output}: format: {fmt or 'no suffix'!r} is not one of {', '.join(EXPORT_FORMATS)}",
+                       EXIT_BAD_INPUT)
+    if fmt in ("glb", "gltf") and args.frame is not None:
+        raise CliError(f"{args.output}: --frame: a glTF file holds the whole animation; --frame is for .fold, .obj "
+                       "and .stl", EXIT_BAD_INPUT)
+    if fmt not in (None, "glb", "gltf") and args.sequence == "both":
+        raise CliError(f"{args.output}: --sequence: both goes into glTF only (two animations); choose corrected "
+                       "or raw", EXIT_BAD_INPUT)
+    scene = load(args)
+    check_outputs([p for p in (args.save_scene, args.output) if p is not None], run_inputs(args))
+    written = []
+    if args.save_scene is not None:
+        from origami_anim.io.scene_writer import save_scene
+
+        written.append(save_scene(scene, args.save_scene))
+    if args.output is not None:
+        written.append(_export_run(scene, args, fmt))
+    say("wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+def _export_run(scene: Scene, args, fmt: str) -> Path:
+    from origami_anim.pipeline import run
+
+    if args.frame is not None and not -scene.n_frames <= args.frame < scene.n_frames:
+        raise CliError(f"{args.file}: --frame: {args.frame} is not a frame (the scene has {scene.n_frames}, "
+                       f"0..{scene.n_frames - 1})", EXIT_BAD_INPUT)
+    result = run(scene)
+    if fmt in ("glb", "gltf"):
+        from origami_anim.export.gltf import export_gltf
+
+        sequences = ("corrected", "raw") if args.sequence == "both" else (args.sequence,)
+        if result.corrected is None and len(sequences) > 1:
+            raise CliError(f"{args.output}: --sequence both: the {scene.correction.model} model's faces deform, so "
+                           "its frames are morph targets; export corrected or raw", EXIT_BAD_INPUT)
+        return export_gltf(result, args.output, sequences=sequences)
+    if fmt == "fold":
+        from origami_anim.export.fold import export_fold
+
+        return export_fold(result, args.output, frame=args.frame, sequence=args.sequence)
+    from origami_anim.export.mesh import export_mesh
+
+    return export_mesh(result, args.output, frame=-1 if args.frame is None else args.frame, sequence=args.sequence)
+
+
+def cmd_view(args) -> int:
+    from origami_anim.pipeline import run
+    from origami_anim.view import serve, write_view
+
+    scene = load(args)
+    output = args.output or Path("renders") / f"{args.file.stem}.html"
+    if output.suffix.lower() not in (".html", ".htm"):
+        raise CliError(f"{output}: the page is HTML: name it .html", EXIT_BAD_INPUT)
+    page = write_view(run(scene), output)
+    print(f"wrote {page} (open it in a browser: it needs no network)")
+    if args.serve:
+        server = serve(page, args.port)
+        print(f"serving http://127.0.0.1:{server.server_address[1]}/{page.name} (Ctrl-C stops)", flush=True)
+        try:
+            server.serve_forever()
+        finally:
+            server.server_close()
+    return 0
 
 
 def cmd_bench(args) -> int:

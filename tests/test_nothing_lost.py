@@ -778,3 +778,12 @@ def test_a_folder_that_refuses_files_is_named_with_the_output_not_the_temporary(
     scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
     code, err = run_cli(capsys, "report", scene, "-o", "/proc/1")
     assert code == 4 and err.startswith(f"/proc/1/{scene.stem}.csv: cannot write") and ".partial-" not in err, err
+
+
+@pytest.mark.parametrize("args", [["--save-scene", "{scene}"], ["-o", "{fold}"]], ids=["save-scene-over-scene", "fold-over-fold"])
+def test_export_never_writes_over_an_input(capsys, tmp_path, args):
+    scene = scene_beside_fold(tmp_path, "pattern.fold")
+    before = snapshot(tmp_path)
+    code, err = run_cli(capsys, "export", scene, *(a.format(scene=scene, fold=tmp_path / "pattern.fold") for a in args))
+    assert_refused(code, err, "is an input of the run")
+    assert snapshot(tmp_path) == before

@@ -8,10 +8,13 @@ pattern:                           # inline ...
   faces: [[0, 1, 4, 5], [1, 2, 3, 4]]  # counter-clockwise convex polygons of vertex indices
   assignments: {"1-4": V}          # optional, by crease "i-j": M, V, F, U, B or C
 # pattern: {fold: patterns/bird_base.fold}   # ... or a FOLD 1.x file, relative to this file
+# pattern: {svg: crane.svg}       # ... or an SVG crease pattern in Origami Simulator's colours (io/svg.py)
 animation:                         # optional, defaults shown
   inbetweens: 60                   # 0..10000 frames between consecutive keys (0: the keys only)
   fps: 30                          # 1..240
   interpolation: slerp             # linear | nlerp | slerp | fold-angles
+  easing: linear                   # linear | ease-in | ease-out | ease-in-out: when in-betweens are shown, not their shape
+  hold: 0                          # 0..60 seconds every key stays on screen (repeated frames)
 correction:                        # optional, defaults shown; checked by the schema of its solver
   model: spring-hinge              # spring-hinge | spring-mesh | none
   solver: projection               # spring-hinge: projection | kinematic | explicit | semi-implicit;
@@ -26,6 +29,7 @@ correction:                        # optional, defaults shown; checked by the sc
   # semi-implicit:  stiffness, damping, dt, rotation_share (spring-hinge only)
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
   - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
+  - contact: {thickness: 0.005}    # > 0, pattern units: frames never cross, layers ~thickness apart
 keyframes:                         # at least 2
   - name: flat                     # optional
     pose: flat                     # every face at its crease-pattern place (stands alone)
@@ -33,6 +37,8 @@ keyframes:                         # at least 2
     root: 0                        # the face kinematics keeps in place, default 0
     interpolation: slerp           # optional, for the segment that starts at this key
     inbetweens: 30                 # optional, likewise
+    easing: ease-in-out            # optional, likewise
+    hold: 0.5                      # optional: seconds this key is held before its segment starts
     faces:                         # optional explicit poses by face index
       1: {position: [0.75, 0.5, 0], quaternion: [0, 0, 0, 1]}   # scalar-last x, y, z, w; |q| = 1 +- 1e-3
       # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
@@ -68,7 +74,7 @@ from origami_anim.errors import Problem, SceneError
 from origami_anim.io.fold_format import FoldImport, read_fold, resolve_fold_path
 from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
-from origami_anim.model.scene import (EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect, FacePose,
+from origami_anim.model.scene import (EASINGS, EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect, FacePose,
                                       KeyframeSpec, Scene)
 from origami_anim.solvers import DEFAULT_SOLVER, SOLVERS as SOLVER_CLASSES, solver_names
 from origami_anim.io.yaml_source import YamlDocument, file_problem, load_yaml
@@ -76,6 +82,7 @@ from origami_anim.io.yaml_source import YamlDocument, file_problem, load_yaml
 FORMAT_VERSION = 1
 QUATERNION_TOLERANCE = 1e-3
 MAX_INBETWEENS = 10_000
+MAX_HOLD = 60.0
 MAX_ITERATIONS = 100_000
 MAX_POSITION = 1e3  # sheet sizes a face may be placed from the sheet's centre
 LIST_CREASES_UP_TO = 12
@@ -116,6 +123,8 @@ Degrees = Annotated[Float, Field(ge=-180, le=180)]
 Assignment = Annotated[Literal[ASSIGNMENTS], BeforeValidator(_upper)]
 Interpolation = Annotated[Literal[INTERPOLATIONS], BeforeValidator(_lower)]
 Inbetweens = Annotated[Int, Field(ge=0, le=MAX_INBETWEENS)]
+Easing = Annotated[Literal[EASINGS], BeforeValidator(_lower)]
+Hold = Annotated[Float, Field(ge=0, le=MAX_HOLD)]
 Name = Annotated[str, BeforeValidator(_number_to_text)]
 
 
@@ -157,11 +166,19 @@ class FoldPattern(_Model):
         return data
 
 
+class SvgPattern(_Model):
+    svg: Name = Field(description="the path of an SVG crease pattern (Origami Simulator's colours), relative to "
+                      "the scene file")
+
+
 def _pattern_form(value) -> str:
+    if isinstance(value, dict) and "svg" in value and "fold" not in value:
+        return "~svg"
     return "~fold" if isinstance(value, dict) and "fold" in value else "~inline"
 
 
-PatternSpec = Annotated[Union[Annotated[InlinePattern, Tag("~inline")], Annotated[FoldPattern, Tag("~fold")]],
+PatternSpec = Annotated[Union[Annotated[InlinePattern, Tag("~inline")], Annotated[FoldPattern, Tag("~fold")],
+                              Annotated[SvgPattern, Tag("~svg")]],
                         Discriminator(_pattern_form)]
 
 
@@ -170,6 +187,8 @@ class AnimationModel(_Model):
                                    description=f"in-between frames per segment, 0..{MAX_INBETWEENS}")
     fps: Annotated[Int, Field(ge=1, le=240)] = Field(AnimationSettings.fps, description="frames per second, 1..240")
     interpolation: Interpolation = Field(AnimationSettings.interpolation, description=" | ".join(INTERPOLATIONS))
+    easing: Easing = Field(AnimationSettings.easing, description=" | ".join(EASINGS))
+    hold: Hold = Field(AnimationSettings.hold, description=f"seconds each key is held, 0..{MAX_HOLD:g}")
 
 
 class IterationsUntil(_Model):
@@ -273,8 +292,13 @@ class GravityModel(_Model):
     direction: Vec3 = Field((0.0, 0.0, -1.0), description="a nonzero direction [x, y, z]")
 
 
+class ContactModel(_Model):
+    thickness: Annotated[Float, Field(gt=0)] = Field(description="a length > 0 in the pattern's units, e.g. 0.005")
+
+
 class EffectEntry(_Model):
     gravity: GravityModel | None = Field(None, description="gravity: {acceleration: 9.81, direction: [0, 0, -1]}")
+    contact: ContactModel | None = Field(None, description="contact: {thickness: 0.005}")
 
     @field_validator("gravity", mode="before")
     @classmethod
@@ -312,6 +336,8 @@ class KeyframeModel(_Model):
     root: Int = Field(0, description="a face index")
     interpolation: Interpolation | None = Field(None, description=" | ".join(INTERPOLATIONS))
     inbetweens: Inbetweens | None = Field(None, description=f"in-between frames after this key, 0..{MAX_INBETWEENS}")
+    easing: Easing | None = Field(None, description=" | ".join(EASINGS) + ", for the segment after this key")
+    hold: Hold | None = Field(None, description=f"seconds this key is held, 0..{MAX_HOLD:g}")
     faces: dict[Int, FacePoseModel] = Field(
         default_factory=dict, description="face index -> {position, quaternion} or {position, axis, angle}")
 
@@ -320,7 +346,7 @@ class SceneModel(_Model):
     version: Int = Field(alias="origami-anim", description=f"the format version, `origami-anim: {FORMAT_VERSION}`")
     name: Name | None = Field(None, description="a name for the scene")
     pattern: PatternSpec = Field(description="{vertices, faces, assignments} or {fold: file.fold}")
-    animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation}")
+    animation: AnimationModel = Field(AnimationModel(), description="{inbetweens, fps, interpolation, easing, hold}")
     correction: CorrectionSpec = Field(default_factory=lambda: SOLVER_SCHEMAS[_correction_form({})](), description=(
         "{model, solver, iterations, carry, and the solver's own settings}"))
     effects: list[EffectEntry] = Field(default_factory=list, description="a list like [{gravity: {}}]")
@@ -335,8 +361,8 @@ class SceneModel(_Model):
         return value
 
 
-_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsUntil, "~count": None,
-           **SOLVER_SCHEMAS, "~none": NoCorrection, "~unknown": UnknownSolver}
+_TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~svg": SvgPattern, "~until": IterationsUntil,
+           "~count": None, **SOLVER_SCHEMAS, "~none": NoCorrection, "~unknown": UnknownSolver}
 
 
 # ------------------------------------------------------- public functions
@@ -352,6 +378,11 @@ def validate_scene(path, adjust=None) -> Scene:
     run would refuse, which are located in the file all the same."""
     if str(path).lower().endswith(".fold"):
         scene = _scene_from_fold(Path(path))
+    elif str(path).lower().endswith(".svg"):
+        from origami_anim.io.svg import scene_from_svg
+
+        scene = scene_from_svg(Path(path))
+    if str(path).lower().endswith((".fold", ".svg")):
         scene = adjust(scene) if adjust else scene
         problems = [Problem(str(path), None, None, p.field, p.message) for p in scene.problems()]
         if problems:
@@ -540,7 +571,10 @@ class _SceneBuilder:
     def pattern(self) -> CreasePattern | None:
         spec = self.model.pattern
         name = self.model.name or self.path.stem
-        if isinstance(spec, FoldPattern):
+        if isinstance(spec, SvgPattern):
+            pattern = self.svg_pattern(spec)
+            locate = self.fold.problem if self.fold else None
+        elif isinstance(spec, FoldPattern):
             pattern = self.fold_pattern(spec)
             locate = self.fold.problem if self.fold else None
         else:
@@ -570,6 +604,24 @@ class _SceneBuilder:
             self.problems += e.problems
             self.report(("pattern", "fold"), f"the FOLD file {fold_path} cannot be used as it is (its problems "
                         "are listed with its own name)")
+            return None
+        return self.fold.pattern
+
+    def svg_pattern(self, spec: SvgPattern) -> CreasePattern | None:
+        """An SVG crease pattern; kept as self.fold, whose fold_angles `pose: folded` takes."""
+        from origami_anim.io.svg import read_svg
+
+        svg_path = resolve_fold_path(self.path, spec.svg)
+        if not _is_file(svg_path):
+            self.report(("pattern", "svg"), f"SVG file not found: {svg_path} (the path is relative to the folder of "
+                        "the scene file)")
+            return None
+        try:
+            self.fold = read_svg(svg_path)
+        except SceneError as e:
+            self.problems += e.problems
+            self.report(("pattern", "svg"), f"the SVG file {svg_path} cannot be used as it is (its problems are "
+                        "listed with its own name)")
             return None
         return self.fold.pattern
 
@@ -632,7 +684,8 @@ class _SceneBuilder:
             if pattern is not None:
                 self.check_position(where + ("position",), pose.position, pattern)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
-                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens)
+                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens,
+                            easing=k.easing, hold=k.hold)
 
     def folded_angles(self, loc) -> dict:
         if self.fold is None:
@@ -740,6 +793,8 @@ class _SceneBuilder:
             unit = tuple(x / length for x in g.direction)
             return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
                                       "vector": tuple(g.acceleration * x for x in unit)})
+        if entry.contact is not None:
+            return Effect("contact", {"thickness": entry.contact.thickness})
         return None
 
 
@@ -824,7 +879,12 @@ def over_budget(scene: Scene) -> str | None:
 
 # ------------------------------------------------------------ FOLD scene
 def _scene_from_fold(path: Path) -> Scene:
-    """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases)."""
+    """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases).
+    A 3D folded form is unfolded into its crease pattern and animated from flat to its shape."""
+    from origami_anim.io.folded_form import fold_file_is_folded_form, scene_from_folded_form
+
+    if fold_file_is_folded_form(path):
+        return scene_from_folded_form(path)
     fold = read_fold(path)
     angles = dict(fold.fold_angles)
     if not angles:
