@@ -404,8 +404,9 @@ def scene_inputs(path) -> list[Path]:
     except SceneError:
         return inputs
     pattern = data.get("pattern") if isinstance(data, dict) else None
-    if isinstance(pattern, dict) and isinstance(pattern.get("fold"), (str, int, float)):
-        inputs.append(resolve_fold_path(path, str(pattern["fold"])))
+    for key in ("fold", "svg"):
+        if isinstance(pattern, dict) and isinstance(pattern.get(key), (str, int, float)):
+            inputs.append(resolve_fold_path(path, str(pattern[key])))
     return inputs
 
 
@@ -612,9 +613,13 @@ class _SceneBuilder:
         from origami_anim.io.svg import read_svg
 
         svg_path = resolve_fold_path(self.path, spec.svg)
-        if not _is_file(svg_path):
+        what = file_problem(svg_path)
+        if what == "file not found":
             self.report(("pattern", "svg"), f"SVG file not found: {svg_path} (the path is relative to the folder of "
                         "the scene file)")
+            return None
+        if what:
+            self.report(("pattern", "svg"), f"the SVG file {svg_path} {what}")
             return None
         try:
             self.fold = read_svg(svg_path)
