@@ -683,3 +683,111 @@ def test_property_correction_scales_with_the_sheet(key, case, exponent):
     assert np.abs(big_result.corners / factor - small_result.corners).max() < 1e-9 * p.sheet_size
     g_small, g_big = gap_stats(p, small_result.corners)[0], gap_stats(big, big_result.corners)[0]
     assert np.allclose(g_big / factor, g_small, rtol=1e-6, atol=1e-12 * p.sheet_size)
+
+
+# ------------------------------------------- issue 9: bounded work, and the extremes that validate
+import json  # noqa: E402
+import tracemalloc  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from origami_anim.io import scene_file  # noqa: E402
+from origami_anim.model.generators import grid_scene  # noqa: E402
+
+KEYFRAMES_DIR = Path(__file__).resolve().parent.parent / "keyframes"
+
+
+def test_a_100_by_100_grid_with_10000_inbetweens_is_refused_with_the_estimate():
+    """It died in an _ArrayMemoryError traceback; the estimate is made before any frame is."""
+    scene = grid_scene(100, 100, inbetweens=10_000)
+    said = scene_file.over_budget(scene)
+    assert said and f"{scene.n_frames:,} frames of 10,000 faces" in said and "MB in memory" in said
+    assert f"{scene_file.BUDGET_VARIABLE}=" in said
+
+
+def test_the_budget_can_be_raised(monkeypatch):
+    scene = grid_scene(100, 100, inbetweens=10_000)
+    need = scene_file.estimated_bytes(scene) / 1e6
+    monkeypatch.setenv(scene_file.BUDGET_VARIABLE, str(int(need) + 1))
+    assert scene_file.over_budget(scene) is None
+    monkeypatch.setenv(scene_file.BUDGET_VARIABLE, str(int(need) - 1))
+    assert scene_file.over_budget(scene) is not None
+
+
+def test_the_shipped_scenes_are_well_within_the_budget():
+    for path in sorted(KEYFRAMES_DIR.glob("*.yaml")):
+        scene = scene_file.load_scene(path)
+        assert scene_file.estimated_bytes(scene) < scene_file.memory_budget() / 20, path
+
+
+def peak_bytes_of_a_run(scene) -> int:
+    from origami_anim.report import report_dict
+
+    tracemalloc.start()
+    try:
+        json.dumps(report_dict(run(scene)))
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def at_inbetweens(scene, n):
+    return replace(scene, animation=replace(scene.animation, inbetweens=n),
+                   keyframes=tuple(replace(k, inbetweens=None) for k in scene.keyframes))
+
+
+@pytest.mark.parametrize("case", ["petal", "grid 30x30"])
+def test_the_memory_estimate_is_not_below_what_a_run_holds_per_frame(case):
+    """The budget's estimate per frame, against what a real run and its report allocate per
+    frame: the growth of the peak Python allocation from 5 to 25 in-betweens a segment."""
+    base = (scene_file.load_scene(KEYFRAMES_DIR / "petal_fold.yaml") if case == "petal"
+            else grid_scene(30, 30).with_correction(solver="projection"))
+    small, large = at_inbetweens(base, 5), at_inbetweens(base, 25)
+    peak_small, peak_large = peak_bytes_of_a_run(small), peak_bytes_of_a_run(large)
+    per_frame = (peak_large - peak_small) / (large.n_frames - small.n_frames)
+    estimate = scene_file.estimated_bytes(large) / large.n_frames
+    assert per_frame <= estimate, (per_frame, estimate)
+
+
+@pytest.mark.parametrize("key", SOLVER_KEYS, ids="/".join)
+def test_a_single_face_without_creases_runs_with_every_solver(key):
+    """The kinematic solver failed with `cannot reshape array of size 0` on a pattern with no crease."""
+    pattern = CreasePattern([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2, 3]])
+    lifted = KeyframeSpec(name="up", faces={0: FacePose(quaternion=(0, 0, 0, 1), position=(0.5, 0.5, 1.0))})
+    scene = replace(bare_scene(pattern, solver_settings(key)), keyframes=(KeyframeSpec(flat=True), lifted))
+    result = run(scene)
+    assert np.isfinite(result.corrected_corners()).all() and result.corrected_metrics.gap_max.max() == 0
+
+
+EXTREMES = {  # each at the edge of what validate accepts: it must run, finite, with every solver
+    "largest stiffness, damping and step": "stiffness: 1e6, damping: 1e6, dt: 10, ",
+    "largest stiffness, tiniest step": "stiffness: 1e6, dt: 1e-300, ",
+    "tiniest stiffness": "stiffness: 1e-300, ",
+}
+
+
+@pytest.mark.parametrize("scale", [1.01e-6, 1.0, 1e6])  # the smallest sheet validate accepts is 1e-6 across
+@pytest.mark.parametrize("extreme", sorted(EXTREMES))
+@pytest.mark.parametrize("key", SOLVER_KEYS, ids="/".join)
+def test_the_extremes_that_validate_run_finite(tmp_path, key, extreme, scale):
+    """Before issue 9, stiffness or damping 1e308 and sheets of 1e-50 validated and then failed with
+    ZeroDivisionError, LinAlgError or NaN. Solvers without springs get only the sheet's scale."""
+    from origami_anim.errors import SceneError
+    from origami_anim.report import report_dict
+    from origami_anim.solvers import SOLVERS as SOLVER_CLASSES
+
+    vertices = [[x * scale, y * scale] for x, y in [[0, 0], [0.5, 0], [1, 0], [1, 1], [0.5, 1], [0, 1]]]
+    springs = "stiffness" in {f.name for f in SOLVER_CLASSES[key].settings_fields()}
+    path = tmp_path / "s.yaml"
+    model, solver = key
+    path.write_text(f"origami-anim: 1\npattern:\n  vertices: {vertices}\n  faces: [[0, 1, 4, 5], [1, 2, 3, 4]]\n"
+                    f"animation: {{inbetweens: 3}}\ncorrection: {{{EXTREMES[extreme] if springs else ''}"
+                    f"model: {model}, solver: {solver}, iterations: 20}}\n"
+                    "keyframes:\n  - pose: flat\n  - fold_angles: {'1-4': 90}\n")
+    try:
+        scene = scene_file.load_scene(path)
+    except SceneError as e:  # an explicit solver refusing the sub-steps it would need: located, not a crash
+        assert "sub-steps" in str(e) and e.problems[0].line is not None, str(e)
+        return
+    result = run(scene)
+    json.dumps(report_dict(result), allow_nan=False)  # strict JSON: no NaN anywhere
+    assert np.isfinite(result.corrected_corners()).all()
