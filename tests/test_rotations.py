@@ -20,6 +20,7 @@ _rotate = r.compiled(r.rotate_one)
 _first_columns = r.compiled(r.first_columns_one)
 _from_first_columns = r.compiled(r.quat_from_first_columns_one)
 _axis_angle = r.compiled(r.axis_angle_one)
+_power = r.compiled(r.power_one)
 
 
 # ------------------------------------------------------------ the compiled forms over a stack
@@ -53,6 +54,12 @@ def _from_first_columns_stack(columns, out):
 def _axis_angle_stack(axes, angles, out):
     for i in range(len(axes)):
         out[i] = _axis_angle(axes[i], angles[i])
+
+
+@njit
+def _power_stack(q, t, out):
+    for i in range(len(q)):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _power(q[i, 0], q[i, 1], q[i, 2], q[i, 3], t[i])
 
 
 # ------------------------------------------------------------ inputs
@@ -139,7 +146,28 @@ def _rotvec_case(seed):
     return mine, None, scipy, "vector"
 
 
+def _power_case(seed):
+    """q^t (the carried correction's share of a turn): slerp from identity, as interpolate.slerp."""
+    from origami_anim.interpolate import slerp
+
+    q = quaternions(seed)
+    t = np.random.default_rng(seed).uniform(0.0, 1.0, len(q))
+    t[:3] = (0.0, 1.0, 0.5)
+    compiled = np.empty_like(q)
+    _power_stack(q, t, compiled)
+    identity = np.tile([0.0, 0.0, 0.0, 1.0], (len(q), 1))
+    whole = np.stack([slerp(identity[i], q[i], np.array([t[i]]))[0] for i in range(len(q))])
+    short = np.where(q[:, 3:] < 0, -q, q)
+    scipy = np.stack([(Rotation.from_quat(short[i]) ** t[i]).as_quat() for i in range(len(q))])
+    # rotvec_of keeps q's sign (the long way round, which scipy's power does not take); a half
+    # turn about a and about -a are one rotation, but their powers are not: those against slerp
+    ambiguous = (q[:, 3] < 0) | (np.abs(q[:, 3]) < TOLERANCE)
+    scipy[ambiguous] = whole[ambiguous]
+    return whole, compiled, scipy, "quaternion"
+
+
 CASES = {
+    "power": _power_case,
     "multiply": _multiply_case,
     "rotate": _rotate_case,
     "to matrix": _to_matrix_case,

@@ -166,6 +166,23 @@ def rotvec_of(q: np.ndarray) -> np.ndarray:
     return v * scale[..., None]
 
 
+def power_one(x, y, z, w, t):
+    """q^t of the unit quaternion q = (x, y, z, w): the turn by t times its rotation vector, its sign
+    kept, as `quat_from_rotvec(t * rotvec_of(q))` (a slerp from identity to q). Scalars in and out."""
+    s = np.sqrt(x * x + y * y + z * z)
+    if s > SMALL_SINE:
+        scale = t * 2.0 * np.arctan2(s, w) / s
+    else:
+        scale = t * 2.0 / (1.0 if w == 0 else w)
+    vx, vy, vz = x * scale, y * scale, z * scale
+    angle = np.sqrt(vx * vx + vy * vy + vz * vz)
+    if angle < SMALL_ROTATION:
+        k = 0.5 - angle * angle / 48.0
+    else:
+        k = np.sin(0.5 * angle) / angle
+    return vx * k, vy * k, vz * k, np.cos(0.5 * angle)
+
+
 def orthonormality_error(rot: np.ndarray) -> float:
     """Largest |R^T R - I| entry over all rotations: 0 for exactly rigid faces."""
     m = quat_to_matrix(rot)

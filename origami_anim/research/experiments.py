@@ -146,12 +146,8 @@ def convergence(pattern_name: str, model: str = "spring-hinge", solver: str = "e
 
 def _hold(state, reference, held: np.ndarray) -> None:
     """Put the held faces (rigid states) or corners (mesh) back where they started, at rest."""
-    if hasattr(state, "rows"):  # projection: poses live in `rows` (its pos / mat are copies)
-        state.rows[:, held] = reference.rows[:, held]
-        if getattr(state, "previous_rows", None) is not None:
-            state.previous_rows[:, held] = reference.rows[:, held]
-        if hasattr(state, "energy"):
-            state.energy = None  # the held faces moved back: the cached energy is stale
+    if hasattr(state, "put_back"):  # projection: its pos / mat are copies, its history goes stale
+        state.put_back(held, reference)
         return
     for name in ("rot", "pos"):  # rigid dynamics: per face; mesh: `pos` per corner, no `rot`
         if hasattr(state, name):

@@ -78,13 +78,15 @@ class HingeSemiImplicit(RigidFrames, DynamicsSolver):
 
 @dataclass(frozen=True)
 class HingeProjection(RigidFrames, Solver):
-    """Alternating projection onto rigid faces, heavy-ball accelerated: no step size."""
+    """Alternating projection onto rigid faces, Anderson accelerated (heavy-ball with `anderson: 0`):
+    no step size, and the energy never rises."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
 
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
-    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)
+    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0
+    anderson: int = setting(0, "a whole number with 0 <= h <= 20", ge=0, le=20)  # past steps mixed
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import projection
@@ -94,7 +96,7 @@ class HingeProjection(RigidFrames, Solver):
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import projection
 
-        projection.projection_step(state, self.relaxation, active, self.momentum)
+        projection.projection_step(state, self.relaxation, active, self.momentum, self.anderson)
 
 
 @dataclass(frozen=True)

@@ -12,14 +12,27 @@ the polar factor A (A^T A)^(-1/2), and for a 2 x 2 SPD matrix M,
 sqrt(M) = (M + sqrt(det M) I) / sqrt(tr M + 2 sqrt(det M)). The third column is their cross
 product, so the result is always a proper rotation. Since p is centred, A = sum q p^T.
 
-Speed: a face's pose is kept as three rows (centroid, first and second rotation column; local z
-is 0, so the third column never moves a corner), `rows` (N, F, 3, 3), and one iteration is a
-compiled loop (numba) over faces and their corners. Measured on one thread, CPU time per
-iteration: 10,000 faces, one frame, ~0.63 ms compiled against ~1.25 ms for the best whole-array
-numpy form (three sparse products per iteration) and ~6.2 ms for the first numpy version; the
-16-face petal fold, one frame (the carried mode corrects frame by frame), ~3.5 us against ~39 us
-and ~98 us. Numpy left no headroom under the 16 ms per frame budget for 10 iterations on 10,000
-faces (12.5 ms of iterations alone).
+Acceleration. The iteration is a fixed-point map on the vertex targets m: g = G(m), the means of
+the faces fitted to m. Two accelerations mix the next target from past ones, and both keep the
+guard: a frame whose accelerated step would raise E takes the plain step (m = g) instead and
+drops its history, so E still never rises.
+- Anderson acceleration (Peng et al. 2018, "Anderson acceleration for geometry optimization and
+  physics simulation"), `anderson` = h > 0: m' = g - dG gamma, gamma the least-squares fit of the
+  residual f = g - m by the last h residual differences dF (dG: the differences of g). It
+  targets the slow, long-wavelength modes the plain projection leaves.
+- heavy-ball momentum b (`anderson` = 0): m' = g + b (g - g_previous). The means are linear in
+  the poses, so this is exactly the fit from the extrapolated poses x + b (x - x_previous).
+
+Speed. A face's pose is kept as nine numbers (centroid, first and second rotation column; local
+z is 0, so the third column never moves a corner), laid out `x` (F, 9, N) with the frames
+innermost: the topology (corner -> vertex, local coordinates) is read once per corner for all
+frames that share it, and the loops over frames vectorise. One iteration is three compiled
+passes: the vertex pass (residuals, Anderson's dot products and mixing), the fit pass (gather
+targets, fit every face) and the means pass, which also gives the new E (the energy test of the
+guard costs no pass of its own: E = sum_c |r_c - m_v|^2 - sum_v k_v |g_v - m_v|^2, both terms of
+the gap's size, so nothing cancels).
+benchmarks/projection.py measures it against the machine's memory bandwidth and the previous
+kernel.
 
 The compiled loops' vertex means and gap energy are `metrics.gaps.vertex_means` and `gap_energy`
 on this layout, and their rotation math is `model.rotations`' scalar forms; tests/test_rotations.py
@@ -36,6 +49,7 @@ from origami_anim.model.rotations import (
     compiled,
     first_columns_one,
     matrix_to_quat,
+    power_one,
     quat_conjugate,
     quat_from_first_columns_one,
     quat_from_rotvec,
@@ -45,9 +59,19 @@ from origami_anim.model.rotations import (
 )
 
 _first_columns, _quat_from_first_columns = compiled(first_columns_one), compiled(quat_from_first_columns_one)
+_power = compiled(power_one)
 
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
+
+ANDERSON_REGULARISATION = 1e-10
+"""Share of the residual-difference Gram matrix's trace added to its diagonal (Tikhonov): a history
+whose differences are nearly parallel gives a small, not a huge, mixing."""
+
+# Stages of a frame's acceleration (`ProjectionState.stage`).
+FRESH, TARGETED, ACCELERATED = 0, 1, 2
+"""FRESH: no target yet (poses set from outside); TARGETED: its poses are the fit to `m`; ACCELERATED:
+also a residual of a previous step (`f_previous`, `g_previous`), so history can grow."""
 
 
 class ProjectionArrays:
@@ -57,14 +81,14 @@ class ProjectionArrays:
         f = pattern.face_of_corner
         counts = pattern.face_sizes
         local = pattern.corner_local[:, :2]
-        self.p_bar = np.stack([np.bincount(f, local[:, k], minlength=pattern.n_faces) for k in (0, 1)], axis=1) / counts[:, None]
-        p = local - self.p_bar[f]  # corners about the mean of their face's corners
-        self.offsets, self.vertex = np.ascontiguousarray(pattern.corner_offsets), np.ascontiguousarray(pattern.vertex_of_corner)
+        p_bar = np.stack([np.bincount(f, local[:, k], minlength=pattern.n_faces) for k in (0, 1)], axis=1) / counts[:, None]
+        p = local - p_bar[f]  # corners about the mean of their face's corners
         self.lx, self.ly = local[:, 0].copy(), local[:, 1].copy()  # local corner coordinates
-        self.inv_copies = 1.0 / np.maximum(pattern.copy_count, 1)
+        copies = np.maximum(pattern.copy_count, 1).astype(float)
         self.kernel_args = (
-            self.offsets, self.vertex, self.lx, self.ly, p[:, 0].copy(), p[:, 1].copy(),
-            1.0 / counts, self.inv_copies, self.p_bar[:, 0].copy(), self.p_bar[:, 1].copy(),
+            np.ascontiguousarray(pattern.corner_offsets), np.ascontiguousarray(pattern.vertex_of_corner),
+            self.lx, self.ly, p[:, 0].copy(), p[:, 1].copy(), 1.0 / counts, 1.0 / copies, copies,
+            p_bar[:, 0].copy(), p_bar[:, 1].copy(),
         )
         self.eps = REGULARISATION * pattern.sheet_size ** 2
 
@@ -74,24 +98,58 @@ class ProjectionArrays:
 
 
 class ProjectionState:
-    """Face poses of N frames as rows (N, F, 3, 3): centroid, rotation column 1, column 2."""
+    """Face poses of N frames, `x` (F, 9, N): centroid, rotation column 1, column 2, frames innermost;
+    with each frame's vertex means `g` (V, 3, N), gap energy, and its acceleration's history."""
 
     def __init__(self, pattern: CreasePattern, poses: Poses):
         self.pattern = pattern
         self.arrays = ProjectionArrays.of(pattern)
-        self.rows = np.empty(poses.pos.shape[:2] + (3, 3))
-        _rows_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.rows)
-        self.previous_rows = None  # the momentum step's last rows, and the energy of the current ones
-        self.energy = None
+        n, f = poses.pos.shape[:2]
+        self.x = np.empty((f, 9, n))
+        _x_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.x)
+        v = pattern.n_vertices
+        self.x_next, self.g, self.g_next = np.empty_like(self.x), np.empty((v, 3, n)), np.empty((v, 3, n))
+        self.m, self.f_previous, self.g_previous = np.zeros((v, 3, n)), np.zeros((v, 3, n)), np.zeros((v, 3, n))
+        self.energy = np.empty(n)
+        self.stage = np.full(n, FRESH, dtype=np.int64)
+        self.depth, self.iteration = 0, 0
+        self._history(0)
+        self._measure()
+
+    def _history(self, depth: int) -> None:
+        """Anderson's ring of the last `depth` residual and mean differences, and their Gram matrix."""
+        v, _, n = self.g.shape
+        h = max(depth, 1)
+        self.depth = depth
+        self.d_f, self.d_g = np.zeros((h, v, 3, n)), np.zeros((h, v, 3, n))
+        self.gram, self.valid = np.zeros((n, h, h)), np.zeros((n, h), dtype=np.bool_)
+
+    def _measure(self) -> None:
+        """Means and energy of the current poses from scratch (after they were set from outside)."""
+        a = self.arrays
+        _start(self.x, self.g, self.g_next, self.energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+        self.stage[:] = FRESH
+        self.valid[:] = False
 
     @property
     def n_frames(self) -> int:
-        return self.rows.shape[0]
+        return self.x.shape[2]
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Poses as rows (N, F, 3, 3): centroid, first and second rotation column (a copy)."""
+        f, _, n = self.x.shape
+        return np.ascontiguousarray(self.x.reshape(f, 3, 3, n).transpose(3, 0, 1, 2))
+
+    @rows.setter
+    def rows(self, rows: np.ndarray) -> None:
+        self.x = np.ascontiguousarray(np.asarray(rows).transpose(1, 2, 3, 0).reshape(self.x.shape))
+        self._measure()
 
     @property
     def pos(self) -> np.ndarray:
         """Centroid positions (N, F, 3) (a copy: change poses through `set_poses`)."""
-        return self.rows[:, :, 0].copy()
+        return np.ascontiguousarray(self.x[:, 0:3].transpose(2, 0, 1))
 
     @property
     def mat(self) -> np.ndarray:
@@ -101,13 +159,21 @@ class ProjectionState:
     def set_poses(self, mat: np.ndarray, pos: np.ndarray, active=None) -> None:
         new = np.stack([pos, mat[..., 0], mat[..., 1]], axis=2)
         if active is None:
-            self.rows = np.ascontiguousarray(new)
+            self.rows = new
         else:
-            self.rows[active] = new[active]
+            rows = self.rows
+            rows[active] = new[active]
+            self.rows = rows
+
+    def put_back(self, faces: np.ndarray, reference: "ProjectionState") -> None:
+        """Move `faces` back to their poses in `reference` (the acceleration starts again)."""
+        self.x[faces] = reference.x[faces]
+        self._measure()
 
     def poses(self) -> Poses:
-        rot = np.empty(self.rows.shape[:2] + (4,))
-        _quats_from_rows(self.rows, rot)
+        f, _, n = self.x.shape
+        rot = np.empty((n, f, 4))
+        _quats_from_x(self.x, rot)
         return Poses(rot, self.pos)
 
     def corners(self) -> np.ndarray:
@@ -116,119 +182,240 @@ class ProjectionState:
         return r[:, :, 0] + a.lx[:, None] * r[:, :, 1] + a.ly[:, None] * r[:, :, 2]
 
 
-def projection_step(state: ProjectionState, relaxation: float = 1.0, active=None, momentum: float = 0.0) -> None:
+def projection_step(state: ProjectionState, relaxation: float = 1.0, active=None, momentum: float = 0.0,
+                    anderson: int = 0) -> None:
     """One iteration, in place, on all frames (or the `active` ones) at once.
 
-    With `momentum` b > 0 the fit starts from the extrapolated pose x + b (x - x_previous)
-    (heavy-ball acceleration of the alternating projection); a frame whose energy that step
-    would raise takes the plain step instead and drops its momentum, so E still never rises.
-    """
+    `anderson` > 0: Anderson acceleration over that many past steps; else `momentum` b > 0: the
+    heavy-ball step. A frame whose accelerated step would raise its energy takes the plain step
+    instead and drops its history, so E still never rises. `relaxation` w != 1 moves w of the way
+    to the plain step's fit (over-relaxation, unguarded, without acceleration)."""
     run = np.ones(state.n_frames, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
-    if momentum:
-        _accelerated_step(state, run, momentum)
+    if relaxation != 1.0:
+        mat0, pos0 = state.mat, state.pos
+        _advance(state, run, 0, 0.0)
+        mat, pos = _relax(mat0, pos0, state.mat, state.pos, relaxation)
+        state.set_poses(mat, pos, run)
     else:
-        rows = _plain_step(state, state.rows, run)
-        if relaxation != 1.0:
-            mat, pos = _relax(state.mat, state.pos, _matrices(rows), rows[:, :, 0], relaxation)
-            state.set_poses(mat, pos, run)
-        else:
-            state.rows = rows
+        _advance(state, run, anderson, momentum)
 
 
-def _plain_step(state: ProjectionState, rows: np.ndarray, run: np.ndarray) -> np.ndarray:
+def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: float) -> None:
+    if anderson != state.depth:
+        state._history(anderson)
+        state.stage[state.stage == ACCELERATED] = TARGETED
     a = state.arrays
-    out = np.empty_like(rows)
-    _step_kernel(np.ascontiguousarray(rows), out, run, state.pattern.n_vertices, a.eps, *a.kernel_args)
-    return out
-
-
-def _accelerated_step(state: ProjectionState, run: np.ndarray, momentum: float) -> None:
-    current = state.rows
-    previous = current if state.previous_rows is None else state.previous_rows
-    energy = energies(state, current) if state.energy is None else state.energy
-    ahead = _plain_step(state, current + momentum * (current - previous), run)
-    ahead_energy = energies(state, ahead)
-    worse = ahead_energy > energy
-    if worse.any():  # restart those frames: the plain step, which cannot raise E
-        plain = _plain_step(state, current, run & worse)
-        ahead[worse] = plain[worse]
-        ahead_energy[worse] = energies(state, plain[worse])
-    still = (~run)[:, None, None, None]  # frames not iterated keep their pose and their momentum
-    state.previous_rows = np.where(still, previous, np.where(worse[:, None, None, None], ahead, current))
-    state.rows = np.where(still, current, ahead)
-    state.energy = np.where(run, ahead_energy, energy)
+    _iteration(state.x, state.x_next, state.g, state.g_next, state.m, state.f_previous, state.g_previous,
+               state.d_f, state.d_g, state.gram, state.valid, state.stage, state.energy, run,
+               state.iteration % max(anderson, 1), anderson, momentum, a.eps, *a.kernel_args)
+    state.x, state.x_next = state.x_next, state.x
+    state.g, state.g_next = state.g_next, state.g
+    state.iteration += 1
 
 
 def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
-    """Gap energy E = sum |r_c - mean_v|^2 of every frame of `rows`, (N,)."""
-    out = np.empty(rows.shape[0])
+    """Gap energy E = sum |r_c - mean_v|^2 of every frame of `rows` (N, F, 3, 3), (N,)."""
     a = state.arrays
-    _energy_kernel(np.ascontiguousarray(rows), out, state.pattern.n_vertices, a.offsets, a.vertex, a.lx, a.ly, a.inv_copies)
+    x = np.ascontiguousarray(np.asarray(rows).transpose(1, 2, 3, 0).reshape(rows.shape[1], 9, rows.shape[0]))
+    means, out = np.empty((2, state.pattern.n_vertices, 3, x.shape[2])), np.empty(x.shape[2])
+    _start(x, means[0], means[1], out, *a.kernel_args[:4], *a.kernel_args[7:9])
     return out
 
 
+def carried(state_arrays: ProjectionArrays, n_vertices: int, raw: Poses, weights: np.ndarray, iterations: int,
+            anderson: int, momentum: float) -> tuple[np.ndarray, np.ndarray]:
+    """The carried correction (correction.py's `carry: true`), frame after frame in one compiled
+    loop: each frame starts from its raw poses moved by `weights[j]` of the previous frame's
+    correction (slerped from identity), and runs `iterations` accelerated iterations. Returns the
+    corrected (rot, pos) of every frame."""
+    a = state_arrays
+    rot, pos = np.empty_like(raw.rot), np.empty_like(raw.pos)
+    _carried_loop(np.ascontiguousarray(raw.rot), np.ascontiguousarray(raw.pos), np.ascontiguousarray(weights, float),
+                  rot, pos, n_vertices, iterations, anderson, momentum, a.eps, *a.kernel_args)
+    return rot, pos
+
+
 # ------------------------------------------------------------------ compiled loops
-# Corners are stored face by face (offsets[f]:offsets[f + 1]), so each face's rows are read once
-# and its fit sums live in a 9-number scratch array: no per-corner or per-face arrays in between.
+# Corners are stored face by face (offsets[f]:offsets[f + 1]). Every array's last axis is the
+# frame: the inner loops run over frames, so each corner's topology is read once for all of them.
 @njit(cache=True)
-def _step_kernel(rows, out, active, n_vertices, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, pbx, pby):
-    means = np.zeros((n_vertices, 3))
-    acc = np.zeros(9)
-    for n in range(rows.shape[0]):
-        if not active[n]:
-            out[n] = rows[n]
-            continue
-        _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies)  # every vertex's target
-        for f in range(rows.shape[1]):
-            acc[:] = 0.0
-            for c in range(offsets[f], offsets[f + 1]):
-                _accumulate(acc, means[vertex[c]], px[c], py[c])
-            _fit_face(acc, inv_count[f], rows[n, f], out[n, f], eps, pbx[f], pby[f])
-
-
-@njit(cache=True)
-def _energy_kernel(rows, out, n_vertices, offsets, vertex, lx, ly, inv_copies):
-    means = np.zeros((n_vertices, 3))
-    for n in range(rows.shape[0]):
-        _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies)
-        e = 0.0
-        for f in range(rows.shape[1]):
-            for c in range(offsets[f], offsets[f + 1]):
-                v = vertex[c]
-                for k in range(3):
-                    d = rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k] - means[v, k]
-                    e += d * d
-        out[n] = e
-
-
-@njit(cache=True)
-def _vertex_means(rows, n, means, offsets, vertex, lx, ly, inv_copies):
-    """The mean of every vertex's copies on frame n of `rows`, into `means` (V, 3)."""
-    means[:] = 0.0
-    for f in range(rows.shape[1]):
-        for c in range(offsets[f], offsets[f + 1]):
-            v, s = vertex[c], inv_copies[vertex[c]]
+def _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy, active,
+               slot, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
+    """One guarded iteration of the `active` frames: x_next, g_next the new poses and means."""
+    n_frames = x.shape[2]
+    accelerated = _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum)
+    _fit(x, m, x_next, active, x, eps, offsets, vertex, px, py, inv_count, pbx, pby)
+    new_energy = energy.copy()
+    _means_energy(x_next, m, g_next, new_energy, active, g, offsets, vertex, lx, ly, inv_copies, copies)
+    redo = np.zeros(n_frames, dtype=np.bool_)
+    again = False
+    for n in range(n_frames):
+        if accelerated[n] and new_energy[n] > energy[n]:
+            redo[n], again = True, True
+    if again:  # the plain step from the same poses, which cannot raise E
+        for v in range(m.shape[0]):
             for k in range(3):
-                means[v, k] += (rows[n, f, 0, k] + lx[c] * rows[n, f, 1, k] + ly[c] * rows[n, f, 2, k]) * s
+                for n in range(n_frames):
+                    if redo[n]:
+                        m[v, k, n] = g[v, k, n]
+        _fit(x, m, x_next, redo, x_next, eps, offsets, vertex, px, py, inv_count, pbx, pby)
+        _means_energy(x_next, m, g_next, new_energy, redo, g_next, offsets, vertex, lx, ly, inv_copies, copies)
+        for n in range(n_frames):
+            if redo[n]:
+                stage[n] = TARGETED
+                valid[n, :] = False
+        for v in range(m.shape[0]):  # no momentum into the next step either
+            for k in range(3):
+                for n in range(n_frames):
+                    if redo[n]:
+                        g_previous[v, k, n] = g_next[v, k, n]
+    for n in range(n_frames):
+        if active[n]:
+            energy[n] = new_energy[n]
 
 
 @njit(cache=True)
-def _accumulate(acc, target, px, py):
-    """Add one corner's target to its face's sums: sum q (0:3), sum q p_x (3:6), sum q p_y (6:9)."""
-    for k in range(3):
-        acc[k] += target[k]
-        acc[3 + k] += target[k] * px
-        acc[6 + k] += target[k] * py
+def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum):
+    """The next target `m` of every active frame from its means g and history; which frames were
+    accelerated (the others take the plain m = g, which needs no guard)."""
+    n_frames = g.shape[2]
+    h = d_f.shape[0]
+    push = np.zeros(n_frames, dtype=np.bool_)
+    residual = np.zeros(n_frames, dtype=np.bool_)
+    for n in range(n_frames):
+        residual[n] = active[n] and stage[n] >= TARGETED and depth > 0
+        push[n] = residual[n] and stage[n] == ACCELERATED
+    dots = np.zeros((n_frames, h))  # <d_f[j], new d_f>
+    rhs = np.zeros((n_frames, h))  # <d_f[j], f>
+    if depth > 0:
+        for v in range(g.shape[0]):
+            for k in range(3):
+                for n in range(n_frames):
+                    if residual[n]:
+                        f = g[v, k, n] - m[v, k, n]
+                        if push[n]:
+                            d_f[slot, v, k, n] = f - f_previous[v, k, n]
+                            d_g[slot, v, k, n] = g[v, k, n] - g_previous[v, k, n]
+                            for j in range(h):
+                                dots[n, j] += d_f[j, v, k, n] * d_f[slot, v, k, n]
+                                rhs[n, j] += d_f[j, v, k, n] * f
+                        f_previous[v, k, n] = f
+                        g_previous[v, k, n] = g[v, k, n]
+    gamma = np.zeros((n_frames, h))
+    accelerated = np.zeros(n_frames, dtype=np.bool_)
+    for n in range(n_frames):
+        if push[n]:
+            valid[n, slot] = True
+            for j in range(h):
+                gram[n, slot, j] = dots[n, j]
+                gram[n, j, slot] = dots[n, j]
+            accelerated[n] = _least_squares(gram[n], rhs[n], valid[n], gamma[n])
+        elif residual[n]:
+            stage[n] = ACCELERATED
+        if active[n] and depth == 0 and momentum > 0.0:
+            accelerated[n] = stage[n] != FRESH
+    for v in range(g.shape[0]):
+        for k in range(3):
+            for n in range(n_frames):
+                if not active[n]:
+                    continue
+                t = g[v, k, n]
+                if depth > 0:
+                    for j in range(h):
+                        t -= gamma[n, j] * d_g[j, v, k, n]
+                elif accelerated[n]:
+                    t += momentum * (g[v, k, n] - g_previous[v, k, n])
+                if depth == 0:
+                    g_previous[v, k, n] = g[v, k, n]
+                m[v, k, n] = t
+    for n in range(n_frames):
+        if active[n] and stage[n] == FRESH:
+            stage[n] = TARGETED
+    return accelerated
 
 
 @njit(cache=True)
-def _fit_face(acc, inv_count, current, out, eps, pbx, pby):
-    """One face's best rigid fit (rows into `out`) from its sums; `eps` of its current columns
+def _least_squares(gram, rhs, valid, gamma):
+    """gamma over the valid history columns: (Gram + lambda I) gamma = rhs by Cholesky; False (and
+    gamma 0) when nothing to mix."""
+    h = gram.shape[0]
+    idx = np.nonzero(valid)[0]
+    q = idx.size
+    if q == 0:
+        return False
+    a = np.empty((q, q))
+    b = np.empty(q)
+    trace = 0.0
+    for i in range(q):
+        trace += gram[idx[i], idx[i]]
+    if not trace > 0.0:
+        return False
+    lam = ANDERSON_REGULARISATION * trace
+    for i in range(q):
+        b[i] = rhs[idx[i]]
+        for j in range(q):
+            a[i, j] = gram[idx[i], idx[j]]
+        a[i, i] += lam
+    for i in range(q):  # Cholesky in place (lower)
+        for j in range(i + 1):
+            s = a[i, j]
+            for p in range(j):
+                s -= a[i, p] * a[j, p]
+            if i == j:
+                if not s > 0.0:
+                    return False
+                a[i, i] = np.sqrt(s)
+            else:
+                a[i, j] = s / a[j, j]
+    for i in range(q):
+        s = b[i]
+        for p in range(i):
+            s -= a[i, p] * b[p]
+        b[i] = s / a[i, i]
+    for i in range(q - 1, -1, -1):
+        s = b[i]
+        for p in range(i + 1, q):
+            s -= a[p, i] * b[p]
+        b[i] = s / a[i, i]
+    for j in range(h):
+        gamma[j] = 0.0
+    for i in range(q):
+        gamma[idx[i]] = b[i]
+    return True
+
+
+@njit(cache=True)
+def _fit(x, m, out, active, keep, eps, offsets, vertex, px, py, inv_count, pbx, pby):
+    """Every face's best rigid fit to the targets m, into `out`, for the `active` frames (the
+    others copied from `keep`: x, or `out` itself to leave them)."""
+    n_frames = x.shape[2]
+    acc = np.zeros((9, n_frames))
+    for f in range(x.shape[0]):
+        acc[:] = 0.0
+        for c in range(offsets[f], offsets[f + 1]):
+            v, cx, cy = vertex[c], px[c], py[c]
+            for k in range(3):
+                for n in range(n_frames):
+                    t = m[v, k, n]
+                    acc[k, n] += t
+                    acc[3 + k, n] += t * cx
+                    acc[6 + k, n] += t * cy
+        for n in range(n_frames):
+            if active[n]:
+                _fit_face(acc, n, inv_count[f], x, out, f, eps, pbx[f], pby[f])
+            else:
+                for i in range(9):
+                    out[f, i, n] = keep[f, i, n]
+
+
+@njit(cache=True)
+def _fit_face(acc, n, inv_count, x, out, f, eps, pbx, pby):
+    """One face's best rigid fit (into out[f, :, n]) from its sums; `eps` of its current columns
     regularises A. Scalar code: small temporary arrays would cost more than the arithmetic."""
     m00 = m01 = m11 = 0.0
     for k in range(3):
-        a0 = acc[3 + k] + eps * current[1, k]
-        a1 = acc[6 + k] + eps * current[2, k]
+        a0 = acc[3 + k, n] + eps * x[f, 3 + k, n]
+        a1 = acc[6 + k, n] + eps * x[f, 6 + k, n]
         m00 += a0 * a0
         m01 += a0 * a1
         m11 += a1 * a1
@@ -238,33 +425,127 @@ def _fit_face(acc, inv_count, current, out, eps, pbx, pby):
     g = np.sqrt(m00 + m11 + 2.0 * s) / (b00 * b11 - m01 * m01)
     i00, i01, i11 = b11 * g, -m01 * g, b00 * g
     for k in range(3):
-        a0 = acc[3 + k] + eps * current[1, k]
-        a1 = acc[6 + k] + eps * current[2, k]
+        a0 = acc[3 + k, n] + eps * x[f, 3 + k, n]
+        a1 = acc[6 + k, n] + eps * x[f, 6 + k, n]
         u = a0 * i00 + a1 * i01
         w = a0 * i01 + a1 * i11
-        out[1, k] = u
-        out[2, k] = w
-        out[0, k] = acc[k] * inv_count - u * pbx - w * pby  # centroid = q_bar - R p_bar
+        out[f, 3 + k, n] = u
+        out[f, 6 + k, n] = w
+        out[f, k, n] = acc[k, n] * inv_count - u * pbx - w * pby  # centroid = q_bar - R p_bar
 
 
 @njit(cache=True)
-def _rows_from_poses(rot, pos, rows):
-    """Rows (centroid, first and second rotation column) of scalar-last unit quaternions."""
+def _means_energy(x, m, g, energy, active, keep, offsets, vertex, lx, ly, inv_copies, copies):
+    """Means g (V, 3, N) of every vertex's copies and the gap energy of the `active` frames of x,
+    computed about the targets m (any reference works; one near the means keeps it exact):
+    E = sum_c |r_c - m_v|^2 - sum_v k_v |g_v - m_v|^2. Inactive frames: g copied from `keep` (their
+    old means, or g itself to leave them)."""
+    n_frames = x.shape[2]
+    e = np.zeros(n_frames)
+    for v in range(g.shape[0]):
+        for k in range(3):
+            for n in range(n_frames):
+                if active[n]:
+                    g[v, k, n] = 0.0
+    for f in range(x.shape[0]):
+        for c in range(offsets[f], offsets[f + 1]):
+            v, cx, cy, s = vertex[c], lx[c], ly[c], inv_copies[vertex[c]]
+            for k in range(3):
+                for n in range(n_frames):
+                    if active[n]:
+                        r = x[f, k, n] + cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
+                        d = r - m[v, k, n]
+                        e[n] += d * d
+                        g[v, k, n] += r * s
+    for v in range(g.shape[0]):
+        for k in range(3):
+            for n in range(n_frames):
+                if active[n]:
+                    d = g[v, k, n] - m[v, k, n]
+                    e[n] -= copies[v] * d * d
+                else:
+                    g[v, k, n] = keep[v, k, n]
+    for n in range(n_frames):
+        if active[n]:
+            energy[n] = max(e[n], 0.0)
+
+
+@njit(cache=True)
+def _start(x, g, scratch, energy, offsets, vertex, lx, ly, inv_copies, copies):
+    """Means g and gap energy of poses set from outside: the means about 0, then E about them."""
+    every = np.ones(x.shape[2], dtype=np.bool_)
+    scratch[:] = 0.0
+    _means_energy(x, scratch, g, energy, every, g, offsets, vertex, lx, ly, inv_copies, copies)
+    _means_energy(x, g, scratch, energy, every, scratch, offsets, vertex, lx, ly, inv_copies, copies)
+
+
+@njit(cache=True)
+def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, iterations, depth, momentum, eps,
+                  offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
+    n_faces = raw_rot.shape[1]
+    h = max(depth, 1)
+    x, x_next = np.empty((n_faces, 9, 1)), np.empty((n_faces, 9, 1))
+    g, g_next = np.empty((n_vertices, 3, 1)), np.empty((n_vertices, 3, 1))
+    m, f_previous, g_previous = np.zeros((n_vertices, 3, 1)), np.zeros((n_vertices, 3, 1)), np.zeros((n_vertices, 3, 1))
+    d_f, d_g = np.zeros((h, n_vertices, 3, 1)), np.zeros((h, n_vertices, 3, 1))
+    gram, valid = np.zeros((1, h, h)), np.zeros((1, h), dtype=np.bool_)
+    energy, stage, active = np.zeros(1), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.bool_)
+    d_rot, d_pos = np.zeros((n_faces, 4)), np.zeros((n_faces, 3))
+    d_rot[:, 3] = 1.0
+    start_rot, start_pos = np.empty((1, n_faces, 4)), np.empty((1, n_faces, 3))
+    for j in range(raw_rot.shape[0]):
+        for f in range(n_faces):  # the raw pose moved by weights[j] of the carried correction
+            sx, sy, sz, sw = _power(d_rot[f, 0], d_rot[f, 1], d_rot[f, 2], d_rot[f, 3], weights[j])
+            rx, ry, rz, rw = raw_rot[j, f, 0], raw_rot[j, f, 1], raw_rot[j, f, 2], raw_rot[j, f, 3]
+            start_rot[0, f, 0] = sw * rx + sx * rw + sy * rz - sz * ry
+            start_rot[0, f, 1] = sw * ry - sx * rz + sy * rw + sz * rx
+            start_rot[0, f, 2] = sw * rz + sx * ry - sy * rx + sz * rw
+            start_rot[0, f, 3] = sw * rw - sx * rx - sy * ry - sz * rz
+            for k in range(3):
+                start_pos[0, f, k] = raw_pos[j, f, k] + weights[j] * d_pos[f, k]
+        _x_from_poses(start_rot, start_pos, x)
+        _start(x, g, g_next, energy, offsets, vertex, lx, ly, inv_copies, copies)
+        stage[0] = FRESH
+        valid[:] = False
+        for i in range(iterations):
+            _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
+                       active, i % h, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count,
+                       inv_copies, copies, pbx, pby)
+            x, x_next = x_next, x
+            g, g_next = g_next, g
+        _quats_from_x(x, out_rot[j:j + 1])
+        for f in range(n_faces):  # this frame's correction, the short way
+            ox, oy, oz, ow = out_rot[j, f, 0], out_rot[j, f, 1], out_rot[j, f, 2], out_rot[j, f, 3]
+            rx, ry, rz, rw = -raw_rot[j, f, 0], -raw_rot[j, f, 1], -raw_rot[j, f, 2], raw_rot[j, f, 3]
+            cx = ow * rx + ox * rw + oy * rz - oz * ry
+            cy = ow * ry - ox * rz + oy * rw + oz * rx
+            cz = ow * rz + ox * ry - oy * rx + oz * rw
+            cw = ow * rw - ox * rx - oy * ry - oz * rz
+            sign = -1.0 if cw < 0.0 else 1.0
+            d_rot[f, 0], d_rot[f, 1], d_rot[f, 2], d_rot[f, 3] = sign * cx, sign * cy, sign * cz, sign * cw
+            for k in range(3):
+                out_pos[j, f, k] = x[f, k, 0]
+                d_pos[f, k] = x[f, k, 0] - raw_pos[j, f, k]
+
+
+@njit(cache=True)
+def _x_from_poses(rot, pos, x):
+    """Poses x (F, 9, N) of scalar-last unit quaternions (N, F, 4) and centroids (N, F, 3)."""
     for n in range(rot.shape[0]):
         for f in range(rot.shape[1]):
-            rows[n, f, 0] = pos[n, f]
-            (rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2],
-             rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2]) = _first_columns(
+            for k in range(3):
+                x[f, k, n] = pos[n, f, k]
+            (x[f, 3, n], x[f, 4, n], x[f, 5, n], x[f, 6, n], x[f, 7, n], x[f, 8, n]) = _first_columns(
                 rot[n, f, 0], rot[n, f, 1], rot[n, f, 2], rot[n, f, 3])
 
 
 @njit(cache=True)
-def _quats_from_rows(rows, out):
-    """Scalar-last unit quaternions of the rotations whose first columns are rows 1 and 2."""
-    for n in range(rows.shape[0]):
-        for f in range(rows.shape[1]):
+def _quats_from_x(x, out):
+    """Scalar-last unit quaternions (N, F, 4) of the rotations whose first columns x holds."""
+    for n in range(x.shape[2]):
+        for f in range(x.shape[0]):
             out[n, f, 0], out[n, f, 1], out[n, f, 2], out[n, f, 3] = _quat_from_first_columns(
-                rows[n, f, 1, 0], rows[n, f, 1, 1], rows[n, f, 1, 2], rows[n, f, 2, 0], rows[n, f, 2, 1], rows[n, f, 2, 2])
+                x[f, 3, n], x[f, 4, n], x[f, 5, n], x[f, 6, n], x[f, 7, n], x[f, 8, n])
 
 
 # --------------------------------------------------------------- whole-array helpers
