@@ -113,7 +113,14 @@ def iterate(solver: Solver, pattern, start, loop: Correction, frames: slice = sl
 
 
 def _carried(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction):
-    """Carry each frame's correction into the next frame's start (sequential by the method's nature)."""
+    """Carry each frame's correction into the next frame's start (sequential by the method's nature).
+    A solver with a compiled carried loop (`carried`, optional) runs a fixed iteration count in it."""
+    compiled = getattr(solver, "carried", None)
+    done = compiled(pattern, raw, weights, loop.iterations) if compiled and loop.until_gap is None else None
+    return done if done is not None else _carried_by_frame(solver, pattern, raw, weights, loop)
+
+
+def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction):
     out = solver.new_output(raw)
     iterations = np.zeros(len(weights), dtype=int)
     correction = solver.no_correction(raw)

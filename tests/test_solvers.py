@@ -124,6 +124,64 @@ def test_over_relaxation_converges_and_1_5_beats_1_per_iteration(case, petal_sce
     assert final[1.9] > final[1.5]  # too close to 2 overshoots
 
 
+def accelerated_energies(pattern, start, iterations, **acceleration):
+    state = ProjectionState(pattern, start)
+    energies = [gap_energy(pattern, state.corners())]
+    for _ in range(iterations):
+        projection_step(state, **acceleration)
+        energies.append(gap_energy(pattern, state.corners()))
+    return np.array(energies)
+
+
+@pytest.mark.parametrize("case", ["petal", "grid"])
+@pytest.mark.parametrize("acceleration", [{"anderson": 5}, {"momentum": 0.7}, {"momentum": 0.95}])
+def test_accelerated_projection_never_raises_the_energy_and_beats_the_plain_step(case, acceleration, petal_scene,
+                                                                                petal_raw):
+    """The guard: whatever the acceleration mixes, a step that would raise E is replaced by the plain one."""
+    pattern, start = perturbed_case(case, petal_scene, petal_raw)
+    e = accelerated_energies(pattern, start, 30, **acceleration)
+    assert (np.diff(e, axis=0) <= 1e-12 * e[:-1] + 1e-15).all()
+    plain = projection_energies(pattern, start, 1.0, 30)
+    assert e[-1].sum() < plain[-1].sum()
+
+
+def test_the_energy_the_guard_compares_is_the_gap_energy(petal_scene, petal_raw):
+    """The fused pass's energy (about the targets, no cancellation) is the gap energy of the poses."""
+    pattern, start = perturbed_case("petal", petal_scene, petal_raw)
+    state = ProjectionState(pattern, start)
+    for _ in range(5):
+        projection_step(state, anderson=4)
+        assert np.allclose(state.energy, gap_energy(pattern, state.corners()), rtol=1e-9, atol=1e-30)
+
+
+def test_inactive_frames_keep_their_poses_and_history(petal_scene, petal_raw):
+    pattern, start = perturbed_case("petal", petal_scene, petal_raw)
+    state = ProjectionState(pattern, start)
+    projection_step(state, momentum=0.7)
+    active = np.arange(state.n_frames) % 2 == 0
+    before, energy = state.rows, state.energy.copy()
+    projection_step(state, momentum=0.7, active=active)
+    assert np.array_equal(state.rows[~active], before[~active]) and np.array_equal(state.energy[~active], energy[~active])
+    assert not np.allclose(state.rows[active], before[active])
+
+
+@pytest.mark.parametrize("settings", [{}, {"anderson": 3}, {"momentum": 0.0}])
+def test_compiled_carried_loop_is_the_frame_by_frame_loop(settings, petal_scene, petal_raw):
+    """correction.py's carried mode through the projection solver's compiled loop gives what its
+    Python frame loop gives (start moved by the carried correction, iterations, correction read back)."""
+    from origami_anim import correction
+    from origami_anim.interpolate import schedule
+
+    scene = petal_scene.with_correction(solver="projection", carry=True, iterations=7, **settings)
+    keys = resolve_keyframes(scene)
+    solver = scene.correction.method.prepare(scene.pattern, petal_raw, None)
+    weights = schedule(scene, keys).carry_weights[:petal_raw.n_frames]
+    fast = solver.carried(scene.pattern, petal_raw, weights, 7)
+    corners, poses, iterations = correction._carried_by_frame(solver, scene.pattern, petal_raw, weights, scene.correction)
+    assert np.abs(fast[0] - corners).max() < 1e-12 and (fast[2] == iterations).all()
+    assert np.abs(correct(scene, petal_raw).corners - corners).max() < 1e-12
+
+
 # ------------------------------------------------------------------ rigidity
 @pytest.mark.parametrize("solver", ["explicit", "semi-implicit", "projection"])
 def test_rotations_stay_orthonormal_after_1000_iterations(solver, petal_scene, petal_raw):

@@ -98,6 +98,22 @@ class HingeProjection(RigidFrames, Solver):
 
         projection.projection_step(state, self.relaxation, active, self.momentum, self.anderson)
 
+    def carried(self, pattern, raw, weights, iterations: int):
+        """The carried (frame-by-frame) correction in one compiled loop: (corners, poses, iterations),
+        or None where it does not apply (over-relaxation runs frame by frame through `step`)."""
+        from origami_anim.errors import DivergenceError
+        from origami_anim.model.poses import Poses
+        from origami_anim.solvers import projection
+
+        if self.relaxation != 1.0:
+            return None
+        arrays = projection.ProjectionArrays.of(pattern)
+        poses = Poses(*projection.carried(arrays, pattern.n_vertices, raw, weights, iterations, self.anderson,
+                                          self.momentum))
+        if not (np.isfinite(poses.rot).all() and np.isfinite(poses.pos).all()):
+            raise DivergenceError(f"correction ({self.label()}): the solver produced NaN/Inf in the carried frames")
+        return poses.corners(pattern), poses, np.full(len(weights), iterations)
+
 
 @dataclass(frozen=True)
 class HingeKinematic(RigidFrames, Solver):

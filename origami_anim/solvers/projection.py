@@ -61,6 +61,10 @@ from origami_anim.model.rotations import (
 _first_columns, _quat_from_first_columns = compiled(first_columns_one), compiled(quat_from_first_columns_one)
 _power = compiled(power_one)
 
+FAST = {"contract", "arcp", "nsz", "reassoc"}
+"""numba's fast-math flags for the loops: fused multiply-adds and reordering, but not the no-NaN /
+no-Inf assumptions, so a blow-up still shows as NaN and the guard's comparisons stay honest."""
+
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
 
@@ -238,43 +242,55 @@ def carried(state_arrays: ProjectionArrays, n_vertices: int, raw: Poses, weights
 # ------------------------------------------------------------------ compiled loops
 # Corners are stored face by face (offsets[f]:offsets[f + 1]). Every array's last axis is the
 # frame: the inner loops run over frames, so each corner's topology is read once for all of them.
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", fastmath=FAST)
 def _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy, active,
                slot, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
-    """One guarded iteration of the `active` frames: x_next, g_next the new poses and means."""
+    """One guarded iteration of the `active` frames: x_next, g_next the new poses and means (the
+    other frames' copied). The passes run on every frame (branch-free, so they vectorise)."""
     n_frames = x.shape[2]
     accelerated = _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum)
-    _fit(x, m, x_next, active, x, eps, offsets, vertex, px, py, inv_count, pbx, pby)
-    new_energy = energy.copy()
-    _means_energy(x_next, m, g_next, new_energy, active, g, offsets, vertex, lx, ly, inv_copies, copies)
+    new_energy = np.empty(n_frames)
+    _fit(x, m, x_next, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby)
     redo = np.zeros(n_frames, dtype=np.bool_)
-    again = False
     for n in range(n_frames):
-        if accelerated[n] and new_energy[n] > energy[n]:
-            redo[n], again = True, True
-    if again:  # the plain step from the same poses, which cannot raise E
+        redo[n] = accelerated[n] and new_energy[n] > energy[n]
+    if redo.any():  # the plain step from the same poses, which cannot raise E
         for v in range(m.shape[0]):
             for k in range(3):
                 for n in range(n_frames):
                     if redo[n]:
                         m[v, k, n] = g[v, k, n]
-        _fit(x, m, x_next, redo, x_next, eps, offsets, vertex, px, py, inv_count, pbx, pby)
-        _means_energy(x_next, m, g_next, new_energy, redo, g_next, offsets, vertex, lx, ly, inv_copies, copies)
+        x_plain, g_plain, plain_energy = np.empty_like(x), np.empty_like(g), np.empty(n_frames)
+        _fit(x, m, x_plain, g_plain, plain_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
+             copies, pbx, pby)
+        _take(x_next, x_plain, redo)
+        _take(g_next, g_plain, redo)
+        _take(g_previous, g_plain, redo)  # no momentum into the next step either
         for n in range(n_frames):
             if redo[n]:
+                new_energy[n] = plain_energy[n]
                 stage[n] = TARGETED
                 valid[n, :] = False
-        for v in range(m.shape[0]):  # no momentum into the next step either
-            for k in range(3):
-                for n in range(n_frames):
-                    if redo[n]:
-                        g_previous[v, k, n] = g_next[v, k, n]
+    if not active.all():
+        rest = ~active
+        _take(x_next, x, rest)
+        _take(g_next, g, rest)
     for n in range(n_frames):
         if active[n]:
             energy[n] = new_energy[n]
 
 
 @njit(cache=True)
+def _take(out, source, frames):
+    """out[..., n] = source[..., n] for the chosen frames n (last axis)."""
+    a, b = out.reshape(-1, out.shape[-1]), source.reshape(-1, source.shape[-1])
+    for i in range(a.shape[0]):
+        for n in range(a.shape[1]):
+            if frames[n]:
+                a[i, n] = b[i, n]
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
 def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum):
     """The next target `m` of every active frame from its means g and history; which frames were
     accelerated (the others take the plain m = g, which needs no guard)."""
@@ -384,99 +400,103 @@ def _least_squares(gram, rhs, valid, gamma):
     return True
 
 
-@njit(cache=True)
-def _fit(x, m, out, active, keep, eps, offsets, vertex, px, py, inv_count, pbx, pby):
-    """Every face's best rigid fit to the targets m, into `out`, for the `active` frames (the
-    others copied from `keep`: x, or `out` itself to leave them)."""
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
+    """Every face's best rigid fit to the targets m, into `out`, and in the same loop the new
+    poses' vertex means g and gap energy (as `_means_energy`): one pass over the corners. The
+    inner loops run over (coordinate, frame) pairs, 3 N contiguous numbers."""
     n_frames = x.shape[2]
+    kn = 3 * n_frames
+    m2, g2 = m.reshape(m.shape[0], kn), g.reshape(g.shape[0], kn)
+    out2 = out.reshape(out.shape[0], 3, kn)
     acc = np.zeros((9, n_frames))
+    acc2 = acc.reshape(3, kn)  # sum q, sum q p_x, sum q p_y
+    e3 = np.zeros(kn)
+    g[:] = 0.0
     for f in range(x.shape[0]):
         acc[:] = 0.0
         for c in range(offsets[f], offsets[f + 1]):
             v, cx, cy = vertex[c], px[c], py[c]
-            for k in range(3):
-                for n in range(n_frames):
-                    t = m[v, k, n]
-                    acc[k, n] += t
-                    acc[3 + k, n] += t * cx
-                    acc[6 + k, n] += t * cy
-        for n in range(n_frames):
-            if active[n]:
-                _fit_face(acc, n, inv_count[f], x, out, f, eps, pbx[f], pby[f])
-            else:
-                for i in range(9):
-                    out[f, i, n] = keep[f, i, n]
+            for i in range(kn):
+                t = m2[v, i]
+                acc2[0, i] += t
+                acc2[1, i] += t * cx
+                acc2[2, i] += t * cy
+        _fit_face(acc, inv_count[f], x, out, f, eps, pbx[f], pby[f])
+        for c in range(offsets[f], offsets[f + 1]):
+            v, cx, cy, s = vertex[c], lx[c], ly[c], inv_copies[vertex[c]]
+            for i in range(kn):
+                r = out2[f, 0, i] + cx * out2[f, 1, i] + cy * out2[f, 2, i]
+                d = r - m2[v, i]
+                e3[i] += d * d
+                g2[v, i] += r * s
+    e = e3[:n_frames] + e3[n_frames:2 * n_frames] + e3[2 * n_frames:]
+    _energy_about_targets(g, m, e, energy, copies)
 
 
-@njit(cache=True)
-def _fit_face(acc, n, inv_count, x, out, f, eps, pbx, pby):
-    """One face's best rigid fit (into out[f, :, n]) from its sums; `eps` of its current columns
-    regularises A. Scalar code: small temporary arrays would cost more than the arithmetic."""
-    m00 = m01 = m11 = 0.0
-    for k in range(3):
-        a0 = acc[3 + k, n] + eps * x[f, 3 + k, n]
-        a1 = acc[6 + k, n] + eps * x[f, 6 + k, n]
-        m00 += a0 * a0
-        m01 += a0 * a1
-        m11 += a1 * a1
-    # (A^T A)^(-1/2) = t (M + s I)^(-1) with s = sqrt(det M), t = sqrt(tr M + 2 s) (module docstring)
-    s = np.sqrt(max(m00 * m11 - m01 * m01, 0.0))
-    b00, b11 = m00 + s, m11 + s
-    g = np.sqrt(m00 + m11 + 2.0 * s) / (b00 * b11 - m01 * m01)
-    i00, i01, i11 = b11 * g, -m01 * g, b00 * g
-    for k in range(3):
-        a0 = acc[3 + k, n] + eps * x[f, 3 + k, n]
-        a1 = acc[6 + k, n] + eps * x[f, 6 + k, n]
-        u = a0 * i00 + a1 * i01
-        w = a0 * i01 + a1 * i11
-        out[f, 3 + k, n] = u
-        out[f, 6 + k, n] = w
-        out[f, k, n] = acc[k, n] * inv_count - u * pbx - w * pby  # centroid = q_bar - R p_bar
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _fit_face(acc, inv_count, x, out, f, eps, pbx, pby):
+    """One face's best rigid fit on every frame (into out[f]) from its sums; `eps` of its current
+    columns x[f] regularises A. Scalar code: small temporary arrays would cost more than the arithmetic."""
+    for n in range(acc.shape[1]):
+        a00, a01 = acc[3, n] + eps * x[f, 3, n], acc[6, n] + eps * x[f, 6, n]
+        a10, a11 = acc[4, n] + eps * x[f, 4, n], acc[7, n] + eps * x[f, 7, n]
+        a20, a21 = acc[5, n] + eps * x[f, 5, n], acc[8, n] + eps * x[f, 8, n]
+        m00 = a00 * a00 + a10 * a10 + a20 * a20
+        m01 = a00 * a01 + a10 * a11 + a20 * a21
+        m11 = a01 * a01 + a11 * a11 + a21 * a21
+        # (A^T A)^(-1/2) = t (M + s I)^(-1) with s = sqrt(det M), t = sqrt(tr M + 2 s) (module docstring)
+        s = np.sqrt(max(m00 * m11 - m01 * m01, 0.0))
+        b00, b11 = m00 + s, m11 + s
+        g = np.sqrt(m00 + m11 + 2.0 * s) / (b00 * b11 - m01 * m01)
+        i00, i01, i11 = b11 * g, -m01 * g, b00 * g
+        u0, w0 = a00 * i00 + a01 * i01, a00 * i01 + a01 * i11
+        u1, w1 = a10 * i00 + a11 * i01, a10 * i01 + a11 * i11
+        u2, w2 = a20 * i00 + a21 * i01, a20 * i01 + a21 * i11
+        out[f, 3, n], out[f, 4, n], out[f, 5, n], out[f, 6, n], out[f, 7, n], out[f, 8, n] = u0, u1, u2, w0, w1, w2
+        out[f, 0, n] = acc[0, n] * inv_count - u0 * pbx - w0 * pby  # centroid = q_bar - R p_bar
+        out[f, 1, n] = acc[1, n] * inv_count - u1 * pbx - w1 * pby
+        out[f, 2, n] = acc[2, n] * inv_count - u2 * pbx - w2 * pby
 
 
-@njit(cache=True)
-def _means_energy(x, m, g, energy, active, keep, offsets, vertex, lx, ly, inv_copies, copies):
-    """Means g (V, 3, N) of every vertex's copies and the gap energy of the `active` frames of x,
-    computed about the targets m (any reference works; one near the means keeps it exact):
-    E = sum_c |r_c - m_v|^2 - sum_v k_v |g_v - m_v|^2. Inactive frames: g copied from `keep` (their
-    old means, or g itself to leave them)."""
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _means_energy(x, m, g, energy, offsets, vertex, lx, ly, inv_copies, copies):
+    """Means g (V, 3, N) of every vertex's copies and the gap energy of every frame of x, computed
+    about the targets m (any reference works; one near the means keeps it exact):
+    E = sum_c |r_c - m_v|^2 - sum_v k_v |g_v - m_v|^2."""
     n_frames = x.shape[2]
     e = np.zeros(n_frames)
-    for v in range(g.shape[0]):
-        for k in range(3):
-            for n in range(n_frames):
-                if active[n]:
-                    g[v, k, n] = 0.0
+    g[:] = 0.0
     for f in range(x.shape[0]):
         for c in range(offsets[f], offsets[f + 1]):
             v, cx, cy, s = vertex[c], lx[c], ly[c], inv_copies[vertex[c]]
             for k in range(3):
                 for n in range(n_frames):
-                    if active[n]:
-                        r = x[f, k, n] + cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
-                        d = r - m[v, k, n]
-                        e[n] += d * d
-                        g[v, k, n] += r * s
+                    r = x[f, k, n] + cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
+                    d = r - m[v, k, n]
+                    e[n] += d * d
+                    g[v, k, n] += r * s
+    _energy_about_targets(g, m, e, energy, copies)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _energy_about_targets(g, m, e, energy, copies):
+    """energy = e - sum_v k_v |g_v - m_v|^2 (e: sum_c |r_c - m_v|^2), per frame."""
     for v in range(g.shape[0]):
         for k in range(3):
-            for n in range(n_frames):
-                if active[n]:
-                    d = g[v, k, n] - m[v, k, n]
-                    e[n] -= copies[v] * d * d
-                else:
-                    g[v, k, n] = keep[v, k, n]
-    for n in range(n_frames):
-        if active[n]:
-            energy[n] = max(e[n], 0.0)
+            for n in range(g.shape[2]):
+                d = g[v, k, n] - m[v, k, n]
+                e[n] -= copies[v] * d * d
+    for n in range(g.shape[2]):
+        energy[n] = max(e[n], 0.0)
 
 
 @njit(cache=True)
 def _start(x, g, scratch, energy, offsets, vertex, lx, ly, inv_copies, copies):
     """Means g and gap energy of poses set from outside: the means about 0, then E about them."""
-    every = np.ones(x.shape[2], dtype=np.bool_)
     scratch[:] = 0.0
-    _means_energy(x, scratch, g, energy, every, g, offsets, vertex, lx, ly, inv_copies, copies)
-    _means_energy(x, g, scratch, energy, every, scratch, offsets, vertex, lx, ly, inv_copies, copies)
+    _means_energy(x, scratch, g, energy, offsets, vertex, lx, ly, inv_copies, copies)
+    _means_energy(x, g, scratch, energy, offsets, vertex, lx, ly, inv_copies, copies)
 
 
 @njit(cache=True)
