@@ -112,8 +112,8 @@ class ProjectionState:
         self.x = np.empty((f, 9, n))
         _x_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.x)
         v = pattern.n_vertices
-        self.x_next, self.g, self.g_next = np.empty_like(self.x), np.empty((v, 3, n)), np.empty((v, 3, n))
-        self.m, self.f_previous, self.g_previous = np.zeros((v, 3, n)), np.zeros((v, 3, n)), np.zeros((v, 3, n))
+        self.g, self.g_next = np.empty((v, 3, n)), np.empty((v, 3, n))
+        self.m, self.f_previous, self.g_previous = np.empty((v, 3, n)), np.empty((v, 3, n)), np.empty((v, 3, n))
         self.energy = np.empty(n)
         self.stage = np.full(n, FRESH, dtype=np.int64)
         self.depth, self.iteration = 0, 0
@@ -125,13 +125,14 @@ class ProjectionState:
         v, _, n = self.g.shape
         h = max(depth, 1)
         self.depth = depth
-        self.d_f, self.d_g = np.zeros((h, v, 3, n)), np.zeros((h, v, 3, n))
+        self.d_f, self.d_g = np.zeros((depth, v, 3, n)), np.zeros((depth, v, 3, n))  # 0 * a column not yet written is 0
         self.gram, self.valid = np.zeros((n, h, h)), np.zeros((n, h), dtype=np.bool_)
 
     def _measure(self) -> None:
-        """Means and energy of the current poses from scratch (after they were set from outside)."""
+        """Means of the current poses from scratch (after they were set from outside). Their energy
+        comes with the first iteration's pass (inf until then): a first step is plain, unguarded."""
         a = self.arrays
-        _start(self.x, self.g, self.g_next, self.energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+        _means_energy(self.x, None, self.g, self.energy, *a.kernel_args[:4], *a.kernel_args[7:9])
         self.stage[:] = FRESH
         self.valid[:] = False
 
@@ -209,10 +210,9 @@ def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: f
         state._history(anderson)
         state.stage[state.stage == ACCELERATED] = TARGETED
     a = state.arrays
-    _iteration(state.x, state.x_next, state.g, state.g_next, state.m, state.f_previous, state.g_previous,
+    _iteration(state.x, state.g, state.g_next, state.m, state.f_previous, state.g_previous,
                state.d_f, state.d_g, state.gram, state.valid, state.stage, state.energy, run,
                state.iteration % max(anderson, 1), anderson, momentum, a.eps, *a.kernel_args)
-    state.x, state.x_next = state.x_next, state.x
     state.g, state.g_next = state.g_next, state.g
     state.iteration += 1
 
@@ -222,7 +222,8 @@ def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
     a = state.arrays
     x = np.ascontiguousarray(np.asarray(rows).transpose(1, 2, 3, 0).reshape(rows.shape[1], 9, rows.shape[0]))
     means, out = np.empty((2, state.pattern.n_vertices, 3, x.shape[2])), np.empty(x.shape[2])
-    _start(x, means[0], means[1], out, *a.kernel_args[:4], *a.kernel_args[7:9])
+    _means_energy(x, None, means[0], out, *a.kernel_args[:4], *a.kernel_args[7:9])
+    _means_energy(x, means[0], means[1], out, *a.kernel_args[:4], *a.kernel_args[7:9])
     return out
 
 
@@ -243,14 +244,15 @@ def carried(state_arrays: ProjectionArrays, n_vertices: int, raw: Poses, weights
 # Corners are stored face by face (offsets[f]:offsets[f + 1]). Every array's last axis is the
 # frame: the inner loops run over frames, so each corner's topology is read once for all of them.
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy, active,
+def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy, active,
                slot, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
-    """One guarded iteration of the `active` frames: x_next, g_next the new poses and means (the
-    other frames' copied). The passes run on every frame (branch-free, so they vectorise)."""
+    """One guarded iteration of the `active` frames, the poses x in place, g_next their new means
+    (the other frames keep theirs, copied). The passes run on every frame (branch-free, so they vectorise)."""
     n_frames = x.shape[2]
     accelerated = _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum)
     new_energy = np.empty(n_frames)
-    _fit(x, m, x_next, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby)
+    kept = x.copy() if not active.all() else x[:0]
+    _fit(x, m, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby)
     redo = np.zeros(n_frames, dtype=np.bool_)
     for n in range(n_frames):
         redo[n] = accelerated[n] and new_energy[n] > energy[n]
@@ -260,10 +262,11 @@ def _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, 
                 for n in range(n_frames):
                     if redo[n]:
                         m[v, k, n] = g[v, k, n]
-        x_plain, g_plain, plain_energy = np.empty_like(x), np.empty_like(g), np.empty(n_frames)
-        _fit(x, m, x_plain, g_plain, plain_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
+        # the rejected poses' own turn regularises the plain fit (x holds them now; eps is 1e-12)
+        x_plain, g_plain, plain_energy = x.copy(), np.empty_like(g), np.empty(n_frames)
+        _fit(x_plain, m, x_plain, g_plain, plain_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
              copies, pbx, pby)
-        _take(x_next, x_plain, redo)
+        _take(x, x_plain, redo)
         _take(g_next, g_plain, redo)
         _take(g_previous, g_plain, redo)  # no momentum into the next step either
         for n in range(n_frames):
@@ -273,7 +276,7 @@ def _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, 
                 valid[n, :] = False
     if not active.all():
         rest = ~active
-        _take(x_next, x, rest)
+        _take(x, kept, rest)
         _take(g_next, g, rest)
     for n in range(n_frames):
         if active[n]:
@@ -463,7 +466,7 @@ def _fit_face(acc, inv_count, x, out, f, eps, pbx, pby):
 def _means_energy(x, m, g, energy, offsets, vertex, lx, ly, inv_copies, copies):
     """Means g (V, 3, N) of every vertex's copies and the gap energy of every frame of x, computed
     about the targets m (any reference works; one near the means keeps it exact):
-    E = sum_c |r_c - m_v|^2 - sum_v k_v |g_v - m_v|^2."""
+    E = sum_c |r_c - m_v|^2 - sum_v k_v |g_v - m_v|^2. With m None, the means alone (energy inf)."""
     n_frames = x.shape[2]
     e = np.zeros(n_frames)
     g[:] = 0.0
@@ -473,10 +476,14 @@ def _means_energy(x, m, g, energy, offsets, vertex, lx, ly, inv_copies, copies):
             for k in range(3):
                 for n in range(n_frames):
                     r = x[f, k, n] + cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
-                    d = r - m[v, k, n]
-                    e[n] += d * d
+                    if m is not None:
+                        d = r - m[v, k, n]
+                        e[n] += d * d
                     g[v, k, n] += r * s
-    _energy_about_targets(g, m, e, energy, copies)
+    if m is None:
+        energy[:] = np.inf
+    else:
+        _energy_about_targets(g, m, e, energy, copies)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -492,19 +499,11 @@ def _energy_about_targets(g, m, e, energy, copies):
 
 
 @njit(cache=True)
-def _start(x, g, scratch, energy, offsets, vertex, lx, ly, inv_copies, copies):
-    """Means g and gap energy of poses set from outside: the means about 0, then E about them."""
-    scratch[:] = 0.0
-    _means_energy(x, scratch, g, energy, offsets, vertex, lx, ly, inv_copies, copies)
-    _means_energy(x, g, scratch, energy, offsets, vertex, lx, ly, inv_copies, copies)
-
-
-@njit(cache=True)
 def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, iterations, depth, momentum, eps,
                   offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
     n_faces = raw_rot.shape[1]
     h = max(depth, 1)
-    x, x_next = np.empty((n_faces, 9, 1)), np.empty((n_faces, 9, 1))
+    x = np.empty((n_faces, 9, 1))
     g, g_next = np.empty((n_vertices, 3, 1)), np.empty((n_vertices, 3, 1))
     m, f_previous, g_previous = np.zeros((n_vertices, 3, 1)), np.zeros((n_vertices, 3, 1)), np.zeros((n_vertices, 3, 1))
     d_f, d_g = np.zeros((h, n_vertices, 3, 1)), np.zeros((h, n_vertices, 3, 1))
@@ -524,14 +523,13 @@ def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, itera
             for k in range(3):
                 start_pos[0, f, k] = raw_pos[j, f, k] + weights[j] * d_pos[f, k]
         _x_from_poses(start_rot, start_pos, x)
-        _start(x, g, g_next, energy, offsets, vertex, lx, ly, inv_copies, copies)
+        _means_energy(x, None, g, energy, offsets, vertex, lx, ly, inv_copies, copies)
         stage[0] = FRESH
         valid[:] = False
         for i in range(iterations):
-            _iteration(x, x_next, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
+            _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
                        active, i % h, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count,
                        inv_copies, copies, pbx, pby)
-            x, x_next = x_next, x
             g, g_next = g_next, g
         _quats_from_x(x, out_rot[j:j + 1])
         for f in range(n_faces):  # this frame's correction, the short way

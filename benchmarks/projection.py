@@ -1,0 +1,267 @@
+"""Issue 12's targets 1, 2 and 4 for the projection solver, each beside a baseline run in the same process.
+
+    .venv/bin/python benchmarks/projection.py [--repeats 7] [--baseline f3e77d9] [--json renders/projection.json]
+
+The baseline is the kernel before the fused iteration: `origami_anim/solvers/projection.py` of
+git revision `--baseline` (default f3e77d9, the main branch before this work), read with
+`git show` into a temporary module and run on the same inputs, interleaved with the current
+kernel repeat by repeat (a noisy machine slows both alike).
+
+1. Speed: Miura-ori and square grid, n x n cells (n = 10, 32, 100: 100, 1,024, 10,000 faces),
+   `perturbed` and `mid-fold` frames as benchmarks/scale.py makes them, 8 frames at once, 10
+   iterations at the solver's defaults: CPU ms per frame (and wall), the baseline's, their ratio,
+   the growth exponent, and the memory-bandwidth bound measured here: a numpy copy of a 64 MB
+   array gives the machine's bandwidth, and one iteration of one frame must at least read the
+   poses and targets, write the new poses and means, and read the pattern's corner tables.
+2. Convergence: the worst gap after 10 iterations as a share of the worst before (worst frame),
+   at the defaults (heavy-ball momentum 0.7), with Anderson acceleration (`anderson: 5`), and the
+   baseline's.
+3. Carried correction of the Petal fold (`carry: true`, 10 iterations, the demo's frames):
+   `correct()`'s time per frame, which runs the solver's compiled frame loop, against the Python
+   frame loop driving the baseline kernel (what `correct()` did before); the paper's 4-7 ms per
+   frame over ours.
+
+Times are per frame, medians over the repeats, one thread (OMP_NUM_THREADS and kin set to 1
+before numpy loads). `cpu` is the process's CPU time (time.process_time), which the machine's
+other load inflates less than wall time; targets are judged on cpu. The load average is printed.
+"""
+import os
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_name] = "1"  # before numpy loads: one core, as the targets are stated
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import importlib.util  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import scale  # noqa: E402  (the same test frames as benchmarks/scale.py)
+
+from origami_anim import correction  # noqa: E402
+from origami_anim.interpolate import interpolate, schedule  # noqa: E402
+from origami_anim.metrics.gaps import gap_stats  # noqa: E402
+from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
+from origami_anim.solvers import projection  # noqa: E402
+from origami_anim.solvers.catalog import HingeProjection  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+ITERATIONS = 10
+DEFAULTS = HingeProjection()
+ANDERSON = 5
+PAPER_MS = (4.0, 7.0)  # the paper's correction, per frame (shared/reference/paper-notes.md)
+TARGET_MS, TARGET_BOUND_RATIO, TARGET_RESIDUAL, TARGET_CARRIED_MS, TARGET_PAPER_RATIO = 6.0, 4.0, 0.01, 0.05, 80.0
+
+
+# ------------------------------------------------------------------ the baseline kernel
+def load_baseline(revision: str):
+    """The projection module of `revision`, as a module of its own (its numba cache in a temp dir)."""
+    source = subprocess.run(["git", "show", f"{revision}:origami_anim/solvers/projection.py"], cwd=ROOT,
+                            check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="projection_baseline_")) / "projection_baseline.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("projection_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    arrays = module.ProjectionArrays  # its own cache entry on the pattern: the current kernel's arrays differ
+    arrays.of = staticmethod(lambda pattern: pattern.cached(("projection", "baseline arrays"), arrays))
+    return module
+
+
+def baseline_solver(old):
+    """HingeProjection at its defaults running the baseline kernel, through the Python frame loop."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Baseline(HingeProjection):
+        carried = None  # no compiled carried loop: correction.py runs its frame loop
+
+        def init(self, pattern, start, frames=slice(None)):
+            return old.ProjectionState(pattern, start)
+
+        def step(self, state, active=None):
+            old.projection_step(state, self.relaxation, active, self.momentum)
+
+    return Baseline()
+
+
+# ------------------------------------------------------------------ the machine
+def bandwidth_gb_per_s(repeats: int, megabytes: int = 64) -> float:
+    """Bytes moved (read + written) per second by numpy copying a large array, median."""
+    a = np.ones(megabytes * 2 ** 20 // 8)
+    b = np.empty_like(a)
+    np.copyto(b, a)
+    times = []
+    for _ in range(max(repeats, 5)):
+        start = time.perf_counter()
+        np.copyto(b, a)
+        times.append(time.perf_counter() - start)
+    return 2 * a.nbytes / np.median(times) / 1e9
+
+
+def bytes_per_iteration(pattern) -> int:
+    """What one iteration of one frame must move at least: poses read and written (9 numbers a
+    face), targets read and means written (3 a vertex), and the pattern's corner tables read."""
+    arrays = projection.ProjectionArrays.of(pattern)
+    tables = sum(a.nbytes for a in arrays.kernel_args)
+    return 8 * (2 * 9 * pattern.n_faces + 2 * 3 * pattern.n_vertices) + tables
+
+
+# ------------------------------------------------------------------ measuring
+def run_current(pattern, frames, **acceleration):
+    state = projection.ProjectionState(pattern, frames)
+    settings = {"momentum": DEFAULTS.momentum, "anderson": DEFAULTS.anderson, **acceleration}
+    for _ in range(ITERATIONS):
+        projection.projection_step(state, **settings)
+    return state.poses()
+
+
+def run_baseline(old, pattern, frames):
+    state = old.ProjectionState(pattern, frames)
+    for _ in range(ITERATIONS):
+        old.projection_step(state, momentum=DEFAULTS.momentum)
+    return state.poses()
+
+
+def timed(fn, n_frames: int) -> tuple[float, float]:
+    """(cpu, wall) ms per frame of one call."""
+    cpu, wall = time.process_time(), time.perf_counter()
+    fn()
+    return 1000.0 * (time.process_time() - cpu) / n_frames, 1000.0 * (time.perf_counter() - wall) / n_frames
+
+
+def residual(pattern, frames, poses) -> float:
+    before = gap_stats(pattern, frames.corners(pattern))[0]
+    return float(np.max(gap_stats(pattern, poses.corners(pattern))[0] / before))
+
+
+def speed_row(old, family: str, case: str, n: int, repeats: int, bandwidth: float) -> dict:
+    make = scale.perturbed_scene_and_frames if case == "perturbed" else scale.mid_fold_scene_and_frames
+    scene, frames = make(family, n)
+    pattern = scene.pattern
+    run_current(pattern, frames[:1]), run_baseline(old, pattern, frames[:1])  # compile and warm the caches
+    new, base = [], []
+    for _ in range(repeats):  # interleaved
+        new.append(timed(lambda: run_current(pattern, frames), frames.n_frames))
+        base.append(timed(lambda: run_baseline(old, pattern, frames), frames.n_frames))
+    new, base = np.median(new, axis=0), np.median(base, axis=0)
+    bound = ITERATIONS * bytes_per_iteration(pattern) / (bandwidth * 1e9) * 1000.0
+    return {"pattern": family, "case": case, "faces": pattern.n_faces, "frames": frames.n_frames,
+            "cpu_ms": float(new[0]), "wall_ms": float(new[1]), "baseline_cpu_ms": float(base[0]),
+            "baseline_wall_ms": float(base[1]), "speedup_cpu": float(base[0] / new[0]), "bound_ms": float(bound),
+            "over_bound": float(new[0] / bound),
+            "residual": residual(pattern, frames, run_current(pattern, frames)),
+            "residual_anderson": residual(pattern, frames, run_current(pattern, frames, anderson=ANDERSON)),
+            "baseline_residual": residual(pattern, frames, run_baseline(old, pattern, frames))}
+
+
+def growth(rows: list[dict], key: str) -> float:
+    return float(np.polyfit(np.log([r["faces"] for r in rows]), np.log([r[key] for r in rows]), 1)[0])
+
+
+def carried_rows(old, repeats: int) -> dict:
+    from origami_anim.io.scene_file import load_scene
+
+    scene = load_scene(ROOT / "keyframes" / "petal_fold.yaml").with_correction(solver="projection", carry=True,
+                                                                                 iterations=ITERATIONS)
+    keys = resolve_keyframes(scene)
+    raw, plan = interpolate(scene, keys), schedule(scene, keys)
+    current = scene.correction
+    baseline = dataclasses.replace(current, method=baseline_solver(old))
+
+    def pipeline():  # interpolation and correction, as `report` runs them
+        k = resolve_keyframes(scene)
+        correction.correct(scene.pattern, interpolate(scene, k), schedule(scene, k), current)
+
+    runs = {"current": lambda: correction.correct(scene.pattern, raw, plan, current),
+            "baseline": lambda: correction.correct(scene.pattern, raw, plan, baseline), "pipeline": pipeline}
+    for fn in runs.values():
+        fn()
+    times = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, fn in runs.items():
+            times[name].append(timed(fn, raw.n_frames))
+    out = {name: dict(zip(("cpu_ms", "wall_ms"), map(float, np.median(t, axis=0)))) for name, t in times.items()}
+    gaps = {name: float(gap_stats(scene.pattern, correction.correct(scene.pattern, raw, plan, c).corners)[0].max())
+            for name, c in (("current", current), ("baseline", baseline))}
+    return {"frames": raw.n_frames, **out, "worst_gap": gaps}
+
+
+# ------------------------------------------------------------------ report
+def target(text: str, met: bool, goal: str) -> str:
+    return f"  [{'met' if met else 'NOT met'}] {text} (target {goal})"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=7, help="timed runs per case; the median is reported")
+    parser.add_argument("--baseline", default="f3e77d9", help="git revision whose projection kernel is the baseline")
+    parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    args = parser.parse_args(argv)
+    old = load_baseline(args.baseline)
+    load = os.getloadavg()
+    bandwidth = bandwidth_gb_per_s(args.repeats)
+    print(f"projection solver, {ITERATIONS} iterations, one thread, median of {args.repeats} interleaved runs; "
+          f"baseline: the kernel of {args.baseline}; load average {load[0]:.1f} on {os.cpu_count()} cores; "
+          f"copy bandwidth {bandwidth:.1f} GB/s")
+    rows = []
+    for family, sizes in scale.SIZES.items():
+        for case in ("perturbed", "mid-fold"):
+            for n in sizes:
+                r = speed_row(old, family, case, n, args.repeats, bandwidth)
+                rows.append(r)
+                print(f"  {family:12s} {case:10s} {r['faces']:6d} faces  {r['cpu_ms']:7.3f} ms/frame cpu "
+                      f"({r['wall_ms']:7.3f} wall), baseline {r['baseline_cpu_ms']:7.3f} cpu: {r['speedup_cpu']:4.1f}x; "
+                      f"bound {r['bound_ms']:.3f} ms ({r['over_bound']:.1f}x it); left after 10: "
+                      f"{100 * r['residual']:.2f} % (anderson {ANDERSON}: {100 * r['residual_anderson']:.2f} %, "
+                      f"baseline {100 * r['baseline_residual']:.2f} %)", flush=True)
+    exponents = {}
+    for family in scale.SIZES:
+        for case in ("perturbed", "mid-fold"):
+            series = [r for r in rows if r["pattern"] == family and r["case"] == case]
+            exponents[f"{family}, {case}"] = {"all sizes": growth(series, "cpu_ms"),
+                                              "1,000 to 10,000": growth(series[1:], "cpu_ms")}
+    carried = carried_rows(old, args.repeats)
+    c = carried
+    print(f"petal fold, carry: true, {c['frames']} frames x {ITERATIONS} iterations: {c['current']['cpu_ms']:.4f} "
+          f"ms/frame cpu ({c['current']['wall_ms']:.4f} wall), baseline {c['baseline']['cpu_ms']:.4f} cpu "
+          f"({c['baseline']['cpu_ms'] / c['current']['cpu_ms']:.1f}x); interpolation + correction "
+          f"{c['pipeline']['cpu_ms']:.4f} cpu; worst gap {c['worst_gap']['current']:.3g} "
+          f"(baseline {c['worst_gap']['baseline']:.3g})")
+    print("targets:")
+    for r in rows:
+        if r["faces"] >= 10_000:
+            print(target(f"1. {r['pattern']} {r['case']} {r['faces']} faces: {r['cpu_ms']:.2f} ms/frame cpu, "
+                         f"{r['over_bound']:.1f}x the bound, {r['speedup_cpu']:.1f}x the baseline",
+                         r["cpu_ms"] <= TARGET_MS and r["over_bound"] <= TARGET_BOUND_RATIO,
+                         f"<= {TARGET_MS} ms and <= {TARGET_BOUND_RATIO}x the bound"))
+    for name, e in exponents.items():
+        print(target(f"1. growth {name}: {e['all sizes']:.2f} ({e['1,000 to 10,000']:.2f} from 1,000 to 10,000)",
+                     e["1,000 to 10,000"] <= 1.1, "linear, <= 1.1"))
+    for r in rows:
+        if r["faces"] >= 1_000:
+            best = min(r["residual"], r["residual_anderson"])
+            print(target(f"2. {r['pattern']} {r['case']} {r['faces']} faces: {100 * r['residual']:.2f} % left "
+                         f"(anderson {ANDERSON}: {100 * r['residual_anderson']:.2f} %; baseline "
+                         f"{100 * r['baseline_residual']:.2f} %)", best <= TARGET_RESIDUAL, "<= 1 %"))
+    ours = c["current"]["cpu_ms"]
+    print(target(f"4. carried petal fold: {ours:.4f} ms/frame cpu, {c['baseline']['cpu_ms'] / ours:.1f}x the baseline",
+                 ours <= TARGET_CARRIED_MS, f"<= {TARGET_CARRIED_MS} ms"))
+    print(target(f"4. the paper's {PAPER_MS[0]:g}-{PAPER_MS[1]:g} ms per frame over ours: "
+                 f"{PAPER_MS[0] / ours:.0f}-{PAPER_MS[1] / ours:.0f}x", PAPER_MS[0] / ours >= TARGET_PAPER_RATIO,
+                 f">= {TARGET_PAPER_RATIO:g}x"))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"load": load, "bandwidth_gb_per_s": bandwidth, "baseline": args.baseline,
+                                         "speed": rows, "growth": exponents, "carried": carried}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
