@@ -549,8 +549,8 @@ def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, itera
 @njit(cache=True)
 def _x_from_poses(rot, pos, x):
     """Poses x (F, 9, N) of scalar-last unit quaternions (N, F, 4) and centroids (N, F, 3)."""
-    for n in range(rot.shape[0]):
-        for f in range(rot.shape[1]):
+    for f in range(rot.shape[1]):  # frames inner: each face's nine rows are written once, together
+        for n in range(rot.shape[0]):
             for k in range(3):
                 x[f, k, n] = pos[n, f, k]
             (x[f, 3, n], x[f, 4, n], x[f, 5, n], x[f, 6, n], x[f, 7, n], x[f, 8, n]) = _first_columns(
@@ -560,8 +560,8 @@ def _x_from_poses(rot, pos, x):
 @njit(cache=True)
 def _quats_from_x(x, out):
     """Scalar-last unit quaternions (N, F, 4) of the rotations whose first columns x holds."""
-    for n in range(x.shape[2]):
-        for f in range(x.shape[0]):
+    for f in range(x.shape[0]):
+        for n in range(x.shape[2]):
             out[n, f, 0], out[n, f, 1], out[n, f, 2], out[n, f, 3] = _quat_from_first_columns(
                 x[f, 3, n], x[f, 4, n], x[f, 5, n], x[f, 6, n], x[f, 7, n], x[f, 8, n])
 
