@@ -127,6 +127,7 @@ class ProjectionState:
         self.depth = depth
         self.d_f, self.d_g = np.zeros((depth, v, 3, n)), np.zeros((depth, v, 3, n))  # 0 * a column not yet written is 0
         self.gram, self.valid = np.zeros((n, h, h)), np.zeros((n, h), dtype=np.bool_)
+        self.work = _workspace(n, h)
 
     def _measure(self) -> None:
         """Means of the current poses from scratch (after they were set from outside). Their energy
@@ -212,7 +213,7 @@ def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: f
     a = state.arrays
     _iteration(state.x, state.g, state.g_next, state.m, state.f_previous, state.g_previous,
                state.d_f, state.d_g, state.gram, state.valid, state.stage, state.energy, run,
-               state.iteration % max(anderson, 1), anderson, momentum, a.eps, *a.kernel_args)
+               state.iteration % max(anderson, 1), anderson, momentum, state.work, a.eps, *a.kernel_args)
     state.g, state.g_next = state.g_next, state.g
     state.iteration += 1
 
@@ -245,15 +246,17 @@ def carried(state_arrays: ProjectionArrays, n_vertices: int, raw: Poses, weights
 # frame: the inner loops run over frames, so each corner's topology is read once for all of them.
 @njit(cache=True, error_model="numpy", fastmath=FAST)
 def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy, active,
-               slot, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
+               slot, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx,
+               pby):
     """One guarded iteration of the `active` frames, the poses x in place, g_next their new means
     (the other frames keep theirs, copied). The passes run on every frame (branch-free, so they vectorise)."""
     n_frames = x.shape[2]
-    accelerated = _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum)
-    new_energy = np.empty(n_frames)
+    flags, numbers, acc, e3, mixing = work
+    accelerated, redo, new_energy = flags[2], flags[3], numbers[0]
+    _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum, flags, mixing)
     kept = x.copy() if not active.all() else x[:0]
-    _fit(x, m, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby)
-    redo = np.zeros(n_frames, dtype=np.bool_)
+    _fit(x, m, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby,
+         acc, e3, numbers[1])
     for n in range(n_frames):
         redo[n] = accelerated[n] and new_energy[n] > energy[n]
     if redo.any():  # the plain step from the same poses, which cannot raise E
@@ -265,7 +268,7 @@ def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, s
         # the rejected poses' own turn regularises the plain fit (x holds them now; eps is 1e-12)
         x_plain, g_plain, plain_energy = x.copy(), np.empty_like(g), np.empty(n_frames)
         _fit(x_plain, m, x_plain, g_plain, plain_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
-             copies, pbx, pby)
+             copies, pbx, pby, acc, e3, numbers[1])
         _take(x, x_plain, redo)
         _take(g_next, g_plain, redo)
         _take(g_previous, g_plain, redo)  # no momentum into the next step either
@@ -294,18 +297,20 @@ def _take(out, source, frames):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum):
-    """The next target `m` of every active frame from its means g and history; which frames were
-    accelerated (the others take the plain m = g, which needs no guard)."""
+def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum, flags, mixing):
+    """The next target `m` of every active frame from its means g and history; into flags[2] which
+    frames were accelerated (the others take the plain m = g, which needs no guard)."""
     n_frames = g.shape[2]
     h = d_f.shape[0]
-    push = np.zeros(n_frames, dtype=np.bool_)
-    residual = np.zeros(n_frames, dtype=np.bool_)
+    push, residual, accelerated = flags[0], flags[1], flags[2]
+    dots, rhs, gamma = mixing[0], mixing[1], mixing[2]  # <d_f[j], new d_f>, <d_f[j], f>, the mixing
+    dots[:] = 0.0
+    rhs[:] = 0.0
+    gamma[:] = 0.0
+    accelerated[:] = False
     for n in range(n_frames):
         residual[n] = active[n] and stage[n] >= TARGETED and depth > 0
         push[n] = residual[n] and stage[n] == ACCELERATED
-    dots = np.zeros((n_frames, h))  # <d_f[j], new d_f>
-    rhs = np.zeros((n_frames, h))  # <d_f[j], f>
     if depth > 0:
         for v in range(g.shape[0]):
             for k in range(3):
@@ -320,8 +325,6 @@ def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slo
                                 rhs[n, j] += d_f[j, v, k, n] * f
                         f_previous[v, k, n] = f
                         g_previous[v, k, n] = g[v, k, n]
-    gamma = np.zeros((n_frames, h))
-    accelerated = np.zeros(n_frames, dtype=np.bool_)
     for n in range(n_frames):
         if push[n]:
             valid[n, slot] = True
@@ -350,7 +353,14 @@ def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slo
     for n in range(n_frames):
         if active[n] and stage[n] == FRESH:
             stage[n] = TARGETED
-    return accelerated
+
+
+@njit(cache=True)
+def _workspace(n_frames, h):
+    """Scratch of one iteration, made once: flags (push, residual, accelerated, redo), energies,
+    a face's fit sums, the energy's partial sums, and Anderson's dot products and mixing."""
+    return (np.zeros((4, n_frames), dtype=np.bool_), np.zeros((2, n_frames)), np.zeros((9, n_frames)),
+            np.zeros(3 * n_frames), np.zeros((3, n_frames, h)))
 
 
 @njit(cache=True)
@@ -404,7 +414,8 @@ def _least_squares(gram, rhs, valid, gamma):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
+def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby, acc, e3,
+         e):
     """Every face's best rigid fit to the targets m, into `out`, and in the same loop the new
     poses' vertex means g and gap energy (as `_means_energy`): one pass over the corners. The
     inner loops run over (coordinate, frame) pairs, 3 N contiguous numbers."""
@@ -412,9 +423,8 @@ def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, 
     kn = 3 * n_frames
     m2, g2 = m.reshape(m.shape[0], kn), g.reshape(g.shape[0], kn)
     out2 = out.reshape(out.shape[0], 3, kn)
-    acc = np.zeros((9, n_frames))
     acc2 = acc.reshape(3, kn)  # sum q, sum q p_x, sum q p_y
-    e3 = np.zeros(kn)
+    e3[:] = 0.0
     g[:] = 0.0
     for f in range(x.shape[0]):
         acc[:] = 0.0
@@ -433,7 +443,8 @@ def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, 
                 d = r - m2[v, i]
                 e3[i] += d * d
                 g2[v, i] += r * s
-    e = e3[:n_frames] + e3[n_frames:2 * n_frames] + e3[2 * n_frames:]
+    for n in range(n_frames):
+        e[n] = e3[n] + e3[n_frames + n] + e3[2 * n_frames + n]
     _energy_about_targets(g, m, e, energy, copies)
 
 
@@ -509,6 +520,7 @@ def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, itera
     d_f, d_g = np.zeros((h, n_vertices, 3, 1)), np.zeros((h, n_vertices, 3, 1))
     gram, valid = np.zeros((1, h, h)), np.zeros((1, h), dtype=np.bool_)
     energy, stage, active = np.zeros(1), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.bool_)
+    work = _workspace(1, h)
     d_rot, d_pos = np.zeros((n_faces, 4)), np.zeros((n_faces, 3))
     d_rot[:, 3] = 1.0
     start_rot, start_pos = np.empty((1, n_faces, 4)), np.empty((1, n_faces, 3))
@@ -528,7 +540,7 @@ def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, itera
         valid[:] = False
         for i in range(iterations):
             _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
-                       active, i % h, depth, momentum, eps, offsets, vertex, lx, ly, px, py, inv_count,
+                       active, i % h, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count,
                        inv_copies, copies, pbx, pby)
             g, g_next = g_next, g
         _quats_from_x(x, out_rot[j:j + 1])
