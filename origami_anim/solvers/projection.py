@@ -134,6 +134,8 @@ class ProjectionState:
         comes with the first iteration's pass (inf until then): a first step is plain, unguarded."""
         a = self.arrays
         _means_energy(self.x, None, self.g, self.energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+        self.g_previous[:] = self.g  # a first step mixes 0 times (g - g_previous): finite, not garbage
+        self.m[:] = self.g
         self.stage[:] = FRESH
         self.valid[:] = False
 
@@ -214,7 +216,10 @@ def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: f
     _iteration(state.x, state.g, state.g_next, state.m, state.f_previous, state.g_previous,
                state.d_f, state.d_g, state.gram, state.valid, state.stage, state.energy, run,
                state.iteration % max(anderson, 1), anderson, momentum, state.work, a.eps, *a.kernel_args)
-    state.g, state.g_next = state.g_next, state.g
+    if anderson == 0:
+        state.g_previous, state.g, state.g_next = state.g, state.g_next, state.g_previous
+    else:
+        state.g, state.g_next = state.g_next, state.g
     state.iteration += 1
 
 
@@ -249,29 +254,40 @@ def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, s
                slot, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx,
                pby):
     """One guarded iteration of the `active` frames, the poses x in place, g_next their new means
-    (the other frames keep theirs, copied). The passes run on every frame (branch-free, so they vectorise)."""
+    (the other frames keep theirs, copied). Heavy ball (depth 0): the caller then rotates
+    (g_previous, g, g_next) <- (g, g_next, g_previous); Anderson: swaps g and g_next. The passes run on every frame (branch-free, so they vectorise)."""
     n_frames = x.shape[2]
     flags, numbers, acc, e3, mixing = work
-    accelerated, redo, new_energy = flags[2], flags[3], numbers[0]
-    _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum, flags, mixing)
+    accelerated, redo, new_energy, beta = flags[2], flags[3], numbers[0], numbers[2]
+    _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, flags, mixing)
     kept = x.copy() if not active.all() else x[:0]
-    _fit(x, m, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby,
-         acc, e3, numbers[1])
+    heavy_ball = depth == 0
+    if heavy_ball:  # targets g + b (g - g_previous), mixed as the fit reads them: no vertex pass
+        for n in range(n_frames):
+            accelerated[n] = active[n] and momentum > 0.0 and stage[n] != FRESH  # g_previous is there
+            beta[n] = momentum if accelerated[n] else 0.0
+        _fit(x, g, g_previous, beta, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count,
+             inv_copies, copies, pbx, pby, acc, e3, numbers[1])
+    else:
+        beta[:] = 0.0
+        _fit(x, m, m, beta, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
+             copies, pbx, pby, acc, e3, numbers[1])
     for n in range(n_frames):
         redo[n] = accelerated[n] and new_energy[n] > energy[n]
-    if redo.any():  # the plain step from the same poses, which cannot raise E
+    if redo.any():  # the plain step (targets g) from the same poses, which cannot raise E
         for v in range(m.shape[0]):
             for k in range(3):
                 for n in range(n_frames):
                     if redo[n]:
                         m[v, k, n] = g[v, k, n]
+        beta[:] = 0.0
         # the rejected poses' own turn regularises the plain fit (x holds them now; eps is 1e-12)
         x_plain, g_plain, plain_energy = x.copy(), np.empty_like(g), np.empty(n_frames)
-        _fit(x_plain, m, x_plain, g_plain, plain_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
-             copies, pbx, pby, acc, e3, numbers[1])
+        _fit(x_plain, m, m, beta, x_plain, g_plain, plain_energy, eps, offsets, vertex, lx, ly, px, py, inv_count,
+             inv_copies, copies, pbx, pby, acc, e3, numbers[1])
         _take(x, x_plain, redo)
         _take(g_next, g_plain, redo)
-        _take(g_previous, g_plain, redo)  # no momentum into the next step either
+        _take(g if heavy_ball else g_previous, g_plain, redo)  # no momentum into the next step either
         for n in range(n_frames):
             if redo[n]:
                 new_energy[n] = plain_energy[n]
@@ -281,6 +297,11 @@ def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, s
         rest = ~active
         _take(x, kept, rest)
         _take(g_next, g, rest)
+        if heavy_ball:
+            _take(g, g_previous, rest)  # g becomes g_previous: theirs stays
+    for n in range(n_frames):
+        if active[n] and stage[n] == FRESH:
+            stage[n] = TARGETED
     for n in range(n_frames):
         if active[n]:
             energy[n] = new_energy[n]
@@ -297,34 +318,35 @@ def _take(out, source, frames):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, momentum, flags, mixing):
-    """The next target `m` of every active frame from its means g and history; into flags[2] which
-    frames were accelerated (the others take the plain m = g, which needs no guard)."""
+def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slot, depth, flags, mixing):
+    """Anderson's next target `m` of every active frame from its means g and history (depth > 0);
+    into flags[2] which frames were accelerated (the others take the plain m = g, unguarded)."""
     n_frames = g.shape[2]
     h = d_f.shape[0]
     push, residual, accelerated = flags[0], flags[1], flags[2]
     dots, rhs, gamma = mixing[0], mixing[1], mixing[2]  # <d_f[j], new d_f>, <d_f[j], f>, the mixing
+    accelerated[:] = False
+    if depth == 0:
+        return
     dots[:] = 0.0
     rhs[:] = 0.0
     gamma[:] = 0.0
-    accelerated[:] = False
     for n in range(n_frames):
-        residual[n] = active[n] and stage[n] >= TARGETED and depth > 0
+        residual[n] = active[n] and stage[n] >= TARGETED
         push[n] = residual[n] and stage[n] == ACCELERATED
-    if depth > 0:
-        for v in range(g.shape[0]):
-            for k in range(3):
-                for n in range(n_frames):
-                    if residual[n]:
-                        f = g[v, k, n] - m[v, k, n]
-                        if push[n]:
-                            d_f[slot, v, k, n] = f - f_previous[v, k, n]
-                            d_g[slot, v, k, n] = g[v, k, n] - g_previous[v, k, n]
-                            for j in range(h):
-                                dots[n, j] += d_f[j, v, k, n] * d_f[slot, v, k, n]
-                                rhs[n, j] += d_f[j, v, k, n] * f
-                        f_previous[v, k, n] = f
-                        g_previous[v, k, n] = g[v, k, n]
+    for v in range(g.shape[0]):
+        for k in range(3):
+            for n in range(n_frames):
+                if residual[n]:
+                    f = g[v, k, n] - m[v, k, n]
+                    if push[n]:
+                        d_f[slot, v, k, n] = f - f_previous[v, k, n]
+                        d_g[slot, v, k, n] = g[v, k, n] - g_previous[v, k, n]
+                        for j in range(h):
+                            dots[n, j] += d_f[j, v, k, n] * d_f[slot, v, k, n]
+                            rhs[n, j] += d_f[j, v, k, n] * f
+                    f_previous[v, k, n] = f
+                    g_previous[v, k, n] = g[v, k, n]
     for n in range(n_frames):
         if push[n]:
             valid[n, slot] = True
@@ -334,33 +356,23 @@ def _mix(g, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, active, slo
             accelerated[n] = _least_squares(gram[n], rhs[n], valid[n], gamma[n])
         elif residual[n]:
             stage[n] = ACCELERATED
-        if active[n] and depth == 0 and momentum > 0.0:
-            accelerated[n] = stage[n] != FRESH
     for v in range(g.shape[0]):
         for k in range(3):
             for n in range(n_frames):
-                if not active[n]:
-                    continue
-                t = g[v, k, n]
-                if depth > 0:
+                if active[n]:
+                    t = g[v, k, n]
                     for j in range(h):
                         t -= gamma[n, j] * d_g[j, v, k, n]
-                elif accelerated[n]:
-                    t += momentum * (g[v, k, n] - g_previous[v, k, n])
-                if depth == 0:
-                    g_previous[v, k, n] = g[v, k, n]
-                m[v, k, n] = t
-    for n in range(n_frames):
-        if active[n] and stage[n] == FRESH:
-            stage[n] = TARGETED
+                    m[v, k, n] = t
 
 
 @njit(cache=True)
 def _workspace(n_frames, h):
-    """Scratch of one iteration, made once: flags (push, residual, accelerated, redo), energies,
+    """Scratch of one iteration, made once: flags (push, residual, accelerated, redo), energies and
+    the heavy ball's share per frame,
     a face's fit sums, the energy's partial sums, and Anderson's dot products and mixing."""
-    return (np.zeros((4, n_frames), dtype=np.bool_), np.zeros((2, n_frames)), np.zeros((9, n_frames)),
-            np.zeros(3 * n_frames), np.zeros((3, n_frames, h)))
+    return (np.zeros((4, n_frames), dtype=np.bool_), np.zeros((3, n_frames)), np.zeros((9, n_frames)),
+            np.zeros((2, 3 * n_frames)), np.zeros((3, n_frames, h)))
 
 
 @njit(cache=True)
@@ -414,24 +426,28 @@ def _least_squares(gram, rhs, valid, gamma):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby, acc, e3,
-         e):
-    """Every face's best rigid fit to the targets m, into `out`, and in the same loop the new
-    poses' vertex means g and gap energy (as `_means_energy`): one pass over the corners. The
+def _fit(x, a, b, beta, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby,
+         acc, e3, e):
+    """Every face's best rigid fit to the targets t = a + beta (a - b) (beta per frame: the heavy
+    ball's a = g, b = g_previous; else a = b = m), into `out`, and in the same loop the new poses'
+    vertex means g and gap energy about t (as `_means_energy`): one pass over the corners. The
     inner loops run over (coordinate, frame) pairs, 3 N contiguous numbers."""
     n_frames = x.shape[2]
     kn = 3 * n_frames
-    m2, g2 = m.reshape(m.shape[0], kn), g.reshape(g.shape[0], kn)
+    a2, b2, g2 = a.reshape(a.shape[0], kn), b.reshape(b.shape[0], kn), g.reshape(g.shape[0], kn)
     out2 = out.reshape(out.shape[0], 3, kn)
-    acc2 = acc.reshape(3, kn)  # sum q, sum q p_x, sum q p_y
-    e3[:] = 0.0
+    acc2 = acc.reshape(3, kn)  # sum t, sum t p_x, sum t p_y
+    part, share = e3[0], e3[1]
+    for i in range(kn):
+        part[i] = 0.0
+        share[i] = beta[i % n_frames]
     g[:] = 0.0
     for f in range(x.shape[0]):
         acc[:] = 0.0
         for c in range(offsets[f], offsets[f + 1]):
             v, cx, cy = vertex[c], px[c], py[c]
             for i in range(kn):
-                t = m2[v, i]
+                t = a2[v, i] + share[i] * (a2[v, i] - b2[v, i])
                 acc2[0, i] += t
                 acc2[1, i] += t * cx
                 acc2[2, i] += t * cy
@@ -440,12 +456,12 @@ def _fit(x, m, out, g, energy, eps, offsets, vertex, lx, ly, px, py, inv_count, 
             v, cx, cy, s = vertex[c], lx[c], ly[c], inv_copies[vertex[c]]
             for i in range(kn):
                 r = out2[f, 0, i] + cx * out2[f, 1, i] + cy * out2[f, 2, i]
-                d = r - m2[v, i]
-                e3[i] += d * d
+                d = r - (a2[v, i] + share[i] * (a2[v, i] - b2[v, i]))
+                part[i] += d * d
                 g2[v, i] += r * s
     for n in range(n_frames):
-        e[n] = e3[n] + e3[n_frames + n] + e3[2 * n_frames + n]
-    _energy_about_targets(g, m, e, energy, copies)
+        e[n] = part[n] + part[n_frames + n] + part[2 * n_frames + n]
+    _energy_about_targets(g, a, b, beta, e, energy, copies)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -494,16 +510,16 @@ def _means_energy(x, m, g, energy, offsets, vertex, lx, ly, inv_copies, copies):
     if m is None:
         energy[:] = np.inf
     else:
-        _energy_about_targets(g, m, e, energy, copies)
+        _energy_about_targets(g, m, m, np.zeros(n_frames), e, energy, copies)
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _energy_about_targets(g, m, e, energy, copies):
-    """energy = e - sum_v k_v |g_v - m_v|^2 (e: sum_c |r_c - m_v|^2), per frame."""
+def _energy_about_targets(g, a, b, beta, e, energy, copies):
+    """energy = e - sum_v k_v |g_v - t_v|^2 (e: sum_c |r_c - t_v|^2, t = a + beta (a - b)), per frame."""
     for v in range(g.shape[0]):
         for k in range(3):
             for n in range(g.shape[2]):
-                d = g[v, k, n] - m[v, k, n]
+                d = g[v, k, n] - (a[v, k, n] + beta[n] * (a[v, k, n] - b[v, k, n]))
                 e[n] -= copies[v] * d * d
     for n in range(g.shape[2]):
         energy[n] = max(e[n], 0.0)
@@ -536,13 +552,17 @@ def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, itera
                 start_pos[0, f, k] = raw_pos[j, f, k] + weights[j] * d_pos[f, k]
         _x_from_poses(start_rot, start_pos, x)
         _means_energy(x, None, g, energy, offsets, vertex, lx, ly, inv_copies, copies)
+        g_previous[:] = g
         stage[0] = FRESH
         valid[:] = False
         for i in range(iterations):
             _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
                        active, i % h, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count,
                        inv_copies, copies, pbx, pby)
-            g, g_next = g_next, g
+            if depth == 0:
+                g_previous, g, g_next = g, g_next, g_previous
+            else:
+                g, g_next = g_next, g
         _quats_from_x(x, out_rot[j:j + 1])
         for f in range(n_faces):  # this frame's correction, the short way
             ox, oy, oz, ow = out_rot[j, f, 0], out_rot[j, f, 1], out_rot[j, f, 2], out_rot[j, f, 3]
