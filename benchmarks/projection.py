@@ -11,7 +11,7 @@ kernel repeat by repeat (a noisy machine slows both alike).
    `perturbed` and `mid-fold` frames as benchmarks/scale.py makes them, 8 frames at once, 10
    iterations at the solver's defaults: CPU ms per frame (and wall), the baseline's, their ratio,
    the growth exponent, and the memory-bandwidth bound measured here: a numpy copy of a 64 MB
-   array gives the machine's bandwidth, and one iteration of one frame must at least read the
+   array gives the machine's bandwidth (the best of the repeats), and one iteration of one frame must at least read the
    poses and targets, write the new poses and means, and read the pattern's corner tables.
 2. Convergence: the worst gap after 10 iterations as a share of the worst before (worst frame),
    at the defaults (heavy-ball momentum 0.7), with Anderson acceleration (`anderson: 5`), and the
@@ -93,7 +93,8 @@ def baseline_solver(old):
 
 # ------------------------------------------------------------------ the machine
 def bandwidth_gb_per_s(repeats: int, megabytes: int = 64) -> float:
-    """Bytes moved (read + written) per second by numpy copying a large array, median."""
+    """Bytes moved (read + written) per second by numpy copying a large array: the best of the
+    repeats, what the machine can do (a median would measure the other helpers' load)."""
     a = np.ones(megabytes * 2 ** 20 // 8)
     b = np.empty_like(a)
     np.copyto(b, a)
@@ -102,7 +103,7 @@ def bandwidth_gb_per_s(repeats: int, megabytes: int = 64) -> float:
         start = time.perf_counter()
         np.copyto(b, a)
         times.append(time.perf_counter() - start)
-    return 2 * a.nbytes / np.median(times) / 1e9
+    return 2 * a.nbytes / min(times) / 1e9
 
 
 def bytes_per_iteration(pattern) -> int:
