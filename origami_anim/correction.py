@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from origami_anim.errors import CorrectionError, DivergenceError
-from origami_anim.interpolate import Schedule, carry_weights as _carry_weights, schedule as _schedule
+from origami_anim.interpolate import Schedule, carry_weights as _carry_weights, frame_schedule, schedule as _schedule
 from origami_anim.metrics.gaps import gap_energy, gap_stats
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Correction, Scene
@@ -154,5 +154,6 @@ def _check_growth(pattern, solver: Solver, state, before: np.ndarray) -> None:
 
 
 def carry_weights(scene: Scene) -> np.ndarray:
-    """Share of the previous frame's correction each frame keeps: 0 at keys, shrinking toward them."""
-    return _carry_weights(scene.segment_inbetweens())
+    """Share of the previous frame's correction each frame keeps: 0 at keys and their held copies,
+    shrinking toward the next key (`interpolate.carry_weights`)."""
+    return _carry_weights(frame_schedule(scene))

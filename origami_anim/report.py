@@ -9,6 +9,7 @@ import contextlib
 import csv
 import io
 import json
+import weakref
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,6 +24,22 @@ from origami_anim.pipeline import Run
 SEQUENCES = ("raw", "corrected")
 GAP_FLOOR = 1e-16
 """Gaps are drawn on a log scale; an exact zero is drawn at this floor (rounding's size)."""
+
+
+_CONTACT = weakref.WeakKeyDictionary()
+
+
+def contact_measures(run: Run) -> dict | None:
+    """With the contact effect: its per-frame figures (`metrics.thickness.contact_measures`), once per run."""
+    effect = next((e for e in run.scene.effects if e.kind == "contact" and e.kind in run.correction.effects), None)
+    if effect is None:
+        return None
+    if run not in _CONTACT:
+        from origami_anim.metrics.thickness import contact_measures as measures
+
+        _CONTACT[run] = measures(run.scene.pattern, run.raw_corners(), run.corrected_corners(), run.key_frames,
+                                 float(effect.params["thickness"]))
+    return _CONTACT[run]
 
 
 def sequence_dict(metrics: Metrics) -> dict:
@@ -46,8 +63,10 @@ def report_dict(run: Run) -> dict:
         "scene": {"name": scene.name, "source": str(scene.source) if scene.source else None,
                   "faces": scene.pattern.n_faces, "creases": scene.pattern.n_creases, "keyframes": len(scene.keyframes)},
         "settings": {"animation": asdict(scene.animation), "correction": scene.correction.as_dict(),
-                     "segments": [{"interpolation": m, "inbetweens": int(n)}
-                                  for m, n in zip(scene.segment_interpolation(), scene.segment_inbetweens())]},
+                     "segments": [{"interpolation": m, "inbetweens": int(n), "easing": e}
+                                  for m, n, e in zip(scene.segment_interpolation(), scene.segment_inbetweens(),
+                                                     scene.segment_easing())],
+                     "held_frames": scene.key_holds().astype(int).tolist()},
         "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],
         "stability": correction.stability,
         "frames": int(len(correction.corners)),
@@ -56,6 +75,7 @@ def report_dict(run: Run) -> dict:
         "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
         "crease_names": list(scene.pattern.crease_names),
         "fold_angles_corrected": np.round(run.corrected_metrics.fold_angles, 9).tolist(),
+        **({"contact": {k: v.tolist() for k, v in contact.items()}} if (contact := contact_measures(run)) else {}),
         "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],
                    **{k: v for k, v in run.timing_ms.items() if k != "correct_ms_per_frame"}},
     }
@@ -78,6 +98,18 @@ def summary_table(run: Run) -> str:
         ("worst penetration depth", f"{raw['penetration_depth_worst']:.3g}", f"{cor['penetration_depth_worst']:.3g}"),
         ("correction time per frame", "", f"{run.timing_ms['correct_ms_per_frame']:.3f} ms"),
     ]
+    contact = contact_measures(run)
+    if contact is not None:
+        t = float(next(e for e in run.scene.effects if e.kind == "contact").params["thickness"])
+        rows += [
+            (f"frames with pairs closer than {t:g}", f"{np.count_nonzero(contact['raw_thickness_violations'])} / {n}",
+             f"{np.count_nonzero(contact['thickness_violations'])} / {n}"),
+            ("smallest distance / thickness", "", f"{contact['min_distance'].min() / t:.2f}"),
+            ("crossings, faces sharing no vertex", "", f"{int(contact['crossings_apart'].sum())}"),
+            ("crossings at a shared vertex", "", f"{int(contact['crossings_at_shared_vertex'].sum())}"),
+            ("crossings added over raw", "", f"{int(contact['crossings_added'].sum())}"),
+            ("worst corner step / raw", "", f"{contact['corner_step_ratio'].max():.2f}"),
+        ]
     if run.correction.poses is None:  # a model whose faces deform: say how much
         rows += [("worst face flatness error", f"{raw['face_flatness_worst']:.3g}", f"{cor['face_flatness_worst']:.3g}"),
                  ("worst edge length error", f"{raw['edge_length_error_worst']:.3g}", f"{cor['edge_length_error_worst']:.3g}")]
@@ -86,8 +118,9 @@ def summary_table(run: Run) -> str:
         rows.append(("iterations run per frame", "", f"mean {its.mean():.1f}, max {its.max()}"))
     width = [max(len(r[i]) for r in rows) for i in range(3)]
     s = run.scene.correction
-    head = (f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; "
-            f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    method = ("no correction (model: none)" if s.model == "none" else
+              f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    head = f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; {method}"
     lines = [head] + ["  ".join(r[i].ljust(width[i]) if i == 0 else r[i].rjust(width[i]) for i in range(3)) for r in rows]
     lines.append(run.correction.stability)
     return "\n".join(lines)
@@ -104,10 +137,12 @@ def per_frame_csv(run: Run) -> str:
     writer = csv.writer(out, lineterminator="\n")
     fields = {"gap_max": "gap_max", "gap_rms": "gap_rms", "penetrating_pairs": "penetrations",
               "crossing_pairs": "crossing_pairs", "penetration_depth": "penetration_depth"}  # column: Metrics field
-    writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields])
+    contact = contact_measures(run) or {}
+    writer.writerow(["frame", "key", "iterations"] + [f"{s}_{f}" for s in SEQUENCES for f in fields]
+                    + [f"contact_{name}" for name in contact])
     keys = set(run.key_frames.tolist())
     metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
-    columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()]
+    columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()] + list(contact.values())
     for i in range(len(run.correction.corners)):
         writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
     return out.getvalue()
@@ -124,15 +159,19 @@ def plot(run: Run, path: Path) -> Path:
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
         bottom.step(frames, m.penetrations, color=colour, where="mid", label=name)
-    for k in run.key_frames:
+    holds = run.scene.key_holds()
+    for k, held in zip(run.key_frames, holds):
         for ax in (top, bottom):
             ax.axvline(k, color="0.8", lw=0.8, zorder=0)
+            if held:
+                ax.axvspan(k, k + held, color="0.93", lw=0, zorder=0)
     top.set_ylabel(f"gap (sheet units, floor {GAP_FLOOR:g})")
     top.set_yscale("log")
     top.set_ylim(bottom=GAP_FLOOR / 2)
     top.legend(fontsize=8, ncol=2)
     bottom.set_ylabel("penetrating pairs")
-    bottom.set_xlabel("frame (grey lines: keyframes)")
+    bottom.set_xlabel("frame (grey lines: keyframes; shaded: the frames a key is held)" if holds.any() else
+                      "frame (grey lines: keyframes)")
     bottom.legend(fontsize=8)
     top.set_title(f"{run.scene.name}: gap and penetration per frame")
     return save_figure(fig, path, dpi=110)

@@ -114,7 +114,7 @@ class ProjectionState:
         v = pattern.n_vertices
         self.g, self.g_next = np.empty((v, 3, n)), np.empty((v, 3, n))
         self.m, self.f_previous, self.g_previous = np.empty((v, 3, n)), np.empty((v, 3, n)), np.empty((v, 3, n))
-        self.energy = np.empty(n)
+        self._energy = np.empty(n)
         self.stage = np.full(n, FRESH, dtype=np.int64)
         self.depth, self.iteration = 0, 0
         self._history(0)
@@ -133,11 +133,24 @@ class ProjectionState:
         """Means of the current poses from scratch (after they were set from outside). Their energy
         comes with the first iteration's pass (inf until then): a first step is plain, unguarded."""
         a = self.arrays
-        _means_energy(self.x, None, self.g, self.energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+        _means_energy(self.x, None, self.g, self._energy, *a.kernel_args[:4], *a.kernel_args[7:9])
         self.g_previous[:] = self.g  # a first step mixes 0 times (g - g_previous): finite, not garbage
         self.m[:] = self.g
         self.stage[:] = FRESH
         self.valid[:] = False
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Gap energy of every frame's current poses (N,), inf until the first iteration."""
+        return self._energy
+
+    @energy.setter
+    def energy(self, value) -> None:
+        if value is None:  # callers that moved the poses say it is stale: the acceleration starts over
+            self.stage[:] = FRESH
+            self._energy[:] = np.inf
+        else:
+            self._energy = np.asarray(value, dtype=float)
 
     @property
     def n_frames(self) -> int:

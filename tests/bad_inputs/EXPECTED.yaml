@@ -13,6 +13,7 @@ dt_negative.yaml:                   {line: 7, message: "greater than 0, got -0.0
 duplicate_key.yaml:                 {line: 9, message: "duplicate key 'dt' (first given at line 7)"}
 duplicate_top_level_key.yaml:       {line: 11, message: "duplicate key 'pattern'"}
 duplicate_vertices.yaml:            {line: 4, message: "vertex 6 coincides with vertex 1"}
+easing_unknown.yaml:                {line: 8, message: "got 'bounce' (allowed: linear | ease-in | ease-out | ease-in-out"}
 empty.yaml:                         {line: null, message: "the file is empty"}
 empty_faces.yaml:                   {line: 5, message: "needs at least 1 item, got 0"}
 face_index_out_of_range.yaml:       {line: 12, message: "face 7 does not exist"}
@@ -20,7 +21,7 @@ face_with_two_vertices.yaml:        {line: 5, message: "needs at least 3 items, 
 fold_angle_out_of_range.fold:       {line: 58, message: "fold angle 270 is outside -180..180"}
 fold_angle_out_of_range.yaml:       {line: 10, message: "less than or equal to 180, got 270"}
 fold_edge_lengths_differ.fold:      {line: 46, message: "one value per edge of edges_vertices (5), got 3"}
-fold_folded_form_3d.fold:           {line: 6, message: "3D folded form"}
+fold_folded_form_3d.fold:           {line: 45, message: "does not unfold flat"}
 fold_invalid_json.fold:             {line: 46, message: "not valid JSON"}
 fold_nan.fold:                      {line: 15, message: "must be finite"}
 fold_no_faces.fold:                 {line: 1, message: "no faces_vertices"}
@@ -30,6 +31,7 @@ fold_reference_bad.yaml:            {line: 4, message: "cannot be used as it is"
 fold_unknown_assignment.fold:       {line: 51, message: "unknown assignment 'Q'; allowed: B (boundary)"}
 fold_vertex_index_out_of_range.fold: {line: 66, message: "vertex index 7 is not a vertex"}
 fps_zero.yaml:                      {line: 12, message: "greater than or equal to 1, got 0"}
+hold_negative.yaml:                 {line: 11, message: "greater than or equal to 0, got -0.5 (allowed: seconds this key is held"}
 inbetweens_huge.yaml:               {line: 10, message: "less than or equal to 10000, got 1000000"}
 inbetweens_negative.yaml:           {line: 12, message: "greater than or equal to 0, got -1"}
 infinite_dt.yaml:                   {line: 7, message: "finite number, got inf"}
