@@ -168,19 +168,16 @@ def rotvec_of(q: np.ndarray) -> np.ndarray:
 
 def power_one(x, y, z, w, t):
     """q^t of the unit quaternion q = (x, y, z, w): the turn by t times its rotation vector, its sign
-    kept, as `quat_from_rotvec(t * rotvec_of(q))` (a slerp from identity to q). Scalars in and out."""
+    kept: `quat_from_rotvec(t * rotvec_of(q))` (a slerp from identity to q) operation for
+    operation, so the two agree to the last bit. Scalars in and out."""
     s = np.sqrt(x * x + y * y + z * z)
-    if s > SMALL_SINE:
-        scale = t * 2.0 * np.arctan2(s, w) / s
-    else:
-        scale = t * 2.0 / (1.0 if w == 0 else w)
-    vx, vy, vz = x * scale, y * scale, z * scale
-    angle = np.sqrt(vx * vx + vy * vy + vz * vz)
-    if angle < SMALL_ROTATION:
-        k = 0.5 - angle * angle / 48.0
-    else:
-        k = np.sin(0.5 * angle) / angle
-    return vx * k, vy * k, vz * k, np.cos(0.5 * angle)
+    angle = 2.0 * np.arctan2(s, w)
+    scale = angle / s if s > SMALL_SINE else 2.0 / (1.0 if w == 0 else w)
+    ux, uy, uz = t * (x * scale), t * (y * scale), t * (z * scale)
+    turn = np.sqrt(ux * ux + uy * uy + uz * uz)
+    half = 0.5 * turn
+    k = 0.5 - turn * turn / 48.0 if turn < SMALL_ROTATION else np.sin(half) / turn
+    return ux * k, uy * k, uz * k, np.cos(half)
 
 
 def orthonormality_error(rot: np.ndarray) -> float:
