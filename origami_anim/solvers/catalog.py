@@ -68,9 +68,8 @@ def _place(state, corners) -> None:
     from origami_anim.effects.contact import rigid_motions
 
     rot, pos = rigid_motions(state.pattern, corners)
-    if hasattr(state, "rows"):  # projection
+    if hasattr(state, "rows"):  # projection: set_poses starts its acceleration over
         state.set_poses(rot[None], pos[None])
-        state.previous_rows = state.energy = None
         return
     from origami_anim.model.rotations import matrix_to_quat
 
@@ -148,7 +147,8 @@ class HingeSemiImplicit(ContactHooks, RigidFrames, DynamicsSolver):
 
 @dataclass(frozen=True)
 class HingeProjection(ContactHooks, RigidFrames, Solver):
-    """Alternating projection onto rigid faces, heavy-ball accelerated: no step size."""
+    """Alternating projection onto rigid faces, heavy-ball accelerated (Anderson with `anderson: h`):
+    no step size, and the energy never rises."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
@@ -156,7 +156,8 @@ class HingeProjection(ContactHooks, RigidFrames, Solver):
     accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
 
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
-    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)
+    momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0
+    anderson: int = setting(0, "a whole number with 0 <= h <= 20", ge=0, le=20)  # past steps mixed
     contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
 
     def init(self, pattern, start, frames: slice = slice(None)):
@@ -167,8 +168,24 @@ class HingeProjection(ContactHooks, RigidFrames, Solver):
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import projection
 
-        projection.projection_step(state, self.relaxation, active, self.momentum)
+        projection.projection_step(state, self.relaxation, active, self.momentum, self.anderson)
         self.contact_after_step(state)
+
+    def carried(self, pattern, raw, weights, iterations: int):
+        """The carried (frame-by-frame) correction in one compiled loop: (corners, poses, iterations),
+        or None where it does not apply (over-relaxation and contact run frame by frame through `step`)."""
+        from origami_anim.errors import DivergenceError
+        from origami_anim.model.poses import Poses
+        from origami_anim.solvers import projection
+
+        if self.relaxation != 1.0 or self.contact is not None:
+            return None
+        arrays = projection.ProjectionArrays.of(pattern)
+        poses = Poses(*projection.carried(arrays, pattern.n_vertices, raw, weights, iterations, self.anderson,
+                                          self.momentum))
+        if not (np.isfinite(poses.rot).all() and np.isfinite(poses.pos).all()):
+            raise DivergenceError(f"correction ({self.label()}): the solver produced NaN/Inf in the carried frames")
+        return poses.corners(pattern), poses, np.full(len(weights), iterations)
 
 
 @dataclass(frozen=True)
