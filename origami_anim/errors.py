@@ -9,6 +9,7 @@
           KinematicError             a pattern too large for the kinematic solver
       NumericalError    exit 3       the numbers went wrong: NaN/Inf, a blow-up (FloatingPointError)
         DivergenceError
+        ConvergenceError             an exact solver left a frame's gap above its tolerance
       EnvironmentProblem exit 4      the machine cannot do it (no GL context, no ffmpeg, ...)
         RenderError
 
@@ -109,6 +110,10 @@ class KinematicError(CorrectionError):
 
 class DivergenceError(NumericalError, FloatingPointError):
     """The integration produced NaN/Inf or blew up: reported, never passed on."""
+
+
+class ConvergenceError(NumericalError):
+    """An exact solver (newton) could not close a frame to its tolerance: reported, never passed on."""
 
 
 class RenderError(EnvironmentProblem, RuntimeError):

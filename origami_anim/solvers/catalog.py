@@ -133,6 +133,67 @@ class HingeKinematic(RigidFrames, Solver):
         kinematic.kinematic_step(state, active)
 
 
+NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
+
+
+@dataclass(frozen=True)
+class HingeNewton(RigidFrames, Solver):
+    """Levenberg-Marquardt over all face poses, sparse Cholesky: faces rigid, loops closed at scale."""
+
+    model: ClassVar[str] = "spring-hinge"
+    name: ClassVar[str] = "newton"
+
+    tolerance: float = setting(1e-9, "a gap > 0 every frame must reach, or the run is refused as not converged",
+                               gt=0)
+    backend: str = setting("auto", " | ".join(NEWTON_BACKENDS), choices=NEWTON_BACKENDS)
+    root: int = run_field(0)  # the face the keys hold still most often: the gauge
+    sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
+
+    def setting_problems(self, pattern) -> list[SettingProblem]:
+        from origami_anim.solvers import newton
+
+        found = newton.available_backends()
+        if self.backend != "auto" and self.backend not in found:
+            return [SettingProblem(("correction", "backend"), (
+                f"{self.backend} is not installed here (available: {', '.join(found)}); use backend: auto"))]
+        return []
+
+    def prepare(self, pattern, raw, schedule) -> "HingeNewton":
+        """As the kinematic solver: the root face held, each crease's side followed along the raw frames."""
+        from origami_anim.metrics.measure import continuous_fold_angles
+
+        sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
+        return replace(self, root=schedule.root, sides=sides)
+
+    def init(self, pattern, start, frames: slice = slice(None)):
+        from origami_anim.solvers import newton
+
+        hint = None if self.sides is None else self.sides[frames]
+        backend = None if self.backend == "auto" else self.backend
+        return newton.NewtonState(pattern, start, self.root, hint, backend)
+
+    def step(self, state, active=None) -> None:
+        from origami_anim.solvers import newton
+
+        newton.newton_step(state, active)
+
+    def finish(self, pattern, state):
+        self.check_converged(state)
+        return super().finish(pattern, state)
+
+    def store(self, out, j: int, state) -> None:
+        self.check_converged(state, first_frame=j)
+        super().store(out, j, state)
+
+    def check_converged(self, state, first_frame: int = 0) -> None:
+        from origami_anim.solvers import newton
+
+        newton.check_converged(state, self.tolerance, first_frame)
+
+    def describe_stability(self) -> str:
+        return f"{self.name}: no step size; Levenberg-Marquardt damping adapted per frame, gap to {self.tolerance:g}"
+
+
 # ------------------------------------------------------------------ spring-mesh
 @dataclass(frozen=True)
 class MeshExplicit(DeformingFrames, DynamicsSolver):
@@ -178,4 +239,4 @@ class MeshSemiImplicit(DeformingFrames, DynamicsSolver):
         spring_mesh.semi_implicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
 
 
-ALL = (HingeExplicit, HingeSemiImplicit, HingeProjection, HingeKinematic, MeshExplicit, MeshSemiImplicit)
+ALL = (HingeExplicit, HingeSemiImplicit, HingeProjection, HingeKinematic, HingeNewton, MeshExplicit, MeshSemiImplicit)
