@@ -148,6 +148,7 @@ class HingeNewton(RigidFrames, Solver):
     backend: str = setting("auto", " | ".join(NEWTON_BACKENDS), choices=NEWTON_BACKENDS)
     root: int = run_field(0)  # the face the keys hold still most often: the gauge
     sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
+    holdable: Any = run_field(None)  # (K,) creases near flat on some raw frame: a step may hold them flat
 
     def setting_problems(self, pattern) -> list[SettingProblem]:
         from origami_anim.solvers import newton
@@ -159,18 +160,20 @@ class HingeNewton(RigidFrames, Solver):
         return []
 
     def prepare(self, pattern, raw, schedule) -> "HingeNewton":
-        """As the kinematic solver: the root face held, each crease's side followed along the raw frames."""
+        """As the kinematic solver: the root face held, each crease's side followed along the raw
+        frames; and the creases near flat on any of them, which a step may have to hold flat."""
         from origami_anim.metrics.measure import continuous_fold_angles
+        from origami_anim.solvers import newton
 
-        sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
-        return replace(self, root=schedule.root, sides=sides)
+        angles = continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles)
+        return replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles))
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import newton
 
         hint = None if self.sides is None else self.sides[frames]
         backend = None if self.backend == "auto" else self.backend
-        return newton.NewtonState(pattern, start, self.root, hint, backend)
+        return newton.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
 
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import newton

@@ -37,8 +37,27 @@ INITIAL_DAMPING = 1e-8
 """Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry."""
 MIN_DAMPING = 1e-12
 MAX_DAMPING = 1e8
-HOLD_WEIGHT = 1.0
-"""Weight of a held crease's antiparallel-normals term, relative to its faces' rotational stiffness."""
+HOLD_WEIGHT = 100.0
+"""Weight of a held crease's fold-angle term, times its length squared (a turn times a length is a
+displacement, as the gap terms are): stiff, as a crease is held only where the free step would
+fold it through."""
+FLAT_SLACK = 1e-6
+"""Radians past +-180 a step may leave a crease (its faces coplanar to 1e-6 of their size): a flat
+fold closed by rotating faces cannot land on exactly 180, and a hold pulls it back to it. Far
+below the metrics' FOLD_THROUGH_TOLERANCE (1.7e-4) and kinematics.FLAT_TOLERANCE (1e-4), within
+which a fold counts as flat, on the side `sides` gives it."""
+SLACK_LIMIT = 1e-4
+"""The most a crease may go past flat during a step: kinematics.FLAT_TOLERANCE, below the metrics'
+FOLD_THROUGH_TOLERANCE."""
+HOLDABLE_MARGIN = 1.0
+"""Radians from +-180 within which a crease, on some frame of the run, may be held flat by a step
+(0.5 missed the Petal fold's creases at 136 degrees that its frames close to 180)."""
+HOLD_ROUNDS = 3
+"""Solves per step at most: free, then with the creases it would fold through held, and again."""
+ROUNDING = 1e-14
+"""Copies this close (times the sheet size) are closed: a step there is kept, not retried."""
+TRIES = 6
+"""Attempts per iteration of a frame whose step is refused, each at ten times the damping."""
 BACKTRACKS = 6
 """Halvings of a step that would still fold a crease through before the frame's step is refused."""
 BACKENDS = ("cholmod", "cholespy", "splu")
@@ -67,58 +86,91 @@ def best_backend() -> str:
 
 # ------------------------------------------------------------------ the fixed sparsity pattern
 class VertexSystem:
-    """The vertex system's CSC layout for `frames` frames solved together (block-diagonal), and
-    the scatter from each within-face corner pair's 3 x 3 block to the CSC data."""
+    """The vertex system's CSC layout for `frames` frames solved together (block-diagonal).
 
-    def __init__(self, pattern: CreasePattern, frames: int):
+    Each face is attached to vertices: its corners' (S slots, padded), then one slot per crease
+    of it that may be held flat (`holdable`), the other face's wing vertex (E slots, padded). A
+    face's elimination couples every pair of its attachments, so the layout holds a 3 x 3 block
+    for each pair, and the diagonal: the same whether a step holds a crease or not."""
+
+    def __init__(self, pattern: CreasePattern, frames: int, holdable: np.ndarray):
         self.size = 3 * pattern.n_vertices
-        c, d = _face_corner_pairs_ordered(pattern)
-        self.first, self.second = c, d
-        vc, vd = pattern.vertex_of_corner[c], pattern.vertex_of_corner[d]
-        k = np.arange(3)
-        rows = (3 * vc[:, None, None] + k[None, :, None]) + 0 * k[None, None, :]  # (Q, 3, 3)
-        cols = (3 * vd[:, None, None] + k[None, None, :]) + 0 * k[None, :, None]
-        diag = np.arange(self.size)
-        rows = np.concatenate([rows.ravel(), diag])
-        cols = np.concatenate([cols.ravel(), diag])
-        keys, inverse = np.unique(cols * self.size + rows, return_inverse=True)  # column-major: CSC order
-        self.nnz = len(keys)
-        self.block_slots, self.diag_slots = inverse[:-self.size], inverse[-self.size:]
-        row_one = (keys % self.size).astype(np.int32)
-        col_one = keys // self.size
-        indptr_one = np.searchsorted(col_one, np.arange(self.size + 1)).astype(np.int32)
         self.frames = frames
+        table, real = pattern.padded_face_corners
+        self.corner_slots = table.shape[1]
+        self.real_corner_slots = np.flatnonzero(real.ravel())  # padded slots -> corners (contiguous runs)
+        self.hold_creases = np.flatnonzero(holdable)
+        wing_vertex, wing_real, self.hold_slot = _hold_attachments(pattern, self.hold_creases)
+        vertex = np.concatenate([pattern.vertex_of_corner[table], wing_vertex], axis=1)  # (F, S + E)
+        self.attached = np.concatenate([real, wing_real], axis=1)
+        self.attached_vertex = np.where(self.attached, vertex, 0)
+        self.pairs = self.attached[:, :, None] & self.attached[:, None, :]  # (F, A, A)
+        va = np.broadcast_to(vertex[:, :, None], self.pairs.shape)[self.pairs]
+        vb = np.broadcast_to(vertex[:, None, :], self.pairs.shape)[self.pairs]
+        k = np.arange(3)
+        rows = np.broadcast_to(3 * va[:, None, None] + k[None, :, None], (len(va), 3, 3))
+        cols = np.broadcast_to(3 * vb[:, None, None] + k[None, None, :], (len(va), 3, 3))
+        diag = np.arange(self.size)
+        keys, inverse = np.unique(np.concatenate([cols.ravel(), diag]) * self.size
+                                  + np.concatenate([rows.ravel(), diag]), return_inverse=True)  # CSC order
+        self.nnz = len(keys)
+        row_one = (keys % self.size).astype(np.int32)
+        indptr_one = np.searchsorted(keys // self.size, np.arange(self.size + 1)).astype(np.int32)
         offsets = np.arange(frames)
         self.indices = (row_one[None] + (offsets * self.size)[:, None].astype(np.int32)).ravel()
         self.indptr = np.concatenate([(indptr_one[:-1][None] + (offsets * self.nnz)[:, None]).ravel(),
                                       [frames * self.nnz]]).astype(np.int32)
-        table, real = pattern.padded_face_corners
-        s = table.shape[1]
-        self.real_pairs = real[:, :, None] & real[:, None, :]  # (F, S, S) in the order of first/second
-        self.real_slots = np.flatnonzero(real.ravel())  # padded slots -> corners (faces are contiguous runs)
-        self.slots = (np.concatenate([self.block_slots, self.diag_slots])[None]
-                      + (offsets * self.nnz)[:, None]).ravel()
+        self.slots = (inverse[None] + (offsets * self.nnz)[:, None]).ravel()
+        # attachment slot -> vertex, to sum per-slot vectors over vertices: (V, F (S + E))
+        f_slots = self.attached.size
+        self.gather = sparse.csr_matrix((np.ones(int(self.attached.sum())), (vertex[self.attached],
+                                        np.flatnonzero(self.attached.ravel()))), shape=(pattern.n_vertices, f_slots))
 
     def matrix(self, blocks: np.ndarray, diagonal: np.ndarray) -> sparse.csc_matrix:
-        """The block-diagonal matrix of (N, Q, 3, 3) corner-pair blocks plus a (N, 3V) diagonal."""
+        """The block-diagonal matrix of (N, pairs, 3, 3) attachment-pair blocks plus a (N, 3V) diagonal."""
         values = np.concatenate([blocks.reshape(self.frames, -1), diagonal], axis=1).ravel()
         data = np.bincount(self.slots, weights=values, minlength=self.frames * self.nnz)
         n = self.frames * self.size
         return sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
 
 
-def _face_corner_pairs_ordered(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
-    """Every ordered pair (c, d) of corners of one face, c == d included, (Q,) each."""
-    table, real = pattern.padded_face_corners
+def _hold_attachments(pattern: CreasePattern, creases: np.ndarray):
+    """For the holdable creases: each face's wing attachments, (F, E) vertices and mask, and for
+    every (crease, side) the slot (S + e) its hold takes on that side's face, (H, 2)."""
+    table, _ = pattern.padded_face_corners
     s = table.shape[1]
-    c = np.broadcast_to(table[:, :, None], (len(table), s, s))
-    d = np.broadcast_to(table[:, None, :], (len(table), s, s))
-    keep = real[:, :, None] & real[:, None, :]
-    return c[keep], d[keep]
+    wing, _ = _wings(pattern, creases)  # (H, 2) a corner of each face off the crease
+    faces = pattern.crease_faces[creases].ravel()  # (2H,) face of (crease, side)
+    other_wing = wing[:, ::-1].ravel()  # that face's hold keeps the other face's wing in its plane
+    order = np.argsort(faces, kind="stable")
+    counts = np.bincount(faces, minlength=pattern.n_faces)
+    rank = np.empty(len(faces), dtype=np.int64)
+    rank[order] = np.arange(len(faces)) - np.repeat(np.cumsum(counts) - counts, counts)
+    e = int(counts.max(initial=0))
+    vertex = np.zeros((pattern.n_faces, e), dtype=np.int64)
+    real = np.zeros((pattern.n_faces, e), dtype=bool)
+    vertex[faces, rank] = pattern.vertex_of_corner[other_wing]
+    real[faces, rank] = True
+    return vertex, real, (s + rank).reshape(-1, 2)
 
 
-def vertex_system(pattern: CreasePattern, frames: int) -> VertexSystem:
-    return pattern.cached(("newton-system", frames), lambda p: VertexSystem(p, frames))
+def _wings(pattern: CreasePattern, creases: np.ndarray):
+    """For each crease, a corner of each of its two faces off the crease line (H, 2)."""
+    ends = pattern.crease_corners[creases]  # (H, 2, 2): per face its corners of i and j
+    after_j = pattern.next_corner[ends[..., 1]]
+    wing = np.where(after_j == ends[..., 0], pattern.next_corner[ends[..., 0]], after_j)
+    return wing, pattern.crease_faces[creases]
+
+
+def vertex_system(pattern: CreasePattern, frames: int, holdable: np.ndarray) -> VertexSystem:
+    key = np.packbits(holdable).tobytes()
+    return pattern.cached(("newton-system", frames, key), lambda p: VertexSystem(p, frames, holdable))
+
+
+def holdable_creases(angles: np.ndarray) -> np.ndarray:
+    """(K,) creases within HOLDABLE_MARGIN of flat on any of the frames (N, K): those a step may
+    need to hold (the layout has room for their holds; a crease far from flat costs nothing)."""
+    return (np.pi - np.abs(np.atleast_2d(angles)) < HOLDABLE_MARGIN).any(axis=0)
 
 
 class Factorisation:
@@ -169,15 +221,20 @@ class Factorisation:
         return self._symbolic
 
 
-def factorisation(pattern: CreasePattern, frames: int, backend: str) -> Factorisation:
-    return pattern.cached(("newton-factor", frames, backend), lambda p: Factorisation(backend))
+def factorisation(system: VertexSystem, backend: str) -> Factorisation:
+    """One per vertex-system layout and backend: the symbolic analysis is made once for it."""
+    cache = system.__dict__.setdefault("factorisations", {})
+    return cache.setdefault(backend, Factorisation(backend))
 
 
 # ------------------------------------------------------------------ state
 class NewtonState:
     """Face poses of N frames, each crease's continuous fold angle, per-frame damping."""
 
-    def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, sides=None, backend: str | None = None):
+    def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, sides=None, backend: str | None = None,
+                 holdable=None):
+        """`sides` (K,) or (N, K): each crease's side (flat folds start on it); `holdable` (K,):
+        the creases a step may hold flat (by default those near flat on these frames)."""
         self.pattern = pattern
         self.root = root
         self.rot = quat_normalize(poses.rot.copy())
@@ -187,8 +244,9 @@ class NewtonState:
         self.angles = kinematics.fold_angles(pattern, Poses(self.rot, self.pos), hint)  # (N, K) within [-pi, pi]
         self.damping = np.full(n, INITIAL_DAMPING)
         self.backend = backend or best_backend()
-        self.system = vertex_system(pattern, n)
-        self.factor = factorisation(pattern, n, self.backend)
+        holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
+        self.system = vertex_system(pattern, n, holdable)
+        self.factor = factorisation(self.system, self.backend)
         self.linear = None  # the last factorised system
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
@@ -227,11 +285,23 @@ class Linearisation:
 
     def __init__(self, inverse, corner_maps, owner):
         self.inverse, self.corner_maps, self.owner = inverse, corner_maps, owner
+        self.hold = None  # the held creases' (blocks, right-hand sides), if any
         self.projected = corner_maps @ inverse  # P = B K, (N, F, 3S, 6)
 
 
 def newton_step(state: NewtonState, active=None) -> None:
-    """One Levenberg-Marquardt step on all frames (or the `active` ones), in place.
+    """One Levenberg-Marquardt step on all frames (or the `active` ones), in place: a frame whose
+    step is refused (the energy would rise, or a crease fold through) tries again at once with
+    ten times the damping, up to TRIES times, so an iteration is one kept step where one exists."""
+    pending = np.ones(len(state.rot), dtype=bool) if active is None else np.asarray(active, dtype=bool).copy()
+    for _ in range(TRIES):
+        if not pending.any():
+            return
+        pending = _try_step(state, pending)
+
+
+def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
+    """One Levenberg-Marquardt step of the `active` frames; returns those whose step was refused.
 
     Every step factorises its system anew (values only: the symbolic analysis is the pattern's).
     Reusing a factor for the next step (a chord step) was tried: a mechanism's near-null directions
@@ -242,70 +312,123 @@ def newton_step(state: NewtonState, active=None) -> None:
     rho = residuals(pattern, corners)
     before = np.einsum("nci,nci->n", rho, rho)
     grad = _face_gradient(pattern, arms, rho)
-    _linearise(state, arms, np.zeros(state.angles.shape, dtype=bool))
-    delta = _step(state, grad)
-    trial = _trial(state, delta)
-    crossed = _crossed(state, trial)
-    if crossed.any():  # solve again with those creases held flat
-        state.held_count += int(crossed.sum())
-        _linearise(state, arms, crossed, grad)
+    state.slack = _slack(state)
+    held = np.zeros(state.angles.shape, dtype=bool)
+    holdable = np.zeros(state.angles.shape[1], dtype=bool)
+    holdable[state.system.hold_creases] = True
+    for _ in range(HOLD_ROUNDS):
+        _linearise(state, arms, held)
         delta = _step(state, grad)
         trial = _trial(state, delta)
+        more = _crossed(state, trial) & holdable & ~held
+        if not more.any():
+            break
+        held |= more  # solve again with those creases held flat too
+        state.held_count += int(more.sum())
+    crossed = held
     delta, trial = _shorten(state, delta, trial)
     rot, pos, angles, corners_after = trial
     after = energy(pattern, corners_after)
-    keep = (after <= before) & np.isfinite(after)
+    floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding: nothing to refuse
+    keep = ((after <= before) | (after <= floor)) & np.isfinite(after)
     keep &= ~_crossed(state, trial).any(axis=1)
-    if active is not None:
-        keep &= active
+    keep &= active
     state.rot = np.where(keep[:, None, None], rot, state.rot)
     state.pos = np.where(keep[:, None, None], pos, state.pos)
     state.angles = np.where(keep[:, None], angles, state.angles)
     state._corners = np.where(keep[:, None, None], corners_after, corners)
-    grow = ~keep if active is None else (~keep & active)
+    grow = ~keep & active
     state.damping = np.clip(np.where(keep, state.damping / 10.0, np.where(grow, state.damping * 10.0, state.damping)),
                             MIN_DAMPING, MAX_DAMPING)
+    return grow & (state.damping < MAX_DAMPING)
 
 
-def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray, grad=None) -> None:
-    """Assemble and factorise the damped vertex system at these arms (faces eliminated)."""
-    pattern = state.pattern
+def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
+    """Assemble and factorise the damped vertex system at these arms (faces eliminated), with the
+    `held` (N, K) creases' hold rows.
+
+    Full system in (delta_f, dx): a face's coupling to an attachment a is H_fa = -A_a^T, with
+    A_c = B_c for a corner and A_q = -w^2 n j^T for a hold's wing; eliminating the faces leaves
+    S = D - sum_f A K_f A^T over pairs of f's attachments, D = copies (1 + lambda) on the diagonal
+    plus w^2 n n^T at each hold's wing."""
+    pattern, system = state.pattern, state.system
     hess = _face_hessian(pattern, arms)
-    if held.any():
-        _add_holds(state, held, hess, grad)
+    holds = _holds(state, held)
+    n, f = len(arms), pattern.n_faces
+    attach = np.zeros((n, f, system.attached.shape[1], 3, 6))
+    attach[:, :, :system.corner_slots] = _corner_maps(pattern, arms).reshape(n, f, -1, 3, 6)
+    extra = None
+    if holds is not None:
+        frame, face, slot, j, normal, w2 = (holds[k] for k in ("frame", "face", "slot", "j", "n", "w2"))
+        np.add.at(hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
+        attach[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
+        extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
     lam = state.damping[:, None, None]
     diag = np.diagonal(hess, axis1=2, axis2=3)
     floor = 1e-12 * (1.0 + diag.max(axis=2, keepdims=True))
-    hess = hess + (lam * diag + floor)[..., None] * np.eye(6)
-    inverse = np.linalg.inv(hess)
+    inverse = np.linalg.inv(hess + (lam * diag + floor)[..., None] * np.eye(6))
     inverse[:, state.root] = 0.0  # the gauge: the root face does not move
-    maps = _corner_maps(pattern, arms)
-    linear = Linearisation(inverse, maps, state)
-    # S = diag(copies (1 + lambda)) - sum over faces of B_c K_f B_d^T for corners c, d of one face
-    within = linear.projected @ np.swapaxes(maps, -1, -2)  # (N, F, 3S, 3S)
-    n, f, s3 = within.shape[:3]
-    s = s3 // 3
-    blocks = -within.reshape(n, f, s, 3, s, 3).transpose(0, 1, 2, 4, 3, 5)[:, state.system.real_pairs]
-    copies = pattern.copy_count.astype(float)
-    diagonal = np.repeat(copies, 3)[None] * (1.0 + state.damping[:, None])
-    state.factor.factorise(state.system.matrix(blocks, diagonal), owner=state)
+    attach = attach.reshape(n, f, -1, 6)
+    linear = Linearisation(inverse, attach, state)
+    linear.hold = holds
+    within = -(linear.projected @ np.swapaxes(attach, -1, -2))  # (N, F, 3A, 3A)
+    a = system.attached.shape[1]
+    within = within.reshape(n, f, a, 3, a, 3).transpose(0, 1, 2, 4, 3, 5)
+    if extra is not None:
+        np.add.at(within, (frame, face, slot, slot), extra)
+    diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
+    state.factor.factorise(system.matrix(within[:, system.pairs], diagonal), owner=state)
     state.linear = linear
+
+
+def _holds(state: NewtonState, held: np.ndarray):
+    """The hold rows of the `held` (N, K) creases, or None. A crease held flat keeps a corner q of
+    each of its faces in the other face's plane: h = w n_f . (x_q - p_f) for face f (normal n_f,
+    centroid p_f) and the other face's wing vertex q, linear in f's step and x_q:
+    dh = w (j_f . delta_f + n_f . dx_q), j_f = [-n_f, n_f x (x_q - p_f)]: one row per face and
+    frame, so the faces are still eliminated one by one, exactly."""
+    system = state.system
+    on = held[:, system.hold_creases]  # (N, H)
+    if not on.any():
+        return None
+    pattern = state.pattern
+    frame, h = np.nonzero(on)
+    frame, h, side = np.repeat(frame, 2), np.repeat(h, 2), np.tile([0, 1], len(h))
+    face = pattern.crease_faces[system.hold_creases[h], side]
+    slot = system.hold_slot[h, side]
+    q = system.attached_vertex[face, slot]
+    normal = quat_rotate(state.rot[frame, face], np.array([0.0, 0.0, 1.0]))
+    reach = _vertex_means(state)[frame, q] - state.pos[frame, face]
+    j = np.concatenate([-normal, cross(normal, reach)], axis=-1)
+    return {"frame": frame, "face": face, "slot": slot, "q": q, "n": normal, "j": j,
+            "h0": np.einsum("mi,mi->m", normal, reach), "w2": np.full(len(h), HOLD_WEIGHT)}
 
 
 def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
     """The step of every face (N, F, 6) [translation, rotation] of the factorised system for `grad`."""
-    pattern = state.pattern
-    linear = state.linear
-    n = len(grad)
-    table, _ = pattern.padded_face_corners
-    # rhs_v = -sum over copies c of v of B_c K_f g_f
-    pg = (linear.projected @ grad[..., None])[..., 0].reshape(n, pattern.n_faces, -1, 3)
-    rhs = -_padded_vertex_sums(state, pg)
+    pattern, system = state.pattern, state.system
+    linear, holds = state.linear, state.linear.hold
+    n, f = len(grad), pattern.n_faces
+    grad = grad.copy()
+    slot_rhs = np.zeros((n, f, system.attached.shape[1], 3))
+    if holds is not None:  # g_f += w^2 h0 j_f; g_q = w^2 h0 n
+        frame, face, slot = holds["frame"], holds["face"], holds["slot"]
+        np.add.at(grad, (frame, face), (holds["w2"] * holds["h0"])[:, None] * holds["j"])
+        slot_rhs[frame, face, slot] = -(holds["w2"] * holds["h0"])[:, None] * holds["n"]
+    # rhs_a = -g_a - A_a K_f g_f, summed over the attachments of each vertex
+    slot_rhs -= (linear.projected @ grad[..., None])[..., 0].reshape(n, f, -1, 3)
+    rhs = _attachment_sums(system, slot_rhs)
     dx = state.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
-    # delta_f = K_f (-g_f + sum_d B_d^T dx_v(d))
-    dx_corners = dx[:, pattern.vertex_of_corner[table]].reshape(n, pattern.n_faces, -1)
-    push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_corners[..., None])[..., 0]
-    return (linear.inverse @ (push - grad)[..., None])[..., 0]
+    # delta_f = K_f (-g_f + sum_a A_a^T dx_a)
+    dx_slots = dx[:, system.attached_vertex].reshape(n, f, -1)
+    push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_slots[..., None])[..., 0] - grad
+    return (linear.inverse @ push[..., None])[..., 0]
+
+
+def _vertex_means(state: NewtonState) -> np.ndarray:
+    from origami_anim.metrics.gaps import vertex_means
+
+    return vertex_means(state.pattern, state.corners())
 
 
 def _corner_maps(pattern, arms) -> np.ndarray:
@@ -319,12 +442,12 @@ def _corner_maps(pattern, arms) -> np.ndarray:
     return maps.reshape(n, f, 3 * s, 6)
 
 
-def _padded_vertex_sums(state, per_slot) -> np.ndarray:
-    """Sum (N, F, S, 3) per padded corner slot over each vertex's real copies -> (N, V, 3)."""
-    system = state.system
+def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
+    """Sum (N, F, A, 3) per attachment slot over each vertex -> (N, V, 3)."""
+    from origami_anim.metrics.gaps import apply_sparse
+
     n = per_slot.shape[0]
-    flat = per_slot.reshape(n, -1, 3)[:, system.real_slots]
-    return apply_sparse_vertices(state.pattern, flat)
+    return apply_sparse(system.gather, per_slot.reshape(n, -1, 3))
 
 
 def apply_sparse_vertices(pattern, per_corner):
@@ -359,25 +482,6 @@ def _face_blocks(pattern, arms, rho):
     return hess, None if rho is None else _face_gradient(pattern, arms, rho)
 
 
-def _add_holds(state: NewtonState, held, hess, grad) -> None:
-    """Held creases: each of the two faces' normals pulled toward minus the other's (flat), a term
-    on each face alone: w (n_f + n_other), d n_f = omega_f x n_f."""
-    if not held.any():
-        return
-    pattern = state.pattern
-    frame, crease = np.nonzero(held)
-    left, right = pattern.crease_faces[crease].T
-    normals = quat_rotate(state.rot, np.array([0.0, 0.0, 1.0]))  # (N, F, 3)
-    rot_scale = np.trace(hess[:, :, 3:, 3:], axis1=2, axis2=3) / 3.0  # (N, F)
-    for face, other in ((left, right), (right, left)):
-        nf, no = normals[frame, face], normals[frame, other]
-        w2 = HOLD_WEIGHT * rot_scale[frame, face]
-        block = w2[:, None, None] * (np.eye(3) - nf[:, :, None] * nf[:, None, :])
-        np.add.at(hess, (frame, face, slice(3, 6), slice(3, 6)), block)
-        if grad is not None:
-            np.add.at(grad, (frame, face, slice(3, 6)), w2[:, None] * cross(nf, no))
-
-
 def _trial(state: NewtonState, delta: np.ndarray, scale=None):
     """Poses, continuous fold angles and corners after `delta` (times `scale` (N,) per frame)."""
     if scale is not None:
@@ -390,8 +494,18 @@ def _trial(state: NewtonState, delta: np.ndarray, scale=None):
 
 
 def _crossed(state: NewtonState, trial) -> np.ndarray:
-    """(N, K) creases the trial carries past +-180 degrees."""
-    return np.abs(trial[2]) > np.pi
+    """(N, K) creases the trial carries past +-180 degrees by more than the frame's slack, and
+    further than they are (one the slack let past while the gap was wide must only come back)."""
+    beyond = np.abs(trial[2])
+    return (beyond > np.pi + state.slack[:, None]) & (beyond > np.abs(state.angles))
+
+
+def _slack(state: NewtonState) -> np.ndarray:
+    """Radians past flat a frame's creases may go, (N,): FLAT_SLACK, and while the frame's hinges
+    are still open, what its worst gap leaves undetermined of a fold (gap / sheet size), at most
+    SLACK_LIMIT. A hold keeps a wing at the mean of its copies, not at its own face's copy."""
+    gap = gap_stats(state.pattern, state.corners())[0]
+    return np.clip(gap / state.pattern.sheet_size, FLAT_SLACK, SLACK_LIMIT)
 
 
 def _shorten(state: NewtonState, delta, trial):
