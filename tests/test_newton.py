@@ -1,0 +1,218 @@
+"""The newton solver: face poses closed exactly by Levenberg-Marquardt with a sparse Cholesky, faces
+rigid, no crease folded through; it agrees with the kinematic solver where both run, and what it
+cannot do is refused (located) or reported."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import valley_scene
+from origami_anim import errors, measure
+from origami_anim.cli import main
+from origami_anim.correction import correct, correct_scene
+from origami_anim.interpolate import interpolate, schedule
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model import generators as gen
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.poses import orthonormality_error
+from origami_anim.model.scene import Correction
+from origami_anim.solvers import catalog, newton
+
+PERTURBED = dict(distance=0.01, angle=0.01)
+
+
+def newton_settings(**flat) -> Correction:
+    return Correction.from_flat(**{"solver": "newton", "iterations": 10, "carry": False, **flat})
+
+
+def folded_case(family: str, n: int = 6, frames: int = 3, seed: int = 1):
+    """A Miura-ori or grid folded at 1.5 and every face perturbed: the scene and the start frames."""
+    pattern = gen.miura_ori(n, n) if family == "miura" else gen.square_grid(n, n)
+    angles = (lambda t: gen.miura_fold_angles(pattern, t)) if family == "miura" else (
+        lambda t: gen.grid_pleat_angles(pattern, t))
+    exact = gen.folded_poses(pattern, angles(np.full(frames, 1.5)))
+    scene = gen.fold_scene(pattern, [angles(1.5)] * 2, inbetweens=0, correction=newton_settings())
+    return scene, gen.perturbed(exact, seed=seed, **PERTURBED)
+
+
+def check_exact(scene, result, first_angles=None, gap=1e-9):
+    m = measure(scene.pattern, result.corners, first_angles)
+    assert m.gap_max.max() <= gap
+    assert m.creases_folded_through.max() == 0
+    assert orthonormality_error(result.poses.rot) < 1e-12
+    return m
+
+
+# ------------------------------------------------------------------ exact, rigid, within 180
+@pytest.mark.parametrize("family", ["miura", "grid"])
+def test_closes_perturbed_folds_to_rounding(family):
+    scene, start = folded_case(family)
+    before = gap_stats(scene.pattern, start.corners(scene.pattern))[0]
+    assert before.min() > 1e-3  # really open
+    result = correct_scene(scene, start, newton_settings(iterations=6))
+    check_exact(scene, result)
+
+
+@pytest.mark.parametrize("family", ["miura", "grid"])
+def test_closes_mid_fold_inbetweens(family):
+    if family == "miura":
+        pattern = gen.miura_ori(5, 5)
+        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
+    else:
+        pattern = gen.square_grid(5, 5)
+        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    scene = gen.fold_scene(pattern, keys, inbetweens=3, correction=newton_settings())
+    raw = interpolate(scene, resolve_keyframes(scene))
+    assert gap_stats(pattern, raw.corners(pattern))[0].max() > 0.1
+    result = correct_scene(scene, raw, newton_settings(until_gap=1e-10, max_iterations=30))
+    check_exact(scene, result, resolve_keyframes(scene)[0].angles)
+
+
+def test_closes_the_petal_fold_without_folding_a_crease_through(petal_scene):
+    """All frames at once (fold-angle in-betweens): its flat layers are held at 180, never passed."""
+    scene = replace(petal_scene, animation=replace(petal_scene.animation, interpolation="fold-angles"))
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)[::4]
+    result = correct_scene(scene, raw, newton_settings(iterations=10))
+    m = check_exact(scene, result, keys[0].angles)
+    assert np.abs(m.fold_angles).max() <= 180 + 1e-4
+
+
+@pytest.mark.slow
+def test_the_petal_fold_scene_carried_frame_by_frame(petal_scene):
+    """The shipped scene's own loop (linear in-betweens, carried, 10 iterations) with newton."""
+    keys = resolve_keyframes(petal_scene)
+    raw = interpolate(petal_scene, keys)
+    result = correct_scene(petal_scene, raw, newton_settings(carry=True))
+    check_exact(petal_scene, result, keys[0].angles)
+
+
+def test_a_flat_fold_pushed_past_180_comes_back_to_it_not_through():
+    """One valley at 179.9 degrees, its free face turned further: the closest closed state is the
+    fold at 180 held there, not the hinge closed at 180.1 (folded through)."""
+    scene = valley_scene(angle=179.9, inbetweens=0, solver="newton", carry=False)
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)[-1:]
+    from scipy.spatial.transform import Rotation
+
+    turn = Rotation.from_rotvec([0.0, 0.004, 0.0])  # about the crease's direction (x = 0.5, along y)
+    rot = raw.rot.copy()
+    rot[0, 1] = (turn * Rotation.from_quat(rot[0, 1])).as_quat()
+    start = type(raw)(rot, raw.pos)
+    result = correct_scene(scene, start, newton_settings(iterations=10))
+    m = check_exact(scene, result, keys[0].angles)
+    assert np.abs(m.fold_angles).max() <= 180 + 1e-4
+
+
+def test_keeps_the_root_face_where_the_frame_has_it():
+    scene, start = folded_case("miura")
+    root = schedule(scene, resolve_keyframes(scene)).root
+    result = correct_scene(scene, start, newton_settings(iterations=6))
+    assert np.allclose(result.poses.pos[:, root], start.pos[:, root], atol=1e-15)
+    assert np.allclose(result.poses.rot[:, root], start.rot[:, root], atol=1e-15)
+
+
+def test_energy_never_rises():
+    scene, start = folded_case("grid", frames=2)
+    state = newton.NewtonState(scene.pattern, start, root=0)
+    energies = [newton.energy(scene.pattern, state.corners())]
+    for _ in range(5):
+        newton.newton_step(state)
+        energies.append(newton.energy(scene.pattern, state.corners()))
+    floor = scene.pattern.n_corners * (newton.ROUNDING * scene.pattern.sheet_size) ** 2
+    assert (np.diff(np.array(energies), axis=0) <= floor).all()
+
+
+# ------------------------------------------------------------------ agreement
+@pytest.mark.parametrize("family", ["miura", "grid"])
+def test_agrees_with_the_kinematic_solver(family):
+    """Same energy, same root, same start: both close every frame, and newton's closed state is no
+    farther from the start than the kinematic solver's (rms over corners). They are not the same
+    state: a mechanism's free directions (Miura-ori's one, a grid's many) are resolved by each
+    solver's own damping, poses here, tree angles there (they differ by 20-45 % of the move)."""
+    scene, start = folded_case(family, n=4, frames=2)
+    ours = correct_scene(scene, start, newton_settings(iterations=8))
+    theirs = correct_scene(scene, start, Correction.from_flat(solver="kinematic", iterations=8, carry=False))
+    for r in (ours, theirs):
+        check_exact(scene, r)
+    first = start.corners(scene.pattern)
+
+    def rms_move(r):
+        return np.sqrt(np.mean((r.corners - first) ** 2))
+
+    assert rms_move(ours) <= 1.01 * rms_move(theirs)
+    assert np.abs(ours.corners - theirs.corners).max() < 0.5 * np.abs(theirs.corners - first).max()
+
+
+@pytest.mark.parametrize("backend", newton.available_backends())
+def test_every_installed_backend_gives_the_same_fold(backend):
+    scene, start = folded_case("miura", n=4, frames=2)
+    """Each closes the fold; they agree to 1e-6 of the sheet (not to rounding: in the mechanism's
+    free directions the damping is 1e-12, where solves' rounding differences move the state)."""
+    reference = correct_scene(scene, start, newton_settings(iterations=6, backend="splu"))
+    result = correct_scene(scene, start, newton_settings(iterations=6, backend=backend))
+    check_exact(scene, result)
+    assert np.abs(result.corners - reference.corners).max() < 1e-6 * scene.pattern.sheet_size
+
+
+def test_the_symbolic_analysis_is_made_once_per_pattern():
+    scene, start = folded_case("grid", n=4, frames=2)
+    state = newton.NewtonState(scene.pattern, start, root=0)
+    newton.newton_step(state)
+    again = newton.NewtonState(scene.pattern, start[::-1], root=0)
+    assert again.system is state.system and again.factor is state.factor  # layout and analysis shared
+    if state.backend == "cholmod":
+        analysis = state.factor._symbolic
+        newton.newton_step(again)
+        assert again.factor._symbolic is analysis
+
+
+# ------------------------------------------------------------------ refused and reported
+def test_a_frame_left_open_is_reported_not_passed_on():
+    scene, start = folded_case("miura")
+    with pytest.raises(errors.ConvergenceError, match=r"frame 0, 1, 2 still has a gap of .* > tolerance 1e-09"):
+        correct_scene(scene, start, newton_settings(iterations=1))
+    assert errors.ConvergenceError.exit_code == 3
+
+
+def test_a_backend_not_installed_is_refused_where_it_is_named(monkeypatch):
+    monkeypatch.setattr(newton, "available_backends", lambda: ("splu",))
+    problems = catalog.HingeNewton(backend="cholmod").problems(gen.square_grid(2, 2))
+    assert [str(p) for p in problems] == [
+        "correction.backend: cholmod is not installed here (available: splu); use backend: auto"]
+    assert catalog.HingeNewton(backend="auto").problems(gen.square_grid(2, 2)) == []
+
+
+VALLEY = """origami-anim: 1
+pattern:
+  vertices: [[0, 0], [0.5, 0], [1, 0], [1, 1], [0.5, 1], [0, 1]]
+  faces: [[0, 1, 4, 5], [1, 2, 3, 4]]
+  assignments: {"1-4": V}
+animation: {inbetweens: 4}
+correction:
+  solver: newton
+"""
+KEYS = """keyframes:
+  - pose: flat
+  - fold_angles: {"1-4": 90}
+"""
+
+
+def test_scene_file_settings_are_checked_with_their_line(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALLEY + "  backend: magma\n" + KEYS)
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:9:12: correction.backend:" in err and "auto | cholmod | cholespy | splu" in err
+    path.write_text(VALLEY + "  tolerance: 0\n" + KEYS)
+    assert main(["validate", str(path)]) == 2
+    assert f"{path}:9:14: correction.tolerance:" in capsys.readouterr().err
+    path.write_text(VALLEY + KEYS)
+    assert main(["validate", str(path)]) == 0
+
+
+def test_gravity_is_refused_at_the_effects_line(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text(VALLEY + "effects:\n  - gravity: {}\n" + KEYS)
+    assert main(["validate", str(path)]) == 2
+    assert f"{path}:10:14: effects[0].gravity: gravity is a force: it needs a dynamics solver" in capsys.readouterr().err
