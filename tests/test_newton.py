@@ -9,7 +9,7 @@ import pytest
 from conftest import valley_scene
 from origami_anim import errors, measure
 from origami_anim.cli import main
-from origami_anim.correction import correct, correct_scene
+from origami_anim.correction import correct_scene
 from origami_anim.interpolate import interpolate, schedule
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import generators as gen

@@ -2,7 +2,7 @@
 
 Each holds its own settings (nothing else is one of its settings: `momentum` is the projection
 solver's alone) and implements `protocol.Solver`. The numerical kernels are in
-spring_hinge.py, spring_mesh.py, projection.py and kinematic.py; they are imported when used.
+spring_hinge.py, spring_mesh.py, projection.py, kinematic.py and newton.py; they are imported when used.
 """
 from __future__ import annotations
 

@@ -14,9 +14,12 @@ Guarantees, as the kinematic solver's: faces exactly rigid (unit quaternions, tu
 rotations), the root face where the frame has it (the gauge), and no crease folded through: each
 crease's fold angle is followed continuously from the start (its flat folds on the side the run's
 `sides` say) and kept within [-180, 180] degrees. A step that would carry a crease past 180 is
-solved again with that crease held flat (its two faces' normals pulled antiparallel, a per-face
-term, so the pattern and the factorisation stay), and if it still would, shortened until it does
-not. Steps are kept only where they lower E (Levenberg-Marquardt: otherwise more damping).
+solved again with that crease held flat: each of its two faces keeps a corner of the other (a
+wing) in its plane, one more residual row of that face and that vertex, so faces are still
+eliminated one by one, exactly, and the layout (which has room for the holds of every crease
+near flat on the run's frames) and its analysis stay. If the step still would, it is shortened
+until it does not. Steps are kept only where they lower E (Levenberg-Marquardt: otherwise the
+frame tries again at once with more damping).
 
 The damping (relative to the diagonal) also fixes the null space of a mechanism: of the closed
 states, the step goes to one near where it starts.
@@ -68,12 +71,12 @@ def available_backends() -> tuple[str, ...]:
     """The sparse Cholesky backends importable here, best first (splu, scipy's, always)."""
     found = []
     try:
-        import sksparse.cholmod  # noqa: F401
+        import sksparse.cholmod  # noqa: F401  (importable: the backend is there)
         found.append("cholmod")
     except ImportError:
         pass
     try:
-        import cholespy  # noqa: F401
+        import cholespy  # noqa: F401  (importable: the backend is there)
         found.append("cholespy")
     except ImportError:
         pass
@@ -180,12 +183,11 @@ class Factorisation:
         if backend not in BACKENDS:
             raise ValueError(f"newton: backend {backend!r} is not one of {', '.join(BACKENDS)}")
         self.backend = backend
-        self.owner = None  # the state whose matrix the numeric factor holds
         self._symbolic = None  # cholmod: the analysis, kept for every later matrix of the pattern
         self._solve = None
 
-    def factorise(self, matrix: sparse.csc_matrix, owner) -> None:
-        self.owner = owner
+    def factorise(self, matrix: sparse.csc_matrix) -> None:
+        """Factorise `matrix` (of this layout) for the next solves: values only where the backend allows."""
         if self.backend == "cholmod":
             self._solve = self._cholmod(matrix)
         elif self.backend == "cholespy":
@@ -280,11 +282,12 @@ def energy(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------ one step
 class Linearisation:
-    """One factorised system: each face's inverse block K_f (N, F, 6, 6), the padded corner maps
-    B_c = [I, -[a_c]x] (N, F, 3S, 6) it was made with, and the vertex system's factor."""
+    """One factorised system's face parts: each face's inverse block K_f (N, F, 6, 6), its
+    attachments' maps A (N, F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and
+    P = A K, and the holds it was made with."""
 
-    def __init__(self, inverse, corner_maps, owner):
-        self.inverse, self.corner_maps, self.owner = inverse, corner_maps, owner
+    def __init__(self, inverse, corner_maps):
+        self.inverse, self.corner_maps = inverse, corner_maps
         self.hold = None  # the held creases' (blocks, right-hand sides), if any
         self.projected = corner_maps @ inverse  # P = B K, (N, F, 3S, 6)
 
@@ -325,7 +328,6 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
             break
         held |= more  # solve again with those creases held flat too
         state.held_count += int(more.sum())
-    crossed = held
     delta, trial = _shorten(state, delta, trial)
     rot, pos, angles, corners_after = trial
     after = energy(pattern, corners_after)
@@ -369,7 +371,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     inverse = np.linalg.inv(hess + (lam * diag + floor)[..., None] * np.eye(6))
     inverse[:, state.root] = 0.0  # the gauge: the root face does not move
     attach = attach.reshape(n, f, -1, 6)
-    linear = Linearisation(inverse, attach, state)
+    linear = Linearisation(inverse, attach)
     linear.hold = holds
     within = -(linear.projected @ np.swapaxes(attach, -1, -2))  # (N, F, 3A, 3A)
     a = system.attached.shape[1]
@@ -377,7 +379,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     if extra is not None:
         np.add.at(within, (frame, face, slot, slot), extra)
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
-    state.factor.factorise(system.matrix(within[:, system.pairs], diagonal), owner=state)
+    state.factor.factorise(system.matrix(within[:, system.pairs], diagonal))
     state.linear = linear
 
 
@@ -448,12 +450,6 @@ def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
 
     n = per_slot.shape[0]
     return apply_sparse(system.gather, per_slot.reshape(n, -1, 3))
-
-
-def apply_sparse_vertices(pattern, per_corner):
-    from origami_anim.metrics.gaps import apply_sparse
-
-    return apply_sparse(pattern.corner_to_vertex, per_corner)
 
 
 def _face_gradient(pattern, arms, rho) -> np.ndarray:
@@ -548,27 +544,10 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _skew_times(a: np.ndarray, m: np.ndarray) -> np.ndarray:
-    """[a]x @ m for a (..., 3) and m (..., 3, K): row i of the product is a x (column of m)."""
-    return np.swapaxes(cross(a[..., None, :], np.swapaxes(m, -1, -2)), -1, -2)
-
-
-def _times_skew(m: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """m @ [a]x for m (..., K, 3) and a (..., 3): row r of the product is (row r of m) x a... as
-    m [a]x = -(([a]x)^T m^T)^T = ( a x m_r ) per row with the sign of a cross product's order."""
-    return cross(m, a[..., None, :])
-
-
 def _face_sums(pattern, per_corner):
     from origami_anim.metrics.gaps import face_sums
 
     return face_sums(pattern, per_corner)
-
-
-def _vertex_sums(pattern, per_corner):
-    from origami_anim.metrics.gaps import apply_sparse
-
-    return apply_sparse(pattern.corner_to_vertex, per_corner)
 
 
 def worst_gaps(state: NewtonState) -> np.ndarray:
