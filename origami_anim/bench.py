@@ -17,7 +17,9 @@ Row fields (one dict per setting; `bench FILE --json` prints them):
   `penetrating_frames`: frames with any, `penetration_depth`: the deepest (sheet units; layers
   of a flat fold that a correction leaves a hair apart cross at depths near the gap);
 - `ms_per_frame` (median over repeats), `ms_per_frame_min`, `ms_per_iteration`, `repeats`;
-- `status`: "ok", "refused" (the solver declines the setting), "diverged", "error", "skipped";
+- `status`: "ok", "refused" (the solver declines the setting), "not converged" (an exact
+  solver, newton, left a frame above its tolerance in the row's iterations), "diverged", "error",
+  "skipped";
   `note` says why, or what the solver did (sub-steps); `pareto`: no other row is both faster
   and more accurate (by `gap_max`).
 
@@ -46,7 +48,7 @@ from origami_anim.solvers import SOLVERS
 from origami_anim.io.atomic import write_text
 from origami_anim.plotting import new_figure, save_figure
 from origami_anim.correction import correct
-from origami_anim.errors import BadInput, NumericalError
+from origami_anim.errors import BadInput, ConvergenceError, NumericalError
 from origami_anim.metrics.gaps import pair_distances
 from origami_anim.interpolate import Schedule, interpolate, schedule
 from origami_anim.model.keyframes import resolve_keyframes
@@ -172,6 +174,9 @@ class _Run:
                 self.stats.update(_solver_facts(result))
         except BadInput as e:  # the solver declines the setting (stability, size, effects, no such solver)
             self.failure = ("refused", str(e))
+            return
+        except ConvergenceError as e:
+            self.failure = ("not converged", str(e))
             return
         except (NumericalError, FloatingPointError) as e:
             self.failure = ("diverged", str(e))

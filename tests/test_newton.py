@@ -216,3 +216,13 @@ def test_gravity_is_refused_at_the_effects_line(tmp_path, capsys):
     path.write_text(VALLEY + "effects:\n  - gravity: {}\n" + KEYS)
     assert main(["validate", str(path)]) == 2
     assert f"{path}:10:14: effects[0].gravity: gravity is a force: it needs a dynamics solver" in capsys.readouterr().err
+
+
+def test_the_bench_shows_a_frame_left_open_as_not_converged():
+    from origami_anim import bench
+
+    scene = valley_scene(angle=90.0, inbetweens=3)
+    rows = bench.bench(scene, iterations=(0, 5), until=None, repeats=1, peers=False, solvers=["spring-hinge/newton"])
+    status = {r["iterations"]: (r["status"], r.get("note", "")) for r in rows}
+    assert status[0][0] == "not converged" and "tolerance 1e-09" in status[0][1]
+    assert status[5][0] == "ok"
