@@ -80,10 +80,10 @@ def test_closes_the_petal_fold_without_folding_a_crease_through(petal_scene):
 
 @pytest.mark.slow
 def test_the_petal_fold_scene_carried_frame_by_frame(petal_scene):
-    """The shipped scene's own loop (linear in-betweens, carried, 10 iterations) with newton."""
+    """The shipped scene's frames (linear in-betweens), carried, each iterated until closed."""
     keys = resolve_keyframes(petal_scene)
     raw = interpolate(petal_scene, keys)
-    result = correct_scene(petal_scene, raw, newton_settings(carry=True))
+    result = correct_scene(petal_scene, raw, newton_settings(carry=True, until_gap=1e-10, max_iterations=30))
     check_exact(petal_scene, result, keys[0].angles)
 
 

@@ -314,6 +314,10 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     arms = corners - state.pos[:, pattern.face_of_corner]  # (N, C, 3): R_f l_c
     rho = residuals(pattern, corners)
     before = np.einsum("nci,nci->n", rho, rho)
+    floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding
+    active = active & (before > floor)  # a closed frame stays put: its step would be rounding over damping
+    if not active.any():
+        return active
     grad = _face_gradient(pattern, arms, rho)
     state.slack = _slack(state)
     held = np.zeros(state.angles.shape, dtype=bool)
@@ -331,7 +335,6 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     delta, trial = _shorten(state, delta, trial)
     rot, pos, angles, corners_after = trial
     after = energy(pattern, corners_after)
-    floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding: nothing to refuse
     keep = ((after <= before) | (after <= floor)) & np.isfinite(after)
     keep &= ~_crossed(state, trial).any(axis=1)
     keep &= active
@@ -365,10 +368,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         np.add.at(hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
         attach[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
-    lam = state.damping[:, None, None]
-    diag = np.diagonal(hess, axis1=2, axis2=3)
-    floor = 1e-12 * (1.0 + diag.max(axis=2, keepdims=True))
-    inverse = np.linalg.inv(hess + (lam * diag + floor)[..., None] * np.eye(6))
+    inverse = np.linalg.inv(hess + _damping(hess, state.damping))
     inverse[:, state.root] = 0.0  # the gauge: the root face does not move
     attach = attach.reshape(n, f, -1, 6)
     linear = Linearisation(inverse, attach)
@@ -381,6 +381,16 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
     state.factor.factorise(system.matrix(within[:, system.pairs], diagonal))
     state.linear = linear
+
+
+def _damping(hess: np.ndarray, damping: np.ndarray) -> np.ndarray:
+    """Levenberg-Marquardt damping of each face, (N, F, 6, 6): lambda times the mean diagonal of
+    its translation and of its rotation block, each as a multiple of I (the same in any world
+    frame, so a fold moved rigidly is corrected the same way), plus 1e-12 of it whatever lambda."""
+    diag = np.diagonal(hess, axis1=2, axis2=3)
+    scale = np.concatenate([np.repeat(diag[..., :3].mean(axis=-1, keepdims=True), 3, axis=-1),
+                            np.repeat(diag[..., 3:].mean(axis=-1, keepdims=True), 3, axis=-1)], axis=-1)
+    return ((damping[:, None, None] + 1e-12) * scale)[..., None] * np.eye(6)
 
 
 def _holds(state: NewtonState, held: np.ndarray):
