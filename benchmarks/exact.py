@@ -1,6 +1,7 @@
 """Exact at scale (issue 12, target 3): the newton solver at 100, 1,000, 2,500 and 10,000 faces.
 
-    .venv/bin/python benchmarks/exact.py [--repeats 3] [--sizes 10 32 50 100] [--json renders/exact.json]
+    .venv/bin/python benchmarks/exact.py [--repeats 3] [--sizes 10 32 50 100] [--families miura-ori "square grid"]
+                                         [--cases perturbed mid-fold] [--json renders/exact.json]
 
 For a Miura-ori and a square grid of n x n cells (n = 10, 32, 50, 100: 100, 1,024, 2,500 and
 10,000 faces), the two starts benchmarks/scale.py uses:
@@ -101,10 +102,16 @@ def measure_solver(scene, frames, solver: str, repeats: int) -> dict:
             "orthonormality": float(orthonormality_error(result.poses.rot))}
 
 
-def run(sizes, repeats: int) -> list[dict]:
+FAMILIES = ("miura-ori", "square grid")
+CASES = ("perturbed", "mid-fold")
+
+
+def run(sizes, repeats: int, families=FAMILIES, cases=CASES) -> list[dict]:
     rows = []
-    for family in ("miura-ori", "square grid"):
-        for case, make in (("perturbed", perturbed_case), ("mid-fold", mid_fold_case)):
+    makers = {"perturbed": perturbed_case, "mid-fold": mid_fold_case}
+    for family in families:
+        for case in cases:
+            make = makers[case]
             for n in sizes:
                 scene, frames = make(family, n)
                 solvers = ["newton"] + (["kinematic"] if scene.pattern.n_faces <= KINEMATIC_MAX_FACES else [])
@@ -135,11 +142,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per case; the median is reported")
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="n of the n x n patterns")
+    parser.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
+    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = parser.parse_args(argv)
     print(f"newton solver (sparse Cholesky: {newton.best_backend()}), until the worst gap <= {GAP:g}; "
           f"{FRAMES} frames at once, one thread, median of {args.repeats} runs")
-    rows = run(args.sizes, args.repeats)
+    rows = run(args.sizes, args.repeats, args.families, args.cases)
     print("targets:")
     print("\n".join(report_targets(rows)) or "  (no 10,000-face case run)")
     if args.json:
