@@ -63,8 +63,10 @@ def report_dict(run: Run) -> dict:
         "scene": {"name": scene.name, "source": str(scene.source) if scene.source else None,
                   "faces": scene.pattern.n_faces, "creases": scene.pattern.n_creases, "keyframes": len(scene.keyframes)},
         "settings": {"animation": asdict(scene.animation), "correction": scene.correction.as_dict(),
-                     "segments": [{"interpolation": m, "inbetweens": int(n)}
-                                  for m, n in zip(scene.segment_interpolation(), scene.segment_inbetweens())]},
+                     "segments": [{"interpolation": m, "inbetweens": int(n), "easing": e}
+                                  for m, n, e in zip(scene.segment_interpolation(), scene.segment_inbetweens(),
+                                                     scene.segment_easing())],
+                     "held_frames": scene.key_holds().astype(int).tolist()},
         "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],
         "stability": correction.stability,
         "frames": int(len(correction.corners)),
@@ -116,8 +118,9 @@ def summary_table(run: Run) -> str:
         rows.append(("iterations run per frame", "", f"mean {its.mean():.1f}, max {its.max()}"))
     width = [max(len(r[i]) for r in rows) for i in range(3)]
     s = run.scene.correction
-    head = (f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; "
-            f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    method = ("no correction (model: none)" if s.model == "none" else
+              f"{s.model}/{s.solver}, {describe_iterations(s)} per frame, carry {'on' if s.carry else 'off'}")
+    head = f"{run.scene.name}: {n} frames, {run.scene.pattern.n_faces} faces; {method}"
     lines = [head] + ["  ".join(r[i].ljust(width[i]) if i == 0 else r[i].rjust(width[i]) for i in range(3)) for r in rows]
     lines.append(run.correction.stability)
     return "\n".join(lines)
@@ -156,15 +159,19 @@ def plot(run: Run, path: Path) -> Path:
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")
         bottom.step(frames, m.penetrations, color=colour, where="mid", label=name)
-    for k in run.key_frames:
+    holds = run.scene.key_holds()
+    for k, held in zip(run.key_frames, holds):
         for ax in (top, bottom):
             ax.axvline(k, color="0.8", lw=0.8, zorder=0)
+            if held:
+                ax.axvspan(k, k + held, color="0.93", lw=0, zorder=0)
     top.set_ylabel(f"gap (sheet units, floor {GAP_FLOOR:g})")
     top.set_yscale("log")
     top.set_ylim(bottom=GAP_FLOOR / 2)
     top.legend(fontsize=8, ncol=2)
     bottom.set_ylabel("penetrating pairs")
-    bottom.set_xlabel("frame (grey lines: keyframes)")
+    bottom.set_xlabel("frame (grey lines: keyframes; shaded: the frames a key is held)" if holds.any() else
+                      "frame (grey lines: keyframes)")
     bottom.legend(fontsize=8)
     top.set_title(f"{run.scene.name}: gap and penetration per frame")
     return save_figure(fig, path, dpi=110)
