@@ -1,0 +1,577 @@
+"""The Newton solver for the spring-hinge model: exact closure at scale, in face coordinates.
+
+Same energy as the projection and kinematic solvers: E = sum over corners |r_c - x_v|^2, with
+every face a rigid pose (rotation, centroid) and x_v the mean of vertex v's copies. Levenberg-
+Marquardt (Gauss-Newton with damping) over the poses of all faces and the vertex positions at
+once: a corner's residual r_c - x_v depends on one face and one vertex, so the faces' 6 x 6 blocks
+are eliminated face by face (a batched 6 x 6 inverse) and what is left is one sparse symmetric
+system in the vertex positions, 3 unknowns a vertex, coupled only within a face. Its pattern is
+the pattern's, so its symbolic Cholesky factorisation is made once per pattern (and number of
+frames solved together) and reused by every iteration and frame; only the values are recomputed
+(vectorised, a fixed scatter into the factor's CSC layout).
+
+Guarantees, as the kinematic solver's: faces exactly rigid (unit quaternions, turned by exact
+rotations), the root face where the frame has it (the gauge), and no crease folded through: each
+crease's fold angle is followed continuously from the start (its flat folds on the side the run's
+`sides` say) and kept within [-180, 180] degrees. A step that would carry a crease past 180 is
+solved again with that crease held flat: each of its two faces keeps a corner of the other (a
+wing) in its plane, one more residual row of that face and that vertex, so faces are still
+eliminated one by one, exactly, and the layout (which has room for the holds of every crease
+near flat on the run's frames) and its analysis stay. If the step still would, it is shortened
+until it does not. Steps are kept only where they lower E (Levenberg-Marquardt: otherwise the
+frame tries again at once with more damping).
+
+The damping (relative to the diagonal) also fixes the null space of a mechanism: of the closed
+states, the step goes to one near where it starts.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+
+from origami_anim.errors import ConvergenceError
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.model import kinematics
+from origami_anim.model.pattern import CreasePattern
+from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_rotate
+from origami_anim.model.rotations import cross
+
+INITIAL_DAMPING = 1e-8
+"""Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry."""
+MIN_DAMPING = 1e-12
+MAX_DAMPING = 1e8
+HOLD_WEIGHT = 100.0
+"""Weight of a held crease's fold-angle term, times its length squared (a turn times a length is a
+displacement, as the gap terms are): stiff, as a crease is held only where the free step would
+fold it through."""
+FLAT_SLACK = 1e-6
+"""Radians past +-180 a step may leave a crease (its faces coplanar to 1e-6 of their size): a flat
+fold closed by rotating faces cannot land on exactly 180, and a hold pulls it back to it. Far
+below the metrics' FOLD_THROUGH_TOLERANCE (1.7e-4) and kinematics.FLAT_TOLERANCE (1e-4), within
+which a fold counts as flat, on the side `sides` gives it."""
+SLACK_LIMIT = 1e-4
+"""The most a crease may go past flat during a step: kinematics.FLAT_TOLERANCE, below the metrics'
+FOLD_THROUGH_TOLERANCE."""
+HOLDABLE_MARGIN = 1.0
+"""Radians from +-180 within which a crease, on some frame of the run, may be held flat by a step
+(0.5 missed the Petal fold's creases at 136 degrees that its frames close to 180)."""
+HOLD_ROUNDS = 3
+"""Solves per step at most: free, then with the creases it would fold through held, and again."""
+ROUNDING = 1e-14
+"""Copies this close (times the sheet size) are closed: a step there is kept, not retried."""
+TRIES = 6
+"""Attempts per iteration of a frame whose step is refused, each at ten times the damping."""
+BACKTRACKS = 6
+"""Halvings of a step that would still fold a crease through before the frame's step is refused."""
+BACKENDS = ("cholmod", "cholespy", "splu")
+
+
+
+def available_backends() -> tuple[str, ...]:
+    """The sparse Cholesky backends importable here, best first (splu, scipy's, always)."""
+    found = []
+    try:
+        import sksparse.cholmod  # noqa: F401  (importable: the backend is there)
+        found.append("cholmod")
+    except ImportError:
+        pass
+    try:
+        import cholespy  # noqa: F401  (importable: the backend is there)
+        found.append("cholespy")
+    except ImportError:
+        pass
+    return tuple(found) + ("splu",)
+
+
+def best_backend() -> str:
+    return available_backends()[0]
+
+
+# ------------------------------------------------------------------ the fixed sparsity pattern
+class VertexSystem:
+    """The vertex system's CSC layout for `frames` frames solved together (block-diagonal).
+
+    Each face is attached to vertices: its corners' (S slots, padded), then one slot per crease
+    of it that may be held flat (`holdable`), the other face's wing vertex (E slots, padded). A
+    face's elimination couples every pair of its attachments, so the layout holds a 3 x 3 block
+    for each pair, and the diagonal: the same whether a step holds a crease or not."""
+
+    def __init__(self, pattern: CreasePattern, frames: int, holdable: np.ndarray):
+        self.size = 3 * pattern.n_vertices
+        self.frames = frames
+        table, real = pattern.padded_face_corners
+        self.corner_slots = table.shape[1]
+        self.real_corner_slots = np.flatnonzero(real.ravel())  # padded slots -> corners (contiguous runs)
+        self.hold_creases = np.flatnonzero(holdable)
+        wing_vertex, wing_real, self.hold_slot = _hold_attachments(pattern, self.hold_creases)
+        vertex = np.concatenate([pattern.vertex_of_corner[table], wing_vertex], axis=1)  # (F, S + E)
+        self.attached = np.concatenate([real, wing_real], axis=1)
+        self.attached_vertex = np.where(self.attached, vertex, 0)
+        self.pairs = self.attached[:, :, None] & self.attached[:, None, :]  # (F, A, A)
+        va = np.broadcast_to(vertex[:, :, None], self.pairs.shape)[self.pairs]
+        vb = np.broadcast_to(vertex[:, None, :], self.pairs.shape)[self.pairs]
+        k = np.arange(3)
+        rows = np.broadcast_to(3 * va[:, None, None] + k[None, :, None], (len(va), 3, 3))
+        cols = np.broadcast_to(3 * vb[:, None, None] + k[None, None, :], (len(va), 3, 3))
+        diag = np.arange(self.size)
+        keys, inverse = np.unique(np.concatenate([cols.ravel(), diag]) * self.size
+                                  + np.concatenate([rows.ravel(), diag]), return_inverse=True)  # CSC order
+        self.nnz = len(keys)
+        row_one = (keys % self.size).astype(np.int32)
+        indptr_one = np.searchsorted(keys // self.size, np.arange(self.size + 1)).astype(np.int32)
+        offsets = np.arange(frames)
+        self.indices = (row_one[None] + (offsets * self.size)[:, None].astype(np.int32)).ravel()
+        self.indptr = np.concatenate([(indptr_one[:-1][None] + (offsets * self.nnz)[:, None]).ravel(),
+                                      [frames * self.nnz]]).astype(np.int32)
+        self.slots = (inverse[None] + (offsets * self.nnz)[:, None]).ravel()
+        # attachment slot -> vertex, to sum per-slot vectors over vertices: (V, F (S + E))
+        f_slots = self.attached.size
+        self.gather = sparse.csr_matrix((np.ones(int(self.attached.sum())), (vertex[self.attached],
+                                        np.flatnonzero(self.attached.ravel()))), shape=(pattern.n_vertices, f_slots))
+
+    def matrix(self, blocks: np.ndarray, diagonal: np.ndarray) -> sparse.csc_matrix:
+        """The block-diagonal matrix of (N, pairs, 3, 3) attachment-pair blocks plus a (N, 3V) diagonal."""
+        values = np.concatenate([blocks.reshape(self.frames, -1), diagonal], axis=1).ravel()
+        data = np.bincount(self.slots, weights=values, minlength=self.frames * self.nnz)
+        n = self.frames * self.size
+        return sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
+
+
+def _hold_attachments(pattern: CreasePattern, creases: np.ndarray):
+    """For the holdable creases: each face's wing attachments, (F, E) vertices and mask, and for
+    every (crease, side) the slot (S + e) its hold takes on that side's face, (H, 2)."""
+    table, _ = pattern.padded_face_corners
+    s = table.shape[1]
+    wing, _ = _wings(pattern, creases)  # (H, 2) a corner of each face off the crease
+    faces = pattern.crease_faces[creases].ravel()  # (2H,) face of (crease, side)
+    other_wing = wing[:, ::-1].ravel()  # that face's hold keeps the other face's wing in its plane
+    order = np.argsort(faces, kind="stable")
+    counts = np.bincount(faces, minlength=pattern.n_faces)
+    rank = np.empty(len(faces), dtype=np.int64)
+    rank[order] = np.arange(len(faces)) - np.repeat(np.cumsum(counts) - counts, counts)
+    e = int(counts.max(initial=0))
+    vertex = np.zeros((pattern.n_faces, e), dtype=np.int64)
+    real = np.zeros((pattern.n_faces, e), dtype=bool)
+    vertex[faces, rank] = pattern.vertex_of_corner[other_wing]
+    real[faces, rank] = True
+    return vertex, real, (s + rank).reshape(-1, 2)
+
+
+def _wings(pattern: CreasePattern, creases: np.ndarray):
+    """For each crease, a corner of each of its two faces off the crease line (H, 2)."""
+    ends = pattern.crease_corners[creases]  # (H, 2, 2): per face its corners of i and j
+    after_j = pattern.next_corner[ends[..., 1]]
+    wing = np.where(after_j == ends[..., 0], pattern.next_corner[ends[..., 0]], after_j)
+    return wing, pattern.crease_faces[creases]
+
+
+def vertex_system(pattern: CreasePattern, frames: int, holdable: np.ndarray) -> VertexSystem:
+    key = np.packbits(holdable).tobytes()
+    return pattern.cached(("newton-system", frames, key), lambda p: VertexSystem(p, frames, holdable))
+
+
+def holdable_creases(angles: np.ndarray) -> np.ndarray:
+    """(K,) creases within HOLDABLE_MARGIN of flat on any of the frames (N, K): those a step may
+    need to hold (the layout has room for their holds; a crease far from flat costs nothing)."""
+    return (np.pi - np.abs(np.atleast_2d(angles)) < HOLDABLE_MARGIN).any(axis=0)
+
+
+class Factorisation:
+    """A sparse Cholesky of matrices of one fixed pattern: analysed once, refactored per solve."""
+
+    def __init__(self, backend: str):
+        if backend not in BACKENDS:
+            raise ValueError(f"newton: backend {backend!r} is not one of {', '.join(BACKENDS)}")
+        self.backend = backend
+        self._symbolic = None  # cholmod: the analysis, kept for every later matrix of the pattern
+        self._solve = None
+
+    def factorise(self, matrix: sparse.csc_matrix) -> None:
+        """Factorise `matrix` (of this layout) for the next solves: values only where the backend allows."""
+        if self.backend == "cholmod":
+            self._solve = self._cholmod(matrix)
+        elif self.backend == "cholespy":
+            import cholespy
+
+            solver = cholespy.CholeskySolverD(matrix.shape[0], matrix.indptr, matrix.indices, matrix.data,
+                                              cholespy.MatrixType.CSC)
+
+            def solve(rhs):
+                out = np.zeros_like(rhs)
+                solver.solve(np.ascontiguousarray(rhs), out)
+                return out
+
+            self._solve = solve
+        else:
+            from scipy.sparse.linalg import splu
+
+            self._solve = splu(matrix, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                               options={"SymmetricMode": True}).solve
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        return self._solve(rhs)
+
+    def _cholmod(self, matrix):
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+
+        if self._symbolic is None:  # the fill-reducing ordering and the factor's pattern, once
+            self._symbolic = analyze(matrix, mode="supernodal", ordering_method="nesdis")
+        try:
+            self._symbolic.cholesky_inplace(matrix)
+        except CholmodNotPositiveDefiniteError as error:
+            raise ConvergenceError(f"newton: the damped system is not positive definite ({error})") from error
+        return self._symbolic
+
+
+def factorisation(system: VertexSystem, backend: str) -> Factorisation:
+    """One per vertex-system layout and backend: the symbolic analysis is made once for it."""
+    cache = system.__dict__.setdefault("factorisations", {})
+    return cache.setdefault(backend, Factorisation(backend))
+
+
+# ------------------------------------------------------------------ state
+class NewtonState:
+    """Face poses of N frames, each crease's continuous fold angle, per-frame damping."""
+
+    def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, sides=None, backend: str | None = None,
+                 holdable=None):
+        """`sides` (K,) or (N, K): each crease's side (flat folds start on it); `holdable` (K,):
+        the creases a step may hold flat (by default those near flat on these frames)."""
+        self.pattern = pattern
+        self.root = root
+        self.rot = quat_normalize(poses.rot.copy())
+        self.pos = poses.pos.copy()
+        n = len(self.rot)
+        hint = kinematics.assignment_signs(pattern) if sides is None else np.sign(sides)
+        self.angles = kinematics.fold_angles(pattern, Poses(self.rot, self.pos), hint)  # (N, K) within [-pi, pi]
+        self.damping = np.full(n, INITIAL_DAMPING)
+        self.backend = backend or best_backend()
+        holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
+        self.system = vertex_system(pattern, n, holdable)
+        self.factor = factorisation(self.system, self.backend)
+        self.linear = None  # the last factorised system
+        self.held_count = 0  # crease-frames held flat so far
+        self.shortened = 0  # steps shortened so no crease folds through
+        self._corners = None
+
+    def poses(self) -> Poses:
+        return Poses(self.rot.copy(), self.pos.copy())
+
+    def corners(self) -> np.ndarray:
+        if self._corners is None:
+            self._corners = corners_of(self.pattern, self.rot, self.pos)
+        return self._corners
+
+
+def corners_of(pattern, rot, pos) -> np.ndarray:
+    f = pattern.face_of_corner
+    return pos[:, f] + quat_rotate(rot[:, f], pattern.corner_local)
+
+
+def residuals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
+    """r_c - x_v for every corner, x_v its vertex's mean (the best vertex for these poses), (N, C, 3)."""
+    from origami_anim.metrics.gaps import to_vertex_mean
+
+    return -to_vertex_mean(pattern, corners)
+
+
+def energy(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
+    r = residuals(pattern, corners)
+    return np.einsum("nci,nci->n", r, r)
+
+
+# ------------------------------------------------------------------ one step
+class Linearisation:
+    """One factorised system's face parts: each face's inverse block K_f (N, F, 6, 6), its
+    attachments' maps A (N, F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and
+    P = A K, and the holds it was made with."""
+
+    def __init__(self, inverse, corner_maps):
+        self.inverse, self.corner_maps = inverse, corner_maps
+        self.hold = None  # the held creases' (blocks, right-hand sides), if any
+        self.projected = corner_maps @ inverse  # P = B K, (N, F, 3S, 6)
+
+
+def newton_step(state: NewtonState, active=None) -> None:
+    """One Levenberg-Marquardt step on all frames (or the `active` ones), in place: a frame whose
+    step is refused (the energy would rise, or a crease fold through) tries again at once with
+    ten times the damping, up to TRIES times, so an iteration is one kept step where one exists."""
+    pending = np.ones(len(state.rot), dtype=bool) if active is None else np.asarray(active, dtype=bool).copy()
+    for _ in range(TRIES):
+        if not pending.any():
+            return
+        pending = _try_step(state, pending)
+
+
+def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
+    """One Levenberg-Marquardt step of the `active` frames; returns those whose step was refused.
+
+    Every step factorises its system anew (values only: the symbolic analysis is the pattern's).
+    Reusing a factor for the next step (a chord step) was tried: a mechanism's near-null directions
+    turn with the step, and the stale factor's tiny damping there makes the chord step useless."""
+    pattern = state.pattern
+    corners = state.corners()
+    arms = corners - state.pos[:, pattern.face_of_corner]  # (N, C, 3): R_f l_c
+    rho = residuals(pattern, corners)
+    before = np.einsum("nci,nci->n", rho, rho)
+    floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding
+    active = active & (before > floor)  # a closed frame stays put: its step would be rounding over damping
+    if not active.any():
+        return active
+    grad = _face_gradient(pattern, arms, rho)
+    state.slack = _slack(state)
+    held = np.zeros(state.angles.shape, dtype=bool)
+    holdable = np.zeros(state.angles.shape[1], dtype=bool)
+    holdable[state.system.hold_creases] = True
+    for _ in range(HOLD_ROUNDS):
+        _linearise(state, arms, held)
+        delta = _step(state, grad)
+        trial = _trial(state, delta)
+        more = _crossed(state, trial) & holdable & ~held
+        if not more.any():
+            break
+        held |= more  # solve again with those creases held flat too
+        state.held_count += int(more.sum())
+    delta, trial = _shorten(state, delta, trial)
+    rot, pos, angles, corners_after = trial
+    after = energy(pattern, corners_after)
+    keep = ((after <= before) | (after <= floor)) & np.isfinite(after)
+    keep &= ~_crossed(state, trial).any(axis=1)
+    keep &= active
+    state.rot = np.where(keep[:, None, None], rot, state.rot)
+    state.pos = np.where(keep[:, None, None], pos, state.pos)
+    state.angles = np.where(keep[:, None], angles, state.angles)
+    state._corners = np.where(keep[:, None, None], corners_after, corners)
+    grow = ~keep & active
+    state.damping = np.clip(np.where(keep, state.damping / 10.0, np.where(grow, state.damping * 10.0, state.damping)),
+                            MIN_DAMPING, MAX_DAMPING)
+    return grow & (state.damping < MAX_DAMPING)
+
+
+def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
+    """Assemble and factorise the damped vertex system at these arms (faces eliminated), with the
+    `held` (N, K) creases' hold rows.
+
+    Full system in (delta_f, dx): a face's coupling to an attachment a is H_fa = -A_a^T, with
+    A_c = B_c for a corner and A_q = -w^2 n j^T for a hold's wing; eliminating the faces leaves
+    S = D - sum_f A K_f A^T over pairs of f's attachments, D = copies (1 + lambda) on the diagonal
+    plus w^2 n n^T at each hold's wing."""
+    pattern, system = state.pattern, state.system
+    hess = _face_hessian(pattern, arms)
+    holds = _holds(state, held)
+    n, f = len(arms), pattern.n_faces
+    attach = np.zeros((n, f, system.attached.shape[1], 3, 6))
+    attach[:, :, :system.corner_slots] = _corner_maps(pattern, arms).reshape(n, f, -1, 3, 6)
+    extra = None
+    if holds is not None:
+        frame, face, slot, j, normal, w2 = (holds[k] for k in ("frame", "face", "slot", "j", "n", "w2"))
+        np.add.at(hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
+        attach[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
+        extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
+    inverse = np.linalg.inv(hess + _damping(hess, state.damping))
+    inverse[:, state.root] = 0.0  # the gauge: the root face does not move
+    attach = attach.reshape(n, f, -1, 6)
+    linear = Linearisation(inverse, attach)
+    linear.hold = holds
+    within = -(linear.projected @ np.swapaxes(attach, -1, -2))  # (N, F, 3A, 3A)
+    a = system.attached.shape[1]
+    within = within.reshape(n, f, a, 3, a, 3).transpose(0, 1, 2, 4, 3, 5)
+    if extra is not None:
+        np.add.at(within, (frame, face, slot, slot), extra)
+    diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
+    state.factor.factorise(system.matrix(within[:, system.pairs], diagonal))
+    state.linear = linear
+
+
+def _damping(hess: np.ndarray, damping: np.ndarray) -> np.ndarray:
+    """Levenberg-Marquardt damping of each face, (N, F, 6, 6): lambda times the mean diagonal of
+    its translation and of its rotation block, each as a multiple of I (the same in any world
+    frame, so a fold moved rigidly is corrected the same way), plus 1e-12 of it whatever lambda."""
+    diag = np.diagonal(hess, axis1=2, axis2=3)
+    scale = np.concatenate([np.repeat(diag[..., :3].mean(axis=-1, keepdims=True), 3, axis=-1),
+                            np.repeat(diag[..., 3:].mean(axis=-1, keepdims=True), 3, axis=-1)], axis=-1)
+    return ((damping[:, None, None] + 1e-12) * scale)[..., None] * np.eye(6)
+
+
+def _holds(state: NewtonState, held: np.ndarray):
+    """The hold rows of the `held` (N, K) creases, or None. A crease held flat keeps a corner q of
+    each of its faces in the other face's plane: h = w n_f . (x_q - p_f) for face f (normal n_f,
+    centroid p_f) and the other face's wing vertex q, linear in f's step and x_q:
+    dh = w (j_f . delta_f + n_f . dx_q), j_f = [-n_f, n_f x (x_q - p_f)]: one row per face and
+    frame, so the faces are still eliminated one by one, exactly."""
+    system = state.system
+    on = held[:, system.hold_creases]  # (N, H)
+    if not on.any():
+        return None
+    pattern = state.pattern
+    frame, h = np.nonzero(on)
+    frame, h, side = np.repeat(frame, 2), np.repeat(h, 2), np.tile([0, 1], len(h))
+    face = pattern.crease_faces[system.hold_creases[h], side]
+    slot = system.hold_slot[h, side]
+    q = system.attached_vertex[face, slot]
+    normal = quat_rotate(state.rot[frame, face], np.array([0.0, 0.0, 1.0]))
+    reach = _vertex_means(state)[frame, q] - state.pos[frame, face]
+    j = np.concatenate([-normal, cross(normal, reach)], axis=-1)
+    return {"frame": frame, "face": face, "slot": slot, "q": q, "n": normal, "j": j,
+            "h0": np.einsum("mi,mi->m", normal, reach), "w2": np.full(len(h), HOLD_WEIGHT)}
+
+
+def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
+    """The step of every face (N, F, 6) [translation, rotation] of the factorised system for `grad`."""
+    pattern, system = state.pattern, state.system
+    linear, holds = state.linear, state.linear.hold
+    n, f = len(grad), pattern.n_faces
+    grad = grad.copy()
+    slot_rhs = np.zeros((n, f, system.attached.shape[1], 3))
+    if holds is not None:  # g_f += w^2 h0 j_f; g_q = w^2 h0 n
+        frame, face, slot = holds["frame"], holds["face"], holds["slot"]
+        np.add.at(grad, (frame, face), (holds["w2"] * holds["h0"])[:, None] * holds["j"])
+        slot_rhs[frame, face, slot] = -(holds["w2"] * holds["h0"])[:, None] * holds["n"]
+    # rhs_a = -g_a - A_a K_f g_f, summed over the attachments of each vertex
+    slot_rhs -= (linear.projected @ grad[..., None])[..., 0].reshape(n, f, -1, 3)
+    rhs = _attachment_sums(system, slot_rhs)
+    dx = state.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
+    # delta_f = K_f (-g_f + sum_a A_a^T dx_a)
+    dx_slots = dx[:, system.attached_vertex].reshape(n, f, -1)
+    push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_slots[..., None])[..., 0] - grad
+    return (linear.inverse @ push[..., None])[..., 0]
+
+
+def _vertex_means(state: NewtonState) -> np.ndarray:
+    from origami_anim.metrics.gaps import vertex_means
+
+    return vertex_means(state.pattern, state.corners())
+
+
+def _corner_maps(pattern, arms) -> np.ndarray:
+    """B_c = [I, -[a_c]x] of every face's corners, padded slots zero, (N, F, 3S, 6)."""
+    table, real = pattern.padded_face_corners
+    a = arms[:, table] * real[None, :, :, None]  # (N, F, S, 3)
+    n, f, s = a.shape[:3]
+    maps = np.zeros((n, f, s, 3, 6))
+    maps[..., :3] = np.eye(3) * real[None, :, :, None, None]
+    maps[..., 3:] = -_skew(a)
+    return maps.reshape(n, f, 3 * s, 6)
+
+
+def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
+    """Sum (N, F, A, 3) per attachment slot over each vertex -> (N, V, 3)."""
+    from origami_anim.metrics.gaps import apply_sparse
+
+    n = per_slot.shape[0]
+    return apply_sparse(system.gather, per_slot.reshape(n, -1, 3))
+
+
+def _face_gradient(pattern, arms, rho) -> np.ndarray:
+    """g_f = sum_c B_c^T rho_c = [sum rho_c, sum a_c x rho_c], (N, F, 6)."""
+    return np.concatenate([_face_sums(pattern, rho), _face_sums(pattern, cross(arms, rho))], axis=-1)
+
+
+def _face_hessian(pattern, arms) -> np.ndarray:
+    """H_f = sum_c B_c^T B_c, (N, F, 6, 6)."""
+    return _face_blocks(pattern, arms, None)[0]
+
+
+def _face_blocks(pattern, arms, rho):
+    """Per face H_f = sum_c B_c^T B_c (N, F, 6, 6) and g_f = sum_c B_c^T rho_c (N, F, 6)."""
+    n, f = arms.shape[0], pattern.n_faces
+    count = pattern.face_sizes.astype(float)
+    sum_arm = _face_sums(pattern, arms)
+    outer = _face_sums(pattern, (arms[..., :, None] * arms[..., None, :]).reshape(n, -1, 9)).reshape(n, f, 3, 3)
+    sq = np.trace(outer, axis1=2, axis2=3)
+    hess = np.zeros((n, f, 6, 6))
+    hess[:, :, :3, :3] = count[None, :, None, None] * np.eye(3)
+    skew = _skew(sum_arm)
+    hess[:, :, :3, 3:] = -skew
+    hess[:, :, 3:, :3] = skew
+    hess[:, :, 3:, 3:] = sq[..., None, None] * np.eye(3) - outer
+    return hess, None if rho is None else _face_gradient(pattern, arms, rho)
+
+
+def _trial(state: NewtonState, delta: np.ndarray, scale=None):
+    """Poses, continuous fold angles and corners after `delta` (times `scale` (N,) per frame)."""
+    if scale is not None:
+        delta = delta * scale[:, None, None]
+    rot = quat_normalize(quat_multiply(quat_from_rotvec(delta[..., 3:]), state.rot))
+    pos = state.pos + delta[..., :3]
+    raw = _raw_fold_angles(state.pattern, rot)
+    angles = state.angles + _wrap(raw - state.angles)
+    return rot, pos, angles, corners_of(state.pattern, rot, pos)
+
+
+def _crossed(state: NewtonState, trial) -> np.ndarray:
+    """(N, K) creases the trial carries past +-180 degrees by more than the frame's slack, and
+    further than they are (one the slack let past while the gap was wide must only come back)."""
+    beyond = np.abs(trial[2])
+    return (beyond > np.pi + state.slack[:, None]) & (beyond > np.abs(state.angles))
+
+
+def _slack(state: NewtonState) -> np.ndarray:
+    """Radians past flat a frame's creases may go, (N,): FLAT_SLACK, and while the frame's hinges
+    are still open, what its worst gap leaves undetermined of a fold (gap / sheet size), at most
+    SLACK_LIMIT. A hold keeps a wing at the mean of its copies, not at its own face's copy."""
+    gap = gap_stats(state.pattern, state.corners())[0]
+    return np.clip(gap / state.pattern.sheet_size, FLAT_SLACK, SLACK_LIMIT)
+
+
+def _shorten(state: NewtonState, delta, trial):
+    """Frames whose step still folds a crease through: the step shortened until none does."""
+    scale = np.ones(len(delta))
+    for _ in range(BACKTRACKS):
+        bad = _crossed(state, trial).any(axis=1)
+        if not bad.any():
+            break
+        state.shortened += int(bad.sum())
+        scale = np.where(bad, scale * 0.5, scale)
+        trial = _trial(state, delta, scale)
+    return delta * scale[:, None, None], trial
+
+
+def _raw_fold_angles(pattern: CreasePattern, rot: np.ndarray) -> np.ndarray:
+    """atan2 fold angles (N, K) of the faces' rotations, no flat-side rule (the continuity does that)."""
+    left, right = pattern.crease_faces.T
+    direction, _ = kinematics.crease_axes(pattern)
+    z = np.array([0.0, 0.0, 1.0])
+    n_left = quat_rotate(rot[:, left], z)
+    n_right = quat_rotate(rot[:, right], z)
+    e = quat_rotate(rot[:, left], direction)
+    sin = np.einsum("nki,nki->nk", n_right, cross(n_left, e))
+    cos = np.einsum("nki,nki->nk", n_right, n_left)
+    return np.arctan2(sin, cos)
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]x for (..., 3) -> (..., 3, 3)."""
+    out = np.zeros(v.shape + (3,))
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out
+
+
+def _face_sums(pattern, per_corner):
+    from origami_anim.metrics.gaps import face_sums
+
+    return face_sums(pattern, per_corner)
+
+
+def worst_gaps(state: NewtonState) -> np.ndarray:
+    return gap_stats(state.pattern, state.corners())[0]
+
+
+def check_converged(state: NewtonState, tolerance: float, first_frame: int = 0) -> None:
+    """Raise ConvergenceError naming the frames whose worst gap is still above `tolerance`."""
+    gaps = worst_gaps(state)
+    bad = ~(gaps <= tolerance)
+    if bad.any():
+        frames = (np.flatnonzero(bad) + first_frame).tolist()
+        listed = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
+        raise ConvergenceError(
+            f"correction (spring-hinge/newton): frame {listed} still has a gap of {float(gaps[bad].max()):.3g} "
+            f"> tolerance {tolerance:g} after its iterations (damping reached {float(state.damping[bad].max()):.3g}); "
+            "raise iterations (or iterations: {until: gap, max: n}), or use solver: projection")
