@@ -32,7 +32,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from origami_anim import correct  # noqa: E402
-from origami_anim.interpolate import interpolate  # noqa: E402
+from origami_anim.interpolation import interpolate  # noqa: E402
 from origami_anim.metrics.gaps import gap_stats  # noqa: E402
 from origami_anim.metrics.measure import continuous_fold_angles, folded_through  # noqa: E402
 from origami_anim.model import generators as gen  # noqa: E402

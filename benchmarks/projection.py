@@ -46,7 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import scale  # noqa: E402  (the same test frames as benchmarks/scale.py)
 
 from origami_anim import correction  # noqa: E402
-from origami_anim.interpolate import interpolate, schedule  # noqa: E402
+from origami_anim.interpolation import interpolate, schedule  # noqa: E402
 from origami_anim.metrics.gaps import gap_stats  # noqa: E402
 from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.solvers import projection  # noqa: E402

@@ -38,7 +38,7 @@ from origami_anim.model import generators as gen  # noqa: E402
 from origami_anim.solvers import projection  # noqa: E402
 from origami_anim import correct  # noqa: E402  (the scene form)
 from origami_anim.metrics.gaps import gap_stats  # noqa: E402
-from origami_anim.interpolate import interpolate  # noqa: E402
+from origami_anim.interpolation import interpolate  # noqa: E402
 from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 

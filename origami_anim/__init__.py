@@ -11,16 +11,43 @@ The flow is one direction: scene -> raw frames -> corrected frames -> metrics ->
 """
 __version__ = "0.1.0"
 
-from origami_anim.correction import correct_scene as correct
-from origami_anim.interpolate import interpolate
-from origami_anim.model.keyframes import resolve_keyframes
-from origami_anim.model.kinematics import fold_angles, forward
-from origami_anim.metrics.measure import measure
-from origami_anim.model.pattern import CreasePattern
-from origami_anim.pipeline import Run, run
-from origami_anim.model.poses import Poses
-from origami_anim.model.scene import AnimationSettings, Correction, CorrectionSettings, Effect, FacePose, KeyframeSpec, Scene
-from origami_anim.solvers import SOLVERS
+# Public names, loaded on first use (PEP 562): `import origami_anim` and `origami-anim --version`
+# load neither numba nor scipy; each name's module is imported when the name is first read.
+_LAZY = {
+    "correct": ("origami_anim.correction", "correct_scene"),
+    "interpolate": ("origami_anim.interpolation", "interpolate"),
+    "resolve_keyframes": ("origami_anim.model.keyframes", "resolve_keyframes"),
+    "fold_angles": ("origami_anim.model.kinematics", "fold_angles"),
+    "forward": ("origami_anim.model.kinematics", "forward"),
+    "measure": ("origami_anim.metrics.measure", "measure"),
+    "CreasePattern": ("origami_anim.model.pattern", "CreasePattern"),
+    "Run": ("origami_anim.pipeline", "Run"),
+    "run": ("origami_anim.pipeline", "run"),
+    "Poses": ("origami_anim.model.poses", "Poses"),
+    "AnimationSettings": ("origami_anim.model.scene", "AnimationSettings"),
+    "Correction": ("origami_anim.model.scene", "Correction"),
+    "CorrectionSettings": ("origami_anim.model.scene", "CorrectionSettings"),
+    "Effect": ("origami_anim.model.scene", "Effect"),
+    "FacePose": ("origami_anim.model.scene", "FacePose"),
+    "KeyframeSpec": ("origami_anim.model.scene", "KeyframeSpec"),
+    "Scene": ("origami_anim.model.scene", "Scene"),
+    "SOLVERS": ("origami_anim.solvers", "SOLVERS"),
+}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'origami_anim' has no attribute {name!r}")
+    from importlib import import_module
+
+    module, attribute = _LAZY[name]
+    value = getattr(import_module(module), attribute)
+    globals()[name] = value  # read once: later reads are plain attribute lookups
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 
 def load_scene(path):

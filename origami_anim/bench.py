@@ -50,7 +50,7 @@ from origami_anim.plotting import new_figure, save_figure
 from origami_anim.correction import correct
 from origami_anim.errors import BadInput, ConvergenceError, NumericalError
 from origami_anim.metrics.gaps import pair_distances
-from origami_anim.interpolate import Schedule, interpolate, schedule
+from origami_anim.interpolation import Schedule, interpolate, schedule
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.metrics.measure import measure
 from origami_anim.model.pattern import CreasePattern

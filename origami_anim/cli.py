@@ -481,7 +481,7 @@ def _shown_frames(args, n: int) -> slice:
 
 def _extras(args, scene: Scene):
     """The video's title card, key captions, single pane and shadow, as the options ask."""
-    from origami_anim.interpolate import frame_captions, key_names
+    from origami_anim.interpolation import frame_captions, key_names
     from origami_anim.render import Extras
 
     title = None

@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from origami_anim.errors import CorrectionError, DivergenceError
-from origami_anim.interpolate import Schedule, carry_weights as _carry_weights, frame_schedule, schedule as _schedule
+from origami_anim.interpolation import Schedule, carry_weights as _carry_weights, frame_schedule, schedule as _schedule
 from origami_anim.metrics.gaps import gap_energy, gap_stats
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Correction, Scene

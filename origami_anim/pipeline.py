@@ -9,7 +9,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 from origami_anim.correction import CorrectionResult, correct
-from origami_anim.interpolate import interpolate, key_frame_indices, schedule
+from origami_anim.interpolation import interpolate, key_frame_indices, schedule
 from origami_anim.model.keyframes import Key, resolve_keyframes
 from origami_anim.metrics.measure import Metrics, measure
 from origami_anim.model.poses import Poses

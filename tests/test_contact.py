@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from origami_anim.effects.contact import Contact, ContactError, rigid_fit, rigid_motions
-from origami_anim.interpolate import interpolate
+from origami_anim.interpolation import interpolate
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.metrics.measure import continuous_fold_angles
@@ -219,7 +219,7 @@ def test_forces_push_close_layers_apart_and_vanish_beyond_the_thickness():
 
 
 def test_contact_does_not_make_the_petal_fold_pop():
-    from origami_anim.interpolate import key_frame_indices
+    from origami_anim.interpolation import key_frame_indices
     from origami_anim.metrics.smoothness import STEP_LIMIT, corner_steps, step_ratio
 
     scene, raw = petal_from_flat(inbetweens=8)

@@ -5,7 +5,7 @@ from conftest import perturbed, valley_scene
 from origami_anim import correct, interpolate, resolve_keyframes, run
 from origami_anim.correction import CorrectionError, carry_weights
 from origami_anim.metrics.gaps import gap_energy, gap_stats
-from origami_anim.interpolate import frame_schedule, key_frame_indices
+from origami_anim.interpolation import frame_schedule, key_frame_indices
 from origami_anim.model.poses import orthonormality_error
 from origami_anim.model.scene import Effect
 from origami_anim.solvers.spring_hinge import StabilityError

@@ -145,7 +145,7 @@ def test_a_frame_range_outside_the_scene_is_refused(tmp_path, capsys):
 
 
 def test_every_frame_is_captioned_with_its_keys():
-    from origami_anim.interpolate import frame_captions
+    from origami_anim.interpolation import frame_captions
     from origami_anim.io.scene_file import load_scene
 
     scene = load_scene(KEYFRAMES / "petal_fold.yaml")

@@ -4,7 +4,7 @@ import pytest
 
 from origami_anim.model import generators as gen
 from origami_anim.metrics.gaps import gap_stats
-from origami_anim.interpolate import interpolate
+from origami_anim.interpolation import interpolate
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.kinematics import assignment_signs
 from origami_anim.metrics.penetration import penetration

@@ -6,7 +6,7 @@ import pytest
 from conftest import valley_scene
 from origami_anim import interpolate, resolve_keyframes
 from origami_anim.metrics.gaps import gap_stats
-from origami_anim.interpolate import key_frame_indices, slerp
+from origami_anim.interpolation import key_frame_indices, slerp
 from origami_anim.metrics.measure import measure
 from origami_anim.model.scene import INTERPOLATIONS
 

@@ -10,7 +10,7 @@ from conftest import valley_scene
 from origami_anim import errors, measure
 from origami_anim.cli import main
 from origami_anim.correction import correct_scene
-from origami_anim.interpolate import interpolate, schedule
+from origami_anim.interpolation import interpolate, schedule
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import generators as gen
 from origami_anim.model.keyframes import resolve_keyframes

@@ -13,7 +13,7 @@ import origami_anim as oa
 from origami_anim import errors
 from origami_anim.cli import main
 from origami_anim.correction import correct
-from origami_anim.interpolate import interpolate, schedule
+from origami_anim.interpolation import interpolate, schedule
 from origami_anim.io.scene_file import SOLVER_SCHEMAS, validate_scene
 from origami_anim.model import generators as gen
 from origami_anim.model.keyframes import resolve_keyframes

@@ -148,7 +148,7 @@ def _rotvec_case(seed):
 
 def _power_case(seed):
     """q^t (the carried correction's share of a turn): slerp from identity, as interpolate.slerp."""
-    from origami_anim.interpolate import slerp
+    from origami_anim.interpolation import slerp
 
     q = quaternions(seed)
     t = np.random.default_rng(seed).uniform(0.0, 1.0, len(q))

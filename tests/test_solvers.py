@@ -170,7 +170,7 @@ def test_compiled_carried_loop_is_the_frame_by_frame_loop(settings, petal_scene,
     """correction.py's carried mode through the projection solver's compiled loop gives what its
     Python frame loop gives (start moved by the carried correction, iterations, correction read back)."""
     from origami_anim import correction
-    from origami_anim.interpolate import schedule
+    from origami_anim.interpolation import schedule
 
     scene = petal_scene.with_correction(solver="projection", carry=True, iterations=7, **settings)
     keys = resolve_keyframes(scene)

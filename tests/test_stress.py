@@ -28,7 +28,7 @@ from scipy.spatial.transform import Rotation
 from origami_anim import CreasePattern, KeyframeSpec, Scene, correct, interpolate, measure, resolve_keyframes, run
 from origami_anim import correction
 from origami_anim.metrics.gaps import gap_energy, gap_stats
-from origami_anim.interpolate import key_frame_indices
+from origami_anim.interpolation import key_frame_indices
 from origami_anim.model.kinematics import assignment_signs, forward
 from origami_anim.metrics.measure import continuous_fold_angles
 from origami_anim.model.poses import Poses, orthonormality_error, quat_to_matrix

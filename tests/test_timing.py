@@ -7,7 +7,7 @@ import pytest
 from conftest import KEYFRAMES, valley_scene
 from origami_anim import interpolate, resolve_keyframes
 from origami_anim.correction import carry_weights
-from origami_anim.interpolate import EASING, frame_schedule, key_frame_indices, segment_times
+from origami_anim.interpolation import EASING, frame_schedule, key_frame_indices, segment_times
 from origami_anim.metrics.measure import continuous_fold_angles
 from origami_anim.model.scene import EASINGS
 from origami_anim.pipeline import run

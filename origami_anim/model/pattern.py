@@ -17,10 +17,12 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Callable, Hashable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Hashable, Mapping
 
 import numpy as np
-from scipy import sparse
+
+if TYPE_CHECKING:  # scipy loads on first use of a sparse table, not with the pattern
+    from scipy import sparse
 
 ASSIGNMENTS = ("M", "V", "F", "U", "B", "C")
 """FOLD edge assignments: mountain, valley, flat (facet), unassigned, boundary, cut."""
@@ -357,12 +359,16 @@ class CreasePattern:
     @cached_property
     def corner_to_vertex(self) -> sparse.csr_matrix:
         """Sparse (V, C) incidence: row v sums the corners that are copies of v."""
+        from scipy import sparse
+
         c = self.n_corners
         return sparse.csr_matrix((np.ones(c), (self.vertex_of_corner, np.arange(c))), shape=(self.n_vertices, c))
 
     @cached_property
     def corner_to_face(self) -> sparse.csr_matrix:
         """Sparse (F, C) incidence: row f sums the corners of face f."""
+        from scipy import sparse
+
         c = self.n_corners
         return sparse.csr_matrix((np.ones(c), (self.face_of_corner, np.arange(c))), shape=(self.n_faces, c))
 
@@ -390,6 +396,8 @@ class CreasePattern:
     @cached_property
     def face_adjacency(self) -> sparse.csr_matrix:
         """Sparse (F, F) adjacency across creases; entry = crease index + 1."""
+        from scipy import sparse
+
         left, right = self.crease_faces.T
         k = np.arange(self.n_creases) + 1
         rows = np.concatenate([left, right])

@@ -6,12 +6,29 @@ per frame), `paper_mesh` (the paper as triangles and the layer offsets of flat f
 legend), `video` (formats, writers, frame-rate schedule) and `comparison` (the public calls).
 Importing this package never loads OpenGL.
 """
-from origami_anim.render.camera import Camera, CameraError
-from origami_anim.render.comparison import CAPTIONS, Extras, RenderResult, render_comparison, render_frames, render_still
-from origami_anim.render.gl import RenderError, check_rendering
-from origami_anim.render.quality import QUALITY, Quality, quality_help
-from origami_anim.render.style import Style
-from origami_anim.render.video import FORMATS
+# Loaded on first use (PEP 562), so that reading the quality presets (the CLI's help) does not
+# load the renderer, its numpy geometry or PIL.
+_LAZY = {
+    "Camera": "camera", "CameraError": "camera", "CAPTIONS": "comparison", "Extras": "comparison",
+    "RenderResult": "comparison", "render_comparison": "comparison", "render_frames": "comparison",
+    "render_still": "comparison", "RenderError": "gl", "check_rendering": "gl", "QUALITY": "quality",
+    "Quality": "quality", "quality_help": "quality", "Style": "style", "FORMATS": "video",
+}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'origami_anim.render' has no attribute {name!r}")
+    from importlib import import_module
+
+    value = getattr(import_module(f"origami_anim.render.{_LAZY[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "CAPTIONS", "Extras", "FORMATS", "QUALITY", "Camera", "CameraError", "Quality", "RenderError", "RenderResult", "Style",

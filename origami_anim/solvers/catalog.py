@@ -234,8 +234,8 @@ class HingeNewton(RigidFrames, Solver):
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "newton"
 
-    tolerance: float = setting(1e-9, "a gap > 0 every frame must reach, or the run is refused as not converged",
-                               gt=0)
+    tolerance: float = setting(1e-9, "a gap > 0, in units of the sheet's size, every frame must reach, or the run "
+                                     "is refused as not converged", gt=0)
     backend: str = setting("auto", " | ".join(NEWTON_BACKENDS), choices=NEWTON_BACKENDS)
     root: int = run_field(0)  # the face the keys hold still most often: the gauge
     sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame

@@ -565,13 +565,14 @@ def worst_gaps(state: NewtonState) -> np.ndarray:
 
 
 def check_converged(state: NewtonState, tolerance: float, first_frame: int = 0) -> None:
-    """Raise ConvergenceError naming the frames whose worst gap is still above `tolerance`."""
+    """Raise ConvergenceError naming the frames whose worst gap is still above `tolerance` times the
+    sheet's size (so results are the same up to scale)."""
     gaps = worst_gaps(state)
-    bad = ~(gaps <= tolerance)
+    bad = ~(gaps <= tolerance * state.pattern.sheet_size)
     if bad.any():
         frames = (np.flatnonzero(bad) + first_frame).tolist()
         listed = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
         raise ConvergenceError(
             f"correction (spring-hinge/newton): frame {listed} still has a gap of {float(gaps[bad].max()):.3g} "
-            f"> tolerance {tolerance:g} after its iterations (damping reached {float(state.damping[bad].max()):.3g}); "
+            f"> tolerance {tolerance:g} x sheet size {state.pattern.sheet_size:.3g} after its iterations (damping reached {float(state.damping[bad].max()):.3g}); "
             "raise iterations (or iterations: {until: gap, max: n}), or use solver: projection")

@@ -132,7 +132,7 @@ class RigidFrames:
 
     def carried_start(self, raw, j: int, correction, weight):
         """Frame j's raw pose moved by `weight` of the carried correction (slerped from identity)."""
-        from origami_anim.interpolate import slerp
+        from origami_anim.interpolation import slerp
         from origami_anim.model.poses import Poses, quat_multiply
 
         d_rot, d_pos = correction

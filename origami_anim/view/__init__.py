@@ -56,7 +56,7 @@ def page_html(run, glb: bytes) -> str:
 
 
 def page_data(run, glb: bytes) -> dict:
-    from origami_anim.interpolate import frame_captions, key_names
+    from origami_anim.interpolation import frame_captions, key_names
     from origami_anim.render.gl import AMBIENT, HEADLIGHT, KEY_FROM, KEYLIGHT
     from origami_anim.render.style import Style
 
