@@ -93,8 +93,11 @@ def _downstream(pattern: CreasePattern, tree) -> np.ndarray:
     return down
 
 
-def kinematic_step(state: KinematicState, active=None) -> None:
+def kinematic_step(state: KinematicState, active=None, fixed=None) -> None:
     """One Levenberg-Marquardt step on the tree angles, all frames at once, in place.
+
+    `fixed` (T,) or (N, T) booleans over the tree creases (`state.tree.crease[state.tree.order[1:]]`):
+    angles held where they are, the same problem with fewer unknowns (driven keys, model/closure.py).
 
     Angles at +-180 that the step would push beyond are held there (an active set), and a
     step is kept only where it lowers E; where it does not, that frame's damping grows, so the
@@ -110,9 +113,10 @@ def kinematic_step(state: KinematicState, active=None) -> None:
     creases = tree.crease[tree.order[1:]]
     current = state.angles[:, creases]
     floor = FREE_ANGLE_DAMPING * state.pattern.sheet_size ** 2
-    step = _damped_step(jtj, jtr, state.damping, np.zeros_like(current, dtype=bool), floor)
-    held = (np.abs(current) >= state.limit - 1e-12) & (np.sign(step) == np.sign(current))
-    if held.any():
+    fixed = np.zeros_like(current, dtype=bool) if fixed is None else np.broadcast_to(fixed, current.shape)
+    step = _damped_step(jtj, jtr, state.damping, fixed, floor)
+    held = fixed | ((np.abs(current) >= state.limit - 1e-12) & (np.sign(step) == np.sign(current)))
+    if held.any() and not (held == fixed).all():
         step = _damped_step(jtj, jtr, state.damping, held, floor)
     trial = state.angles.copy()
     trial[:, creases] = np.clip(current + step, -state.limit, state.limit)
