@@ -293,12 +293,33 @@ class FacePoseModel(_Model):
     angle: Float | None = Field(None, description="degrees about axis")
 
 
+Fraction = Annotated[Float, Field(ge=0, le=1)]
+SOLVE_MODES = ("rest", "none")
+Solve = Annotated[Literal[SOLVE_MODES], BeforeValidator(_lower)]
+
+
+class FoldSchedule(_Model):
+    """`fold: {amount: 0.5, except: {"3-7": 0, petal: 1}}`: a fold percentage with exceptions."""
+
+    amount: Fraction = Field(description="the fraction 0..1 of every crease's target angle")
+    except_: dict[Name, Fraction] = Field(default_factory=dict, alias="except", description=(
+        "fractions 0..1 of particular creases ('i-j') or crease groups (by their name in crease_groups)"))
+
+
+FoldSpec = Annotated[Union[Annotated[Fraction, Tag("~amount")], Annotated[FoldSchedule, Tag("~schedule")]],
+                     Discriminator(lambda v: "~schedule" if isinstance(v, dict) else "~amount")]
+
+
 class KeyframeModel(_Model):
     name: Name | None = Field(None, description="a name for the key")
     pose: Annotated[Literal["flat", "folded"], BeforeValidator(_lower)] | None = Field(None, description="flat, or folded (a FOLD pattern's fold angles)")
     fold_angles: dict[Name, Degrees] = Field(
         default_factory=dict, description="degrees in -180..180 (valley positive) by crease name 'i-j'")
     root: Int = Field(0, description="a face index")
+    solve: Solve | None = Field(None, description="rest (solve the creases fold_angles does not list so the key "
+                                "closes) | none (they keep their previous angles)")
+    fold: FoldSpec | None = Field(None, description="a fraction 0..1 of every crease's target angle, or "
+                                  "{amount: 0.5, except: {'3-7': 0}}")
     interpolation: Interpolation | None = Field(None, description=" | ".join(INTERPOLATIONS))
     inbetweens: Inbetweens | None = Field(None, description=f"in-between frames after this key, 0..{MAX_INBETWEENS}")
     faces: dict[Int, FacePoseModel] = Field(
@@ -313,6 +334,9 @@ class SceneModel(_Model):
     correction: CorrectionSpec = Field(default_factory=lambda: SOLVER_SCHEMAS[_correction_form({})](), description=(
         "{model, solver, iterations, carry, and the solver's own settings}"))
     effects: list[EffectEntry] = Field(default_factory=list, description="a list like [{gravity: {}}]")
+    solve: Solve | None = Field(None, description="rest | none: every key's default for solve")
+    crease_groups: dict[Name, list[Name]] = Field(default_factory=dict, description=(
+        "named lists of creases ('i-j') for fold: {except: {group: fraction}}"))
     keyframes: list[KeyframeModel] = Field(min_length=2, description="a list of at least 2 keyframes")
 
     @field_validator("version")
@@ -325,6 +349,7 @@ class SceneModel(_Model):
 
 
 _TAGGED = {"~inline": InlinePattern, "~fold": FoldPattern, "~until": IterationsUntil, "~count": None,
+           "~amount": None, "~schedule": FoldSchedule,
            **SOLVER_SCHEMAS, "~none": NoCorrection, "~unknown": UnknownSolver}
 
 
@@ -474,6 +499,7 @@ class _SceneBuilder:
 
     def build(self, adjust=None) -> Scene:
         pattern = self.pattern()
+        self.groups = self.crease_groups(pattern)
         keyframes = tuple(self.keyframe(i, k, pattern) for i, k in enumerate(self.model.keyframes))
         effects = tuple(self.effect(i, e) for i, e in enumerate(self.model.effects))
         if self.problems:
@@ -481,6 +507,7 @@ class _SceneBuilder:
         scene = Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
                       animation=AnimationSettings(**self.model.animation.model_dump()),
                       correction=self.correction(), effects=effects, source=self.path)
+        self.check_driven_keys(scene)
         adjusted = adjust(scene) if adjust else scene
         # What a run would refuse (the solver's limits, an effect it cannot take), at its line.
         note = " (with the command-line overrides)" if adjusted.correction != scene.correction else ""
@@ -579,7 +606,64 @@ class _SceneBuilder:
                 self.report(where, f"face {face} does not exist (faces are 0..{pattern.n_faces - 1})", key=True)
             faces[face] = self.face_pose(where, pose)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
-                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens)
+                            root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens,
+                            **self.driven_fields(loc, k, pattern))
+
+    # ---------------------------------------------------- driven keys
+    def driven_fields(self, loc, k: KeyframeModel, pattern: CreasePattern | None) -> dict:
+        """`solve` (the key's, else the scene's default) and a fold percentage's fields."""
+        solve = k.solve or self.model.solve or "none"
+        driven = solve == "rest" or k.fold is not None
+        if driven and (k.pose or k.faces):
+            what = f"pose: {k.pose}" if k.pose else "faces"
+            field = "fold" if k.fold is not None else "solve"
+            self.report(loc + (field if k.fold is not None or k.solve else "pose",),
+                        f"a driven key ({field}) is solved from fold angles; it cannot also give {what}", key=True)
+        if k.fold is None:
+            return {"solve": solve}
+        schedule = k.fold if isinstance(k.fold, FoldSchedule) else FoldSchedule(amount=k.fold)
+        targets = dict(self.fold.fold_angles) if self.fold is not None and self.fold.fold_angles else None
+        return {"solve": "rest", "fold": schedule.amount, "fold_targets": targets,
+                "fold_except": self.fold_exceptions(loc + ("fold", "except"), schedule.except_, pattern)}
+
+    def fold_exceptions(self, loc, given: dict, pattern: CreasePattern | None) -> dict:
+        """Exceptions by crease name, crease groups expanded; a crease named itself wins over its group."""
+        out: dict = {}
+        for name, amount in given.items():
+            if name in self.groups:
+                out.update(dict.fromkeys(self.groups[name], amount))
+        for name, amount in given.items():
+            if name in self.groups:
+                continue
+            if _parse_crease(name) is None and self.groups:
+                self.report(loc + (name,), f"{name!r} is neither a crease name 'i-j' nor a crease group (groups: "
+                            f"{', '.join(self.groups)})", key=True)
+                continue
+            crease = self.crease(loc + (name,), name, pattern)
+            if crease is not None:
+                out[crease] = amount
+        return out
+
+    def crease_groups(self, pattern: CreasePattern | None) -> dict:
+        groups = {}
+        for name, creases in self.model.crease_groups.items():
+            found = [self.crease(("crease_groups", name, m), c, pattern) for m, c in enumerate(creases)]
+            groups[name] = [c for c in dict.fromkeys(found) if c is not None]
+        return groups
+
+    def check_driven_keys(self, scene: Scene) -> None:
+        """A driven key that does not close is refused here, at its line, as a run would refuse it."""
+        if not any(k.driven for k in scene.keyframes):
+            return
+        from origami_anim.model.keyframes import KeyClosureError, resolve_keyframes
+
+        try:
+            resolve_keyframes(scene)
+        except KeyClosureError as e:
+            given = self.model.keyframes[e.index]
+            field = "fold_angles" if given.fold_angles else "fold" if given.fold is not None else "solve"
+            where = ("keyframes", e.index) + ((field,) if field in given.model_fields_set else ())
+            raise SceneError([self.doc.problem(where, str(e.error), key=True)]) from None
 
     def folded_angles(self, loc) -> dict:
         if self.fold is None:
@@ -596,18 +680,26 @@ class _SceneBuilder:
         out: dict = {}
         for name, degrees in given.items():
             where = loc + ("fold_angles", name)
-            key = _parse_crease(name)
-            if key is None:
-                self.report(where, f"{name!r} is not a crease name; creases are named 'i-j' by their two "
-                            f"vertex indices{_crease_example(pattern)}", key=True)
+            canonical = self.crease(where, name, pattern)
+            if canonical is None:
                 continue
-            canonical = crease_name(*key)
-            if pattern is not None and canonical not in pattern.crease_index:
-                self.report(where, _not_a_crease(canonical, key, pattern), key=True)
-            elif canonical in out:
+            if canonical in out:
                 self.report(where, f"{name!r} names crease {canonical} a second time", key=True)
             out[canonical] = float(degrees)
         return out
+
+    def crease(self, where, name, pattern: CreasePattern | None) -> str | None:
+        """The canonical name of crease `name`, or None after reporting why it is none."""
+        key = _parse_crease(name)
+        if key is None:
+            self.report(where, f"{name!r} is not a crease name; creases are named 'i-j' by their two "
+                        f"vertex indices{_crease_example(pattern)}", key=True)
+            return None
+        canonical = crease_name(*key)
+        if pattern is not None and canonical not in pattern.crease_index:
+            self.report(where, _not_a_crease(canonical, key, pattern), key=True)
+            return None
+        return canonical
 
     def face_pose(self, where, pose: FacePoseModel) -> FacePose:
         q = (0.0, 0.0, 0.0, 1.0)

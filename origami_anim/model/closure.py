@@ -77,9 +77,9 @@ def close_key(pattern: CreasePattern, previous: np.ndarray, goal: np.ndarray, he
     angles = previous.copy()
     for k in range(1, n_steps + 1):
         target = previous + (goal - previous) * (k / n_steps)
-        start = np.where(moving, target, angles)
+        starts = (np.where(moving, target, angles), np.where(moving, target, previous))
         step = np.abs(target - (previous + (goal - previous) * ((k - 1) / n_steps)))[moving].max(initial=0.0)
-        best = _best_attempt(pattern, root, start, fixed, sides, held, step, angles, k == n_steps)
+        best = _best_attempt(pattern, root, starts, fixed, sides, held, step, angles, k == n_steps)
         if not best.closed:
             raise _no_closure(pattern, best, held, k, n_steps, tree_creases)
         angles = best.angles
@@ -98,13 +98,18 @@ class _Attempt:
         return self.gap <= GAP_TOLERANCE and self.wrong_side is None
 
 
-def _best_attempt(pattern, root, start, fixed, sides, held, step, last, final) -> _Attempt:
-    """Solve from `start`; where that fails, again with the flat assigned free creases nudged."""
+def _best_attempt(pattern, root, starts, fixed, sides, held, step, last, final) -> _Attempt:
+    """Solve from the first of `starts` (the free creases where the last solve left them); where
+    that fails, again with the flat assigned free creases nudged toward their sides, and from the
+    second start (the free creases at the previous key's angles)."""
+    start = starts[0]
     attempts = [_solve(pattern, root, start, fixed, sides, held, last, final)]
     flat_free = (np.abs(start) < 1e-9) & (sides != 0) & ~held
     if not attempts[0].closed and flat_free.any() and step > 0:
         attempts.append(_solve(pattern, root, np.where(flat_free, sides * step, start), fixed, sides, held, last,
                                final))
+    if not any(a.closed for a in attempts) and not np.array_equal(starts[1], start):
+        attempts.append(_solve(pattern, root, starts[1], fixed, sides, held, last, final))
     closed = [a for a in attempts if a.closed]
     if not closed:
         return min(attempts, key=lambda a: a.gap)

@@ -133,6 +133,11 @@ class KeyframeSpec:
 
     `interpolation` and `inbetweens` apply to the segment that starts at this key (as Blender's
     keys own the segment after them); None means the scene's default.
+
+    A driven key (`solve="rest"`, or any `fold`) holds the creases `fold_angles` lists and finds the
+    others so the key closes (model/closure.py). `fold` is the fraction of every crease's target
+    angle (`fold_targets` in degrees by crease, else M -180 and V +180) the key starts the others
+    from, `fold_except` the fraction of particular creases.
     """
 
     name: str = ""
@@ -140,8 +145,16 @@ class KeyframeSpec:
     faces: Mapping[int, FacePose] = field(default_factory=dict)
     flat: bool = False
     root: int = 0
+    solve: str = "none"  # "rest": the creases fold_angles does not list are solved so the key closes
+    fold: float | None = None
+    fold_except: Mapping[str, float] = field(default_factory=dict)
+    fold_targets: Mapping[str, float] | None = None
     interpolation: str | None = None
     inbetweens: int | None = None
+
+    @property
+    def driven(self) -> bool:
+        return self.solve == "rest" or self.fold is not None
 
 
 @dataclass(frozen=True)
