@@ -101,6 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="check scene files; exit 0 when valid, 2 with one line per problem")
     p.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    p.add_argument("--show-keys", action="store_true",
+                   help="print every crease's resolved angle per key (* marks the angles the key lists) and each key's gap")
     p.set_defaults(command=cmd_validate, file="")
 
     p = sub.add_parser("report", help="gap and penetration per frame, raw vs corrected: table, CSV, JSON, plot")
@@ -196,6 +198,10 @@ def cmd_validate(args) -> int:
             continue
         print(f"{path}: valid: {scene.pattern.n_faces} faces, {scene.pattern.n_creases} creases, "
               f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames")
+        if getattr(args, "show_keys", False):
+            from origami_anim.model.keyframes import keys_table, resolve_keyframes
+
+            print(keys_table(resolve_keyframes(scene)))
     if problems:
         print("\n".join(problems), file=sys.stderr)
         return EXIT_BAD_INPUT

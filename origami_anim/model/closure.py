@@ -99,6 +99,7 @@ class _Attempt:
 
 
 def _best_attempt(pattern, root, starts, fixed, sides, held, step, last, final) -> _Attempt:
+    origin = starts[1]
     """Solve from the first of `starts` (the free creases where the last solve left them); where
     that fails, again with the flat assigned free creases nudged toward their sides, and from the
     second start (the free creases at the previous key's angles)."""
@@ -114,25 +115,25 @@ def _best_attempt(pattern, root, starts, fixed, sides, held, step, last, final) 
     if not closed:
         return min(attempts, key=lambda a: a.gap)
     best = min(closed, key=lambda a: float(np.abs(a.angles - last).sum()))
-    return _snapped(pattern, root, best, sides, held, last, final)
+    return _snapped(pattern, root, best, sides, held, last, origin) if final else best
 
 
-def _snapped(pattern, root, attempt: _Attempt, sides, held, last, final) -> _Attempt:
-    """The closed key with the free creases that barely moved back where they were, and those a
-    hair from flat (0, +-180) exactly flat, when that closes too.
+def _snapped(pattern, root, attempt: _Attempt, sides, held, last, origin) -> _Attempt:
+    """The closed key with the free creases a hair from flat (0, +-180) exactly flat, and those that
+    barely moved from the previous key (`origin`) back where they were, when that closes too.
 
     At a flat state the closure does not pin every angle: a crease can wander by 1e-3 degrees
     for a gap of 1e-13 (second order), and rounding picks where. Holding such creases where the
     fold had them (or exactly flat) and solving the rest again keeps what need not move still."""
     angles = attempt.angles
     flat = np.round(angles / np.pi) * np.pi
-    back = np.where(np.abs(angles - last) < SNAP, last, np.where(np.abs(angles - flat) < SNAP, flat, np.nan))
+    back = np.where(np.abs(angles - flat) < SNAP, flat, np.where(np.abs(angles - origin) < SNAP, origin, np.nan))
     snap = ~held & ~np.isnan(back) & (back != angles)
     if not snap.any():
         return attempt
     tree_creases = _tree_creases(pattern, root)
     hold = held | snap
-    again = _solve(pattern, root, np.where(snap, back, angles), hold[tree_creases], sides, hold, last, final)
+    again = _solve(pattern, root, np.where(snap, back, angles), hold[tree_creases], sides, hold, last, True)
     return again if again.closed else attempt
 
 

@@ -79,6 +79,22 @@ def resolved_scene(scene: Scene) -> Scene:
     return replace(scene, keyframes=specs)
 
 
+def keys_table(keys: list[Key]) -> str:
+    """Every crease's resolved angle (degrees) per key, one row a crease, `*` where the key lists
+    it, and each key's gap in the last row."""
+    head = ["crease"] + [k.spec.name or f"key {n}" for n, k in enumerate(keys)]
+    rows = [[name] + [_degrees_text(k.angles[c]) + ("*" if k.held is not None and k.held[c] else "")
+                      for k in keys] for c, name in enumerate(keys[0].crease_names)]
+    rows.append(["gap"] + [f"{k.gap:.2g}" for k in keys])
+    widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
+    return "\n".join("  ".join(cell.rjust(w) if i else cell.ljust(w) for i, (cell, w) in enumerate(zip(r, widths))).rstrip()
+                     for r in [head] + rows)
+
+
+def _degrees_text(radians: float) -> str:
+    return np.format_float_positional(round(float(np.degrees(radians)), 9) + 0.0, trim="-")
+
+
 def _listed(pattern, spec: KeyframeSpec) -> np.ndarray:
     held = np.zeros(pattern.n_creases, bool)
     held[[pattern.crease_index[canonical_crease(n)] for n in spec.fold_angles]] = True
