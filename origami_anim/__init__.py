@@ -13,7 +13,7 @@ __version__ = "0.1.0"
 
 from origami_anim.correction import correct_scene as correct
 from origami_anim.interpolate import interpolate
-from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.keyframes import resolve_keyframes, resolved_scene
 from origami_anim.model.kinematics import fold_angles, forward
 from origami_anim.metrics.measure import measure
 from origami_anim.model.pattern import CreasePattern
@@ -40,5 +40,5 @@ def render_comparison(*args, **kwargs):
 __all__ = [
     "AnimationSettings", "Correction", "CorrectionSettings", "SOLVERS", "CreasePattern", "Effect", "FacePose", "KeyframeSpec", "Poses",
     "Run", "Scene", "correct", "fold_angles", "forward", "interpolate", "load_scene", "measure",
-    "render_comparison", "resolve_keyframes", "run",
+    "render_comparison", "resolve_keyframes", "resolved_scene", "run",
 ]

@@ -663,6 +663,8 @@ class _SceneBuilder:
             given = self.model.keyframes[e.index]
             field = "fold_angles" if given.fold_angles else "fold" if given.fold is not None else "solve"
             where = ("keyframes", e.index) + ((field,) if field in given.model_fields_set else ())
+            written = [n for n in given.fold_angles if _parse_crease(n) and crease_name(*_parse_crease(n)) == e.error.crease]
+            where += tuple(written[:1]) if field == "fold_angles" else ()
             raise SceneError([self.doc.problem(where, str(e.error), key=True)]) from None
 
     def folded_angles(self, loc) -> dict:

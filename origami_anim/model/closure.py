@@ -27,7 +27,7 @@ from origami_anim.errors import BadInput
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
-from origami_anim.solvers.kinematic import INITIAL_DAMPING, KinematicState, kinematic_step
+from origami_anim.solvers.kinematic import INITIAL_DAMPING, MAX_FACES, KinematicState, kinematic_step
 
 GAP_TOLERANCE = 1e-9
 """A key closes when every vertex's copies lie within this (sheet units) of each other."""
@@ -62,16 +62,18 @@ def close_key(pattern: CreasePattern, previous: np.ndarray, goal: np.ndarray, he
 
     `guided` (K,) booleans: free creases that start each solve at `goal` (a fold percentage's
     targets) rather than where the last solve left them. `root`: the key's root face, whose tree
-    the solve runs on when it has every held crease (else the first face's that has). Raises ClosureError when no closed key
-    with those angles is found.
+    the solve runs on when it has every held crease (else the first face's that has). Raises
+    ClosureError when no closed key with those angles is found, or a held angle is against its
+    crease's assignment.
     """
     previous, goal = np.asarray(previous, float), np.asarray(goal, float)
     held = np.asarray(held, bool)
+    sides = kinematics.assignment_signs(pattern)
+    _check_held(pattern, goal, held, sides)
     guided = np.zeros_like(held) if guided is None else np.asarray(guided, bool) & ~held
     root = _root_holding(pattern, held, root)
     tree_creases = _tree_creases(pattern, root)
     fixed = held[tree_creases]
-    sides = kinematics.assignment_signs(pattern)
     moving = held | guided
     n_steps = max(1, int(np.ceil(np.abs(goal - previous)[moving].max(initial=0.0) / MAX_STEP)))
     angles = previous.copy()
@@ -80,8 +82,13 @@ def close_key(pattern: CreasePattern, previous: np.ndarray, goal: np.ndarray, he
         starts = (np.where(moving, target, angles), np.where(moving, target, previous))
         step = np.abs(target - (previous + (goal - previous) * ((k - 1) / n_steps)))[moving].max(initial=0.0)
         best = _best_attempt(pattern, root, starts, fixed, sides, held, step, angles, k == n_steps)
-        if not best.closed:
-            raise _no_closure(pattern, best, held, k, n_steps, tree_creases)
+        if not best.closed:  # the way there is blocked: the key itself, solved from the previous key
+            at_goal = (np.where(moving, goal, previous),) * 2
+            best = _best_attempt(pattern, root, at_goal, fixed, sides, held, MAX_STEP, previous, True)
+            if not best.closed:
+                raise _no_closure(pattern, best, held, tree_creases)
+            angles = best.angles
+            break
         angles = best.angles
     return Closure(_measured(pattern, root, angles), _attempt_gap(pattern, root, angles))
 
@@ -208,8 +215,20 @@ def _root_holding(pattern: CreasePattern, held: np.ndarray, preferred: int = 0) 
                        "so one of them is decided by the others: leave one of each ring unlisted", np.nan, None)
 
 
-def _no_closure(pattern, best: _Attempt, held, k, n_steps, tree_creases) -> ClosureError:
-    where = "" if k == n_steps else f" (on the way there, {100 * k / n_steps:.0f}% from the previous key)"
+def _check_held(pattern: CreasePattern, goal, held, sides) -> None:
+    if pattern.n_faces > MAX_FACES:
+        raise ClosureError(f"driven keys are solved for patterns up to {MAX_FACES} faces, this one has "
+                           f"{pattern.n_faces}: give every crease's angle", np.nan, None)
+    against = np.flatnonzero(held & (goal * sides < -SIDE_TOLERANCE))
+    if len(against):
+        c = against[0]
+        side, allowed = ("valley", "0..180") if sides[c] > 0 else ("mountain", "-180..0")
+        raise ClosureError(f"crease {pattern.crease_names[c]} is assigned {side} ({allowed} in a driven key), "
+                           f"the key holds it at {np.degrees(goal[c]):.6g}", np.nan, pattern.crease_names[c])
+
+
+def _no_closure(pattern, best: _Attempt, held, tree_creases) -> ClosureError:
+    where = ""
     if best.gap <= GAP_TOLERANCE and best.wrong_side is not None:
         name = pattern.crease_names[best.wrong_side]
         sign = kinematics.assignment_signs(pattern)[best.wrong_side]
