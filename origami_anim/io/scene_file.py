@@ -303,7 +303,8 @@ class FoldSchedule(_Model):
 
     amount: Fraction = Field(description="the fraction 0..1 of every crease's target angle")
     except_: dict[Name, Fraction] = Field(default_factory=dict, alias="except", description=(
-        "fractions 0..1 of particular creases ('i-j') or crease groups (by their name in crease_groups)"))
+        "fractions 0..1 of particular creases ('i-j') or crease groups (by their name in crease_groups), "
+        "held there"))
 
 
 FoldSpec = Annotated[Union[Annotated[Fraction, Tag("~amount")], Annotated[FoldSchedule, Tag("~schedule")]],

@@ -131,17 +131,27 @@ def _resolve_one(scene: Scene, spec: KeyframeSpec, poses: Poses, angles: np.ndar
 
 
 def _closed(pattern, spec: KeyframeSpec, previous: np.ndarray, given: np.ndarray) -> np.ndarray:
-    """A driven key's angles: the listed ones held, the rest solved so the key closes."""
+    """A driven key's angles: the listed ones held, the rest solved so the key closes.
+
+    Under a fold percentage the creases it names as exceptions are held at their fraction of the
+    target too (they are what the author decided), and the others start at `fold` of theirs."""
     held = ~np.isnan(given)
     goal = np.where(held, given, previous)
     guided = np.zeros(pattern.n_creases, bool)
     if spec.fold is not None:
         targets = fold_targets(pattern, spec)
-        amount = np.full(pattern.n_creases, float(spec.fold))
-        for name, value in spec.fold_except.items():
-            amount[pattern.crease_index[canonical_crease(name)]] = value
         guided = ~np.isnan(targets) & ~held
-        goal = np.where(guided, amount * targets, goal)
+        goal = np.where(guided, spec.fold * targets, goal)
+        for name, amount in spec.fold_except.items():
+            c = pattern.crease_index[canonical_crease(name)]
+            if held[c]:
+                continue
+            if np.isnan(targets[c]) and amount != 0:
+                raise ClosureError(f"crease {pattern.crease_names[c]} has no target angle (no M/V assignment, no "
+                                   "edges_foldAngle), so a fraction of it means nothing: give it in fold_angles",
+                                   np.nan, pattern.crease_names[c])
+            goal[c] = 0.0 if amount == 0 else amount * targets[c]
+            held[c], guided[c] = True, False
     return close_key(pattern, previous, goal, held, guided, root=spec.root).angles
 
 

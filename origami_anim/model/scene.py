@@ -137,7 +137,7 @@ class KeyframeSpec:
     A driven key (`solve="rest"`, or any `fold`) holds the creases `fold_angles` lists and finds the
     others so the key closes (model/closure.py). `fold` is the fraction of every crease's target
     angle (`fold_targets` in degrees by crease, else M -180 and V +180) the key starts the others
-    from, `fold_except` the fraction of particular creases.
+    from, `fold_except` the fraction of particular creases, held there as if listed.
     """
 
     name: str = ""
