@@ -126,6 +126,51 @@ def test_a_partial_key_without_solve_keeps_the_old_meaning_and_its_gap_shows(dri
     assert resolved[1].gap > 0.01  # and the key does not close: --show-keys says so
 
 
+# ------------------------------------------------------------------ the bird base
+def mirrored(crease: str) -> str:
+    """The crease (x, y) -> (1 - x, 1 - y) maps `crease` to, on the Petal fold's vertices."""
+    image = {0: 2, 1: 3, 2: 0, 3: 1, 4: 4, 5: 7, 6: 8, 7: 5, 8: 6, 9: 11, 10: 12, 11: 9, 12: 10}
+    i, j = sorted(image[int(v)] for v in crease.split("-"))
+    return f"{i}-{j}"
+
+
+def bird_reference(hinge_degrees: float) -> dict:
+    """Both flaps petal-folded: the front flap's table and its mirror image on the back flap."""
+    front = petal_reference(hinge_degrees)
+    table = dict(front)
+    table.update({mirrored(c): front[c] for c in KITE + UPPER_MIDLINES + (HINGE,)})
+    return table
+
+
+def test_the_bird_base_is_both_petal_folds_and_its_keys_close():
+    scene = load_scene(BIRD)
+    assert [dict(k.fold_angles) for k in scene.keyframes][1:] == [{HINGE: 90.0, "10-11": 90.0},
+                                                                  {HINGE: 180.0, "10-11": 180.0}]
+    for key, hinge in zip(resolve_keyframes(scene), (0, 90, 180)):
+        assert_angles(key, bird_reference(hinge))
+        assert key.gap <= GAP_TOLERANCE
+
+
+def test_origami_simulators_bird_base_folds_to_its_targets():
+    """birdBase.svg's pattern (kite points at 3/14, no hinges): M and V creases to 180, the
+    diagonals (drawn at half opacity) to 90; the fold to 100% from flat closes on those targets."""
+    a = 3 / 14
+    vertices = [[0, 0], [1, 0], [1, 1], [0, 1], [0.5, 0.5], [0.5, 0], [1, 0.5], [0.5, 1], [0, 0.5],
+                [0.5, a], [1 - a, 0.5], [0.5, 1 - a], [a, 0.5]]
+    faces, assignments = [], {}
+    for s in range(4):  # the triangle corner s, corner s + 1, centre: its edge midpoint 5 + s, kite point 9 + s
+        c0, c1, m, k = s, (s + 1) % 4, 5 + s, 9 + s
+        faces += [[c0, m, k], [m, c1, k], [c1, 4, k], [4, c0, k]]
+        assignments.update({(m, k): "V", (c0, k): "M", (c1, k): "M", (4, k): "M", (c0, 4): "V"})
+    pattern = oa.CreasePattern(vertices, faces, {tuple(sorted(e)): v for e, v in assignments.items()})
+    diagonals = {f"{c}-4": 0.5 for c in range(4)}
+    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold=1.0, fold_except=diagonals, root=3))
+    key = resolve_keyframes(Scene("bird base (Origami Simulator)", pattern, keys))[1]
+    assert key.gap <= GAP_TOLERANCE
+    for name, value in key.degrees.items():
+        assert value == pytest.approx(90.0 if name in diagonals else 180.0 * np.sign(value), abs=1e-6)
+
+
 # ------------------------------------------------------------------ resolved scene, CLI
 def test_resolved_scene_writes_every_key_in_full_and_resolves_the_same(driven, driven_keys):
     frozen = resolved_scene(driven)
@@ -224,10 +269,15 @@ def test_a_run_refuses_a_driven_key_that_cannot_close(driven):
     assert e.value.exit_code == 2 and e.value.error.crease == "0-9"
 
 
-def test_held_creases_around_a_ring_of_faces_are_refused(driven):
-    ring = {"1-4": 180, "3-4": 180, "4-9": -180, "4-10": -180, "4-11": -180, "4-12": -180}
-    keys = (KeyframeSpec(name="all round C", fold_angles=ring, root=3, solve="rest"), driven.keyframes[1])
-    with pytest.raises(KeyClosureError, match="close a ring of faces"):
+def test_held_creases_all_round_a_vertex_must_agree(driven):
+    """Every crease round C listed: one of them is outside any spanning tree, decided by the others."""
+    ring = {"1-4": 180.0, "3-4": 180.0, "4-9": -180.0, "4-10": -180.0, "4-11": -180.0, "4-12": -180.0}
+    keys = (KeyframeSpec(name="all round C", fold_angles=ring, root=3, solve="rest"),)
+    (key,) = resolve_keyframes(replace(driven, keyframes=keys))
+    assert key.gap <= GAP_TOLERANCE
+    assert all(abs(key.degrees[c] - v) <= 1e-6 for c, v in ring.items())
+    keys = (KeyframeSpec(name="off", fold_angles={**ring, "4-12": -150.0}, root=3, solve="rest"),)
+    with pytest.raises(KeyClosureError, match=r"keyframes\[0\] \(off\)"):
         resolve_keyframes(replace(driven, keyframes=keys))
 
 

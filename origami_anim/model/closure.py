@@ -13,9 +13,11 @@ state is where branches cross: when a step from it does not close, or closes wit
 wrong side of its assignment, it is tried again with the flat assigned creases started a little
 toward their assigned sides (M down, V up), and of the attempts that close the nearest wins.
 
-The tree the solve runs on is one whose creases include every held crease (an angle outside the
-tree is not an unknown that can be held), from the first face whose breadth-first tree has them;
-the key's own root only places the result.
+The tree the solve runs on is one whose creases include the held creases (a held crease outside
+the tree is no unknown to hold: it starts at its value and must come out there), the key's root's
+first. A crease outside the tree is not kept within +-180 by the steps, so a solve whose result
+folds one through itself is refused and tried on another face's tree (`MAX_TREES`). The tree
+only shapes the solve; the key's own root places the result.
 """
 from __future__ import annotations
 
@@ -37,6 +39,10 @@ SIDE_TOLERANCE = np.radians(1e-7)
 """How far past 0 an assigned crease may sit (rounding) before it counts as on the wrong side."""
 SNAP = 1e-3
 """Radians: a free crease this close to where it was, or to flat, is tried exactly there (`_snapped`)."""
+LOOSE_TOLERANCE = np.radians(1e-7)
+"""How close a held crease outside the solve's tree must come out to its value (degrees 1e-7)."""
+MAX_TREES = 8
+"""The most spanning trees a key is tried on before it is refused."""
 ITERATIONS_PER_STEP = 60
 POLISH_ITERATIONS = 200
 _CONVERGED = 1e-13  # sheet units: where a step's iterations stop
@@ -62,7 +68,7 @@ def close_key(pattern: CreasePattern, previous: np.ndarray, goal: np.ndarray, he
 
     `guided` (K,) booleans: free creases that start each solve at `goal` (a fold percentage's
     targets) rather than where the last solve left them. `root`: the key's root face, whose tree
-    the solve runs on when it has every held crease (else the first face's that has). Raises
+    the solve runs on when it has every held crease (else other faces', see `_roots_holding`). Raises
     ClosureError when no closed key with those angles is found, or a held angle is against its
     crease's assignment.
     """
@@ -71,9 +77,20 @@ def close_key(pattern: CreasePattern, previous: np.ndarray, goal: np.ndarray, he
     sides = kinematics.assignment_signs(pattern)
     _check_held(pattern, goal, held, sides)
     guided = np.zeros_like(held) if guided is None else np.asarray(guided, bool) & ~held
-    root = _root_holding(pattern, held, root)
+    first_error = None
+    for tree_root in _roots_holding(pattern, held, root)[:MAX_TREES]:
+        try:
+            return _close_on_tree(pattern, tree_root, previous, goal, held, guided, sides)
+        except ClosureError as e:
+            first_error = first_error or e
+    raise first_error
+
+
+def _close_on_tree(pattern, root, previous, goal, held, guided, sides) -> Closure:
     tree_creases = _tree_creases(pattern, root)
     fixed = held[tree_creases]
+    loose = held.copy()
+    loose[tree_creases] = False  # held, but no tree angle: started at their values, checked at the end
     moving = held | guided
     n_steps = max(1, int(np.ceil(np.abs(goal - previous)[moving].max(initial=0.0) / MAX_STEP)))
     angles = previous.copy()
@@ -90,7 +107,9 @@ def close_key(pattern: CreasePattern, previous: np.ndarray, goal: np.ndarray, he
             angles = best.angles
             break
         angles = best.angles
-    return Closure(_measured(pattern, root, angles), _attempt_gap(pattern, root, angles))
+    angles = _measured(pattern, root, angles)
+    _check_loose(pattern, angles, goal, loose)
+    return Closure(np.where(held & ~loose, goal, angles), _attempt_gap(pattern, root, angles))
 
 
 @dataclass(frozen=True)
@@ -198,21 +217,26 @@ def _tree_creases(pattern: CreasePattern, root: int) -> np.ndarray:
     return tree.crease[tree.order[1:]]
 
 
-def _root_holding(pattern: CreasePattern, held: np.ndarray, preferred: int = 0) -> int:
-    """`preferred`, or else the first face, whose spanning tree has every held crease among its creases.
+def _roots_holding(pattern: CreasePattern, held: np.ndarray, preferred: int = 0) -> list[int]:
+    """Faces whose spanning trees hold the most held creases among their creases, `preferred` first.
 
     The tree matters beyond holding: its angles are the unknowns the steps keep small and the
-    ones kept within +-180, so the key's own root (whose faces the animator thinks of as fixed)
-    comes first."""
-    need = np.flatnonzero(held)
-    for root in (preferred, *range(pattern.n_faces)):
-        in_tree = np.zeros(pattern.n_creases, bool)
-        in_tree[_tree_creases(pattern, root)] = True
-        if in_tree[need].all():
-            return root
-    names = ", ".join(pattern.crease_names[k] for k in need[:8])
-    raise ClosureError(f"the listed creases ({names}{', ...' if len(need) > 8 else ''}) close a ring of faces, "
-                       "so one of them is decided by the others: leave one of each ring unlisted", np.nan, None)
+    ones kept within +-180 (a crease outside it can fold through itself unseen until measured,
+    and is refused then), so a solve that fails on one tree is tried on the next."""
+    counts = np.array([held[_tree_creases(pattern, r)].sum() for r in range(pattern.n_faces)])
+    best = np.flatnonzero(counts == counts.max())
+    return sorted(best.tolist(), key=lambda r: r != preferred)
+
+
+def _check_loose(pattern: CreasePattern, angles, goal, loose) -> None:
+    """Held creases outside the tree are decided by the creases around them: they must come out
+    at their values."""
+    off = np.flatnonzero(loose & (np.abs(angles - goal) > LOOSE_TOLERANCE))
+    if len(off):
+        c = off[np.argmax(np.abs(angles - goal)[off])]
+        name = pattern.crease_names[c]
+        raise ClosureError(f"crease {name} is decided by the listed creases around it: the key closes with it at "
+                           f"{np.degrees(angles[c]):.9g}, not {np.degrees(goal[c]):.9g}; leave it unlisted", 0.0, name)
 
 
 def _check_held(pattern: CreasePattern, goal, held, sides) -> None:
