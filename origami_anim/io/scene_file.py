@@ -37,6 +37,14 @@ keyframes:                         # at least 2
       1: {position: [0.75, 0.5, 0], quaternion: [0, 0, 0, 1]}   # scalar-last x, y, z, w; |q| = 1 +- 1e-3
       # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
   - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle
+solve: rest                        # optional, every key's default for `solve` (default none)
+crease_groups:                     # optional: named lists of creases, for fold exceptions
+  hinge: ["1-4"]
+# driven keys (model/closure.py): the creases a key lists are held, the others solved so it closes
+#  - fold_angles: {"1-4": 45}
+#    solve: rest                   # rest: solve the unlisted creases | none: they keep their angles
+#  - fold: 0.5                     # 0..1 of every crease's target (edges_foldAngle, else M -180, V +180)
+#  - fold: {amount: 0.5, except: {"1-4": 0, hinge: 1}}   # creases or groups held at their own 0..1
 ```
 A key with an empty value (`fps:`) counts as not given. A `.fold` file given instead of a scene
 file is read as a scene of two keys, flat and folded (its edges_foldAngle, else +-180 for V/M).
@@ -47,7 +55,8 @@ models below, `extra='forbid'`; each solver's `correction:` schema is derived fr
 `solvers.catalog`); references (vertex and face indices, crease names, root faces); rotations
 (quaternion norm, zero axes); the sheet's geometry (pattern_checks); and last, what a run would
 refuse: the solver's and the effects' `problems()` (kinematic above 400 faces, an explicit dt
-needing more than 10,000 sub-steps or refused as unstable, gravity on a solver without forces).
+needing more than 10,000 sub-steps or refused as unstable, gravity on a solver without forces)
+and driven keys that do not close (at the key, or at the crease that conflicts most).
 """
 from __future__ import annotations
 

@@ -252,19 +252,16 @@ def _check_held(pattern: CreasePattern, goal, held, sides) -> None:
 
 
 def _no_closure(pattern, best: _Attempt, held, tree_creases) -> ClosureError:
-    where = ""
     if best.gap <= GAP_TOLERANCE and best.wrong_side is not None:
-        name = pattern.crease_names[best.wrong_side]
-        sign = kinematics.assignment_signs(pattern)[best.wrong_side]
-        side = {1.0: "valley", -1.0: "mountain"}.get(float(sign * np.sign(best.angles[best.wrong_side]) * -1) and sign, "")
-        why = (f"crease {name}, assigned {side}, would fold to {np.degrees(best.angles[best.wrong_side]):.6g}"
-               if sign * best.angles[best.wrong_side] < 0 else f"crease {name} would fold through itself")
-        return ClosureError(f"no closed key with the listed angles keeps every crease on its side{where}: {why}",
-                            best.gap, name)
+        c = best.wrong_side
+        name, sign, degrees = pattern.crease_names[c], kinematics.assignment_signs(pattern)[c], np.degrees(best.angles[c])
+        why = (f"crease {name}, assigned {'valley' if sign > 0 else 'mountain'}, would fold to {degrees:.6g}"
+               if sign * best.angles[c] < 0 else f"crease {name} would fold through itself (to {degrees:.6g})")
+        return ClosureError(f"no closed key with the listed angles keeps every crease on its side: {why}", best.gap, name)
     crease = _most_conflicting(pattern, best.state, held, tree_creases)
     blame = f"; the listed crease that conflicts most: {crease}" if crease else ""
-    return ClosureError(f"no closed key with the listed angles{where}: the smallest gap reached is "
-                        f"{best.gap:.3g} (a key closes at {GAP_TOLERANCE:g}){blame}", best.gap, crease)
+    return ClosureError(f"no closed key with the listed angles: the smallest gap reached is {best.gap:.3g} "
+                        f"(a key closes at {GAP_TOLERANCE:g}){blame}", best.gap, crease)
 
 
 def _most_conflicting(pattern, state: KinematicState, held, tree_creases) -> str | None:

@@ -55,6 +55,9 @@ def resolve_keyframes(scene: Scene) -> list[Key]:
     """Every key resolved: poses, every crease's angle (radians; `Key.degrees` by name), its gap.
 
     Raises KeyClosureError (exit 2) for a driven key that no closed key satisfies."""
+    cached = scene.__dict__.get("_resolved_keys")
+    if cached is not None:
+        return list(cached)
     pattern = scene.pattern
     poses = Poses.flat(pattern)
     angles = np.zeros(pattern.n_creases)
@@ -66,6 +69,8 @@ def resolve_keyframes(scene: Scene) -> list[Key]:
             raise KeyClosureError(index, spec, e) from None
         keys.append(Key(poses, angles, spec.root, spec, _listed(pattern, spec), _gap(pattern, poses),
                         tuple(pattern.crease_names)))
+    if any(spec.driven for spec in scene.keyframes):  # solved once per scene (validation, then the run)
+        object.__setattr__(scene, "_resolved_keys", tuple(keys))
     return keys
 
 
