@@ -92,7 +92,8 @@ def _close_on_tree(pattern, root, previous, goal, held, guided, sides) -> Closur
     loose = held.copy()
     loose[tree_creases] = False  # held, but no tree angle: started at their values, checked at the end
     moving = held | guided
-    n_steps = max(1, int(np.ceil(np.abs(goal - previous)[moving].max(initial=0.0) / MAX_STEP)))
+    # Steps are for the creases that follow (free, no target of their own); with none, one solve.
+    n_steps = max(1, int(np.ceil(np.abs(goal - previous)[moving].max(initial=0.0) / MAX_STEP))) if (~moving).any() else 1
     angles = previous.copy()
     for k in range(1, n_steps + 1):
         target = previous + (goal - previous) * (k / n_steps)
