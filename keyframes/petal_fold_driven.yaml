@@ -3,7 +3,7 @@
 # creases (not folded yet). Keys 2 and 3: lift the front flap on the hinge K1-K4 (9-12) to 90, then
 # to 180; every other crease is solved so the key closes, continuing from the key before (the four
 # kite creases come out at -41.882040944 and -180, K1-M1 and K4-M4 at -90 and 0). Each key resolves
-# to petal_fold.yaml's to 1e-6 degrees (tests/test_driven_keys.py); see the solved angles with
+# to petal_fold.yaml's to 1e-6 degrees (timing as there: holds, easing) (tests/test_driven_keys.py); see the solved angles with
 #   origami-anim validate --show-keys keyframes/petal_fold_driven.yaml
 # Vertices: 0 c1, 1 c2, 2 c3, 3 c4, 4 C, 5 M1, 6 M2, 7 M3, 8 M4, 9 K1, 10 K2, 11 K3, 12 K4
 origami-anim: 1
@@ -16,6 +16,8 @@ animation:
   inbetweens: 60
   fps: 30
   interpolation: linear
+  easing: ease-in-out
+  hold: 0.5
 correction:
   model: spring-hinge
   solver: kinematic
@@ -31,7 +33,9 @@ keyframes:
     fold: {amount: 1, except: {petal: 0}}
   - name: flap half lifted
     root: 3
+    easing: ease-out
     fold_angles: {"9-12": 90}
   - name: petal folded
     root: 3
+    hold: 1.0
     fold_angles: {"9-12": 180}

@@ -179,8 +179,18 @@ def test_resolved_scene_writes_every_key_in_full_and_resolves_the_same(driven, d
         assert set(spec.fold_angles) == set(driven.pattern.crease_names)
         assert spec.name == key.spec.name and spec.root == key.root
     for a, b in zip(resolve_keyframes(frozen), driven_keys):
-        assert np.array_equal(a.angles, b.angles)
+        assert np.abs(a.angles - b.angles).max() <= 1e-14  # through degrees and back
         assert np.abs(a.poses.pos - b.poses.pos).max() <= 1e-12
+
+
+def test_save_scene_freezes_the_resolved_keys(tmp_path, driven_keys, capsys):
+    out = tmp_path / "frozen.yaml"
+    assert main(["export", str(DRIVEN), "--save-scene", str(out)]) == 0
+    frozen = load_scene(out)
+    assert not any(k.driven for k in frozen.keyframes)
+    assert all(len(k.fold_angles) == 20 for k in frozen.keyframes)
+    for a, b in zip(resolve_keyframes(frozen), driven_keys):
+        assert np.abs(a.angles - b.angles).max() <= 1e-14
 
 
 def test_validate_show_keys_prints_every_crease_per_key(capsys):

@@ -45,7 +45,7 @@ MAX_TREES = 8
 """The most spanning trees a key is tried on before it is refused."""
 ITERATIONS_PER_STEP = 60
 POLISH_ITERATIONS = 200
-_CONVERGED = 1e-13  # sheet units: where a step's iterations stop
+_CONVERGED = 1e-13  # of the sheet's size: where a step's iterations stop
 
 
 class ClosureError(BadInput):
@@ -126,11 +126,11 @@ class _Attempt:
 
 
 def _best_attempt(pattern, root, starts, fixed, sides, held, step, last, final) -> _Attempt:
-    origin = starts[1]
     """Solve from the first of `starts` (the free creases where the last solve left them); where
     that fails, again with the flat assigned free creases nudged toward their sides, and from the
-    second start (the free creases at the previous key's angles)."""
-    start = starts[0]
+    second start (the free creases at the previous key's angles). Of those that close, the one
+    nearest `last`; on the key itself (`final`), snapped (`_snapped`)."""
+    start, origin = starts
     attempts = [_solve(pattern, root, start, fixed, sides, held, last, final)]
     flat_free = (np.abs(start) < 1e-9) & (sides != 0) & ~held
     if not attempts[0].closed and flat_free.any() and step > 0:
@@ -168,7 +168,7 @@ def _solve(pattern, root, start, fixed, sides, held, last, final) -> _Attempt:
     state = _state(pattern, root, start)
     iterations = ITERATIONS_PER_STEP + (POLISH_ITERATIONS if final else 0)
     for _ in range(iterations):
-        if _gap(state) <= _CONVERGED:
+        if _gap(state) <= _CONVERGED * max(1.0, pattern.sheet_size):
             break
         kinematic_step(state, fixed=fixed)
         if (state.damping > 1e12).all():  # no step lowers the gap any more
