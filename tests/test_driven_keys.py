@@ -244,6 +244,10 @@ def test_fold_targets_from_a_fold_file(tmp_path):
     scene = load_scene(tmp_path / "scene.yaml")
     assert scene.keyframes[1].fold_targets == {"1-3": 120.0}
     assert [k.degrees["1-3"] for k in resolve_keyframes(scene)] == pytest.approx([0.0, 60.0, 120.0], abs=1e-9)
+    # written with the pattern inline, the key keeps its targets: `fold: {amount, targets}`
+    again = load_scene(scene.to_yaml(tmp_path / "written.yaml"))
+    assert again.keyframes == scene.keyframes
+    assert "targets: {1-3: 120.0}" in (tmp_path / "written.yaml").read_text()
 
 
 # ------------------------------------------------------------------ refusals

@@ -51,6 +51,7 @@ crease_groups:                     # optional: named lists of creases, for fold 
 #    solve: rest                   # rest: solve the unlisted creases | none: they keep their angles
 #  - fold: 0.5                     # 0..1 of every crease's target (edges_foldAngle, else M -180, V +180)
 #  - fold: {amount: 0.5, except: {"1-4": 0, hinge: 1}}   # creases or groups held at their own 0..1
+#  - fold: {amount: 0.5, targets: {"1-4": 90}}          # full folds in degrees (default: the FOLD/SVG file's)
 ```
 A key with an empty value (`fps:`) counts as not given. A `.fold` file given instead of a scene
 file is read as a scene of two keys, flat and folded (its edges_foldAngle, else +-180 for V/M).
@@ -338,6 +339,8 @@ class FoldSchedule(_Model):
     except_: dict[Name, Fraction] = Field(default_factory=dict, alias="except", description=(
         "fractions 0..1 of particular creases ('i-j') or crease groups (by their name in crease_groups), "
         "held there"))
+    targets: dict[Name, Degrees] | None = Field(None, description=(
+        "each crease's full fold in degrees, -180..180 (default: the FOLD or SVG file's, else M -180, V +180)"))
 
 
 FoldSpec = Annotated[Union[Annotated[Fraction, Tag("~amount")], Annotated[FoldSchedule, Tag("~schedule")]],
@@ -685,6 +688,9 @@ class _SceneBuilder:
             return {"solve": solve}
         schedule = k.fold if isinstance(k.fold, FoldSchedule) else FoldSchedule(amount=k.fold)
         targets = dict(self.fold.fold_angles) if self.fold is not None and self.fold.fold_angles else None
+        if schedule.targets is not None:
+            written = self.fold_angles(loc + ("fold", "targets"), schedule.targets, pattern, field=None)
+            targets = {**(targets or {}), **written}
         return {"solve": "rest", "fold": schedule.amount, "fold_targets": targets,
                 "fold_except": self.fold_exceptions(loc + ("fold", "except"), schedule.except_, pattern)}
 
@@ -740,10 +746,10 @@ class _SceneBuilder:
                         "edges_foldAngle values; give fold_angles instead")
         return dict(self.fold.fold_angles)
 
-    def fold_angles(self, loc, given: dict, pattern: CreasePattern | None) -> dict:
+    def fold_angles(self, loc, given: dict, pattern: CreasePattern | None, field: str | None = "fold_angles") -> dict:
         out: dict = {}
         for name, degrees in given.items():
-            where = loc + ("fold_angles", name)
+            where = loc + ((field,) if field else ()) + (name,)
             canonical = self.crease(where, name, pattern)
             if canonical is None:
                 continue

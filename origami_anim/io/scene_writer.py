@@ -87,7 +87,22 @@ def _keyframe(k: KeyframeSpec) -> dict:
     if k.faces:
         out["faces"] = {int(f): {"position": [float(x) for x in p.position],
                                  "quaternion": [float(x) for x in p.quaternion]} for f, p in k.faces.items()}
+    out.update(_driven(k))
     return out
+
+
+def _driven(k: KeyframeSpec) -> dict:
+    """A driven key's `solve` and `fold` (targets written out: the pattern is written inline)."""
+    if k.fold is None:
+        return {"solve": k.solve} if k.solve != "none" else {}
+    if not k.fold_except and k.fold_targets is None:
+        return {"fold": float(k.fold)}
+    fold: dict = {"amount": float(k.fold)}
+    if k.fold_except:
+        fold["except"] = {name: float(v) for name, v in k.fold_except.items()}
+    if k.fold_targets is not None:
+        fold["targets"] = {name: float(v) for name, v in k.fold_targets.items()}
+    return {"fold": fold}
 
 
 def _plain(value):
