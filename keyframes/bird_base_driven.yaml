@@ -6,9 +6,9 @@
 # solved so each key closes: the kite creases come out at -41.882040944 and -180 on both sides
 # (tests/test_driven_keys.py checks them against the petal formulas). See them with
 #   origami-anim validate --show-keys keyframes/bird_base_driven.yaml
-# Origami Simulator's birdBase.svg draws the other bird base, a 3D form with its diagonals at 90,
-# kite points at 3/14 and no hinges; its fold to 100% closes too (tests), but that pattern has
-# degrees of freedom its creases' targets do not fix on the way, so it is not shipped as a scene.
+# Origami Simulator's birdBase.svg draws another bird base, a 3D form with its diagonals at 90,
+# kite points at 3/14 and no hinges: `pattern: {svg: birdBase.svg}` with keys `fold: 0.5` and
+# `fold: 1` closes on its targets (tests/test_driven_keys.py; the SVG is not in this repository).
 # The keys close and no faces cross at them; the corrected in-betweens of the first segment still
 # cross (about 60 of 123 frames, depth 0.005: `origami-anim report`): the correction starting both
 # flaps off the flat base, not the keys (the one-flap petal_fold_driven.yaml has none).

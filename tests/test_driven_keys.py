@@ -171,6 +171,23 @@ def test_origami_simulators_bird_base_folds_to_its_targets():
         assert value == pytest.approx(90.0 if name in diagonals else 180.0 * np.sign(value), abs=1e-6)
 
 
+EXAMPLES = next((p / "shared" / "examples" for p in KEYFRAMES.parents if (p / "shared" / "examples").is_dir()), None)
+
+
+@pytest.mark.skipif(EXAMPLES is None, reason="shared/examples not present")
+def test_an_svg_pattern_folds_by_percentage_to_its_opacities(tmp_path):
+    """birdBase.svg itself: `fold: 1` takes the SVG's targets (the diagonals' opacity 0.5: 90)."""
+    (tmp_path / "birdBase.svg").write_text((EXAMPLES / "origami-simulator" / "birdBase.svg").read_text())
+    (tmp_path / "scene.yaml").write_text("origami-anim: 1\npattern: {svg: birdBase.svg}\nkeyframes:\n"
+                                         "  - {pose: flat}\n  - {fold: 0.5}\n  - {fold: 1}\n")
+    scene = load_scene(tmp_path / "scene.yaml")
+    keys = resolve_keyframes(scene)
+    targets = np.radians([scene.keyframes[2].fold_targets[n] for n in scene.pattern.crease_names])
+    assert sorted(set(np.abs(np.degrees(targets)).round(6))) == [90.0, 180.0]
+    assert all(k.gap <= GAP_TOLERANCE for k in keys)
+    assert np.abs(keys[2].angles - targets).max() <= np.radians(1e-6)
+
+
 # ------------------------------------------------------------------ resolved scene, CLI
 def test_resolved_scene_writes_every_key_in_full_and_resolves_the_same(driven, driven_keys):
     frozen = resolved_scene(driven)
