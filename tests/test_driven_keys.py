@@ -328,6 +328,15 @@ def test_bad_driven_key_fields_are_located(tmp_path, old, new, message):
     assert all(p.line is not None for p in e.value.problems)
 
 
+def test_the_scene_wide_default_leaves_a_flat_key_alone(tmp_path):
+    path = write_variant(tmp_path, "  - name: preliminary base\n    root: 3\n    fold: {amount: 1, except: {petal: 0}}",
+                         "  - {name: flat, pose: flat}\n  - name: preliminary base\n    root: 3\n"
+                         "    fold: {amount: 1, except: {petal: 0}}")
+    scene = load_scene(path)
+    assert [k.driven for k in scene.keyframes] == [False, True, True, True]
+    assert_angles(resolve_keyframes(scene)[1], petal_reference(0))
+
+
 def test_the_scene_wide_default_and_a_key_that_opts_out(tmp_path):
     path = write_variant(tmp_path, '    fold_angles: {"9-12": 180}', '    fold_angles: {"9-12": 180}\n    solve: none')
     scene = load_scene(path)

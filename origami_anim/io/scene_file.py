@@ -676,8 +676,8 @@ class _SceneBuilder:
 
     # ---------------------------------------------------- driven keys
     def driven_fields(self, loc, k: KeyframeModel, pattern: CreasePattern | None) -> dict:
-        """`solve` (the key's, else the scene's default) and a fold percentage's fields."""
-        solve = k.solve or self.model.solve or "none"
+        """`solve` (the key's, else the scene's default for keys of fold angles) and a fold percentage's fields."""
+        solve = k.solve or (self.model.solve if not (k.pose or k.faces) else None) or "none"
         driven = solve == "rest" or k.fold is not None
         if driven and (k.pose or k.faces):
             what = f"pose: {k.pose}" if k.pose else "faces"
