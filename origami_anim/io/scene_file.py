@@ -53,22 +53,26 @@ crease_groups:                     # optional: named lists of creases, for fold 
 #  - fold: {amount: 0.5, except: {"1-4": 0, hinge: 1}}   # creases or groups held at their own 0..1
 #  - fold: {amount: 0.5, targets: {"1-4": 90}}          # full folds in degrees (default: the FOLD/SVG file's)
 ```
-A key with an empty value (`fps:`) counts as not given. A `.fold` file given instead of a scene
+A key with an empty value (`fps:`) counts as not given. Numbers and booleans are YAML 1.2's:
+`010` is ten, `1:00` and `yes` are text (refused where a number or true/false is asked for). A `.fold` file given instead of a scene
 file is read as a scene of two keys, flat and folded (its edges_foldAngle, else +-180 for V/M).
 
 Checks, each reported as `path:line:column: field: message` with every problem found: YAML syntax,
 tabs, duplicate keys (yaml_source); unknown keys, wrong types, missing fields and ranges (pydantic
 models below, `extra='forbid'`; each solver's `correction:` schema is derived from its dataclass,
 `solvers.catalog`); references (vertex and face indices, crease names, root faces); rotations
-(quaternion norm, zero axes); the sheet's geometry (pattern_checks); and last, what a run would
+(quaternion norm, zero axes); the sheet's geometry (pattern_checks); positions, the sheet's size, each effect given once and the memory a run
+would take (`over_budget`); and last, what a run would
 refuse: the solver's and the effects' `problems()` (kinematic above 400 faces, an explicit dt
 needing more than 10,000 sub-steps or refused as unstable, gravity on a solver without forces)
 and driven keys that do not close (at the key, or at the crease that conflicts most).
+Keys that cannot be folded as written are warnings (`io/key_checks.py`), not errors.
 """
 from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args
@@ -83,13 +87,14 @@ from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
 from origami_anim.model.scene import (EASINGS, EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect, FacePose,
                                       KeyframeSpec, Scene)
 from origami_anim.solvers import DEFAULT_SOLVER, SOLVERS as SOLVER_CLASSES, solver_names
-from origami_anim.io.yaml_source import YamlDocument, load_yaml
+from origami_anim.io.yaml_source import YamlDocument, file_problem, load_yaml
 
 FORMAT_VERSION = 1
 QUATERNION_TOLERANCE = 1e-3
 MAX_INBETWEENS = 10_000
 MAX_HOLD = 60.0
 MAX_ITERATIONS = 100_000
+MAX_POSITION = 1e3  # sheet sizes a face may be placed from the sheet's centre
 LIST_CREASES_UP_TO = 12
 MAX_LISTED = 10
 
@@ -113,8 +118,14 @@ def _number_to_text(value):
     return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
 
 
+def _not_text(value):
+    if isinstance(value, str):  # pydantic would read "1_0" as 10: a YAML 1.2 number is never quoted or split
+        raise ValueError(f"expected a valid integer (a whole number, not text), got {value!r}")
+    return value
+
+
 Float = Annotated[float, BeforeValidator(_not_bool)]
-Int = Annotated[int, BeforeValidator(_not_bool)]
+Int = Annotated[int, BeforeValidator(_not_text), BeforeValidator(_not_bool)]
 Coordinate = Annotated[Float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE)]
 Vec3 = tuple[Float, Float, Float]
 Point3 = tuple[Coordinate, Coordinate, Coordinate]
@@ -420,6 +431,36 @@ def validate_scene(path, adjust=None) -> Scene:
     return _SceneBuilder(doc, model, Path(path)).build(adjust)
 
 
+def scene_inputs(path) -> list[Path]:
+    """The files a run of this scene reads: the scene file and, if it names one, its FOLD file."""
+    path = Path(path)
+    inputs = [path]
+    if str(path).lower().endswith(".fold"):
+        return inputs
+    try:
+        data = load_yaml(path).data
+    except SceneError:
+        return inputs
+    pattern = data.get("pattern") if isinstance(data, dict) else None
+    for key in ("fold", "svg"):
+        if isinstance(pattern, dict) and isinstance(pattern.get(key), (str, int, float)):
+            inputs.append(resolve_fold_path(path, str(pattern[key])))
+    return inputs
+
+
+def scene_warnings(path, scene: Scene, keys=None) -> list[Problem]:
+    """Warnings about keys that cannot be folded as written, located in the scene file."""
+    from origami_anim.io.key_checks import key_warnings
+
+    doc = None
+    if not str(path).lower().endswith(".fold"):
+        try:
+            doc = load_yaml(path)
+        except SceneError:
+            doc = None
+    return key_warnings(scene, doc, keys)
+
+
 # ----------------------------------------------------------------- schema
 def _validate_schema(doc: YamlDocument) -> SceneModel:
     if not isinstance(doc.data, dict):
@@ -546,6 +587,7 @@ class _SceneBuilder:
         self.groups = self.crease_groups(pattern)
         keyframes = tuple(self.keyframe(i, k, pattern) for i, k in enumerate(self.model.keyframes))
         effects = tuple(self.effect(i, e) for i, e in enumerate(self.model.effects))
+        self.check_repeated_effects()
         if self.problems:
             raise SceneError(self.problems)
         scene = Scene(name=self.model.name or self.path.stem, pattern=pattern, keyframes=keyframes,
@@ -558,6 +600,12 @@ class _SceneBuilder:
         problems = [self.doc.problem(p.loc, p.message + note) for p in adjusted.problems()]
         if problems:
             raise SceneError(problems)
+        over = over_budget(adjusted)
+        if over:
+            loc = ("animation", "inbetweens") if "inbetweens" in self.model.animation.model_fields_set else ("animation",)
+            if "animation" not in self.model.model_fields_set:
+                loc = ("keyframes",)
+            raise SceneError([self.doc.problem(loc, over)])
         return adjusted
 
     # ---------------------------------------------------------- pattern
@@ -582,10 +630,14 @@ class _SceneBuilder:
 
     def fold_pattern(self, spec: FoldPattern) -> CreasePattern | None:
         fold_path = resolve_fold_path(self.path, spec.fold)
-        if not _is_file(fold_path):
-            what = "is a folder, not a FOLD file" if _is_dir(fold_path) else "FOLD file not found"
-            self.report(("pattern", "fold"), f"{what}: {fold_path} (the path is relative to the folder of the "
-                        "scene file)")
+        what = file_problem(fold_path)
+        if what:
+            if what.startswith("is a directory") or what == "file not found":
+                what = "is a folder, not a FOLD file" if what.startswith("is a directory") else "FOLD file not found"
+                self.report(("pattern", "fold"), f"{what}: {fold_path} (the path is relative to the folder of the "
+                            "scene file)")
+            else:
+                self.report(("pattern", "fold"), f"the FOLD file {fold_path} {what}")
             return None
         try:
             self.fold = read_fold(fold_path, check_geometry=False)
@@ -601,9 +653,13 @@ class _SceneBuilder:
         from origami_anim.io.svg import read_svg
 
         svg_path = resolve_fold_path(self.path, spec.svg)
-        if not _is_file(svg_path):
+        what = file_problem(svg_path)
+        if what == "file not found":
             self.report(("pattern", "svg"), f"SVG file not found: {svg_path} (the path is relative to the folder of "
                         "the scene file)")
+            return None
+        if what:
+            self.report(("pattern", "svg"), f"the SVG file {svg_path} {what}")
             return None
         try:
             self.fold = read_svg(svg_path)
@@ -670,6 +726,8 @@ class _SceneBuilder:
             if pattern is not None and not 0 <= face < pattern.n_faces:
                 self.report(where, f"face {face} does not exist (faces are 0..{pattern.n_faces - 1})", key=True)
             faces[face] = self.face_pose(where, pose)
+            if pattern is not None:
+                self.check_position(where + ("position",), pose.position, pattern)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
                             root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens,
                             easing=k.easing, hold=k.hold, **self.driven_fields(loc, k, pattern))
@@ -784,6 +842,14 @@ class _SceneBuilder:
                         "with angle: degrees", key=True)
         return FacePose(quaternion=q, position=tuple(float(x) for x in pose.position))
 
+    def check_position(self, where, position, pattern: CreasePattern) -> None:
+        centre = 0.5 * (pattern.vertices.min(axis=0) + pattern.vertices.max(axis=0))
+        offset = math.hypot(position[0] - centre[0], position[1] - centre[1], position[2])
+        if offset > MAX_POSITION * pattern.sheet_size:
+            self.report(where, f"position {list(position)} is {offset / pattern.sheet_size:.3g} sheet sizes from the "
+                        f"sheet's centre; at most {MAX_POSITION:g} can be computed with (the sheet is "
+                        f"{pattern.sheet_size:.3g} across)")
+
     def unit_quaternion(self, where, q) -> tuple:
         norm = math.hypot(*q)
         if norm < 1e-12:
@@ -819,6 +885,17 @@ class _SceneBuilder:
             c.update(iterations=iterations)
         return Correction.from_flat(**c)
 
+    def check_repeated_effects(self) -> None:
+        """Each effect kind once: a second entry would not apply, yet the report would list it as run."""
+        first: dict = {}
+        for i, entry in enumerate(self.model.effects):
+            for kind in sorted(entry.model_fields_set):
+                if kind in first:
+                    self.report(("effects", i, kind), f"a second {kind} effect (the first is effects[{first[kind]}]); "
+                                "each effect is given once: merge the two into one entry", key=True)
+                else:
+                    first[kind] = i
+
     def effect(self, i: int, entry: EffectEntry) -> Effect | None:
         if entry.gravity is not None:
             g = entry.gravity
@@ -835,22 +912,7 @@ class _SceneBuilder:
         return None
 
 
-def _is_file(path: Path) -> bool:
-    return _safe_test(path.is_file)
-
-
-def _is_dir(path: Path) -> bool:
-    return _safe_test(path.is_dir)
-
-
-def _safe_test(test) -> bool:
-    try:
-        return test()
-    except (OSError, ValueError):  # a name too long for the system, or with a NUL in it
-        return False
-
-
-_CREASE = re.compile(r"\s*(\d+)\s*-\s*(\d+)\s*")
+_CREASE = re.compile(r"\s*(\d{1,18})\s*-\s*(\d{1,18})\s*")  # longer indices name no vertex of any sheet
 
 
 def _parse_crease(name) -> tuple[int, int] | None:
@@ -892,6 +954,43 @@ def _parse_field(field: str) -> tuple:
     return tuple(parts)
 
 
+# --------------------------------------------------------------- budget
+BYTES_PER_FRAME = 20_000
+BYTES_PER_FRAME_ITEM = 600
+"""Memory a run and its report hold per frame, and per frame and face or crease: poses, corners,
+metrics, fold angles, the report's lists. Measured (peak Python allocation, its growth with the
+frame count): the Petal fold (16 faces, 20 creases) 35 KB a frame, a 30 x 30 grid (900 faces,
+1740 creases) 1.25 MB a frame; tests/test_stress.py checks the estimate is not below either."""
+MEMORY_BUDGET_MB = 4000.0
+BUDGET_VARIABLE = "ORIGAMI_ANIM_MEMORY_MB"
+
+
+def memory_budget() -> float:
+    """Bytes a run may be estimated to hold: 4000 MB, or ORIGAMI_ANIM_MEMORY_MB."""
+    text = os.environ.get(BUDGET_VARIABLE, "")
+    try:
+        mb = float(text) if text.strip() else MEMORY_BUDGET_MB
+    except ValueError:
+        mb = MEMORY_BUDGET_MB
+    return (mb if math.isfinite(mb) and mb > 0 else MEMORY_BUDGET_MB) * 1e6
+
+
+def estimated_bytes(scene: Scene) -> float:
+    items = scene.pattern.n_faces + scene.pattern.n_creases
+    return float(scene.n_frames) * (BYTES_PER_FRAME + items * BYTES_PER_FRAME_ITEM)
+
+
+def over_budget(scene: Scene) -> str | None:
+    """Why the scene is too big to run (frames x faces, and the memory that takes), or None."""
+    need, budget = estimated_bytes(scene), memory_budget()
+    if need <= budget:
+        return None
+    return (f"this scene makes {scene.n_frames:,} frames of {scene.pattern.n_faces:,} faces "
+            f"({scene.n_frames * scene.pattern.n_faces:,} face-frames), about {need / 1e6:,.0f} MB in memory, over "
+            f"the {budget / 1e6:,.0f} MB budget: use fewer in-betweens, keys or faces, or raise the budget with "
+            f"{BUDGET_VARIABLE}={math.ceil(need / 1e6)}")
+
+
 # ------------------------------------------------------------ FOLD scene
 def _scene_from_fold(path: Path) -> Scene:
     """A FOLD file as a scene: flat, then folded to its fold angles (or +-180 for V/M creases).
@@ -909,4 +1008,8 @@ def _scene_from_fold(path: Path) -> Scene:
         raise SceneError([Problem(str(path), None, None, "", "nothing to fold: the FOLD file has no "
                                   "edges_foldAngle and no M or V creases; write a scene file with keyframes")])
     keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles))
-    return Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)
+    scene = Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)
+    over = over_budget(scene)
+    if over:
+        raise SceneError([Problem(str(path), None, None, "", over)])
+    return scene

@@ -200,9 +200,10 @@ class DynamicsSolver(Solver):
     accepts: ClassVar[frozenset[str]] = frozenset({"gravity"})
     explicit: ClassVar[bool] = False  # conditionally stable: checked against the stability bound
 
-    stiffness: float = setting(1.0, "a number > 0", gt=0)
-    damping: float = setting(1.0, "a number >= 0", ge=0)
-    dt: float = setting(0.01, "a time step > 0, e.g. 0.01", gt=0)
+    # Upper bounds (issue 9): with dt <= 10 the implicit systems stay solvable (k dt^2 <= 1e8); 1e308 overflowed.
+    stiffness: float = setting(1.0, "a number > 0, at most 1e6", gt=0, le=1e6)
+    damping: float = setting(1.0, "a number >= 0, at most 1e6", ge=0, le=1e6)
+    dt: float = setting(0.01, "a time step > 0, at most 10, e.g. 0.01", gt=0, le=10.0)
     substeps: int = run_field(1)
     stability_note: str = run_field("")
     gravity: Any = field(default=None, init=False, repr=False, compare=False, metadata=RUN)
