@@ -17,6 +17,7 @@ _LAZY = {
     "correct": ("origami_anim.correction", "correct_scene"),
     "interpolate": ("origami_anim.interpolation", "interpolate"),
     "resolve_keyframes": ("origami_anim.model.keyframes", "resolve_keyframes"),
+    "resolved_scene": ("origami_anim.model.keyframes", "resolved_scene"),
     "fold_angles": ("origami_anim.model.kinematics", "fold_angles"),
     "forward": ("origami_anim.model.kinematics", "forward"),
     "measure": ("origami_anim.metrics.measure", "measure"),
@@ -74,5 +75,5 @@ def render_comparison(*args, **kwargs):
 __all__ = [
     "AnimationSettings", "Correction", "CorrectionSettings", "SOLVERS", "CreasePattern", "Effect", "FacePose", "KeyframeSpec", "Poses",
     "Run", "Scene", "correct", "fold_angles", "forward", "interpolate", "load_scene", "measure",
-    "render_comparison", "resolve_keyframes", "run", "validate",
+    "render_comparison", "resolve_keyframes", "resolved_scene", "run", "validate",
 ]

@@ -152,6 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="check scene files; exit 0 when valid, 2 with one line per problem")
     p.add_argument("files", nargs="+", type=Path, metavar="FILE")
+    p.add_argument("--show-keys", action="store_true",
+                   help="print every crease's resolved angle per key (* marks the angles the key lists) and each key's gap")
     p.set_defaults(command=cmd_validate, file="")
 
     p = sub.add_parser("report", help="gap and penetration per frame, raw vs corrected: table, CSV, JSON, plot")
@@ -182,7 +184,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sequence", choices=("corrected", "raw", "both"), default="corrected",
                    help="which frames: corrected (default), raw, or both (glTF: two animations)")
     p.add_argument("--save-scene", type=Path, metavar="SCENE.yaml", help="also write the scene (as loaded, "
-                   "overrides applied) as a scene file")
+                   "overrides applied; driven keys as resolved, every crease's angle) as a scene file")
     p.set_defaults(command=cmd_export)
 
     p = sub.add_parser("view", help="write one self-contained HTML page to scrub the fold in (three.js, no network)")
@@ -314,6 +316,10 @@ def cmd_validate(args) -> int:
             f"{len(scene.keyframes)} keyframes, {scene.n_frames} frames; {_closure_gaps(scene)}")
         for warning in scene_warnings(path, scene):
             print(warning, file=sys.stderr)
+        if getattr(args, "show_keys", False):
+            from origami_anim.model.keyframes import keys_table, resolve_keyframes
+
+            print(keys_table(resolve_keyframes(scene)))
     if problems:
         print("\n".join(problems), file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -522,8 +528,11 @@ def cmd_export(args) -> int:
     written = []
     if args.save_scene is not None:
         from origami_anim.io.scene_writer import save_scene
+        from origami_anim.model.keyframes import resolved_scene
 
-        written.append(save_scene(scene, args.save_scene))
+        # driven keys are written as what they resolved to, every crease's angle: frozen
+        written.append(save_scene(resolved_scene(scene) if any(k.driven for k in scene.keyframes) else scene,
+                                  args.save_scene))
     if args.output is not None:
         written.append(_export_run(scene, args, fmt))
     say("wrote " + ", ".join(str(p) for p in written))

@@ -137,6 +137,11 @@ class KeyframeSpec:
     `interpolation`, `inbetweens` and `easing` apply to the segment that starts at this key (as
     Blender's keys own the segment after them); `hold` is the seconds the key itself stays on screen
     (repeated frames) before its segment starts. None means the scene's default.
+
+    A driven key (`solve="rest"`, or any `fold`) holds the creases `fold_angles` lists and finds the
+    others so the key closes (model/closure.py). `fold` is the fraction of every crease's target
+    angle (`fold_targets` in degrees by crease, else M -180 and V +180) the key starts the others
+    from, `fold_except` the fraction of particular creases, held there as if listed.
     """
 
     name: str = ""
@@ -144,10 +149,18 @@ class KeyframeSpec:
     faces: Mapping[int, FacePose] = field(default_factory=dict)
     flat: bool = False
     root: int = 0
+    solve: str = "none"  # "rest": the creases fold_angles does not list are solved so the key closes
+    fold: float | None = None
+    fold_except: Mapping[str, float] = field(default_factory=dict)
+    fold_targets: Mapping[str, float] | None = None
     interpolation: str | None = None
     inbetweens: int | None = None
     easing: str | None = None
     hold: float | None = None
+
+    @property
+    def driven(self) -> bool:
+        return self.solve == "rest" or self.fold is not None
 
 
 @dataclass(frozen=True)
