@@ -217,7 +217,8 @@ def test_an_undamped_correction_that_opens_the_hinge_says_so(tmp_path, capsys):
     assert f"frame {worse['worst_frame']}" in err
 
 
-@pytest.mark.parametrize("solver", ["projection", "kinematic", "explicit", "semi-implicit"])
+@pytest.mark.parametrize("solver", ["projection", "kinematic", pytest.param("explicit", marks=pytest.mark.slow),
+                                    pytest.param("semi-implicit", marks=pytest.mark.slow)])
 def test_every_solver_reports_its_frames_worse_than_raw(tmp_path, capsys, solver):
     from origami_anim.io.scene_file import load_scene
     from origami_anim.pipeline import run

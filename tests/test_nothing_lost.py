@@ -626,6 +626,7 @@ def limited_file_size(limit: int):
     return apply
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("fmt", ["mp4", "gif"])
 def test_a_full_disk_mid_video_keeps_the_old_video_and_prints_no_traceback(tmp_path, fmt):
@@ -663,6 +664,7 @@ def stop_a_real_render(directory: Path, signum: int):
     return proc.returncode, err
 
 
+@pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
 def test_sigterm_and_sighup_during_a_real_render_keep_the_old_video(tmp_path, signum):
@@ -725,6 +727,7 @@ def test_a_later_run_removes_the_partials_a_killed_run_left(tmp_path, small_run)
         sleeper.wait()
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_a_sigkilled_render_leaves_a_partial_that_the_next_run_removes(tmp_path):
     video = tmp_path / "petal.mp4"
