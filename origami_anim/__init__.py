@@ -33,6 +33,7 @@ _LAZY = {
     "KeyframeSpec": ("origami_anim.model.scene", "KeyframeSpec"),
     "Scene": ("origami_anim.model.scene", "Scene"),
     "SOLVERS": ("origami_anim.solvers", "SOLVERS"),
+    "render_comparison": ("origami_anim.render.comparison", "render_comparison"),  # GL loads only to draw
 }
 
 
@@ -63,13 +64,6 @@ def validate(scene):
     from origami_anim.io.scene_checks import validate as _validate
 
     return _validate(scene)
-
-
-def render_comparison(*args, **kwargs):
-    """Render raw | corrected side by side to a video (needs EGL; imported only when used)."""
-    from origami_anim.render import render_comparison as _render
-
-    return _render(*args, **kwargs)
 
 
 __all__ = [

@@ -471,10 +471,10 @@ def _camera(args, scene: Scene):
 def _overlay(result):
     import numpy as np
 
-    def lines(m):
-        return np.array([f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(m.gap_max, m.penetrations)], dtype=object)
+    from origami_anim.render.overlay import metric_lines
 
-    return lines(result.raw_metrics), lines(result.corrected_metrics)
+    return (np.array(metric_lines(result.raw_metrics), dtype=object),
+            np.array(metric_lines(result.corrected_metrics), dtype=object))
 
 
 def _shown_frames(args, n: int) -> slice:

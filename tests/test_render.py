@@ -241,3 +241,34 @@ def test_fold_angles_from_corners_match_the_kinematics():
     pattern, corners = valley_fold(170.0)
     measured = fold_angles_from_corners(pattern, corners)[:, pattern.crease_index["1-4"]]
     assert np.allclose(measured, np.radians(np.linspace(0, 170, N_FRAMES)), atol=1e-9)
+
+
+class _Recorded(Exception):
+    pass
+
+
+def test_captions_show_gap_and_penetration_by_default_as_the_cli_does(tmp_path, monkeypatch):
+    pattern, corners = valley_fold(n=3)
+    seen = []
+
+    def record(pattern, raw, corrected, quality, camera, captions, overlay, *rest):
+        seen.append(overlay)
+        raise _Recorded  # what the video would caption is all this test needs
+
+    monkeypatch.setattr(comparison, "_Comparison", record)
+    for overlay in ("metrics", None):
+        with pytest.raises(_Recorded):
+            render_comparison(pattern, corners, corners, tmp_path / "v.gif", quality="l", progress=False,
+                              **({} if overlay == "metrics" else {"overlay": None}))
+    raw_lines, corrected_lines = seen[0]
+    assert len(raw_lines) == 3 and raw_lines[0].startswith("gap ") and "penetrations 0" in corrected_lines[-1]
+    assert seen[1] is None
+    assert not (tmp_path / "v.gif").exists()
+
+
+def test_help_shows_the_real_signature():
+    import inspect
+
+    import origami_anim as oa
+    assert "raw_corners" in str(inspect.signature(oa.render_comparison))
+    assert oa.render_comparison.__doc__.startswith("Write a video")

@@ -35,7 +35,7 @@ from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 from origami_anim.render.camera import Camera
 from origami_anim.render.gl import _Painter
-from origami_anim.render.overlay import _annotate, _check_overlay, _check_texts, _legend, _title_card, reserved
+from origami_anim.render.overlay import measured_overlay, _annotate, _check_overlay, _check_texts, _legend, _title_card, reserved
 from origami_anim.render.style import Style
 from origami_anim.render.video import _Progress, _frame_schedule, _open_writer, _resolve_format, _resolve_quality
 from origami_anim.render.quality import DEFAULT_QUALITY, Quality
@@ -165,7 +165,7 @@ def _comparison_inputs(pattern, raw_corners, corrected_corners):
 
 
 def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, out_path, quality=DEFAULT_QUALITY,
-                      camera: Camera | None = None, fps: float | None = None, overlay=None, progress: bool = True,
+                      camera: Camera | None = None, fps: float | None = None, overlay="metrics", progress: bool = True,
                       format: str | None = None, captions=CAPTIONS, style: Style | None = None,
                       extras: Extras | None = None) -> RenderResult:
     """Write a video: the raw sequence on the left, the corrected one on the right.
@@ -173,7 +173,8 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     `quality`: a key of QUALITY or a Quality. `fps`: the rate the sequences were made at (the
     scene's animation fps); above the preset's rate they are thinned to it, keeping the duration;
     None plays every frame at the preset's rate. `overlay`: (raw lines, corrected lines), one
-    string per frame each (may hold newlines), shown under the frame number. `format`: mp4 or gif,
+    string per frame each (may hold newlines), shown under the frame number; "metrics" (the default)
+    measures each frame's worst gap and penetrations, as the CLI shows them; None shows none. `format`: mp4 or gif,
     else from the suffix of out_path. The file appears only when complete; a failure or an
     interrupt leaves any earlier file at out_path as it was. `extras`: one pane, banners, a title
     card, a shadow (see `Extras`).
@@ -182,6 +183,8 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     fmt = _resolve_format(out_path, format)
     q = _resolve_quality(quality)
     raw, corrected = _comparison_inputs(pattern, raw_corners, corrected_corners)
+    if isinstance(overlay, str) and overlay == "metrics":
+        overlay = measured_overlay(pattern, raw, corrected)
     picks, out_fps = _frame_schedule(len(raw), fps, q.fps)
     start = time.perf_counter()
     with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras) as comparison:

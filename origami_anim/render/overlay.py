@@ -207,3 +207,15 @@ def _check_overlay(overlay, n: int) -> tuple[list | None, list | None]:
     if isinstance(overlay, str) or len(overlay) != 2:
         raise ValueError("overlay: expected a pair (raw lines, corrected lines), each one string per frame")
     return _check_texts(overlay[0], n, "overlay[0]"), _check_texts(overlay[1], n, "overlay[1]")
+
+
+def metric_lines(metrics) -> list[str]:
+    """The readout under each frame: its worst gap and what passes paper through paper."""
+    return [f"gap {g:.2e}  penetrations {int(p)}" for g, p in zip(metrics.gap_max, metrics.penetrations)]
+
+
+def measured_overlay(pattern, raw_corners, corrected_corners) -> tuple[list[str], list[str]]:
+    """(raw lines, corrected lines) measured from the corners: the default captions."""
+    from origami_anim.metrics.measure import measure
+
+    return metric_lines(measure(pattern, raw_corners)), metric_lines(measure(pattern, corrected_corners))
