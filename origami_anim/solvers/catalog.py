@@ -84,23 +84,15 @@ def _place(state, corners) -> None:
 
 # ------------------------------------------------------------------ spring-hinge
 @dataclass(frozen=True)
-class HingeExplicit(ContactHooks, RigidFrames, DynamicsSolver):
-    """The paper's explicit Euler (sec. 3, eq. 5-9); sub-steps an unstable dt or refuses it."""
+class _HingeDynamics(ContactHooks, RigidFrames, DynamicsSolver):
+    """What the two spring-hinge dynamics solvers share: rigid faces, the rotation share, gravity
+    and contact; they differ in how one sub-step integrates (`substep`)."""
 
     model: ClassVar[str] = "spring-hinge"
-    name: ClassVar[str] = "explicit"
-    explicit: ClassVar[bool] = True
-
     accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "contact"})
     contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
 
     rotation_share: float = _rotation_share()
-    stability: str = _stability_policy()
-
-    def stability_check(self, pattern):
-        from origami_anim.solvers import spring_hinge
-
-        return spring_hinge.check_stability(pattern, self.stiffness, self.damping, self.dt)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import spring_hinge
@@ -110,6 +102,21 @@ class HingeExplicit(ContactHooks, RigidFrames, DynamicsSolver):
     def step(self, state, active=None) -> None:
         super().step(state, active)
         self.contact_after_step(state)
+
+
+@dataclass(frozen=True)
+class HingeExplicit(_HingeDynamics):
+    """The paper's explicit Euler (sec. 3, eq. 5-9); sub-steps an unstable dt or refuses it."""
+
+    name: ClassVar[str] = "explicit"
+    explicit: ClassVar[bool] = True
+
+    stability: str = _stability_policy()
+
+    def stability_check(self, pattern):
+        from origami_anim.solvers import spring_hinge
+
+        return spring_hinge.check_stability(pattern, self.stiffness, self.damping, self.dt)
 
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_hinge
@@ -118,25 +125,10 @@ class HingeExplicit(ContactHooks, RigidFrames, DynamicsSolver):
 
 
 @dataclass(frozen=True)
-class HingeSemiImplicit(ContactHooks, RigidFrames, DynamicsSolver):
+class HingeSemiImplicit(_HingeDynamics):
     """Each face's own springs implicit (a 6 x 6 solve per face): stable at any dt."""
 
-    model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "semi-implicit"
-
-    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "contact"})
-    contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
-
-    rotation_share: float = _rotation_share()
-
-    def init(self, pattern, start, frames: slice = slice(None)):
-        from origami_anim.solvers import spring_hinge
-
-        return self.contact_begin(spring_hinge.DynamicsState(pattern, start))
-
-    def step(self, state, active=None) -> None:
-        super().step(state, active)
-        self.contact_after_step(state)
 
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_hinge
