@@ -178,10 +178,20 @@ def _tree_candidates(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, tol
     spacing = np.ptp(points[:, 0]) + 2.0 * reach + pattern.sheet_size
     points[:, 0] += np.repeat(np.arange(n_frames), n_faces) * spacing
     i, j = cKDTree(points).query_pairs(reach, output_type="ndarray").T
+    i, j = _overlapping(lo.reshape(-1, 3), hi.reshape(-1, 3), i, j, tol)
     frame, fa, fb = i // n_faces, i % n_faces, j % n_faces  # i < j within one frame: fa < fb
     keep = _tables(pattern).not_adjacent(fa, fb)
-    keep &= ((lo[frame, fa] <= hi[frame, fb] + tol) & (lo[frame, fb] <= hi[frame, fa] + tol)).all(axis=-1)
     return frame[keep], fa[keep], fb[keep]
+
+
+def _overlapping(lo: np.ndarray, hi: np.ndarray, i: np.ndarray, j: np.ndarray, tol: float):
+    """The pairs (i, j) of boxes (rows of lo, hi) that overlap within `tol`, one axis at a time: each
+    axis tests only the pairs the last one kept (the spheres' pairs are mostly boxes apart)."""
+    for axis in range(3):
+        low, high = np.ascontiguousarray(lo[:, axis]), np.ascontiguousarray(hi[:, axis])
+        keep = (np.take(low, i) <= np.take(high, j) + tol) & (np.take(low, j) <= np.take(high, i) + tol)
+        i, j = i[keep], j[keep]
+    return i, j
 
 
 def _triangle_pairs(pattern: CreasePattern, frame: np.ndarray, fa: np.ndarray, fb: np.ndarray):
@@ -217,22 +227,34 @@ class _Triangles:
 
 
 def _triangles_cross(pattern, triangles: _Triangles, frame, ta, tb, tol) -> np.ndarray:
-    """Whether the interiors of triangles ta and tb cross in their frames (Möller's interval test)."""
+    """Whether the interiors of triangles ta and tb cross in their frames (Möller's interval test).
+
+    Each stage runs only on the pairs the last one kept: most candidates (coplanar contact, apart)
+    stop at the first, whether triangle a crosses b's plane."""
     internal = _tables(pattern).tri_internal
     ka, kb = frame * triangles.per_frame + ta, frame * triangles.per_frame + tb
+    d_p, s_p = _to_plane(triangles, ka, kb, tol)
+    m = np.flatnonzero(_crosses_plane(s_p, np.take(internal, ta, axis=0)))
+    d_p, s_p, ka, kb = d_p[m], s_p[m], ka[m], kb[m]
+    d_q, s_q = _to_plane(triangles, kb, ka, tol)
+    both = np.flatnonzero(_crosses_plane(s_q, np.take(internal, np.take(tb, m), axis=0)))
+    m, ka, kb = m[both], ka[both], kb[both]
+    d_p, s_p, d_q, s_q = d_p[both], s_p[both], d_q[both], s_q[both]
     p, q = (np.take(triangles.points, k, axis=0) for k in (ka, kb))  # take: far faster than p[k]
-    n_p, n_q = (np.take(triangles.normals, k, axis=0) for k in (ka, kb))
-    d_p = np.einsum("mij,mj->mi", p, n_q) - np.take(triangles.offsets, kb)[:, None]  # to q's plane
-    d_q = np.einsum("mij,mj->mi", q, n_p) - np.take(triangles.offsets, ka)[:, None]
-    s_p, s_q = _sides(d_p, tol), _sides(d_q, tol)
-    hit = _crosses_plane(s_p, np.take(internal, ta, axis=0)) & _crosses_plane(s_q, np.take(internal, tb, axis=0))
-    m = np.flatnonzero(hit)  # most candidates (coplanar contact, apart) stop here
-    line = np.cross(n_p[m], n_q[m])
+    line = np.cross(np.take(triangles.normals, ka, axis=0), np.take(triangles.normals, kb, axis=0))
     line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), np.finfo(float).tiny)
-    lo_p, hi_p = _interval(np.einsum("mij,mj->mi", p[m], line), d_p[m], s_p[m])
-    lo_q, hi_q = _interval(np.einsum("mij,mj->mi", q[m], line), d_q[m], s_q[m])
+    lo_p, hi_p = _interval(np.einsum("mij,mj->mi", p, line), d_p, s_p)
+    lo_q, hi_q = _interval(np.einsum("mij,mj->mi", q, line), d_q, s_q)
+    hit = np.zeros(len(frame), dtype=bool)
     hit[m] = np.minimum(hi_p, hi_q) - np.maximum(lo_p, lo_q) > tol
     return hit
+
+
+def _to_plane(triangles: _Triangles, k: np.ndarray, other: np.ndarray, tol: float):
+    """Signed distances (M, 3) of triangles k's vertices to triangles other's planes, and their sides."""
+    points = np.take(triangles.points, k, axis=0)
+    d = np.einsum("mij,mj->mi", points, np.take(triangles.normals, other, axis=0)) - np.take(triangles.offsets, other)[:, None]
+    return d, _sides(d, tol)
 
 
 def _sides(d: np.ndarray, tol: float) -> np.ndarray:
