@@ -42,6 +42,11 @@ class Run:
         return self.correction.corners
 
 
+def deforms(correction: Correction) -> bool:
+    """Whether the frames `correction` makes may have bent or stretched faces (its solver is not rigid)."""
+    return correction.method is not None and not correction.method.rigid
+
+
 def run(scene: Scene, settings: Correction | None = None, with_metrics: bool = True) -> Run:
     """Interpolate, correct and measure `scene` (with `settings` in place of its own, if given).
 
@@ -64,7 +69,7 @@ def run(scene: Scene, settings: Correction | None = None, with_metrics: bool = T
     if with_metrics:
         start = time.perf_counter()
         first = keys[0].angles
-        raw_metrics = measure(scene.pattern, raw.corners(scene.pattern), first)
-        corrected_metrics = measure(scene.pattern, result.corners, first)
+        raw_metrics = measure(scene.pattern, raw.corners(scene.pattern), first, deforming=False)  # rigid poses
+        corrected_metrics = measure(scene.pattern, result.corners, first, deforming=deforms(scene.correction))
         timing["measure_ms"] = 1000 * (time.perf_counter() - start)
     return Run(scene, keys, raw, result, raw_metrics, corrected_metrics, timing)

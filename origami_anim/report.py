@@ -58,6 +58,10 @@ def sequence_dict(metrics: Metrics) -> dict:
     }
 
 
+def _deformation(summary: dict, key: str) -> str:
+    return f"{summary[key]:.3g}" if summary["deformation_measured"] else "rigid faces"
+
+
 WORSE_TOLERANCE = 1e-9
 """A corrected frame is worse than raw when its largest gap exceeds the raw one by more than this
 many sheet sizes (so rounding on frames that are closed in both never counts)."""
@@ -174,8 +178,9 @@ def summary_table(run: Run) -> str:
             ("worst corner step / raw", "", f"{contact['corner_step_ratio'].max():.2f}"),
         ]
     if run.correction.poses is None:  # a model whose faces deform: say how much
-        rows += [("worst face flatness error", f"{raw['face_flatness_worst']:.3g}", f"{cor['face_flatness_worst']:.3g}"),
-                 ("worst edge length error", f"{raw['edge_length_error_worst']:.3g}", f"{cor['edge_length_error_worst']:.3g}")]
+        rows += [("worst face flatness error", _deformation(raw, "face_flatness_worst"), _deformation(cor, "face_flatness_worst")),
+                 ("worst edge length error", _deformation(raw, "edge_length_error_worst"),
+                  _deformation(cor, "edge_length_error_worst"))]
     if run.scene.correction.until_gap is not None:
         its = run.correction.iterations
         rows.append(("iterations run per frame", "", f"mean {its.mean():.1f}, max {its.max()}"))

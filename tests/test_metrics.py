@@ -68,3 +68,23 @@ def test_crossings_and_creases_folded_through_are_counted_apart():
         warnings.simplefilter("always")
         assert m.penetrating_pairs.tolist() == [3, 3]  # the old name still works, and says it is old
     assert any(issubclass(w.category, DeprecationWarning) for w in caught)
+
+
+def test_rigid_frames_skip_the_deformation_metrics(valley_pattern):
+    corners = forward(valley_pattern, np.radians([[30.0], [90.0]])).corners(valley_pattern)
+    corners[1, valley_pattern.face_of_corner == 1] *= 1.1  # a stretched face, which only `deforming` sees
+    measured, skipped = measure(valley_pattern, corners), measure(valley_pattern, corners, deforming=False)
+    assert measured.deformation_measured and measured.edge_length_error[1] > 0.05
+    assert not skipped.deformation_measured and skipped.summary()["deformation_measured"] is False
+    assert (skipped.face_flatness == 0).all() and (skipped.edge_length_error == 0).all()
+    assert np.array_equal(skipped.gap_max, measured.gap_max)
+    assert np.array_equal(skipped.penetrations, measured.penetrations)
+
+
+@pytest.mark.parametrize("model, solver, deforming", [("spring-hinge", "projection", False), ("spring-mesh", "explicit", True)])
+def test_the_pipeline_measures_deformation_only_for_a_deforming_solver(model, solver, deforming):
+    from origami_anim.pipeline import run
+
+    result = run(valley_scene(90, inbetweens=3, model=model, solver=solver))
+    assert not result.raw_metrics.deformation_measured  # raw frames are rigid poses
+    assert result.corrected_metrics.deformation_measured is deforming

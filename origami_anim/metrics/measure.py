@@ -5,6 +5,10 @@
   coplanar layers are contact) plus creases whose two faces have folded through each other:
   a crease's angle, followed continuously from frame to frame, passing beyond +-180 degrees.
 - fold angles: every crease's signed angle (FOLD sign, valley positive), degrees.
+- deformation (face flatness, edge length error): how far faces bend and stretch, measured only
+  for frames whose faces may deform (`deforming=True`: a spring-mesh correction). Rigid faces
+  (rigid solvers' frames, the raw poses) keep them at rounding, so they are not measured there:
+  the fields are zeros and `deformation_measured` is False (reports keep their columns).
 """
 from __future__ import annotations
 
@@ -31,8 +35,9 @@ class Metrics:
     penetration_depth: np.ndarray  # (N,) sheet units, of crossings and of creases folded through
     fold_angles: np.ndarray  # (N, K) degrees, followed continuously (may pass +-180 when folded through)
     creases_folded_through: np.ndarray  # (N,)
-    face_flatness: np.ndarray  # (N,) largest distance of a corner from its face's best-fit plane
-    edge_length_error: np.ndarray  # (N,) largest relative change of a face's edge or diagonal length
+    face_flatness: np.ndarray  # (N,) largest distance of a corner from its face's best-fit plane (0: not measured)
+    edge_length_error: np.ndarray  # (N,) largest relative change of a face's edge or diagonal length (0: not measured)
+    deformation_measured: bool = True  # False: rigid faces, face_flatness and edge_length_error not measured
 
     @property
     def n_frames(self) -> int:
@@ -59,22 +64,27 @@ class Metrics:
             "penetration_depth_worst": float(self.penetration_depth.max(initial=0.0)),
             "face_flatness_worst": float(self.face_flatness.max(initial=0.0)),
             "edge_length_error_worst": float(self.edge_length_error.max(initial=0.0)),
+            "deformation_measured": self.deformation_measured,
         }
 
 
-def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarray | None = None) -> Metrics:
+def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarray | None = None,
+            deforming: bool = True) -> Metrics:
     """Metrics of a sequence of corner positions (N, C, 3); `start_angles` (K,) radians gives the
-    first frame's flat-fold sides."""
+    first frame's flat-fold sides. `deforming=False` (rigid faces) skips face flatness and edge
+    length error, which are rounding for rigid faces: they come back as zeros, not measured."""
     if not np.isfinite(corners).all():
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
     gap_max, gap_rms = gap_stats(pattern, corners)
     faces = penetration(pattern, corners)
     angles = continuous_fold_angles(pattern, corners, start_angles)
     through, depth = folded_through(pattern, angles)
-    # Rigid models keep these at rounding; a deforming model (spring-mesh) shows its bend and stretch here.
-    flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
+    if deforming:  # a deforming model (spring-mesh) shows its bend and stretch here
+        flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
+    else:
+        flatness = stretch = np.zeros(len(corners))
     return Metrics(gap_max, gap_rms, faces.pairs, np.maximum(faces.depth, depth), np.degrees(angles), through,
-                   flatness, stretch)
+                   flatness, stretch, deforming)
 
 
 def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:
