@@ -1,0 +1,118 @@
+"""What measuring costs beside the correction: 1,000 and 10,000 faces (issue 12, target 5).
+
+    .venv/bin/python benchmarks/measure.py [--repeats 5] [--json renders/measure.json]
+
+For a Miura-ori and a square grid of n x n cells (n = 32, 100: 1,024 and 10,000 faces), 8
+in-betweens of two keys (the mid-fold case of benchmarks/scale.py: Miura-ori between two states
+of its rigid motion, the grid pleated along x then along y), corrected by projection (10
+iterations, carry false). Prints, per frame, medians over the repeats:
+- `correct`: the projection correction (`correct()`, scene form);
+- `measure raw` / `measure corrected`: `metrics.measure` as the pipeline calls it on the raw and
+  on the corrected frames (rigid faces: no deformation metrics), and its penetration part alone;
+- the ratio of the two measure calls together to the correction: target 5 is `measure <= correct`.
+CPU time (time.process_time: what one core spends, which the machine's other load inflates less)
+and wall time (time.perf_counter) of each. Targets are reported, not asserted.
+"""
+import os
+
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_name] = "1"  # before numpy loads: one core, as the targets are stated
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from origami_anim import correct  # noqa: E402  (the scene form)
+from origami_anim.interpolation import interpolate  # noqa: E402
+from origami_anim.metrics.measure import measure  # noqa: E402
+from origami_anim.metrics.penetration import penetration  # noqa: E402
+from origami_anim.model import generators as gen  # noqa: E402
+from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
+from origami_anim.model.scene import Correction  # noqa: E402
+from origami_anim.pipeline import deforms  # noqa: E402
+
+SIZES = (32, 100)  # n x n cells: 1,024 and 10,000 faces
+FRAMES = 8
+PROJECTION = Correction.from_flat(solver="projection", iterations=10, carry=False)
+
+
+def mid_fold(family: str, n: int):
+    """The scene and its in-betweens (the keys themselves left out), as in benchmarks/scale.py."""
+    if family == "miura-ori":
+        pattern = gen.miura_ori(n, n)
+        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
+    else:
+        pattern = gen.square_grid(n, n)
+        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    scene = gen.fold_scene(pattern, keys, inbetweens=FRAMES, correction=PROJECTION)
+    key_states = resolve_keyframes(scene)
+    return scene, interpolate(scene, key_states)[1:-1], key_states[0].angles
+
+
+def timed(work, n_frames: int, repeats: int) -> tuple[dict, object]:
+    """Median CPU and wall ms per frame of `work()` over `repeats` runs, and its last result."""
+    cpu, wall, result = [], [], None
+    for _ in range(repeats):
+        c, w = time.process_time(), time.perf_counter()
+        result = work()
+        cpu.append(1000.0 * (time.process_time() - c) / n_frames)
+        wall.append(1000.0 * (time.perf_counter() - w) / n_frames)
+    return {"cpu": float(np.median(cpu)), "wall": float(np.median(wall))}, result
+
+
+def case(family: str, n: int, repeats: int) -> dict:
+    scene, raw, first = mid_fold(family, n)
+    p, frames = scene.pattern, raw.n_frames
+    correct(scene, raw[:1], PROJECTION)  # warm the pattern's caches (operators, trees)
+    measure(p, raw.corners(p)[:1], first, deforming=False)
+    correct_ms, result = timed(lambda: correct(scene, raw, PROJECTION), frames, repeats)
+    raw_corners, deforming = raw.corners(p), deforms(PROJECTION)
+    raw_ms, _ = timed(lambda: measure(p, raw_corners, first, deforming=False), frames, repeats)
+    corrected_ms, m = timed(lambda: measure(p, result.corners, first, deforming=deforming), frames, repeats)
+    penetration_ms, _ = timed(lambda: penetration(p, result.corners), frames, repeats)
+    both = {k: raw_ms[k] + corrected_ms[k] for k in ("cpu", "wall")}
+    return {"pattern": family, "faces": p.n_faces, "frames": frames, "correct_ms": correct_ms,
+            "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms, "penetration_corrected_ms": penetration_ms,
+            "measure_both_ms": both, "ratio_cpu": both["cpu"] / correct_ms["cpu"],
+            "ratio_wall": both["wall"] / correct_ms["wall"], "corrected_penetrations": int(m.penetrations.sum())}
+
+
+def line(r: dict) -> str:
+    def pair(t):
+        return f"{t['cpu']:8.2f} cpu {t['wall']:8.2f} wall"
+
+    return (f"  {r['pattern']:12s} {r['faces']:6d} faces  correct {pair(r['correct_ms'])} | measure raw "
+            f"{pair(r['measure_raw_ms'])} | corrected {pair(r['measure_corrected_ms'])} (penetration "
+            f"{r['penetration_corrected_ms']['cpu']:.2f} cpu) | both / correct {r['ratio_cpu']:.2f} cpu, "
+            f"{r['ratio_wall']:.2f} wall")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=5, help="timed runs per case; the median is reported")
+    parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    args = parser.parse_args(argv)
+    print(f"ms per frame, {FRAMES} mid-fold in-betweens, projection 10 iterations (medians of {args.repeats}):")
+    rows = []
+    for family in ("miura-ori", "square grid"):
+        for n in SIZES:
+            rows.append(case(family, n, args.repeats))
+            print(line(rows[-1]), flush=True)
+    for r in rows:
+        if r["faces"] >= 10_000:
+            met = r["ratio_cpu"] <= 1.0
+            print(f"  [{'met' if met else 'NOT met'}] {r['pattern']} {r['faces']} faces: measuring raw + corrected "
+                  f"{r['measure_both_ms']['cpu']:.1f} ms/frame cpu = {r['ratio_cpu']:.2f} x the correction "
+                  f"(target <= 1); one measure {r['measure_corrected_ms']['cpu'] / r['correct_ms']['cpu']:.2f} x")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
