@@ -280,14 +280,18 @@ def _interval(t: np.ndarray, d: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, 
     """The extent along the common line (projections t) of where a triangle meets the other plane.
 
     Its points are the vertices on the plane and the edges' sign changes; the caller has checked
-    there are some.
+    there are some. Column by column with fmin/fmax (which skip NaN): nanmin over an axis of 6 is slow.
     """
     j = [1, 2, 0]
     changes = s * s[:, j] < 0
     with np.errstate(divide="ignore", invalid="ignore"):
         at_edge = t + d / (d - d[:, j]) * (t[:, j] - t)
-    points = np.concatenate([np.where(s == 0, t, np.nan), np.where(changes, at_edge, np.nan)], axis=1)
-    return np.nanmin(points, axis=1), np.nanmax(points, axis=1)
+    points = np.concatenate([np.where(s == 0, t, np.nan), np.where(changes, at_edge, np.nan)], axis=1).T
+    lo, hi = points[0].copy(), points[0].copy()
+    for column in points[1:]:  # 5 columns: the candidate points of one triangle, not faces or frames
+        np.fmin(lo, column, out=lo)
+        np.fmax(hi, column, out=hi)
+    return lo, hi
 
 
 # ------------------------------------------------------------- the pairs
@@ -300,21 +304,24 @@ def _unique_face_pairs(pattern: CreasePattern, frame, ta, tb) -> np.ndarray:
 
 def _depths(pattern: CreasePattern, corners: np.ndarray, offending: np.ndarray) -> np.ndarray:
     frame, fa, fb = offending.T
-    a = _reach_through(pattern, corners, frame, fa, fb)
-    b = _reach_through(pattern, corners, frame, fb, fa)
-    return np.minimum(a, b)
-
-
-def _reach_through(pattern, corners, frame, face, other) -> np.ndarray:
-    """d_face: how far `face` reaches through `other`'s plane on its shallower side."""
     t = _tables(pattern)
-    pts = corners[frame[:, None], t.face_corners[face]]  # (M, S, 3)
-    ring = corners[frame[:, None], t.face_corners[other]]
+    ring_a, ring_b = (corners[frame[:, None], t.face_corners[f]] for f in (fa, fb))  # (M, S, 3)
+    plane_a, plane_b = _plane(ring_a, t.real_slot[fa]), _plane(ring_b, t.real_slot[fb])
+    return np.minimum(_reach_through(ring_a, plane_b), _reach_through(ring_b, plane_a))
+
+
+def _plane(ring: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each face's plane (unit normal, centre) from its padded corners (M, S, 3), real slots `weight`."""
     rel = ring - ring[:, :1]  # about a corner, so a far-off fold loses no digits
     normal = np.cross(rel, np.roll(rel, -1, axis=1)).sum(axis=1)  # Newell: robust for any polygon
     norm = np.linalg.norm(normal, axis=1, keepdims=True)
     normal /= np.where(norm > 0, norm, 1.0)
-    weight = t.real_slot[other]
     centre = (ring * weight[..., None]).sum(axis=1) / weight.sum(axis=1, keepdims=True)
+    return normal, centre
+
+
+def _reach_through(pts: np.ndarray, plane: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """d_face: how far a face (its corners pts) reaches through the other's plane on its shallower side."""
+    normal, centre = plane
     s = np.einsum("msj,mj->ms", pts - centre[:, None], normal)
     return np.minimum(np.maximum(s, 0).max(axis=1), np.maximum(-s, 0).max(axis=1))
