@@ -305,23 +305,33 @@ def _unique_face_pairs(pattern: CreasePattern, frame, ta, tb) -> np.ndarray:
 def _depths(pattern: CreasePattern, corners: np.ndarray, offending: np.ndarray) -> np.ndarray:
     frame, fa, fb = offending.T
     t = _tables(pattern)
-    ring_a, ring_b = (corners[frame[:, None], t.face_corners[f]] for f in (fa, fb))  # (M, S, 3)
+    flat, per_frame = corners.reshape(-1, 3), corners.shape[1]
+    ring_a, ring_b = (np.take(flat, frame[:, None] * per_frame + np.take(t.face_corners, f, axis=0), axis=0)
+                      for f in (fa, fb))  # (M, S, 3)
     plane_a, plane_b = _plane(ring_a, t.real_slot[fa]), _plane(ring_b, t.real_slot[fb])
     return np.minimum(_reach_through(ring_a, plane_b), _reach_through(ring_b, plane_a))
 
 
 def _plane(ring: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each face's plane (unit normal, centre) from its padded corners (M, S, 3), real slots `weight`."""
-    rel = ring - ring[:, :1]  # about a corner, so a far-off fold loses no digits
-    normal = np.cross(rel, np.roll(rel, -1, axis=1)).sum(axis=1)  # Newell: robust for any polygon
+    """Each face's plane (unit normal, centre) from its padded corners (M, S, 3), real slots `weight`.
+
+    Slot by slot (S is a face's size, a handful): numpy reduces a short middle axis slowly."""
+    slots = [ring[:, k] for k in range(ring.shape[1])]
+    rel = [slot - slots[0] for slot in slots]  # about a corner, so a far-off fold loses no digits
+    normal = sum(np.cross(a, b) for a, b in zip(rel, rel[1:] + rel[:1]))  # Newell: robust for any polygon
     norm = np.linalg.norm(normal, axis=1, keepdims=True)
     normal /= np.where(norm > 0, norm, 1.0)
-    centre = (ring * weight[..., None]).sum(axis=1) / weight.sum(axis=1, keepdims=True)
+    weights = [w[:, None] for w in weight.T.astype(float)]
+    centre = sum(slot * w for slot, w in zip(slots, weights)) / sum(weights)
     return normal, centre
 
 
 def _reach_through(pts: np.ndarray, plane: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """d_face: how far a face (its corners pts) reaches through the other's plane on its shallower side."""
     normal, centre = plane
-    s = np.einsum("msj,mj->ms", pts - centre[:, None], normal)
-    return np.minimum(np.maximum(s, 0).max(axis=1), np.maximum(-s, 0).max(axis=1))
+    s = np.einsum("msj,mj->sm", pts - centre[:, None], normal)  # (S, M): slot by slot below
+    above, below = np.maximum(s[0], 0), np.maximum(-s[0], 0)
+    for side in s[1:]:
+        np.maximum(above, side, out=above)
+        np.maximum(below, -side, out=below)
+    return np.minimum(above, below)
