@@ -282,12 +282,12 @@ def _interval(t: np.ndarray, d: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, 
     Its points are the vertices on the plane and the edges' sign changes; the caller has checked
     there are some. Column by column with fmin/fmax (which skip NaN): nanmin over an axis of 6 is slow.
     """
-    j = [1, 2, 0]
-    changes = s * s[:, j] < 0
+    t, d, s = t.T, d.T, s.T  # columns: vertex k, and edge k from vertex k to k + 1
+    points = [np.where(s[k] == 0, t[k], np.nan) for k in range(3)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        at_edge = t + d / (d - d[:, j]) * (t[:, j] - t)
-    points = np.concatenate([np.where(s == 0, t, np.nan), np.where(changes, at_edge, np.nan)], axis=1).T
-    lo, hi = points[0].copy(), points[0].copy()
+        for k, j in ((0, 1), (1, 2), (2, 0)):
+            points.append(np.where(s[k] * s[j] < 0, t[k] + d[k] / (d[k] - d[j]) * (t[j] - t[k]), np.nan))
+    lo, hi = points[0], points[0].copy()
     for column in points[1:]:  # 5 columns: the candidate points of one triangle, not faces or frames
         np.fmin(lo, column, out=lo)
         np.fmax(hi, column, out=hi)
