@@ -219,7 +219,7 @@ class _Triangles:
 
     @staticmethod
     def of(pattern: CreasePattern, corners: np.ndarray) -> "_Triangles":
-        points = corners[:, pattern.triangles].reshape(-1, 3, 3)
+        points = np.take(corners, pattern.triangles, axis=1).reshape(-1, 3, 3)  # take: contiguous, reshape free
         n = np.cross(points[:, 1] - points[:, 0], points[:, 2] - points[:, 0])
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         n /= np.where(norm > 0, norm, 1.0)
