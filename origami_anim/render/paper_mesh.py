@@ -24,30 +24,51 @@ LAYER_OFFSET = 2e-3
 def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarray, sides: np.ndarray, lift: float) -> np.ndarray:
     """Per-face world offsets (N, F, 3) that stack the layers of flat folds apart (see module).
 
-    Least squares over every crease of every frame at once (one block-diagonal sparse system):
-    a crease folded flat asks its right face to sit `lift` onto the left face's side it folds to;
-    any other crease asks the two to stay together. Where a cycle of creases cannot satisfy both,
-    the mismatch is spread thinly instead of landing on one crease.
+    Least squares over every crease of each frame: a crease folded flat asks its right face to sit
+    `lift` onto the left face's side it folds to; any other crease asks the two to stay together.
+    Where a cycle of creases cannot satisfy both, the mismatch is spread thinly instead of landing
+    on one crease. Every crease enters every frame's system (only the targets change with the
+    fold), so all frames share one matrix: it is factorised once and every frame with a flat
+    crease is a column of one multi-right-hand-side solve.
     """
-    from scipy import sparse
-    from scipy.sparse.linalg import spsolve
-
     n, f = normals.shape[:2]
     t = np.clip((np.abs(angles) - 2 * math.pi / 3) / (math.pi / 3 - 0.15), 0.0, 1.0)
     flatness = t * t * (3 - 2 * t)  # 0 up to 120 degrees, 1 from about 171: no popping
-    if n == 0 or not flatness.any():
-        return np.zeros(normals.shape)
+    offsets = np.zeros(normals.shape)
+    folded = flatness.any(axis=1)  # frames with nothing flat have zero targets, so zero offsets
+    if n == 0 or not folded.any():
+        return offsets
     left, right = pattern.crease_faces.T
-    frame = (np.arange(n) * f)[:, None]
-    li, ri = (frame + left).ravel(), (frame + right).ravel()  # unknowns: one per face per frame
-    target = ((lift * flatness * sides)[..., None] * normals[:, left]).reshape(-1, 3)  # wanted o_right - o_left
-    size, ones = n * f, np.ones(len(li))
-    # Normal equations of sum |o_right - o_left - target|^2: a graph Laplacian per frame.
-    laplacian = sparse.coo_matrix((np.concatenate([ones, ones, -ones, -ones]),
-                                   (np.concatenate([li, ri, li, ri]), np.concatenate([li, ri, ri, li]))), shape=(size, size))
-    system = (laplacian + 1e-6 * sparse.identity(size)).tocsc()  # the tiny diagonal pins the free translation
-    rhs = np.stack([np.bincount(ri, target[:, k], size) - np.bincount(li, target[:, k], size) for k in range(3)], axis=1)
-    return np.asarray(spsolve(system, rhs)).reshape(n, f, 3)
+    target = (lift * flatness[folded] * sides[folded])[..., None] * normals[folded][:, left]  # wanted o_right - o_left
+    columns = np.ascontiguousarray(target.transpose(1, 0, 2).reshape(len(left), -1))  # (K, frames x 3)
+    rhs = np.ascontiguousarray(_crease_incidence(pattern) @ columns)  # (F, frames x 3)
+    solution = np.empty_like(rhs)
+    _crease_laplacian_solver(pattern).solve(rhs, solution)
+    offsets[folded] = solution.reshape(f, -1, 3).transpose(1, 0, 2)
+    return offsets
+
+
+def _crease_incidence(pattern: CreasePattern):
+    """Sparse (F, K): +1 at each crease's right face, -1 at its left face."""
+    from scipy import sparse
+
+    left, right = pattern.crease_faces.T
+    k = np.arange(len(left))
+    values = np.concatenate([np.ones(len(k)), -np.ones(len(k))])
+    return sparse.csr_matrix((values, (np.concatenate([right, left]), np.concatenate([k, k]))),
+                             shape=(pattern.n_faces, len(k)))
+
+
+def _crease_laplacian_solver(pattern: CreasePattern):
+    """Cholesky factor of the normal equations of sum |o_right - o_left - target|^2 over creases:
+    the creases' graph Laplacian, plus a tiny diagonal that pins the free translation."""
+    import cholespy
+    from scipy import sparse
+
+    incidence = _crease_incidence(pattern)
+    system = (incidence @ incidence.T + 1e-6 * sparse.identity(pattern.n_faces)).tocsc()
+    system.sort_indices()
+    return cholespy.CholeskySolverD(pattern.n_faces, system.indptr, system.indices, system.data, cholespy.MatrixType.CSC)
 
 
 @dataclass(frozen=True)
