@@ -39,9 +39,11 @@ def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarra
     if n == 0 or not folded.any():
         return offsets
     left, right = pattern.crease_faces.T
-    target = (lift * flatness[folded] * sides[folded])[..., None] * normals[folded][:, left]  # wanted o_right - o_left
-    columns = np.ascontiguousarray(target.transpose(1, 0, 2).reshape(len(left), -1))  # (K, frames x 3)
-    rhs = np.ascontiguousarray(_crease_incidence(pattern) @ columns)  # (F, frames x 3)
+    # Wanted o_right - o_left per crease, laid out (K, frames, 3) so the frames are columns.
+    target = normals[folded].transpose(1, 0, 2)[left]
+    target *= (lift * flatness[folded] * sides[folded]).T[..., None]
+    rhs = np.ascontiguousarray(_crease_incidence(pattern) @ target.reshape(len(left), -1))  # (F, frames x 3)
+    del target
     solution = np.empty_like(rhs)
     _crease_laplacian_solver(pattern).solve(rhs, solution)
     offsets[folded] = solution.reshape(f, -1, 3).transpose(1, 0, 2)
