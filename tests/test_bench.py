@@ -119,3 +119,15 @@ def test_outputs_are_written(rows, tmp_path):
     assert paths[2].stat().st_size > 10_000
     text = bench.format_table(rows)
     assert "spring-hinge/projection" in text and "until < 0.01" in text
+
+
+def test_the_mujoco_peer_model_has_a_body_per_face_and_a_link_per_extra_copy():
+    import xml.etree.ElementTree as ET
+
+    from origami_anim import load_scene
+    from origami_anim.research.mujoco_peer import mjcf
+
+    pattern = load_scene("keyframes/petal_fold.yaml").pattern
+    root = ET.fromstring(mjcf(pattern))
+    assert len(root.findall("./worldbody/body")) == pattern.n_faces
+    assert len(root.findall("./equality/connect")) == pattern.n_corners - pattern.n_vertices
