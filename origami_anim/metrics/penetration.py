@@ -178,10 +178,20 @@ def _tree_candidates(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, tol
     spacing = np.ptp(points[:, 0]) + 2.0 * reach + pattern.sheet_size
     points[:, 0] += np.repeat(np.arange(n_frames), n_faces) * spacing
     i, j = cKDTree(points).query_pairs(reach, output_type="ndarray").T
+    i, j = _overlapping(lo.reshape(-1, 3), hi.reshape(-1, 3), i, j, tol)
     frame, fa, fb = i // n_faces, i % n_faces, j % n_faces  # i < j within one frame: fa < fb
     keep = _tables(pattern).not_adjacent(fa, fb)
-    keep &= ((lo[frame, fa] <= hi[frame, fb] + tol) & (lo[frame, fb] <= hi[frame, fa] + tol)).all(axis=-1)
     return frame[keep], fa[keep], fb[keep]
+
+
+def _overlapping(lo: np.ndarray, hi: np.ndarray, i: np.ndarray, j: np.ndarray, tol: float):
+    """The pairs (i, j) of boxes (rows of lo, hi) that overlap within `tol`, one axis at a time: each
+    axis tests only the pairs the last one kept (the spheres' pairs are mostly boxes apart)."""
+    for axis in range(3):
+        low, high = np.ascontiguousarray(lo[:, axis]), np.ascontiguousarray(hi[:, axis])
+        keep = (np.take(low, i) <= np.take(high, j) + tol) & (np.take(low, j) <= np.take(high, i) + tol)
+        i, j = i[keep], j[keep]
+    return i, j
 
 
 def _triangle_pairs(pattern: CreasePattern, frame: np.ndarray, fa: np.ndarray, fb: np.ndarray):
@@ -209,7 +219,7 @@ class _Triangles:
 
     @staticmethod
     def of(pattern: CreasePattern, corners: np.ndarray) -> "_Triangles":
-        points = corners[:, pattern.triangles].reshape(-1, 3, 3)
+        points = np.take(corners, pattern.triangles, axis=1).reshape(-1, 3, 3)  # take: contiguous, reshape free
         n = np.cross(points[:, 1] - points[:, 0], points[:, 2] - points[:, 0])
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         n /= np.where(norm > 0, norm, 1.0)
@@ -217,22 +227,34 @@ class _Triangles:
 
 
 def _triangles_cross(pattern, triangles: _Triangles, frame, ta, tb, tol) -> np.ndarray:
-    """Whether the interiors of triangles ta and tb cross in their frames (Möller's interval test)."""
+    """Whether the interiors of triangles ta and tb cross in their frames (Möller's interval test).
+
+    Each stage runs only on the pairs the last one kept: most candidates (coplanar contact, apart)
+    stop at the first, whether triangle a crosses b's plane."""
     internal = _tables(pattern).tri_internal
     ka, kb = frame * triangles.per_frame + ta, frame * triangles.per_frame + tb
+    d_p, s_p = _to_plane(triangles, ka, kb, tol)
+    m = np.flatnonzero(_crosses_plane(s_p, np.take(internal, ta, axis=0)))
+    d_p, s_p, ka, kb = d_p[m], s_p[m], ka[m], kb[m]
+    d_q, s_q = _to_plane(triangles, kb, ka, tol)
+    both = np.flatnonzero(_crosses_plane(s_q, np.take(internal, np.take(tb, m), axis=0)))
+    m, ka, kb = m[both], ka[both], kb[both]
+    d_p, s_p, d_q, s_q = d_p[both], s_p[both], d_q[both], s_q[both]
     p, q = (np.take(triangles.points, k, axis=0) for k in (ka, kb))  # take: far faster than p[k]
-    n_p, n_q = (np.take(triangles.normals, k, axis=0) for k in (ka, kb))
-    d_p = np.einsum("mij,mj->mi", p, n_q) - np.take(triangles.offsets, kb)[:, None]  # to q's plane
-    d_q = np.einsum("mij,mj->mi", q, n_p) - np.take(triangles.offsets, ka)[:, None]
-    s_p, s_q = _sides(d_p, tol), _sides(d_q, tol)
-    hit = _crosses_plane(s_p, np.take(internal, ta, axis=0)) & _crosses_plane(s_q, np.take(internal, tb, axis=0))
-    m = np.flatnonzero(hit)  # most candidates (coplanar contact, apart) stop here
-    line = np.cross(n_p[m], n_q[m])
+    line = np.cross(np.take(triangles.normals, ka, axis=0), np.take(triangles.normals, kb, axis=0))
     line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), np.finfo(float).tiny)
-    lo_p, hi_p = _interval(np.einsum("mij,mj->mi", p[m], line), d_p[m], s_p[m])
-    lo_q, hi_q = _interval(np.einsum("mij,mj->mi", q[m], line), d_q[m], s_q[m])
+    lo_p, hi_p = _interval(np.einsum("mij,mj->mi", p, line), d_p, s_p)
+    lo_q, hi_q = _interval(np.einsum("mij,mj->mi", q, line), d_q, s_q)
+    hit = np.zeros(len(frame), dtype=bool)
     hit[m] = np.minimum(hi_p, hi_q) - np.maximum(lo_p, lo_q) > tol
     return hit
+
+
+def _to_plane(triangles: _Triangles, k: np.ndarray, other: np.ndarray, tol: float):
+    """Signed distances (M, 3) of triangles k's vertices to triangles other's planes, and their sides."""
+    points = np.take(triangles.points, k, axis=0)
+    d = np.einsum("mij,mj->mi", points, np.take(triangles.normals, other, axis=0)) - np.take(triangles.offsets, other)[:, None]
+    return d, _sides(d, tol)
 
 
 def _sides(d: np.ndarray, tol: float) -> np.ndarray:
@@ -258,14 +280,18 @@ def _interval(t: np.ndarray, d: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, 
     """The extent along the common line (projections t) of where a triangle meets the other plane.
 
     Its points are the vertices on the plane and the edges' sign changes; the caller has checked
-    there are some.
+    there are some. Column by column with fmin/fmax (which skip NaN): nanmin over an axis of 6 is slow.
     """
-    j = [1, 2, 0]
-    changes = s * s[:, j] < 0
+    t, d, s = t.T, d.T, s.T  # columns: vertex k, and edge k from vertex k to k + 1
+    points = [np.where(s[k] == 0, t[k], np.nan) for k in range(3)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        at_edge = t + d / (d - d[:, j]) * (t[:, j] - t)
-    points = np.concatenate([np.where(s == 0, t, np.nan), np.where(changes, at_edge, np.nan)], axis=1)
-    return np.nanmin(points, axis=1), np.nanmax(points, axis=1)
+        for k, j in ((0, 1), (1, 2), (2, 0)):
+            points.append(np.where(s[k] * s[j] < 0, t[k] + d[k] / (d[k] - d[j]) * (t[j] - t[k]), np.nan))
+    lo, hi = points[0], points[0].copy()
+    for column in points[1:]:  # 5 columns: the candidate points of one triangle, not faces or frames
+        np.fmin(lo, column, out=lo)
+        np.fmax(hi, column, out=hi)
+    return lo, hi
 
 
 # ------------------------------------------------------------- the pairs
@@ -278,21 +304,34 @@ def _unique_face_pairs(pattern: CreasePattern, frame, ta, tb) -> np.ndarray:
 
 def _depths(pattern: CreasePattern, corners: np.ndarray, offending: np.ndarray) -> np.ndarray:
     frame, fa, fb = offending.T
-    a = _reach_through(pattern, corners, frame, fa, fb)
-    b = _reach_through(pattern, corners, frame, fb, fa)
-    return np.minimum(a, b)
-
-
-def _reach_through(pattern, corners, frame, face, other) -> np.ndarray:
-    """d_face: how far `face` reaches through `other`'s plane on its shallower side."""
     t = _tables(pattern)
-    pts = corners[frame[:, None], t.face_corners[face]]  # (M, S, 3)
-    ring = corners[frame[:, None], t.face_corners[other]]
-    rel = ring - ring[:, :1]  # about a corner, so a far-off fold loses no digits
-    normal = np.cross(rel, np.roll(rel, -1, axis=1)).sum(axis=1)  # Newell: robust for any polygon
+    flat, per_frame = corners.reshape(-1, 3), corners.shape[1]
+    ring_a, ring_b = (np.take(flat, frame[:, None] * per_frame + np.take(t.face_corners, f, axis=0), axis=0)
+                      for f in (fa, fb))  # (M, S, 3)
+    plane_a, plane_b = _plane(ring_a, t.real_slot[fa]), _plane(ring_b, t.real_slot[fb])
+    return np.minimum(_reach_through(ring_a, plane_b), _reach_through(ring_b, plane_a))
+
+
+def _plane(ring: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each face's plane (unit normal, centre) from its padded corners (M, S, 3), real slots `weight`.
+
+    Slot by slot (S is a face's size, a handful): numpy reduces a short middle axis slowly."""
+    slots = [ring[:, k] for k in range(ring.shape[1])]
+    rel = [slot - slots[0] for slot in slots]  # about a corner, so a far-off fold loses no digits
+    normal = sum(np.cross(a, b) for a, b in zip(rel, rel[1:] + rel[:1]))  # Newell: robust for any polygon
     norm = np.linalg.norm(normal, axis=1, keepdims=True)
     normal /= np.where(norm > 0, norm, 1.0)
-    weight = t.real_slot[other]
-    centre = (ring * weight[..., None]).sum(axis=1) / weight.sum(axis=1, keepdims=True)
-    s = np.einsum("msj,mj->ms", pts - centre[:, None], normal)
-    return np.minimum(np.maximum(s, 0).max(axis=1), np.maximum(-s, 0).max(axis=1))
+    weights = [w[:, None] for w in weight.T.astype(float)]
+    centre = sum(slot * w for slot, w in zip(slots, weights)) / sum(weights)
+    return normal, centre
+
+
+def _reach_through(pts: np.ndarray, plane: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """d_face: how far a face (its corners pts) reaches through the other's plane on its shallower side."""
+    normal, centre = plane
+    s = np.einsum("msj,mj->sm", pts - centre[:, None], normal)  # (S, M): slot by slot below
+    above, below = np.maximum(s[0], 0), np.maximum(-s[0], 0)
+    for side in s[1:]:
+        np.maximum(above, side, out=above)
+        np.maximum(below, -side, out=below)
+    return np.minimum(above, below)
