@@ -300,9 +300,10 @@ def cli_command(*args) -> list[str]:
     return [sys.executable, "-m", "origami_anim", *map(str, args)]
 
 
-def interrupt_a_real_render(directory: Path, whole_group: bool):
-    """Start `origami-anim render` in its own process over an earlier video, SIGINT it once frames
-    are being written; its return code and stderr."""
+def interrupt_a_real_render(directory: Path, whole_group: bool, signum: int = signal.SIGINT):
+    """Start `origami-anim render` in its own process over an earlier video, send it `signum` (to
+    its whole process group, as a terminal, timeout, systemd or a container stop do, or to it
+    alone) once frames are being written; its return code and stderr."""
     video = directory / "petal.mp4"
     video.write_bytes(b"an earlier, complete video")
     proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=directory, text=True,
@@ -315,9 +316,9 @@ def interrupt_a_real_render(directory: Path, whole_group: bool):
                 break
         assert partial_files(directory), f"no partial video while rendering: {''.join(seen)}"
         if whole_group:
-            os.killpg(proc.pid, signal.SIGINT)
+            os.killpg(proc.pid, signum)
         else:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signum)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -645,25 +646,6 @@ def test_a_full_disk_mid_video_keeps_the_old_video_and_prints_no_traceback(tmp_p
 
 
 # ------------------------------------------------------------- issue 9: SIGTERM, SIGHUP, SIGKILL
-def stop_a_real_render(directory: Path, signum: int):
-    video = directory / "petal.mp4"
-    video.write_bytes(b"an earlier, complete video")
-    proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=directory, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
-    try:
-        for line in proc.stderr:
-            if "frames (" in line:
-                break
-        assert partial_files(directory), "no partial video while rendering"
-        os.killpg(proc.pid, signum)  # as timeout, systemd or a container stop do (or a closed terminal)
-        _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    return proc.returncode, err
-
-
 @pytest.mark.slow
 @pytest.mark.render
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
@@ -671,7 +653,7 @@ def test_sigterm_and_sighup_during_a_real_render_keep_the_old_video(tmp_path, si
     for attempt in range(3):
         directory = tmp_path / f"attempt{attempt}"
         directory.mkdir()
-        code, err = stop_a_real_render(directory, signum)
+        code, err = interrupt_a_real_render(directory, whole_group=True, signum=signum)
         assert partial_files(directory) == [] and "Traceback" not in err, err
         if code == 0:  # the signal was lost in some library's C code: the render finished, whole
             continue
