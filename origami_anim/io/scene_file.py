@@ -72,7 +72,6 @@ from __future__ import annotations
 
 import difflib
 import math
-import os
 import re
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union, get_args
@@ -87,7 +86,7 @@ from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
 from origami_anim.model.scene import (EASINGS, EFFECTS, INTERPOLATIONS, MODELS, AnimationSettings, Correction, Effect, FacePose,
                                       KeyframeSpec, Scene)
 from origami_anim.solvers import DEFAULT_SOLVER, SOLVERS as SOLVER_CLASSES, solver_names
-from origami_anim.io.yaml_source import YamlDocument, file_problem, load_yaml
+from origami_anim.io.yaml_source import YamlDocument, env_megabytes, file_problem, load_yaml
 
 FORMAT_VERSION = 1
 QUATERNION_TOLERANCE = 1e-3
@@ -967,12 +966,7 @@ BUDGET_VARIABLE = "ORIGAMI_ANIM_MEMORY_MB"
 
 def memory_budget() -> float:
     """Bytes a run may be estimated to hold: 4000 MB, or ORIGAMI_ANIM_MEMORY_MB."""
-    text = os.environ.get(BUDGET_VARIABLE, "")
-    try:
-        mb = float(text) if text.strip() else MEMORY_BUDGET_MB
-    except ValueError:
-        mb = MEMORY_BUDGET_MB
-    return (mb if math.isfinite(mb) and mb > 0 else MEMORY_BUDGET_MB) * 1e6
+    return env_megabytes(BUDGET_VARIABLE, MEMORY_BUDGET_MB)
 
 
 def estimated_bytes(scene: Scene) -> float:

@@ -186,14 +186,20 @@ def file_problem(path) -> str | None:
     return None
 
 
+def env_megabytes(variable: str, default_mb: float) -> float:
+    """A size limit in bytes: the environment variable's megabytes where it holds a positive
+    finite number, else the default."""
+    text = os.environ.get(variable, "")
+    try:
+        mb = float(text) if text.strip() else default_mb
+    except ValueError:
+        mb = default_mb
+    return (mb if math.isfinite(mb) and mb > 0 else default_mb) * 1e6
+
+
 def input_limit() -> int:
     """Bytes an input file may hold: 64 MB, or ORIGAMI_ANIM_MAX_INPUT_MB."""
-    text = os.environ.get(INPUT_LIMIT_VARIABLE, "")
-    try:
-        mb = float(text) if text.strip() else MAX_INPUT_MB
-    except ValueError:
-        mb = MAX_INPUT_MB
-    return int(mb * 1e6) if math.isfinite(mb) and mb > 0 else int(MAX_INPUT_MB * 1e6)
+    return int(env_megabytes(INPUT_LIMIT_VARIABLE, MAX_INPUT_MB))
 
 
 def _too_large(limit: int, size: int | None = None) -> str:
