@@ -219,12 +219,24 @@ class HingeKinematic(RigidFrames, Solver):
 NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
 
 
+def _newton_contact(pattern, effects):
+    """The contact effect's run state for the Newton solver (its barrier on x), or None without it."""
+    term = next((t for t in effects if t.kind == "contact"), None)
+    if term is None:
+        return None
+    from origami_anim.effects.contact import Contact
+    from origami_anim.effects.contact_barrier import NewtonContact
+
+    return NewtonContact(Contact(pattern, term.thickness))
+
+
 @dataclass(frozen=True)
 class HingeNewton(RigidFrames, Solver):
     """Levenberg-Marquardt over all face poses, sparse Cholesky: faces rigid, loops closed at scale."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "newton"
+    accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
 
     tolerance: float = setting(1e-9, "a gap > 0, in units of the sheet's size, every frame must reach, or the run "
                                      "is refused as not converged", gt=0)
@@ -232,6 +244,7 @@ class HingeNewton(RigidFrames, Solver):
     root: int = run_field(0)  # the face the keys hold still most often: the gauge
     sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
     holdable: Any = run_field(None)  # (K,) creases near flat on some raw frame: a step may hold them flat
+    contact: Any = run_field(None)  # with the contact effect: its `contact_barrier.NewtonContact` over the run
 
     def setting_problems(self, pattern) -> list[SettingProblem]:
         from origami_anim.solvers import newton
@@ -249,16 +262,25 @@ class HingeNewton(RigidFrames, Solver):
         from origami_anim.solvers import newton
 
         angles = continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles)
-        return replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles))
+        return replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles),
+                       contact=_newton_contact(pattern, self.effects))
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import newton
 
         hint = None if self.sides is None else self.sides[frames]
         backend = None if self.backend == "auto" else self.backend
-        return newton.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
+        state = newton.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
+        if self.contact is not None:
+            self.contact.begin(state)
+        return state
 
     def step(self, state, active=None) -> None:
+        if self.contact is not None:
+            from origami_anim.effects.contact_barrier import barrier_step
+
+            barrier_step(state, self.contact, active)
+            return
         from origami_anim.solvers import newton
 
         newton.newton_step(state, active)
@@ -269,6 +291,8 @@ class HingeNewton(RigidFrames, Solver):
 
     def store(self, out, j: int, state) -> None:
         self.check_converged(state, first_frame=j)
+        if self.contact is not None:
+            self.contact.finish(state)
         super().store(out, j, state)
 
     def check_converged(self, state, first_frame: int = 0) -> None:

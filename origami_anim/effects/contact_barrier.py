@@ -1,0 +1,290 @@
+"""Contact in the Newton solver: an IPC barrier on its vertex positions and a collision-free line search.
+
+The Newton solver (solvers/newton.py) minimises E = sum |r_c - x_v|^2 over the face poses and the
+vertex positions x at once. Those x are exactly the sheet contact keeps free (`effects.contact`:
+one point per pattern vertex, the faces' fan triangles over them), and at convergence every copy
+r_c sits on its x_v to the solver's tolerance: faces and sheet coincide, so the sheet's guarantee
+(no crossing, layers apart) is the faces' too, at a shared vertex as well (two triangles that share
+a vertex can only come to cross through a pose where a corner of one touches the other, or an edge
+of one touches an edge of the other that shares no vertex with it: a pair the barrier keeps apart).
+
+With contact, x is held explicitly (in the bare solver it is the mean of the copies, eliminated)
+and the energy is Psi = E / 2 + kappa B(x), B ipctk's barrier potential (activation distance: the
+thickness; it is zero for every pair farther apart than that, so wherever the mechanism lets the
+layers lie a thickness apart with every hinge closed, the minimum is E = 0 exactly, as without
+contact). Each Levenberg-Marquardt step is newton's own (faces eliminated face by face, the sparse
+vertex system, crease holds) with the barrier's gradient and Hessian added on x, then
+
+- a collision-free line search on x: ipctk's `compute_collision_free_stepsize` with AdditiveCCD
+  (as `effects.contact` chooses it) of the linear motion x -> x + dx, floor `contact.MIN_SHARE`
+  thickness (at most half of the closest pair, see `Contact`), the face steps scaled alike;
+- the step kept only where Psi falls (else more damping, as newton does).
+
+So every iterate's sheet is reached from the last without crossing. A frame starts from the last
+corrected frame's x, moved toward the carried start by `Contact.move` (per-face continuous check):
+start free, never cross, frame to frame and within a frame.
+
+Barrier Hessian: only its 3 x 3 diagonal block per vertex enters the vertex system. Those blocks
+are in the system's fixed pattern (every vertex is paired with itself within its faces), so the
+symbolic factorisation stays the pattern's and is reused; the blocks of two different vertices (a
+contact pair) are outside it and would need a new analysis whenever the contact pairs change
+(`FULL_HESSIAN` does that, with a fresh factorisation per step, for comparison). Measured on
+keyframes/petal_fold_contact.yaml (`python benchmarks/newton_contact.py`): see benchmarks/README.md.
+The blocks are of the PSD-projected Hessian, so the system stays positive definite.
+
+Candidates (ipctk's broad phase) are built once per frame, inflated by the thickness plus a
+margin, and reused by every iteration whose start and end stay within the margin of where they
+were built; a step that goes farther builds them again, over its own sweep.
+"""
+from __future__ import annotations
+
+import ipctk
+import numpy as np
+
+from origami_anim.effects.contact import MIN_SHARE, Contact, rigid_motions
+from origami_anim.errors import CorrectionError
+from origami_anim.model.rotations import matrix_to_quat
+
+STIFFNESS = 1.0
+"""kappa times thickness^2: the barrier's weight against the gap energy (B ~ thickness^4). Where the
+mechanism cannot lie a thickness apart with its hinges closed, the gap it opens grows with this."""
+
+MARGIN = 2.0
+"""Candidates are reused while every point stays within this many thicknesses of where they were built."""
+
+HESSIAN = "full"
+"""How the barrier's Hessian enters the vertex system: "full" (contact pairs coupled, a new symbolic
+analysis when the pairs change) or "diagonal" (each vertex's own 3 x 3 block, the layout's pattern)."""
+
+LINE_SHARE = 0.9
+"""Share of the collision-free step size taken when the check clips the step (stays off the floor)."""
+
+
+class NewtonContact:
+    """Contact over one run's frames for the Newton solver: the last corrected sheet, this frame's x."""
+
+    def __init__(self, contact: Contact, stiffness: float = STIFFNESS):
+        self.contact = contact
+        self.kappa = stiffness / contact.thickness ** 2
+        self.barrier = ipctk.BarrierPotential(contact.thickness, self.kappa)
+        self.previous: np.ndarray | None = None  # the last corrected frame's x (V, 3)
+        self.x: np.ndarray | None = None  # this frame's x (V, 3), free of crossings
+        self.candidates = None
+        self.built_at = None
+        self.reach = 0.0
+        self.steps = 0  # kept steps (for the benchmark)
+        self.clipped = 0  # steps the collision-free line search shortened
+
+    # ------------------------------------------------------------ a frame
+    def begin(self, state) -> None:
+        """A one-frame Newton state placed where contact lets it start; its x from then on is held here."""
+        if len(state.rot) != 1:
+            raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
+        contact, pattern = self.contact, state.pattern
+        start = state.corners()[0]
+        if self.previous is None:
+            contact.check_start(start)
+            placed = start
+        else:  # the last sheet (each copy on its vertex) moved toward the start, face by face, without crossing
+            placed = contact.move(self.previous[pattern.vertex_of_corner], start)
+        self.x = contact.points(placed)
+        rot, pos = rigid_motions(pattern, placed)
+        state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
+        state._corners = None
+        from origami_anim.model import kinematics
+
+        hint = np.sign(state.angles)
+        state.angles = kinematics.fold_angles(pattern, state.poses(), np.where(hint == 0, 1.0, hint))
+        state.factor = BarrierFactor(state.factor, state.system, pattern.n_vertices)
+        self._build(self.x, self.x)
+
+    def finish(self, state) -> None:
+        self.previous = self.x
+
+    # ------------------------------------------------------------ the potential
+    def _build(self, start: np.ndarray, end: np.ndarray) -> None:
+        """Candidates for motions within MARGIN thicknesses of `start` (and the sweep to `end`)."""
+        t = self.contact.thickness
+        self.reach = max(MARGIN * t, float(np.abs(end - start).max(initial=0.0)))
+        self.candidates = ipctk.Candidates()
+        self.candidates.build(self.contact.mesh, np.asfortranarray(start), t + 2.0 * self.reach)
+        self.built_at = start
+
+    def _covers(self, *points: np.ndarray) -> bool:
+        return all(np.abs(p - self.built_at).max(initial=0.0) <= self.reach for p in points)
+
+    def collisions(self, x: np.ndarray) -> ipctk.NormalCollisions:
+        found = ipctk.NormalCollisions()
+        found.build(self.candidates, self.contact.mesh, np.asfortranarray(x), self.contact.thickness)
+        return found
+
+    def potential(self, x: np.ndarray) -> float:
+        return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
+
+    def derivatives(self, x: np.ndarray):
+        """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse."""
+        from scipy import sparse
+
+        found, mesh, points = self.collisions(x), self.contact.mesh, np.asfortranarray(x)
+        n = self.contact.pattern.n_vertices
+        if len(found) == 0:
+            return np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
+        gradient = self.barrier.gradient(found, mesh, points).reshape(-1, 3)
+        return gradient, self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP)
+
+    def step_size(self, x: np.ndarray, end: np.ndarray) -> float:
+        """The share of the linear motion x -> end that stays free of crossings and above the floor."""
+        if not self._covers(x, end):
+            self._build(x, end)
+        mesh, start, stop = self.contact.mesh, np.asfortranarray(x), np.asfortranarray(end)
+        floor = MIN_SHARE * self.contact.thickness
+        near = ipctk.NormalCollisions()
+        near.build(self.candidates, mesh, start, 2.0 * floor)
+        if len(near):  # below twice its floor AdditiveCCD can miss an impact (see effects.contact)
+            floor = min(floor, 0.5 * float(np.sqrt(near.compute_minimum_distance(mesh, start))))
+        share = float(self.candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
+        return 1.0 if share >= 1.0 else LINE_SHARE * share
+
+
+class BarrierFactor:
+    """The vertex system's factorisation with the barrier's term on x: the matrix plus kappa H_B, the
+    right-hand side minus x's gradient (newton's own assembly stays as it is). Keeps the last solve's
+    dx, which the line search needs.
+
+    HESSIAN "full": the matrix's pattern is the layout's plus a 3 x 3 block for every two vertices a
+    contact couples; its symbolic analysis is made again only when that set of pairs changes (within
+    a frame it rarely does). "diagonal": only each vertex's own block, in the layout's pattern."""
+
+    def __init__(self, inner, system, n_vertices: int):
+        self.inner = inner
+        self.hessian = None  # kappa H_B, (3V, 3V) sparse
+        self.gradient = None  # (V, 3): dPsi/dx
+        self.solution = None
+        self._key = None
+        self._symbolic = None
+        self._solve = None
+        v = np.arange(n_vertices)
+        rows, cols = np.broadcast_arrays(3 * v[:, None, None] + np.arange(3)[None, :, None],
+                                         3 * v[:, None, None] + np.arange(3)[None, None, :])
+        self._block_rows, self._block_cols = rows.ravel(), cols.ravel()
+        n = system.size * system.frames
+        column_of = np.repeat(np.arange(len(system.indptr) - 1), np.diff(system.indptr)).astype(np.int64)
+        keys = column_of * n + system.indices
+        self._slots = np.searchsorted(keys, self._block_cols.astype(np.int64) * n + self._block_rows)
+
+    def set(self, hessian, gradient: np.ndarray) -> None:
+        self.hessian, self.gradient = hessian, gradient
+
+    def factorise(self, matrix) -> None:
+        h = self.hessian.tocoo()
+        if HESSIAN == "diagonal":
+            same = h.row // 3 == h.col // 3
+            values = np.zeros(len(self._slots))
+            index = (h.row[same] // 3) * 9 + (h.row[same] % 3) * 3 + h.col[same] % 3
+            np.add.at(values, index, h.data[same])
+            matrix.data[self._slots] += values
+            self.inner.factorise(matrix)
+            self._solve = self.inner.solve
+            return
+        self._solve = self._coupled(matrix, h)
+
+    def _coupled(self, matrix, h):
+        """Factorise matrix + H_B over the layout's pattern and the contact pairs' blocks."""
+        from scipy import sparse
+
+        a, b = h.row // 3, h.col // 3
+        pairs = np.unique(np.stack([a[a != b], b[a != b]], axis=1), axis=0)
+        k = np.arange(3)
+        pr = (3 * pairs[:, 0, None, None] + k[None, :, None] + 0 * k[None, None, :]).ravel()
+        pc = (3 * pairs[:, 1, None, None] + 0 * k[None, :, None] + k[None, None, :]).ravel()
+        m = matrix.tocoo()
+        total = sparse.coo_matrix((np.concatenate([m.data, h.data, np.zeros(len(pr))]),
+                                   (np.concatenate([m.row, h.row, pr]), np.concatenate([m.col, h.col, pc]))),
+                                  shape=matrix.shape).tocsc()
+        key = pairs.tobytes()
+        try:
+            from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+        except ImportError:
+            from scipy.sparse.linalg import splu
+
+            return splu(total, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                        options={"SymmetricMode": True}).solve
+        if key != self._key:
+            self._symbolic, self._key = analyze(total), key
+        try:
+            self._symbolic.cholesky_inplace(total)
+        except CholmodNotPositiveDefiniteError as error:
+            raise CorrectionError(f"newton: the damped system with contact is not positive definite ({error})") from error
+        return self._symbolic
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        self.solution = self._solve(rhs - self.gradient.ravel())
+        return self.solution
+
+
+def barrier_step(state, run: NewtonContact, active=None) -> None:
+    """One Levenberg-Marquardt step of a one-frame state with contact, in place (newton.newton_step's
+    retries at growing damping included)."""
+    from origami_anim.solvers import newton
+
+    if active is not None and not np.asarray(active).any():
+        return
+    for _ in range(newton.TRIES):
+        if not _try_step(state, run):
+            return
+
+
+def _try_step(state, run: NewtonContact) -> bool:
+    """One step; True when it was refused and may be tried again with more damping."""
+    from origami_anim.solvers import newton
+
+    pattern = state.pattern
+    corners = state.corners()
+    x = run.x[None]
+    arms = corners - state.pos[:, pattern.face_of_corner]
+    rho = corners - x[:, pattern.vertex_of_corner]  # r_c - x_v
+    gap_energy = 0.5 * float(np.einsum("nci,nci->", rho, rho))
+    barrier = run.potential(run.x)
+    floor = 0.5 * pattern.n_corners * (newton.ROUNDING * pattern.sheet_size) ** 2
+    if gap_energy <= floor and barrier == 0.0:
+        return False  # closed and apart: nothing to do
+    grad = newton._face_gradient(pattern, arms, rho)
+    barrier_gradient, hessian = run.derivatives(run.x)
+    x_gradient = -(pattern.corner_to_vertex @ rho[0]) + barrier_gradient
+    state.factor.set(hessian, x_gradient)
+    state.slack = newton._slack(state)
+    held = np.zeros(state.angles.shape, dtype=bool)
+    holdable = np.zeros(state.angles.shape[1], dtype=bool)
+    holdable[state.system.hold_creases] = True
+    for _ in range(newton.HOLD_ROUNDS):
+        newton._linearise(state, arms, held)
+        delta = newton._step(state, grad)
+        trial = newton._trial(state, delta)
+        more = newton._crossed(state, trial) & holdable & ~held
+        if not more.any():
+            break
+        held |= more
+        state.held_count += int(more.sum())
+    dx = state.factor.solution.reshape(-1, 3)
+    share = run.step_size(run.x, run.x + dx)
+    if share < 1.0:
+        run.clipped += 1
+    for _ in range(newton.BACKTRACKS + 1):  # shortened until no crease folds through
+        trial = newton._trial(state, delta, np.array([share]))
+        if not newton._crossed(state, trial).any():
+            break
+        state.shortened += 1
+        share *= 0.5
+    rot, pos, angles, corners_after = trial
+    x_after = run.x + share * dx
+    rho_after = corners_after - x_after[None, pattern.vertex_of_corner]
+    after = 0.5 * float(np.einsum("nci,nci->", rho_after, rho_after)) + run.potential(x_after)
+    keep = bool(np.isfinite(after) and after <= gap_energy + barrier and not newton._crossed(state, trial).any())
+    if keep:
+        state.rot, state.pos, state.angles, state._corners = rot, pos, angles, corners_after
+        run.x = x_after
+        run.steps += 1
+        state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
+        return False
+    state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
+    return bool(state.damping[0] < newton.MAX_DAMPING)
