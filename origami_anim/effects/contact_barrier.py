@@ -41,7 +41,7 @@ from __future__ import annotations
 import ipctk
 import numpy as np
 
-from origami_anim.effects.contact import MIN_SHARE, Contact, rigid_motions
+from origami_anim.effects.contact import MIN_SHARE, Contact, ContactRun, rigid_motions
 from origami_anim.errors import CorrectionError
 from origami_anim.model.rotations import matrix_to_quat
 
@@ -55,6 +55,15 @@ MARGIN = 2.0
 HESSIAN = "full"
 """How the barrier's Hessian enters the vertex system: "full" (contact pairs coupled, a new symbolic
 analysis when the pairs change) or "diagonal" (each vertex's own 3 x 3 block, the layout's pattern)."""
+
+CLOSING_STEPS = 60
+"""Barrier Newton steps at most that close a frame another solver corrected (`close`)."""
+
+CLOSED = 1e-10
+"""A frame closes when its worst gap is below this times the sheet's size (newton's tolerance is 1e-9)."""
+
+APART = 0.9
+"""... and no two layers closer than this share of the thickness (the barrier's own minimum is at 1)."""
 
 LINE_SHARE = 0.9
 """Share of the collision-free step size taken when the check clips the step (stays off the floor)."""
@@ -72,17 +81,21 @@ class NewtonContact:
         self.candidates = None
         self.built_at = None
         self.reach = 0.0
+        self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
         self.clipped = 0  # steps the collision-free line search shortened
 
     # ------------------------------------------------------------ a frame
-    def begin(self, state) -> None:
-        """A one-frame Newton state placed where contact lets it start; its x from then on is held here."""
+    def begin(self, state, here: bool = False) -> None:
+        """A one-frame Newton state placed where contact lets it start; its x from then on is held here.
+        `here`: the state's own sheet is free and was reached without crossing (the caller's word)."""
         if len(state.rot) != 1:
             raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
         contact, pattern = self.contact, state.pattern
         start = state.corners()[0]
-        if self.previous is None:
+        if here:
+            placed = start
+        elif self.previous is None:
             contact.check_start(start)
             placed = start
         else:  # the last sheet (each copy on its vertex) moved toward the start, face by face, without crossing
@@ -100,6 +113,11 @@ class NewtonContact:
 
     def finish(self, state) -> None:
         self.previous = self.x
+        self.sides = np.sign(state.angles[0])
+
+    def sheet_corners(self) -> np.ndarray:
+        """Corners (C, 3) each on its vertex of the last corrected sheet (their vertex means are that sheet)."""
+        return self.previous[self.contact.pattern.vertex_of_corner]
 
     # ------------------------------------------------------------ the potential
     def _build(self, start: np.ndarray, end: np.ndarray) -> None:
@@ -113,10 +131,19 @@ class NewtonContact:
     def _covers(self, *points: np.ndarray) -> bool:
         return all(np.abs(p - self.built_at).max(initial=0.0) <= self.reach for p in points)
 
-    def collisions(self, x: np.ndarray) -> ipctk.NormalCollisions:
+    def collisions(self, x: np.ndarray, reach: float | None = None) -> ipctk.NormalCollisions:
         found = ipctk.NormalCollisions()
-        found.build(self.candidates, self.contact.mesh, np.asfortranarray(x), self.contact.thickness)
+        reach = self.contact.thickness if reach is None else reach
+        found.build(self.candidates, self.contact.mesh, np.asfortranarray(x), reach)
         return found
+
+    def settled(self, state) -> bool:
+        """Closed (worst gap below CLOSED) with no two layers closer than APART thicknesses."""
+        from origami_anim.solvers import newton
+
+        pattern = state.pattern
+        return bool(newton.worst_gaps(state)[0] <= CLOSED * pattern.sheet_size
+                    and len(self.collisions(self.x, APART * self.contact.thickness)) == 0)
 
     def potential(self, x: np.ndarray) -> float:
         return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
@@ -288,3 +315,40 @@ def _try_step(state, run: NewtonContact) -> bool:
         return False
     state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
     return bool(state.damping[0] < newton.MAX_DAMPING)
+
+
+def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = False):
+    """A frame another solver corrected (corners (C, 3), rigid faces) closed exactly with contact:
+    reached from the last closed frame toward `corners` without crossing (or, `here`, from `corners`
+    themselves, whose sheet the caller has kept free), then up to CLOSING_STEPS barrier Newton steps
+    until its worst gap is below CLOSED. Returns the one-frame Newton state (its poses, corners)."""
+    from origami_anim.model.poses import Poses
+    from origami_anim.solvers import newton
+
+    pattern = run.contact.pattern
+    rot, pos = rigid_motions(pattern, corners)
+    state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), root, run.sides)
+    run.begin(state, here)
+    for _ in range(CLOSING_STEPS):
+        if run.settled(state):
+            break
+        barrier_step(state, run)
+    run.finish(state)
+    return state
+
+
+class ClosedContactRun(ContactRun):
+    """`effects.contact.ContactRun` whose frames end closed: what the projection and dynamics solvers
+    reach with contact (faces off the sheet by their hinge gaps, so faces that share a vertex can cross
+    near it) is closed by `close`, from that free sheet; the next frame starts from the closed one."""
+
+    def __init__(self, contact: Contact, every: int, root: int = 0):
+        super().__init__(contact, every)
+        self.closing = NewtonContact(contact)
+        self.root = root
+
+    def finish(self, corners: np.ndarray) -> np.ndarray:
+        free = super().finish(corners)
+        state = close(self.closing, free, self.root, here=True)
+        self.previous = self.reference = self.closing.sheet_corners()
+        return state.corners()[0]

@@ -34,8 +34,8 @@ class ContactEffect:
 
     @staticmethod
     def refusal(solver_name: str) -> str:
-        return (f"contact moves rigid faces: it needs the spring-hinge model with solver projection, explicit or "
-                f"semi-implicit, not {solver_name}")
+        return (f"contact moves rigid faces: it needs the spring-hinge model with solver projection, newton, "
+                f"kinematic, explicit or semi-implicit, not {solver_name}")
 
     @staticmethod
     def loop_problems(correction) -> list[SettingProblem]:

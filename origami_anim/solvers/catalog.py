@@ -38,10 +38,12 @@ class ContactHooks:
         term = next((t for t in self.effects if t.kind == "contact"), None)
         if term is None:
             return solver
-        from origami_anim.effects.contact import Contact, ContactRun
+        from origami_anim.effects.contact import Contact
+        from origami_anim.effects.contact_barrier import ClosedContactRun
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
-        return replace(solver, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY))
+        root = 0 if schedule is None else schedule.root
+        return replace(solver, contact=ClosedContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY, root))
 
     def contact_begin(self, state):
         if self.contact is not None:
@@ -186,9 +188,11 @@ class HingeKinematic(RigidFrames, Solver):
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "kinematic"
+    accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
 
     root: int = run_field(0)  # the face the keys hold still most often
     sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
+    contact: Any = run_field(None)  # with the contact effect: a `contact_barrier.NewtonContact` each frame ends with
 
     def setting_problems(self, pattern) -> list[SettingProblem]:
         if pattern.n_faces > KINEMATIC_MAX_FACES:
@@ -202,7 +206,7 @@ class HingeKinematic(RigidFrames, Solver):
         from origami_anim.metrics.measure import continuous_fold_angles
 
         sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
-        return replace(self, root=schedule.root, sides=sides)
+        return replace(self, root=schedule.root, sides=sides, contact=_newton_contact(pattern, self.effects))
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import kinematic
@@ -214,6 +218,18 @@ class HingeKinematic(RigidFrames, Solver):
         from origami_anim.solvers import kinematic
 
         kinematic.kinematic_step(state, active)
+
+    def store(self, out, j: int, state) -> None:
+        """With contact, each frame the tree angles reach is then reached by the Newton solver with the
+        barrier from the last stored frame (`contact_barrier.close`): free of crossings, closed to 1e-10."""
+        if self.contact is None:
+            return super().store(out, j, state)
+        from origami_anim.effects.contact_barrier import close
+
+        if len(state.angles) != 1:
+            raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
+        done = close(self.contact, state.corners()[0], self.root).poses()
+        out[0][j], out[1][j] = done.rot[0], done.pos[0]
 
 
 NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
