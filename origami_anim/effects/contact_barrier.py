@@ -279,6 +279,7 @@ def _try_step(state, run: NewtonContact) -> bool:
     barrier_gradient, hessian = run.derivatives(run.x)
     x_gradient = -(pattern.corner_to_vertex @ rho[0]) + barrier_gradient
     state.factor.set(hessian, x_gradient)
+    state.vertices = x  # the holds keep a wing at its x (newton._vertex_means)
     state.slack = newton._slack(state)
     held = np.zeros(state.angles.shape, dtype=bool)
     holdable = np.zeros(state.angles.shape[1], dtype=bool)
@@ -329,12 +330,17 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
     rot, pos = rigid_motions(pattern, corners)
     state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), root, run.sides)
     run.begin(state, here)
-    for _ in range(CLOSING_STEPS):
-        if run.settled(state):
-            break
-        barrier_step(state, run)
+    settle(state, run)
     run.finish(state)
     return state
+
+
+def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
+    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart."""
+    for _ in range(steps):
+        if run.settled(state):
+            return
+        barrier_step(state, run)
 
 
 class ClosedContactRun(ContactRun):

@@ -306,6 +306,10 @@ class HingeNewton(RigidFrames, Solver):
         return super().finish(pattern, state)
 
     def store(self, out, j: int, state) -> None:
+        if self.contact is not None:  # the iterations' steps may not have settled a frame that contact moved
+            from origami_anim.effects.contact_barrier import settle
+
+            settle(state, self.contact)
         self.check_converged(state, first_frame=j)
         if self.contact is not None:
             self.contact.finish(state)

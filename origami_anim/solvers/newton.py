@@ -440,7 +440,8 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
 def _vertex_means(state: NewtonState) -> np.ndarray:
     from origami_anim.metrics.gaps import vertex_means
 
-    return vertex_means(state.pattern, state.corners())
+    held = getattr(state, "vertices", None)  # with contact x is held, not the mean (effects/contact_barrier.py)
+    return vertex_means(state.pattern, state.corners()) if held is None else held
 
 
 def _corner_maps(pattern, arms) -> np.ndarray:
