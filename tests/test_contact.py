@@ -279,8 +279,9 @@ def test_contact_needs_a_positive_thickness_the_projection_solver_and_carry(tmp_
         tmp_path, capsys, "correction: {solver: projection}\n", "effects:\n  - contact: {thickness: 0}\n")
     assert "scene.yaml:9:14: effects[0].contact.thickness" in refused_line(
         tmp_path, capsys, "correction: {solver: projection}\n", "effects:\n  - contact: {}\n")
-    err = refused_line(tmp_path, capsys, "correction: {solver: kinematic}\n", "effects:\n  - contact: {thickness: 0.01}\n")
-    assert "effects[0].contact: contact moves rigid faces: it needs the spring-hinge model with solver projection" in err
+    err = refused_line(tmp_path, capsys, "correction: {model: spring-mesh, solver: semi-implicit}\n",
+                       "effects:\n  - contact: {thickness: 0.01}\n")
+    assert "effects[0].contact: contact moves rigid faces: it needs the spring-hinge model with solver projection, newton, kinematic" in err
     err = refused_line(tmp_path, capsys, "correction: {solver: projection, carry: false}\n",
                        "effects:\n  - contact: {thickness: 0.01}\n")
     assert "correction.carry: contact reaches each frame from the one before" in err
@@ -298,7 +299,8 @@ def test_the_petal_fold_contact_scene_never_crosses_and_keeps_its_gap():
     out, pattern = with_contact.corrected_corners(), scene.pattern
     contact = Contact(pattern, t)
     assert not any(contact.crossing(frame) for frame in out)  # the sheet: in every frame ...
-    assert crossings_at_shared_vertex(pattern, penetration(pattern, out))[1].sum() == 0  # ... and the faces
+    at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
+    assert apart.sum() == 0 and at_vertex.sum() == 0  # ... and the faces, at a shared vertex too (frames closed)
     assert any(contact.crossing(frame) for frame in bare.corrected_corners())  # without contact they cross
     assert thickness(pattern, out, t).min_distance.min() > 0.5 * t
     gap, bare_gap = gap_stats(pattern, out)[0].max(), gap_stats(pattern, bare.corrected_corners())[0].max()

@@ -62,6 +62,9 @@ CLOSING_STEPS = 60
 CLOSED = 1e-10
 """A frame closes when its worst gap is below this times the sheet's size (newton's tolerance is 1e-9)."""
 
+UNCLOSED = 1e-9
+"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet."""
+
 APART = 0.9
 """... and no two layers closer than this share of the thickness (the barrier's own minimum is at 1)."""
 
@@ -352,9 +355,15 @@ class ClosedContactRun(ContactRun):
         super().__init__(contact, every)
         self.closing = NewtonContact(contact)
         self.root = root
+        self.unclosed = 0  # frames left as the free sheet (their faces off it by their gaps)
 
     def finish(self, corners: np.ndarray) -> np.ndarray:
         free = super().finish(corners)
         state = close(self.closing, free, self.root, here=True)
+        from origami_anim.solvers import newton
+
+        if newton.worst_gaps(state)[0] > UNCLOSED * self.contact.pattern.sheet_size:
+            self.unclosed += 1  # not closed within CLOSING_STEPS: the free sheet it started from stands
+            return free
         self.previous = self.reference = self.closing.sheet_corners()
         return state.corners()[0]

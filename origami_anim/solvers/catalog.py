@@ -38,12 +38,15 @@ class ContactHooks:
         term = next((t for t in self.effects if t.kind == "contact"), None)
         if term is None:
             return solver
-        from origami_anim.effects.contact import Contact
+        from origami_anim.effects.contact import Contact, ContactRun
         from origami_anim.effects.contact_barrier import ClosedContactRun
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
+        contact = Contact(pattern, term.thickness)
+        if self.dynamic:  # closing a dynamics frame's wide gaps (0.04 on the Petal fold) did not converge: not yet
+            return replace(solver, contact=ContactRun(contact, RESOLVE_EVERY))
         root = 0 if schedule is None else schedule.root
-        return replace(solver, contact=ClosedContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY, root))
+        return replace(solver, contact=ClosedContactRun(contact, RESOLVE_EVERY, root))
 
     def contact_begin(self, state):
         if self.contact is not None:

@@ -1,0 +1,116 @@
+"""Contact through the Newton solver's barrier (issue 8): every rigid solver's frames closed, 0 crossings."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import ipctk
+import numpy as np
+import pytest
+
+from origami_anim import pipeline
+from origami_anim.effects import contact_barrier
+from origami_anim.effects.contact import Contact
+from origami_anim.io.scene_file import load_scene
+from origami_anim.metrics.gaps import gap_stats
+from origami_anim.metrics.measure import continuous_fold_angles
+from origami_anim.metrics.penetration import penetration
+from origami_anim.metrics.thickness import crossings_at_shared_vertex, thickness
+
+from test_contact import layers_at, two_squares
+
+ipctk.set_logger_level(ipctk.LoggerLevel.error)
+ROOT = Path(__file__).resolve().parent.parent
+T = 0.005
+
+
+def petal_contact(solver: str, inbetweens: int = 4):
+    scene = load_scene(ROOT / "keyframes" / "petal_fold_contact.yaml").with_correction(solver=solver)
+    return dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=inbetweens))
+
+
+def free_between_frames(contact: Contact, frames: np.ndarray) -> bool:
+    """Each corrected frame's sheet moved straight to the next one's without any crossing on the way.
+    AdditiveCCD is conservative (it stops short of near contacts), so where it doubts, Tight-Inclusion
+    CCD decides (measured: it is slow only for layers moving through each other, which these do not)."""
+    exact = ipctk.TightInclusionCCD(1e-6, 100_000)
+    for a, b in zip(frames[:-1], frames[1:]):
+        start, end = contact.points(a), contact.points(b)
+        if not ipctk.is_step_collision_free(contact.mesh, start, end, narrow_phase_ccd=contact.ccd) and \
+                not ipctk.is_step_collision_free(contact.mesh, start, end, narrow_phase_ccd=exact):
+            return False
+    return True
+
+
+@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection"])
+def test_every_rigid_solver_with_contact_leaves_no_crossing_of_any_kind_on_the_petal_fold(solver):
+    scene = petal_contact(solver)
+    out = pipeline.run(scene, with_metrics=False).corrected_corners()
+    pattern, contact = scene.pattern, Contact(scene.pattern, T)
+    at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
+    assert apart.sum() == 0 and at_vertex.sum() == 0
+    assert thickness(pattern, out, T).min_distance.min() >= 0.5 * T
+    assert gap_stats(pattern, out)[0].max() <= 1e-9 * pattern.sheet_size  # closed: faces are the sheet
+    assert np.abs(continuous_fold_angles(pattern, out)).max() <= np.pi + 1e-4  # no crease past 180
+    assert free_between_frames(contact, out)
+
+
+def test_without_the_barrier_the_same_frames_do_cross():
+    scene = petal_contact("newton")
+    bare = pipeline.run(dataclasses.replace(scene, effects=()), with_metrics=False).corrected_corners()
+    assert penetration(scene.pattern, bare).pairs.sum() > 0  # what the test above would catch
+    contact = Contact(scene.pattern, T)
+    assert not free_between_frames(contact, bare[1:])  # ... and the check between frames too
+
+
+def test_two_layers_driven_through_each_other_stay_apart_through_the_newton_barrier():
+    pattern = two_squares()
+    raw = layers_at(pattern, np.linspace(0.05, -0.05, 11))  # the top layer driven down through the bottom one
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    out = np.stack([contact_barrier.close(run, frame).corners()[0] for frame in raw])
+    assert thickness(pattern, out, 0.01).min_distance.min() >= 0.9 * 0.01
+    assert (out[:, 4:, 2].mean(axis=1) > out[:, :4, 2].mean(axis=1)).all()  # the top layer stays on top
+    assert free_between_frames(run.contact, out)
+    one_jump = np.stack([contact_barrier.close(contact_barrier.NewtonContact(Contact(pattern, 0.01)), f).corners()[0]
+                         for f in raw[[0, -1]]])  # each frame alone: nothing to come from, so it ends below
+    assert one_jump[1, 4:, 2].mean() < one_jump[1, :4, 2].mean()
+
+
+def test_newton_without_contact_is_the_bare_kernel_bit_for_bit():
+    from origami_anim import correction as correction_module
+    from origami_anim.interpolation import interpolate, schedule
+    from origami_anim.model.keyframes import resolve_keyframes
+    from origami_anim.solvers import newton
+    from origami_anim.solvers.protocol import RigidFrames
+
+    scene = dataclasses.replace(petal_contact("newton"), effects=())
+    result = pipeline.run(scene, with_metrics=False)
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)
+    solver = scene.correction.method.prepare(scene.pattern, raw, schedule(scene, keys))
+    assert solver.contact is None
+    weights = correction_module.carry_weights(scene)
+    frames = RigidFrames()  # the carry loop by hand around the bare kernel
+    out, carried = frames.new_output(raw), frames.no_correction(raw)
+    for j in range(raw.n_frames):
+        state = newton.NewtonState(scene.pattern, frames.carried_start(raw, j, carried, weights[j]), solver.root,
+                                   solver.sides[j:j + 1], None, solver.holdable)
+        for _ in range(scene.correction.iterations):
+            newton.newton_step(state)
+        frames.store(out, j, state)
+        carried = frames.correction_of(raw, j, out)
+    assert np.array_equal(result.corrected_corners(), frames.carried_result(scene.pattern, out)[0])
+
+
+def test_the_barrier_hessian_couples_the_vertices_in_contact():
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    close = layers_at(pattern, [0.004])[0]
+    x = run.contact.points(close)
+    run._build(x, x)
+    gradient, hessian = run.derivatives(x)
+    h = hessian.tocoo()
+    assert ((h.row // 3 < 4) & (h.col // 3 >= 4)).any()  # the two squares' vertices are coupled
+    assert (gradient[4:, 2] < 0).all() and (gradient[:4, 2] > 0).all()  # descent pushes them apart
+    far = run.contact.points(layers_at(pattern, [0.02])[0])
+    assert not run.derivatives(far)[0].any()
