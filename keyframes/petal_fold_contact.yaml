@@ -3,7 +3,9 @@
 # base; every corrected frame is then reached from the one before without any face passing
 # through another (continuous collision check on the sheet), layers are held about 0.005 apart
 # and no crease folds past 180 degrees. The projection solver closes the hinges between contact's
-# pushes; `effects: []` here runs the bare projection solver, bit for bit.
+# pushes, then Newton steps with an IPC barrier close each frame exactly (gap 1e-10) with its sheet
+# still free, so faces that share a vertex do not cross near it either (0 crossings of any kind;
+# effects/contact_barrier.py). `effects: []` here runs the bare projection solver, bit for bit.
 origami-anim: 1
 name: Petal fold with contact
 pattern:

@@ -24,13 +24,20 @@ So every iterate's sheet is reached from the last without crossing. A frame star
 corrected frame's x, moved toward the carried start by `Contact.move` (per-face continuous check):
 start free, never cross, frame to frame and within a frame.
 
-Barrier Hessian: only its 3 x 3 diagonal block per vertex enters the vertex system. Those blocks
-are in the system's fixed pattern (every vertex is paired with itself within its faces), so the
-symbolic factorisation stays the pattern's and is reused; the blocks of two different vertices (a
-contact pair) are outside it and would need a new analysis whenever the contact pairs change
-(`FULL_HESSIAN` does that, with a fresh factorisation per step, for comparison). Measured on
-keyframes/petal_fold_contact.yaml (`python benchmarks/newton_contact.py`): see benchmarks/README.md.
-The blocks are of the PSD-projected Hessian, so the system stays positive definite.
+Barrier Hessian: the whole (PSD-projected) Hessian, so the vertex system gains a 3 x 3 block for
+every two vertices a contact couples, outside the pattern's layout; its symbolic analysis is made
+again only when that set of pairs changes (`BarrierFactor`). Only each vertex's own block (which
+the layout has, so its analysis is kept) was measured first (`HESSIAN = "diagonal"`,
+`benchmarks/newton_contact.py --hessian diagonal`): on the Petal fold's preliminary base the gap
+and the barrier then trade back and forth, E stalled near 6e-7 after 40 iterations, while the whole
+Hessian closed the same frame to 1e-16 in 25 (a contact pair's relative motion is what the barrier
+resists; its diagonal blocks alone see each point pushed against a wall, not against the other).
+
+Other solvers: the projection solver's frames (free sheet, faces off it by their gaps) and the
+kinematic solver's (exact, but reached without contact) are closed by `close`: the same barrier
+Newton steps, from the projection's free sheet or from the last closed frame toward the kinematic
+one, so every frame they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and
+`HingeKinematic.store`). A frame that does not close within `CLOSING_STEPS` keeps its free sheet.
 
 Candidates (ipctk's broad phase) are built once per frame, inflated by the thickness plus a
 margin, and reused by every iteration whose start and end stay within the margin of where they
