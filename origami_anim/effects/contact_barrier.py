@@ -89,6 +89,7 @@ class NewtonContact:
         self.previous: np.ndarray | None = None  # the last corrected frame's x (V, 3)
         self.x: np.ndarray | None = None  # this frame's x (V, 3), free of crossings
         self.candidates = None
+        self._found = {}
         self.built_at = None
         self.reach = 0.0
         self.sides = None  # each crease's side on the last corrected frame
@@ -131,20 +132,34 @@ class NewtonContact:
 
     # ------------------------------------------------------------ the potential
     def _build(self, start: np.ndarray, end: np.ndarray) -> None:
-        """Candidates for motions within MARGIN thicknesses of `start` (and the sweep to `end`)."""
-        t = self.contact.thickness
-        self.reach = max(MARGIN * t, float(np.abs(end - start).max(initial=0.0)))
+        """Candidates for the motion start -> end: a ball (every point within MARGIN thicknesses of
+        `start`, reused by later steps that stay in it) when the move is that small, else the move's
+        own sweep (ipctk's per-primitive swept boxes: far tighter than one radius for all)."""
+        t, mesh = self.contact.thickness, self.contact.mesh
         self.candidates = ipctk.Candidates()
-        self.candidates.build(self.contact.mesh, np.asfortranarray(start), t + 2.0 * self.reach)
-        self.built_at = start
+        self._found = {}
+        if float(np.abs(end - start).max(initial=0.0)) <= MARGIN * t:
+            self.reach = MARGIN * t
+            self.candidates.build(mesh, np.asfortranarray(start), t + 2.0 * self.reach)
+            self.built_at = start
+        else:
+            self.candidates.build(mesh, np.asfortranarray(start), np.asfortranarray(end), t)
+            self.built_at = None
 
     def _covers(self, *points: np.ndarray) -> bool:
-        return all(np.abs(p - self.built_at).max(initial=0.0) <= self.reach for p in points)
+        return self.built_at is not None and all(np.abs(p - self.built_at).max(initial=0.0) <= self.reach
+                                                 for p in points)
 
     def collisions(self, x: np.ndarray, reach: float | None = None) -> ipctk.NormalCollisions:
-        found = ipctk.NormalCollisions()
+        """Pairs closer than `reach` (the thickness) at x, which lies on the candidates' motion; kept
+        per array for the candidates' life (a step's trial becomes the next step's start)."""
         reach = self.contact.thickness if reach is None else reach
+        cached = self._found.get((id(x), reach))
+        if cached is not None and cached[0] is x:
+            return cached[1]
+        found = ipctk.NormalCollisions()
         found.build(self.candidates, self.contact.mesh, np.asfortranarray(x), reach)
+        self._found[(id(x), reach)] = (x, found)
         return found
 
     def settled(self, state) -> bool:
@@ -175,8 +190,7 @@ class NewtonContact:
             self._build(x, end)
         mesh, start, stop = self.contact.mesh, np.asfortranarray(x), np.asfortranarray(end)
         floor = MIN_SHARE * self.contact.thickness
-        near = ipctk.NormalCollisions()
-        near.build(self.candidates, mesh, start, 2.0 * floor)
+        near = self.collisions(x, 2.0 * floor)
         if len(near):  # below twice its floor AdditiveCCD can miss an impact (see effects.contact)
             floor = min(floor, 0.5 * float(np.sqrt(near.compute_minimum_distance(mesh, start))))
         share = float(self.candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
