@@ -114,3 +114,16 @@ def test_the_barrier_hessian_couples_the_vertices_in_contact():
     assert (gradient[4:, 2] < 0).all() and (gradient[:4, 2] > 0).all()  # descent pushes them apart
     far = run.contact.points(layers_at(pattern, [0.02])[0])
     assert not run.derivatives(far)[0].any()
+
+
+def test_keys_are_met_as_closely_as_thickness_allows():
+    from origami_anim.interpolation import key_frame_indices
+
+    scene = petal_contact("newton")
+    run = pipeline.run(scene, with_metrics=False)
+    keys = key_frame_indices(scene)
+    moved = np.degrees(np.abs(continuous_fold_angles(scene.pattern, run.corrected_corners())[keys]
+                              - continuous_fold_angles(scene.pattern, run.raw_corners())[keys])).max(axis=1)
+    assert moved[0] == 0.0  # the flat sheet, free: untouched
+    assert moved[1] < 8.0  # the preliminary base: layers fanned by thickness, not a branch of the mechanism
+    assert moved.max() < 20.0  # the petal folded: its stack of layers T apart (23 and 38 without the pull)

@@ -20,6 +20,14 @@ vertex system, crease holds) with the barrier's gradient and Hessian added on x,
   thickness (at most half of the closest pair, see `Contact`), the face steps scaled alike;
 - the step kept only where Psi falls (else more damping, as newton does).
 
+- a continuation toward where the frame was headed: Psi also has mu / 2 |x - target|^2, target
+  the frame's start before contact stopped any face, mu from PULL shrinking by PULL_DECAY each kept
+  step and 0 once below PULL_END, so the frame then closes exactly. Without it a frame closed
+  where contact stopped its faces, in whatever branch of the mechanism was nearest: on the Petal
+  fold the keys moved by up to 23 (preliminary base) and 38 degrees (petal folded); with it 3.2
+  and 14 (`benchmarks/newton_contact.py`), which is what closing with layers T apart costs there
+  (the projection solver's unclosed frames moved 3.8 at the last key, with gaps of 1e-3 left).
+
 So every iterate's sheet is reached from the last without crossing. A frame starts from the last
 corrected frame's x, moved toward the carried start by `Contact.move` (per-face continuous check):
 start free, never cross, frame to frame and within a frame.
@@ -47,6 +55,7 @@ from __future__ import annotations
 
 import ipctk
 import numpy as np
+from scipy import sparse
 
 from origami_anim.effects.contact import MIN_SHARE, Contact, ContactRun, rigid_motions
 from origami_anim.errors import CorrectionError
@@ -55,6 +64,12 @@ from origami_anim.model.rotations import matrix_to_quat
 STIFFNESS = 1.0
 """kappa times thickness^2: the barrier's weight against the gap energy (B ~ thickness^4). Where the
 mechanism cannot lie a thickness apart with its hinges closed, the gap it opens grows with this."""
+
+PULL = 1e-2
+PULL_DECAY = 0.3
+PULL_END = 1e-9
+"""A continuation toward the frame's start (before contact stopped it): mu / 2 |x - target|^2 with
+mu from PULL, times PULL_DECAY each kept step, 0 below PULL_END (the frame then closes exactly)."""
 
 MARGIN = 2.0
 """Candidates are reused while every point stays within this many thicknesses of where they were built."""
@@ -88,6 +103,8 @@ class NewtonContact:
         self.barrier = ipctk.BarrierPotential(contact.thickness, self.kappa)
         self.previous: np.ndarray | None = None  # the last corrected frame's x (V, 3)
         self.x: np.ndarray | None = None  # this frame's x (V, 3), free of crossings
+        self.target: np.ndarray | None = None  # this frame's start's x, before contact stopped it
+        self.mu = 0.0
         self.candidates = None
         self._found = {}
         self.built_at = None
@@ -112,6 +129,8 @@ class NewtonContact:
         else:  # the last sheet (each copy on its vertex) moved toward the start, face by face, without crossing
             placed = contact.move(self.previous[pattern.vertex_of_corner], start)
         self.x = contact.points(placed)
+        self.target = contact.points(start)  # where the frame would go with nothing in the way
+        self.mu = PULL
         rot, pos = rigid_motions(pattern, placed)
         state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
         state._corners = None
@@ -169,6 +188,10 @@ class NewtonContact:
         pattern = state.pattern
         return bool(newton.worst_gaps(state)[0] <= CLOSED * pattern.sheet_size
                     and len(self.collisions(self.x, APART * self.contact.thickness)) == 0)
+
+    def pull(self, x: np.ndarray, mu: float) -> float:
+        """mu / 2 |x - target|^2: toward the frame's own place, where nothing is in the way."""
+        return 0.5 * mu * float(np.einsum("vi,vi->", x - self.target, x - self.target)) if mu else 0.0
 
     def potential(self, x: np.ndarray) -> float:
         return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
@@ -295,13 +318,16 @@ def _try_step(state, run: NewtonContact) -> bool:
     arms = corners - state.pos[:, pattern.face_of_corner]
     rho = corners - x[:, pattern.vertex_of_corner]  # r_c - x_v
     gap_energy = 0.5 * float(np.einsum("nci,nci->", rho, rho))
-    barrier = run.potential(run.x)
+    mu = run.mu
+    barrier = run.potential(run.x) + run.pull(run.x, mu)
     floor = 0.5 * pattern.n_corners * (newton.ROUNDING * pattern.sheet_size) ** 2
     if gap_energy <= floor and barrier == 0.0:
         return False  # closed and apart: nothing to do
     grad = newton._face_gradient(pattern, arms, rho)
     barrier_gradient, hessian = run.derivatives(run.x)
-    x_gradient = -(pattern.corner_to_vertex @ rho[0]) + barrier_gradient
+    x_gradient = -(pattern.corner_to_vertex @ rho[0]) + barrier_gradient + mu * (run.x - run.target)
+    if mu:
+        hessian = hessian + mu * sparse.identity(hessian.shape[0], format="csc")
     state.factor.set(hessian, x_gradient)
     state.vertices = x  # the holds keep a wing at its x (newton._vertex_means)
     state.slack = newton._slack(state)
@@ -330,12 +356,13 @@ def _try_step(state, run: NewtonContact) -> bool:
     rot, pos, angles, corners_after = trial
     x_after = run.x + share * dx
     rho_after = corners_after - x_after[None, pattern.vertex_of_corner]
-    after = 0.5 * float(np.einsum("nci,nci->", rho_after, rho_after)) + run.potential(x_after)
+    after = 0.5 * float(np.einsum("nci,nci->", rho_after, rho_after)) + run.potential(x_after) + run.pull(x_after, mu)
     keep = bool(np.isfinite(after) and after <= gap_energy + barrier and not newton._crossed(state, trial).any())
     if keep:
         state.rot, state.pos, state.angles, state._corners = rot, pos, angles, corners_after
         run.x = x_after
         run.steps += 1
+        run.mu = run.mu * PULL_DECAY if run.mu * PULL_DECAY >= PULL_END else 0.0
         state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
         return False
     state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
