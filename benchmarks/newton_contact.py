@@ -30,6 +30,7 @@ import numpy as np
 from origami_anim import pipeline
 from origami_anim.effects import contact_barrier
 from origami_anim.effects.contact import Contact
+from origami_anim.errors import CorrectionError, NumericalError
 from origami_anim.interpolation import key_frame_indices
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.gaps import gap_stats
@@ -65,9 +66,13 @@ def scenes(path: Path, solvers) -> None:
     rows = []
     for name in solvers:
         scene = base.with_correction(solver=name)
-        rows.append((f"{name} + contact", measure(scene, t)))
-        rows.append((f"{name} bare", measure(dataclasses.replace(scene, effects=()), t)))
-    table(rows)
+        for label, variant in ((f"{name} + contact", scene), (f"{name} bare", dataclasses.replace(scene, effects=()))):
+            try:
+                rows.append((label, measure(variant, t)))
+            except (CorrectionError, NumericalError) as error:  # e.g. the diagonal Hessian's frames that do not close
+                print(f"{label}: refused: {error}")
+    if rows:
+        table(rows)
 
 
 def table(rows) -> None:

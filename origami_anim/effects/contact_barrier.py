@@ -58,7 +58,7 @@ import numpy as np
 from scipy import sparse
 
 from origami_anim.effects.contact import MIN_SHARE, Contact, ContactRun, rigid_motions
-from origami_anim.errors import CorrectionError
+from origami_anim.errors import ConvergenceError, CorrectionError
 from origami_anim.model.rotations import matrix_to_quat
 
 STIFFNESS = 1.0
@@ -288,7 +288,7 @@ class BarrierFactor:
         try:
             self._symbolic.cholesky_inplace(total)
         except CholmodNotPositiveDefiniteError as error:
-            raise CorrectionError(f"newton: the damped system with contact is not positive definite ({error})") from error
+            raise ConvergenceError(f"newton: the damped system with contact is not positive definite ({error})") from error
         return self._symbolic
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
