@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 from origami_anim.effects.contact_term import ContactEffect
 from origami_anim.effects.gravity import Gravity
+from origami_anim.effects.pin import Pin
 from origami_anim.errors import SettingProblem
 
-EFFECT_TERMS = {Gravity.kind: Gravity, ContactEffect.kind: ContactEffect}
+EFFECT_TERMS = {Gravity.kind: Gravity, ContactEffect.kind: ContactEffect, Pin.kind: Pin}
 """Effect kind -> its term class."""
 
 
@@ -42,4 +43,4 @@ def terms(effects) -> tuple:
     return tuple(term(e) for e in effects)
 
 
-__all__ = ["EFFECT_TERMS", "ContactEffect", "Gravity", "term", "terms"]
+__all__ = ["EFFECT_TERMS", "ContactEffect", "Gravity", "Pin", "term", "terms"]

@@ -30,6 +30,7 @@ correction:                        # optional, defaults shown; checked by the sc
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
   - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
   - contact: {thickness: 0.005}    # > 0, pattern units: frames never cross, layers ~thickness apart
+  - pin: {faces: [0]}              # or {vertices: [4]}: those faces stay exactly at their interpolated pose
 keyframes:                         # at least 2
   - name: flat                     # optional
     pose: flat                     # every face at its crease-pattern place (stands alone)
@@ -305,9 +306,15 @@ class ContactModel(_Model):
     thickness: Annotated[Float, Field(gt=0)] = Field(description="a length > 0 in the pattern's units, e.g. 0.005")
 
 
+class PinModel(_Model):
+    faces: list[Int] = Field(default_factory=list, description="face indices held at their interpolated pose")
+    vertices: list[Int] = Field(default_factory=list, description="vertex indices: every face touching one is held")
+
+
 class EffectEntry(_Model):
     gravity: GravityModel | None = Field(None, description="gravity: {acceleration: 9.81, direction: [0, 0, -1]}")
     contact: ContactModel | None = Field(None, description="contact: {thickness: 0.005}")
+    pin: PinModel | None = Field(None, description="pin: {faces: [0]} or pin: {vertices: [4]}")
 
     @field_validator("gravity", mode="before")
     @classmethod
@@ -908,6 +915,10 @@ class _SceneBuilder:
                                       "vector": tuple(g.acceleration * x for x in unit)})
         if entry.contact is not None:
             return Effect("contact", {"thickness": entry.contact.thickness})
+        if entry.pin is not None:
+            params = {name: tuple(getattr(entry.pin, name)) for name in ("faces", "vertices")
+                      if getattr(entry.pin, name)}
+            return Effect("pin", params)
         return None
 
 

@@ -62,6 +62,88 @@ class ContactHooks:
         super().store(out, j, state)
 
 
+class PinHooks:
+    """The pin effect (`effects.pin`): bound for a run by `prepare` (the pinned faces' raw poses),
+    applied at each frame's start (`pin_start`, from `init`), after each iteration (the class's
+    `step`) and to every stored frame (`store`, `finish`), which takes the raw pose itself. The
+    class declares a `held` run field; without the effect it is None and every hook returns at once."""
+
+    max_pinned: ClassVar[int | None] = None  # how many faces the solver can hold (None: any)
+
+    def problems(self, pattern, effects=None) -> list[SettingProblem]:
+        out = super().problems(pattern, effects)
+        effects = self.effects if effects is None else tuple(effects)
+        for i, term in enumerate(effects):
+            if term.kind == "pin" and not term.problems(()):
+                out += self.pin_problems(pattern, term, ("effects", i, "pin"), effects)
+        return out
+
+    def pin_problems(self, pattern, term, where: tuple, effects) -> list[SettingProblem]:
+        found = term.pattern_problems(pattern, where)
+        if found:
+            return found
+        if any(t.kind == "contact" for t in effects):
+            return [SettingProblem(where, "pin and contact together are not supported yet: contact may have to move "
+                                   "a pinned face; give one of the two")]
+        held = term.pinned_faces(pattern)
+        if self.max_pinned is not None and len(held) > self.max_pinned:
+            return [SettingProblem(where, (
+                f"solver {self.name} holds {self.max_pinned} face still (its tree's root), this pin holds "
+                f"{len(held)} (faces {held[:6].tolist()}{', ...' if len(held) > 6 else ''}); pin one face, or use "
+                "solver: projection or newton"))]
+        return []
+
+    def prepare(self, pattern, raw, schedule):
+        return self.bind_pin(super().prepare(pattern, raw, schedule), pattern, raw)
+
+    def bind_pin(self, solver, pattern, raw):
+        """`solver` (this one, prepared) holding the pinned faces of `raw`; a solver with a root face
+        (the one its step never moves) takes the first pinned face as its root."""
+        term = next((t for t in self.effects if t.kind == "pin"), None)
+        if term is None:
+            return solver
+        from origami_anim.effects.pin import Held
+
+        held = Held.of(pattern, term, raw)
+        changes = {"root": int(held.faces[0])} if hasattr(solver, "root") else {}
+        return replace(solver, held=held, **changes)
+
+    def pin_start(self, start, frames: slice):
+        if self.held is None:
+            return start
+        return self.held.start_poses(start, frames) if self.rigid else self.held.start_corners(start, frames)
+
+    def store(self, out, j: int, state) -> None:
+        super().store(out, j, state)
+        if self.held is not None:
+            if self.rigid:
+                self.held.store_poses(out[0][j], out[1][j], j)
+            else:
+                self.held.store_corners(out[j], j)
+
+    def finish(self, pattern, state):
+        corners, poses = super().finish(pattern, state)
+        if self.held is None:
+            return corners, poses
+        frames = state.pin_frames
+        if poses is None:
+            corners = np.array(corners)
+            self.held.store_corners(corners, frames)
+            return corners, None
+        from origami_anim.model.poses import Poses
+
+        rot, pos = poses.rot.copy(), poses.pos.copy()
+        self.held.store_poses(rot, pos, frames)
+        poses = Poses(rot, pos)
+        return poses.corners(pattern), poses
+
+
+def _pinned(state, frames: slice):
+    """A state that remembers which raw frames it holds (the pin effect puts them back there)."""
+    state.pin_frames = frames
+    return state
+
+
 def _place(state, corners) -> None:
     """A one-frame state moved to where contact put its faces. The projection solver's momentum
     starts over; a dynamics state's faces that contact moved stop (an inelastic contact)."""
@@ -84,23 +166,27 @@ def _place(state, corners) -> None:
 
 # ------------------------------------------------------------------ spring-hinge
 @dataclass(frozen=True)
-class _HingeDynamics(ContactHooks, RigidFrames, DynamicsSolver):
+class _HingeDynamics(ContactHooks, PinHooks, RigidFrames, DynamicsSolver):
     """What the two spring-hinge dynamics solvers share: rigid faces, the rotation share, gravity
     and contact; they differ in how one sub-step integrates (`substep`)."""
 
     model: ClassVar[str] = "spring-hinge"
-    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "contact"})
+    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "contact", "pin"})
     contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
+    held: Any = run_field(None)  # with the pin effect: the pinned faces' raw poses (`effects.pin.Held`)
 
     rotation_share: float = _rotation_share()
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import spring_hinge
 
-        return self.contact_begin(spring_hinge.DynamicsState(pattern, start))
+        state = _pinned(spring_hinge.DynamicsState(pattern, self.pin_start(start, frames)), frames)
+        return self.contact_begin(state)
 
     def step(self, state, active=None) -> None:
         super().step(state, active)
+        if self.held is not None:
+            self.held.hold_dynamics(state, state.pin_frames)
         self.contact_after_step(state)
 
 
@@ -138,39 +224,43 @@ class HingeSemiImplicit(_HingeDynamics):
 
 
 @dataclass(frozen=True)
-class HingeProjection(ContactHooks, RigidFrames, Solver):
+class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     """Alternating projection onto rigid faces, heavy-ball accelerated (Anderson with `anderson: h`):
     no step size, and the energy never rises."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
 
-    accepts: ClassVar[frozenset[str]] = frozenset({"contact"})
+    accepts: ClassVar[frozenset[str]] = frozenset({"contact", "pin"})
 
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
     momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0
     anderson: int = setting(0, "a whole number with 0 <= h <= 20", ge=0, le=20)  # past steps mixed
     contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
+    held: Any = run_field(None)  # with the pin effect: the pinned faces' raw poses (`effects.pin.Held`)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import projection
 
-        return self.contact_begin(projection.ProjectionState(pattern, start))
+        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames)), frames)
+        return self.contact_begin(state)
 
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import projection
 
         projection.projection_step(state, self.relaxation, active, self.momentum, self.anderson)
+        if self.held is not None:
+            self.held.hold_projection(state, state.pin_frames)
         self.contact_after_step(state)
 
     def carried(self, pattern, raw, weights, iterations: int):
         """The carried (frame-by-frame) correction in one compiled loop: (corners, poses, iterations),
-        or None where it does not apply (over-relaxation and contact run frame by frame through `step`)."""
+        or None where it does not apply (over-relaxation, contact and pin run frame by frame through `step`)."""
         from origami_anim.errors import DivergenceError
         from origami_anim.model.poses import Poses
         from origami_anim.solvers import projection
 
-        if self.relaxation != 1.0 or self.contact is not None:
+        if self.relaxation != 1.0 or self.contact is not None or self.held is not None:
             return None
         arrays = projection.ProjectionArrays.of(pattern)
         poses = Poses(*projection.carried(arrays, pattern.n_vertices, raw, weights, iterations, self.anderson,
@@ -181,14 +271,17 @@ class HingeProjection(ContactHooks, RigidFrames, Solver):
 
 
 @dataclass(frozen=True)
-class HingeKinematic(RigidFrames, Solver):
+class HingeKinematic(PinHooks, RigidFrames, Solver):
     """Gauss-Newton on the fold angles of a spanning tree: faces rigid, tree creases closed."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "kinematic"
+    accepts: ClassVar[frozenset[str]] = frozenset({"pin"})
+    max_pinned: ClassVar[int | None] = 1  # the tree's root: a pinned face is the root
 
     root: int = run_field(0)  # the face the keys hold still most often
     sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
+    held: Any = run_field(None)  # with the pin effect: the pinned face's raw poses (`effects.pin.Held`)
 
     def setting_problems(self, pattern) -> list[SettingProblem]:
         if pattern.n_faces > KINEMATIC_MAX_FACES:
@@ -202,13 +295,13 @@ class HingeKinematic(RigidFrames, Solver):
         from origami_anim.metrics.measure import continuous_fold_angles
 
         sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
-        return replace(self, root=schedule.root, sides=sides)
+        return self.bind_pin(replace(self, root=schedule.root, sides=sides), pattern, raw)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import kinematic
 
         hint = None if self.sides is None else self.sides[frames]
-        return kinematic.KinematicState(pattern, start, self.root, hint)
+        return _pinned(kinematic.KinematicState(pattern, self.pin_start(start, frames), self.root, hint), frames)
 
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import kinematic
@@ -220,11 +313,12 @@ NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
 
 
 @dataclass(frozen=True)
-class HingeNewton(RigidFrames, Solver):
+class HingeNewton(PinHooks, RigidFrames, Solver):
     """Levenberg-Marquardt over all face poses, sparse Cholesky: faces rigid, loops closed at scale."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "newton"
+    accepts: ClassVar[frozenset[str]] = frozenset({"pin"})
 
     tolerance: float = setting(1e-9, "a gap > 0, in units of the sheet's size, every frame must reach, or the run "
                                      "is refused as not converged", gt=0)
@@ -232,6 +326,7 @@ class HingeNewton(RigidFrames, Solver):
     root: int = run_field(0)  # the face the keys hold still most often: the gauge
     sides: Any = run_field(None)  # (N, K) each crease's side on every raw frame
     holdable: Any = run_field(None)  # (K,) creases near flat on some raw frame: a step may hold them flat
+    held: Any = run_field(None)  # with the pin effect: the pinned faces' raw poses (`effects.pin.Held`)
 
     def setting_problems(self, pattern) -> list[SettingProblem]:
         from origami_anim.solvers import newton
@@ -249,14 +344,18 @@ class HingeNewton(RigidFrames, Solver):
         from origami_anim.solvers import newton
 
         angles = continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles)
-        return replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles))
+        prepared = replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles))
+        return self.bind_pin(prepared, pattern, raw)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import newton
 
         hint = None if self.sides is None else self.sides[frames]
         backend = None if self.backend == "auto" else self.backend
-        return newton.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
+        state = newton.NewtonState(pattern, self.pin_start(start, frames), self.root, hint, backend, self.holdable)
+        if self.held is not None:
+            state.fixed = self.held.faces  # the pinned faces: steps leave them where they are, as the root
+        return _pinned(state, frames)
 
     def step(self, state, active=None) -> None:
         from origami_anim.solvers import newton
@@ -282,14 +381,16 @@ class HingeNewton(RigidFrames, Solver):
 
 # ------------------------------------------------------------------ spring-mesh
 @dataclass(frozen=True)
-class MeshExplicit(DeformingFrames, DynamicsSolver):
+class MeshExplicit(PinHooks, DeformingFrames, DynamicsSolver):
     """The spring-mesh model (faces deform) by symplectic Euler; sub-steps an unstable dt or refuses it."""
 
     model: ClassVar[str] = "spring-mesh"
     name: ClassVar[str] = "explicit"
     explicit: ClassVar[bool] = True
+    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "pin"})
 
     stability: str = _stability_policy()
+    held: Any = run_field(None)  # with the pin effect: the pinned faces' raw corners (`effects.pin.Held`)
 
     def stability_check(self, pattern):
         from origami_anim.solvers import spring_mesh
@@ -299,30 +400,37 @@ class MeshExplicit(DeformingFrames, DynamicsSolver):
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import spring_mesh
 
-        return spring_mesh.MeshState(pattern, corners=start)
+        return _pinned(spring_mesh.MeshState(pattern, corners=self.pin_start(start, frames)), frames)
 
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_mesh
 
         spring_mesh.explicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
+        if self.held is not None:
+            self.held.hold_mesh(state, state.pin_frames)
 
 
 @dataclass(frozen=True)
-class MeshSemiImplicit(DeformingFrames, DynamicsSolver):
+class MeshSemiImplicit(PinHooks, DeformingFrames, DynamicsSolver):
     """The spring-mesh model with each corner's own springs implicit: stable at any dt."""
 
     model: ClassVar[str] = "spring-mesh"
     name: ClassVar[str] = "semi-implicit"
+    accepts: ClassVar[frozenset[str]] = frozenset({"gravity", "pin"})
+
+    held: Any = run_field(None)  # with the pin effect: the pinned faces' raw corners (`effects.pin.Held`)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import spring_mesh
 
-        return spring_mesh.MeshState(pattern, corners=start)
+        return _pinned(spring_mesh.MeshState(pattern, corners=self.pin_start(start, frames)), frames)
 
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_mesh
 
         spring_mesh.semi_implicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
+        if self.held is not None:
+            self.held.hold_mesh(state, state.pin_frames)
 
 
 ALL = (HingeExplicit, HingeSemiImplicit, HingeProjection, HingeKinematic, HingeNewton, MeshExplicit, MeshSemiImplicit)

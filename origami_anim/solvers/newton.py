@@ -253,6 +253,7 @@ class NewtonState:
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
         self._corners = None
+        self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
 
     def poses(self) -> Poses:
         return Poses(self.rot.copy(), self.pos.copy())
@@ -370,6 +371,8 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
     inverse = np.linalg.inv(hess + _damping(hess, state.damping))
     inverse[:, state.root] = 0.0  # the gauge: the root face does not move
+    if state.fixed is not None:
+        inverse[:, state.fixed] = 0.0  # pinned faces, likewise
     attach = attach.reshape(n, f, -1, 6)
     linear = Linearisation(inverse, attach)
     linear.hold = holds

@@ -624,3 +624,15 @@ def _relax(mat0, pos0, mat1, pos1, omega: float):
     d = np.where(d[..., 3:] < 0, -d, d)  # the short way
     step = quat_from_rotvec(omega * rotvec_of(d))
     return quat_to_matrix(quat_multiply(step, rot0)), pos0 + omega * (pos1 - pos0)
+
+
+def hold_faces(state: ProjectionState, faces: np.ndarray, rot: np.ndarray, pos: np.ndarray) -> None:
+    """`faces` put back at poses (rot (N, P, 4), pos (N, P, 3)) after a step (the pin effect), and
+    the means and gap energy the next step starts from taken again; the acceleration's history
+    stays (the held faces are a constraint of the map it accelerates, not a jump from outside)."""
+    held = np.empty((len(faces), 9, state.n_frames))
+    _x_from_poses(np.ascontiguousarray(rot), np.ascontiguousarray(pos), held)
+    state.x[faces] = held
+    a = state.arrays
+    _means_energy(state.x, None, state.g, state._energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+    _means_energy(state.x, state.g.copy(), state.g, state._energy, *a.kernel_args[:4], *a.kernel_args[7:9])
