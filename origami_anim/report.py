@@ -92,7 +92,7 @@ def worse_than_raw(run: Run) -> dict:
     floor = WORSE_TOLERANCE * run.scene.pattern.sheet_size
     frames = np.flatnonzero(corrected > raw + floor)
     out = {"count": int(len(frames)), "frames": frames.astype(int).tolist(), "tolerance": floor,
-           "worst_frame": None, "worst_ratio": None}
+           "worst_frame": None, "worst_ratio": None, "effects": list(run.correction.effects)}
     if len(frames):
         ratio = corrected[frames] / np.maximum(raw[frames], floor)
         k = int(np.argmax(ratio))
@@ -107,8 +107,9 @@ def worse_note(run: Run) -> str | None:
     if not w["count"]:
         return None
     s = run.scene.correction
-    return (f"warning: the correction ({s.model}/{s.solver}) left {w['count']} of {len(run.correction.corners)} frames "
-            f"with a larger gap than the raw interpolation; worst: frame {w['worst_frame']}, gap "
+    effects = f" with effects {', '.join(w['effects'])}" if w["effects"] else ""
+    return (f"warning: the correction ({s.model}/{s.solver}{effects}) left {w['count']} of {len(run.correction.corners)} "
+            f"frames with a larger gap than the raw interpolation; worst: frame {w['worst_frame']}, gap "
             f"{w['worst_corrected_gap']:.3g} against {w['worst_raw_gap']:.3g} raw ({w['worst_ratio']:.3g} times)")
 
 

@@ -254,7 +254,8 @@ def test_the_kinematic_face_limit_is_the_kernels():
 def test_scenes_with_assembled_solvers_pickle():
     import pickle
 
-    scene = replace(oa.load_scene(ROOT / "keyframes" / "petal_fold_paper.yaml"), effects=(Effect("gravity", {}),))
+    gravity = Effect("gravity", {"acceleration": 9.81})
+    scene = replace(oa.load_scene(ROOT / "keyframes" / "petal_fold_paper.yaml"), effects=(gravity,))
     back = pickle.loads(pickle.dumps(scene))
     assert back.correction == scene.correction and np.array_equal(back.correction.method.gravity, [0, 0, -9.81])
 

@@ -125,8 +125,17 @@ def test_effects_gravity_forms(tmp_path):
     (first,) = load_scene(write(tmp_path, explicit + "effects:\n  - gravity:\n")).effects
     text = explicit + "effects:\n  - gravity: {acceleration: 2, direction: [0, -2, 0]}\n"
     (second,) = load_scene(write(tmp_path, text)).effects
-    assert first.kind == "gravity" and first.params["vector"] == (0.0, 0.0, -9.81)
+    assert first.kind == "gravity" and first.params == {"sag": 0.005, "direction": (0.0, 0.0, -1.0)}
     assert second.params["direction"] == (0.0, -1.0, 0.0) and second.params["vector"] == (0.0, -2.0, 0.0)
+
+
+def test_gravity_given_as_both_sag_and_acceleration_is_refused(tmp_path, capsys):
+    from origami_anim.cli import main
+
+    path = write(tmp_path, MINIMAL + "correction: {solver: explicit}\neffects:\n  - gravity: {sag: 0.01, acceleration: 2}\n")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:" in err and "give sag (a share of the sheet's size, e.g. sag: 0.005) or acceleration" in err
 
 
 def test_pattern_from_fold_file_and_pose_folded():

@@ -28,7 +28,8 @@ correction:                        # optional, defaults shown; checked by the sc
   #                 YAML 1.2), rotation_share: 0.7 (0 < s <= 1; spring-hinge only), stability: substep | refuse
   # semi-implicit:  stiffness, damping, dt, rotation_share (spring-hinge only)
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
-  - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
+  - gravity: {sag: 0.005, direction: [0, 0, -1]}   # both optional; sag: the gap it opens, a share of the sheet
+                                   # (or acceleration: sheet units per s^2, the older form)
   - contact: {thickness: 0.005}    # > 0, pattern units: frames never cross, layers ~thickness apart
   - pin: {faces: [0]}              # or {vertices: [4]}: those faces stay exactly at their interpolated pose
 keyframes:                         # at least 2
@@ -298,8 +299,18 @@ CorrectionSpec = Annotated[
 
 
 class GravityModel(_Model):
-    acceleration: Annotated[Float, Field(ge=0)] = Field(9.81, description="a number >= 0, sheet units per s^2")
+    sag: Annotated[Float, Field(ge=0, le=0.5)] | None = Field(None, description=(
+        "the gap gravity opens at the least-held hinge, as a share of the sheet's size, 0..0.5 (default 0.005)"))
+    acceleration: Annotated[Float, Field(ge=0)] | None = Field(None, description=(
+        "a number >= 0, sheet units per s^2 (the older form; prefer sag)"))
     direction: Vec3 = Field((0.0, 0.0, -1.0), description="a nonzero direction [x, y, z]")
+
+    @model_validator(mode="after")
+    def _one_strength(self):
+        if self.sag is not None and self.acceleration is not None:
+            raise ValueError("give sag (a share of the sheet's size, e.g. sag: 0.005) or acceleration "
+                             "(sheet units per s^2), not both")
+        return self
 
 
 class ContactModel(_Model):
@@ -312,7 +323,7 @@ class PinModel(_Model):
 
 
 class EffectEntry(_Model):
-    gravity: GravityModel | None = Field(None, description="gravity: {acceleration: 9.81, direction: [0, 0, -1]}")
+    gravity: GravityModel | None = Field(None, description="gravity: {sag: 0.005, direction: [0, 0, -1]}")
     contact: ContactModel | None = Field(None, description="contact: {thickness: 0.005}")
     pin: PinModel | None = Field(None, description="pin: {faces: [0]} or pin: {vertices: [4]}")
 
@@ -911,8 +922,12 @@ class _SceneBuilder:
                             "give a nonzero direction [x, y, z], e.g. [0, 0, -1]")
                 return None
             unit = tuple(x / length for x in g.direction)
-            return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
-                                      "vector": tuple(g.acceleration * x for x in unit)})
+            if g.acceleration is not None:
+                return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
+                                          "vector": tuple(g.acceleration * x for x in unit)})
+            from origami_anim.effects.gravity import DEFAULT_SAG
+
+            return Effect("gravity", {"sag": DEFAULT_SAG if g.sag is None else g.sag, "direction": unit})
         if entry.contact is not None:
             return Effect("contact", {"thickness": entry.contact.thickness})
         if entry.pin is not None:

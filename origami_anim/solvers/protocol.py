@@ -206,11 +206,16 @@ class DynamicsSolver(Solver):
     dt: float = setting(0.01, "a time step > 0, at most 10, e.g. 0.01", gt=0, le=10.0)
     substeps: int = run_field(1)
     stability_note: str = run_field("")
-    gravity: Any = field(default=None, init=False, repr=False, compare=False, metadata=RUN)
+    gravity: Any = run_field(None)  # the acceleration (3,), None without gravity; a `sag` is turned into one by prepare
 
     def __post_init__(self):
-        vectors = [np.asarray(t.vector, dtype=float) for t in self.effects if t.kind == "gravity"]
-        object.__setattr__(self, "gravity", vectors[0] if vectors else None)
+        if self.gravity is None:
+            vectors = [np.asarray(t.vector, dtype=float) for t in self.effects
+                       if t.kind == "gravity" and t.vector is not None]
+            object.__setattr__(self, "gravity", vectors[0] if vectors else None)
+
+    def with_effects(self, terms) -> "Solver":
+        return replace(self, effects=tuple(terms), gravity=None)
 
     @property
     def substeps_per_step(self) -> int:
@@ -246,10 +251,18 @@ class DynamicsSolver(Solver):
         return []
 
     def prepare(self, pattern, raw, schedule) -> "Solver":
+        solver = self.with_gravity(pattern)
         if not self.explicit:
+            return solver
+        check = solver.stability_check(pattern)
+        return replace(solver, substeps=check.substeps, stability_note=check.describe())
+
+    def with_gravity(self, pattern) -> "Solver":
+        """This solver with its gravity term's acceleration for `pattern` (a `sag` needs the pattern)."""
+        term = next((t for t in self.effects if t.kind == "gravity"), None)
+        if term is None or term.vector is not None:
             return self
-        check = self.stability_check(pattern)
-        return replace(self, substeps=check.substeps, stability_note=check.describe())
+        return replace(self, gravity=term.acceleration_vector(pattern, self.stiffness))
 
     def step(self, state, active=None) -> None:
         h = self.dt / self.substeps
