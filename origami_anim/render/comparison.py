@@ -100,6 +100,7 @@ class Extras:
     first_frame: int = 0
     total_frames: int | None = None
     shadow: bool = False
+    layers: object = None  # paper_mesh.Layers: sequences whose layers lie apart (contact), stated orders
 
     def panes(self) -> tuple[int, ...]:
         try:
@@ -128,7 +129,8 @@ class _Comparison:
         clear = reserved(quality.height, caption=any(self.captions[k] for k in self.panes), banner=bool(self.banners),
                          readout_lines=readout_lines, legend_rows=len(self.legend))
         self.painter = _Painter(pattern, [raw, corrected], camera or Camera(), quality.width // len(self.panes),
-                                quality.height, quality.line_px, style, frame_on=1, clear=clear, shadow=extras.shadow)
+                                quality.height, quality.line_px, style, frame_on=1, clear=clear, shadow=extras.shadow,
+                                layers=extras.layers)
         self.clipped = {k: self.painter.leaves_view(k) for k in self.panes}
 
     def frame(self, i: int) -> np.ndarray:

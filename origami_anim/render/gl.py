@@ -120,10 +120,10 @@ class _Painter:
     """
 
     def __init__(self, pattern, sequences, camera, width, height, line_px, style, frame_on=None,
-                 clear=(0.0, 0.0), shadow: bool = False):
+                 clear=(0.0, 0.0), shadow: bool = False, layers=None):
         self.view = _view(camera, sequences, width, height, frame_on, clear)
         self.mesh = _PaperMesh.build(pattern, line_px * self.view.units_per_pixel, style)
-        self.prepared = _prepare(pattern, sequences)
+        self.prepared = _prepare(pattern, sequences, layers)
         self.renderer = _Renderer(width, height, self.view, style)
         self.aspect = width / height
         self.sequences = sequences

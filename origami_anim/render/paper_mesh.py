@@ -137,14 +137,66 @@ class _PaperMesh:
         return np.concatenate([positions, positions]).astype(np.float32), np.concatenate([n, -n])
 
 
-def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per sequence: corners with flat layers lifted apart, and face normals."""
+@dataclass(frozen=True)
+class Layers:
+    """What the renderer knows of the layers beyond the geometry.
+
+    `real`: per sequence, True where its layers already lie apart (the contact effect holds them
+    about its thickness apart): drawn where they are, no offsets. `orders`: frame -> FOLD
+    faceOrders triples (M, 3) [f, g, s] (s = +1: f above g on f's normal side, -1 below), the
+    stated order of a flat stack at that frame (a key's `face_orders`), drawn in that order."""
+
+    real: tuple[bool, ...] = ()
+    orders: dict = None
+
+    def is_real(self, sequence: int) -> bool:
+        return sequence < len(self.real) and self.real[sequence]
+
+
+def order_levels(n_faces: int, face_orders: np.ndarray, normals: np.ndarray, reference=None) -> np.ndarray:
+    """Each face's level (F,) in a flat stack along `reference` (default the first ordered face's normal), from FOLD
+    faceOrders triples (M, 3): 0 at the bottom, one more per layer above (the longest chain of
+    faces below it); faces the order does not name are level 0. ValueError on a cycle."""
+    orders = np.asarray(face_orders, dtype=np.int64).reshape(-1, 3)
+    levels = np.zeros(n_faces, dtype=np.int64)
+    if not len(orders):
+        return levels
+    f, g, s = orders.T
+    reference = normals[f[0]] if reference is None else np.asarray(reference, dtype=float)
+    up = s * np.sign(normals[f] @ reference) > 0  # f above g along the reference normal
+    lower, upper = np.where(up, g, f), np.where(up, f, g)
+    for _ in range(n_faces + 1):  # a longest-path relaxation: at most F rounds without a cycle
+        before = levels.copy()
+        np.maximum.at(levels, upper, levels[lower] + 1)
+        if np.array_equal(before, levels):
+            return levels
+    raise ValueError("faceOrders: the order has a cycle (a face above itself through others)")
+
+
+def order_offsets(pattern: CreasePattern, normals: np.ndarray, face_orders: np.ndarray, lift: float) -> np.ndarray:
+    """Per-face offsets (F, 3) of one frame that stack its faces `lift` apart in the stated order."""
+    levels = order_levels(pattern.n_faces, face_orders, normals)
+    reference = normals[int(np.asarray(face_orders).reshape(-1, 3)[0, 0])]
+    return lift * (levels - levels.mean())[:, None] * reference
+
+
+def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray],
+             layers: Layers | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per sequence: corners with flat layers lifted apart (by a stated order where `layers` gives
+    one, not at all where the layers already lie apart), and face normals."""
     lift = LAYER_OFFSET * pattern.sheet_size
+    layers = layers or Layers()
     prepared = []
-    for corners in sequences:
+    for k, corners in enumerate(sequences):
         normals = face_normals(pattern, corners)
+        if layers.is_real(k):
+            prepared.append((corners, normals))
+            continue
         angles = fold_angles_from_corners(pattern, corners, normals=normals)
         sides = fold_sides(angles, assignment_signs(pattern))
         offsets = layer_offsets(pattern, normals, angles, sides, lift)
+        for frame, triples in (layers.orders or {}).items():
+            if 0 <= frame < len(corners) and len(triples):
+                offsets[frame] = order_offsets(pattern, normals[frame], triples, lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared
