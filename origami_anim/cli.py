@@ -403,7 +403,7 @@ def cmd_render(args) -> int:
     overlay = _overlay(result)
     captions = ("raw interpolation", "not corrected (model: none)" if scene.correction.model == "none" else
                 f"{scene.correction.model} corrected")
-    shown, extras = _shown_frames(args, len(raw)), _extras(args, scene)
+    shown, extras = _shown_frames(args, len(raw)), replace(_extras(args, scene), layers=_layers(result))
     try:
         render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,
                                  camera=camera, fps=scene.animation.fps, overlay=[o[shown] for o in overlay],
@@ -500,10 +500,24 @@ def _extras(args, scene: Scene):
     return Extras(only=args.only, banners=banners, title=title, shadow=args.shadow)
 
 
+def _layers(result):
+    """What the renderer knows of the layers: the corrected frames' lie apart with contact on; the
+    keys' stated face orders, on every frame showing them."""
+    from origami_anim.interpolation import key_face_orders
+    from origami_anim.render.paper_mesh import Layers
+
+    contact = "contact" in result.correction.effects
+    return Layers(real=(False, contact), orders=key_face_orders(result.scene))
+
+
 def _range_of(extras, shown: slice, n: int):
     """The extras of the frames `shown` of n: banners cut to them, readouts numbered as in the whole."""
     banners = extras.banners[shown] if extras.banners else None
-    return replace(extras, banners=banners, first_frame=shown.start, total_frames=n)
+    layers = extras.layers
+    if layers is not None and layers.orders:
+        layers = replace(layers, orders={j - shown.start: o for j, o in layers.orders.items()
+                                         if shown.start <= j < shown.stop})
+    return replace(extras, banners=banners, first_frame=shown.start, total_frames=n, layers=layers)
 
 
 EXPORT_FORMATS = ("glb", "gltf", "fold", "obj", "stl")

@@ -216,3 +216,20 @@ def orient_like(q0: np.ndarray, q1: np.ndarray, guide_mid: np.ndarray) -> np.nda
     near_minus = np.abs(np.sum(mid_minus * guide_mid, axis=-1))
     tie = np.abs(near_minus - near_plus) <= ORIENT_TIE
     return np.where(tie[..., None], shortest_like(q0, q1), np.where((near_minus > near_plus)[..., None], -q1, q1))
+
+
+def key_face_orders(scene: Scene) -> dict:
+    """Frame -> the stated face orders (M, 3) of the key it shows, for every key that states them
+    (`KeyframeSpec.face_orders`): its own frame and its held copies."""
+    frames = frame_schedule(scene)
+    starts = set(frames.key_frames.tolist())
+    out = {}
+    for k, key in enumerate(scene.keyframes):
+        if not key.face_orders:
+            continue
+        j = int(frames.key_frames[k])
+        orders = np.asarray(key.face_orders, dtype=np.int64).reshape(-1, 3)
+        while j < len(frames.t) and frames.at_key[j] and (j == frames.key_frames[k] or j not in starts):
+            out[j] = orders
+            j += 1
+    return out

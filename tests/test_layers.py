@@ -39,12 +39,12 @@ def true_levels(pattern):
 
 
 def face_orders(pattern, levels):
-    """FOLD faceOrders triples for that order, each relative to f's normal as FOLD states them."""
+    """FOLD faceOrders triples for that order, each along g's normal as FOLD states them."""
     normals = face_normals(pattern, folded(pattern, 180.0))[0]
     out = []
     for f in range(pattern.n_faces):
         for g in range(f + 1, pattern.n_faces):
-            above = np.sign(levels[f] - levels[g]) * np.sign(normals[f, 2])
+            above = np.sign(levels[f] - levels[g]) * np.sign(normals[g, 2])
             out.append([f, g, int(above)])
     return np.array(out)
 
@@ -137,6 +137,6 @@ def test_order_levels_follow_the_triples_and_refuse_a_cycle():
     normals = np.tile([0.0, 0.0, 1.0], (3, 1))
     assert order_levels(3, [[1, 0, 1], [2, 1, 1]], normals).tolist() == [0, 1, 2]
     flipped = normals * np.array([[1], [-1], [1]])  # face 1 upside down: its +1 is "below" along +z
-    assert order_levels(3, [[1, 0, -1], [2, 1, 1]], flipped, reference=[0, 0, 1]).tolist() == [0, 1, 2]
+    assert order_levels(3, [[1, 0, 1], [2, 1, -1]], flipped, reference=[0, 0, 1]).tolist() == [0, 1, 2]
     with pytest.raises(ValueError, match="cycle"):
         order_levels(3, [[1, 0, 1], [2, 1, 1], [0, 2, 1]], normals)

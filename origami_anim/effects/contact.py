@@ -127,10 +127,17 @@ class Contact:
         """A sequence starts free: no crossing and no two layers touching."""
         if self.min_distance(corners) <= 0.0:
             raise ContactError("contact: the first frame has layers that touch (a flat stack at zero thickness); "
-                               "start from the flat sheet, so the fold builds the layer order")
+                               "start from the flat sheet, so the fold builds the layer order, or state the first key's "
+                               "layer order (face_orders)")
         if self.crossing(corners):
             raise ContactError("contact: the first frame already has faces passing through each other; "
                                "start from a frame that is free of crossings (e.g. the flat sheet)")
+
+    def layered_start(self, corners: np.ndarray, face_orders) -> np.ndarray:
+        """A flat folded first frame (corners (C, 3)) stacked free: each face moved `thickness` x its
+        level in the stated order (FOLD faceOrders) along the stack's normal, so the layers start
+        apart in that order (`io.face_orders.order_levels`)."""
+        return layered(self.pattern, corners, face_orders, self.thickness)
 
     # ------------------------------------------------------------ the operation
     def resolve(self, previous: np.ndarray, proposed: np.ndarray, push_rounds: int = PUSH_ROUNDS) -> np.ndarray:
@@ -299,15 +306,18 @@ class ContactRun:
     without crossing, so the whole run is (frame to frame, and within each frame).
     """
 
-    def __init__(self, contact: Contact, every: int = 5):
+    def __init__(self, contact: Contact, every: int = 5, start_orders=()):
         self.contact = contact
         self.every = int(every)
+        self.start_orders = start_orders  # the first key's stated face orders (a flat folded start)
         self.previous: np.ndarray | None = None  # the last corrected frame
         self.reference: np.ndarray | None = None  # this frame's last collision-free corners
         self.steps = 0
 
     def begin(self, corners: np.ndarray) -> np.ndarray:
         if self.previous is None:
+            if len(self.start_orders):
+                corners = self.contact.layered_start(corners, self.start_orders)
             self.contact.check_start(corners)
             self.reference = corners
         else:
@@ -327,6 +337,18 @@ class ContactRun:
             self.reference = self.contact.resolve(self.reference, corners)
         self.previous = self.reference
         return self.reference
+
+
+def layered(pattern: CreasePattern, corners: np.ndarray, face_orders, thickness: float) -> np.ndarray:
+    """Corners (C, 3) with each face moved `thickness` x its level in `face_orders` along the normal
+    of the first face the order names (levels centred on the stack's middle)."""
+    from origami_anim.io.face_orders import order_levels
+
+    normals = kinematics.face_normals(pattern, corners[None])[0]
+    levels = order_levels(pattern.n_faces, face_orders, normals)
+    reference = normals[int(np.asarray(face_orders).reshape(-1, 3)[0, 0])]
+    lift = thickness * (levels - levels.mean())
+    return corners + (lift[:, None] * reference)[pattern.face_of_corner]
 
 
 def _each(found: ipctk.NormalCollisions):

@@ -21,6 +21,7 @@ RESOLVE_EVERY = 5
 class ContactEffect:
     kind: ClassVar[str] = "contact"
     thickness: float  # the paper's thickness, in the pattern's units
+    start_orders: tuple = ()  # the first key's stated face orders: a flat folded start is stacked by them
 
     @classmethod
     def from_params(cls, params) -> "ContactEffect":

@@ -7,7 +7,8 @@ vertices, edges with assignments); `file_frames` holds one `foldedForm` frame pe
 `edges_foldAngle` (degrees, valley positive, as FOLD and this project count; 0 on the boundary).
 `origami-anim:fps` and the frame's `origami-anim:time` (seconds) say when each frame is shown.
 With contact on (layers held a paper thickness apart, so their order is in the geometry), every
-frame also has `faceOrders` (`face_orders`).
+frame also has `faceOrders` (`face_orders`); without it, the frames showing a key whose layer order
+is stated (its `face_orders`, or a FOLD file's faceOrders) have that order.
 A single frame is a plain folded form with everything in one frame, which FOLD tools open alone.
 """
 from __future__ import annotations
@@ -58,9 +59,9 @@ def crease_pattern_frame(pattern: CreasePattern, title: str) -> dict:
 
 
 def fold_document(pattern: CreasePattern, corners: np.ndarray, angles_deg: np.ndarray, fps: float,
-                  title: str = "origami", thickness: float | None = None) -> dict:
+                  title: str = "origami", thickness: float | None = None, stated: dict | None = None) -> dict:
     """Frame 0 the crease pattern, then one folded-form frame per row of corners (N, C, 3); with a
-    contact `thickness`, each frame's faceOrders too."""
+    contact `thickness`, each frame's faceOrders too; else `stated` (frame -> triples) where given."""
     vertices = vertex_means(pattern, corners)
     edge_angles = edge_fold_angles(pattern, angles_deg)
     doc = crease_pattern_frame(pattern, title)
@@ -75,17 +76,25 @@ def fold_document(pattern: CreasePattern, corners: np.ndarray, angles_deg: np.nd
         TIME_KEY: k / fps,
         "vertices_coords": vertices[k].tolist(),
         "edges_foldAngle": edge_angles[k].tolist(),
-        **({"faceOrders": face_orders(pattern, corners[k], thickness)} if thickness else {}),
+        **_orders(pattern, corners[k], thickness, (stated or {}).get(k)),
     } for k in range(len(corners))]
     return doc
 
 
+def _orders(pattern: CreasePattern, corners: np.ndarray, thickness: float | None, stated) -> dict:
+    """A frame's faceOrders entry: measured with contact on, else the stated order, else none."""
+    if thickness:
+        return {"faceOrders": face_orders(pattern, corners, thickness)}
+    if stated is not None and len(stated):
+        return {"faceOrders": np.asarray(stated, dtype=int).reshape(-1, 3).tolist()}
+    return {}
+
+
 def folded_form_document(pattern: CreasePattern, corners: np.ndarray, angles_deg: np.ndarray,
-                         title: str = "origami", thickness: float | None = None) -> dict:
+                         title: str = "origami", thickness: float | None = None, stated=None) -> dict:
     """One frame (corners (C, 3), angles (K,)) as a plain folded-form FOLD file."""
     doc = crease_pattern_frame(pattern, title)
-    if thickness:
-        doc["faceOrders"] = face_orders(pattern, corners, thickness)
+    doc.update(_orders(pattern, corners, thickness, stated))
     doc.update(file_classes=["singleModel"], frame_classes=["foldedForm"], frame_attributes=["3D"])
     doc["vertices_coords"] = vertex_means(pattern, corners[None])[0].tolist()
     doc["edges_foldAngle"] = edge_fold_angles(pattern, angles_deg[None])[0].tolist()
@@ -150,9 +159,13 @@ def export_fold(run, path, frame: int | None = None, sequence: str = "corrected"
     corners = run.corrected_corners() if sequence == "corrected" else run.raw_corners()
     angles = run_fold_angles(run, corners, sequence)
     pattern, title = run.scene.pattern, run.scene.name
+    from origami_anim.interpolation import key_face_orders
+
     thickness = contact_thickness(run.scene)
+    stated = key_face_orders(run.scene)
     if frame is None:
-        doc = fold_document(pattern, corners, angles, run.scene.animation.fps, title, thickness)
+        doc = fold_document(pattern, corners, angles, run.scene.animation.fps, title, thickness, stated)
     else:
-        doc = folded_form_document(pattern, corners[frame], angles[frame], f"{title}: frame {frame}", thickness)
+        doc = folded_form_document(pattern, corners[frame], angles[frame], f"{title}: frame {frame}", thickness,
+                                   stated.get(frame % len(corners)))
     return write_text(path, json.dumps(doc, indent=1) + "\n")

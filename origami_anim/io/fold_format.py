@@ -47,6 +47,7 @@ class FoldImport:
     assignments: dict[str, str]  # by edge name "i-j", every edge the file assigns
     notes: tuple[str, ...] = ()  # what was changed on the way in (reversed faces, dropped axis, ...)
     path: str = "<string>"
+    face_orders: tuple = ()  # the file's faceOrders for its folded pose, along the faces' top sides (io/face_orders.py)
     _locator: "JsonLocator | None" = field(default=None, repr=False, compare=False)
     _sources: dict = field(default_factory=dict, repr=False, compare=False)  # key -> JSON path
 
@@ -122,6 +123,8 @@ class _FoldReader:
         self.locator = locator
         self.notes: list[str] = []
         self.frame, self.sources = _frame_with_sources(data, 0)
+        self.turned_over: set = set()  # faces whose top side is their file normal turned over
+        self.mirrored = False
 
     def fail(self, json_path, message: str, field_: str | None = None) -> SceneError:
         return SceneError([self.at(json_path, message, field_)])
@@ -146,7 +149,21 @@ class _FoldReader:
         names = {crease_name(*k): v for k, v in assignments.items()}
         creases = set(pattern.crease_names)
         fold_angles = {crease_name(*k): v for k, v in angles.items() if crease_name(*k) in creases}
-        return FoldImport(pattern, fold_angles, names, tuple(self.notes), self.path, self.locator, self.sources)
+        flipped = np.isin(np.arange(len(faces)), list(self.turned_over)) ^ self.mirrored
+        orders = tuple(map(tuple, self.face_orders(len(faces), flipped).tolist()))
+        return FoldImport(pattern, fold_angles, names, tuple(self.notes), self.path, _locator=self.locator,
+                          _sources=self.sources, face_orders=orders)
+
+    def face_orders(self, n_faces: int, flipped: np.ndarray) -> np.ndarray:
+        """The frame's faceOrders, checked (each bad triple at its line), along the faces' top sides."""
+        from origami_anim.io.face_orders import along_top_sides, face_order_problems
+
+        if self.frame.get("faceOrders") is None:
+            return np.zeros((0, 3), dtype=np.int64)
+        orders, problems = face_order_problems(self.frame["faceOrders"], n_faces)
+        if problems:
+            raise SceneError([self.at(self.src("faceOrders") + list(tail), message) for tail, message in problems])
+        return along_top_sides(orders, flipped)
 
     # ------------------------------------------------------------ vertices
     def vertices(self) -> np.ndarray:
@@ -210,6 +227,7 @@ class _FoldReader:
             self.notes.append("3D sheet in a tilted plane: projected onto that plane")
         if _total_signed_area(flat, faces) < 0:
             flat = flat[:, ::-1].copy()
+            self.mirrored = True
             self.notes.append("the sheet's faces were clockwise in the kept axes: mirrored (axes swapped) "
                               "so they are counter-clockwise seen from the top side")
         return flat
@@ -257,6 +275,7 @@ class _FoldReader:
             self.notes.append(f"{len(clockwise)} clockwise face(s) reversed to counter-clockwise: {listed}")
             for k in clockwise:
                 faces[k] = faces[k][::-1]
+            self.turned_over.update(int(k) for k in clockwise)
         return faces
 
     # --------------------------------------------------------------- edges

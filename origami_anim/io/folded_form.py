@@ -61,7 +61,7 @@ class FoldedForm:
     pattern: CreasePattern  # the unfolded crease pattern (the file's vertex and face indices)
     fold_angles: dict[str, float]  # degrees by crease name, as folded in the file
     folded_corners: np.ndarray  # (C, 3) the file's 3D corner positions, in the pattern's corner order
-    face_orders: list  # the file's faceOrders, as given
+    face_orders: list  # the file's faceOrders, along the unfolded faces' top sides (io/face_orders.py)
     notes: tuple[str, ...]
 
 
@@ -94,13 +94,26 @@ def read_folded_form(path) -> FoldedForm:
     angles = np.degrees(fold_angles_from_corners(pattern, corners[None], hint)[0])
     pattern, notes = _assign_unassigned(pattern, angles, notes)
     fold_angles = dict(zip(pattern.crease_names, angles.tolist()))
-    return FoldedForm(pattern, fold_angles, corners, list(reader.data.get("faceOrders") or []), tuple(notes))
+    return FoldedForm(pattern, fold_angles, corners, _face_orders(reader, coords, faces, pattern, corners), tuple(notes))
+
+
+def _face_orders(reader, coords, faces, pattern, corners) -> list:
+    """The file's faceOrders (checked, located), restated along the unfolded faces' top sides."""
+    from origami_anim.io.face_orders import along_top_sides
+    from origami_anim.model.kinematics import face_normals
+
+    file_faces = reader.faces(len(coords))  # as the file orders their vertices: FOLD normals follow that order
+    file_normals = np.array([np.cross(coords[f], np.roll(coords[f], -1, axis=0)).sum(axis=0) for f in file_faces])
+    flipped = np.einsum("fi,fi->f", file_normals, face_normals(pattern, corners[None])[0]) < 0
+    orders = reader.face_orders(len(faces), np.zeros(len(faces), dtype=bool))
+    return along_top_sides(orders, flipped).tolist()
 
 
 def scene_from_folded_form(path) -> Scene:
     """The folded form as a scene: the flat sheet first, the file's folded form last."""
     form = read_folded_form(path)
-    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded form", fold_angles=form.fold_angles))
+    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded form", fold_angles=form.fold_angles,
+                                                                face_orders=tuple(map(tuple, form.face_orders))))
     return Scene(name=form.pattern.name, pattern=form.pattern, keyframes=keys, source=Path(path))
 
 

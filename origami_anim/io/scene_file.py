@@ -44,7 +44,9 @@ keyframes:                         # at least 2
     faces:                         # optional explicit poses by face index
       1: {position: [0.75, 0.5, 0], quaternion: [0, 0, 0, 1]}   # scalar-last x, y, z, w; |q| = 1 +- 1e-3
       # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
-  - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle
+  - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle (and faceOrders)
+    face_orders: [[1, 0, 1]]       # optional, any key: FOLD faceOrders [f, g, s] of its flat stacks (s 1: f above g
+                                   # on g's top side, -1 below): the renderer's layer order there, contact's start
 solve: rest                        # optional, every key's default for `solve` (default none)
 crease_groups:                     # optional: named lists of creases, for fold exceptions
   hinge: ["1-4"]
@@ -391,6 +393,9 @@ class KeyframeModel(_Model):
     hold: Hold | None = Field(None, description=f"seconds this key is held, 0..{MAX_HOLD:g}")
     faces: dict[Int, FacePoseModel] = Field(
         default_factory=dict, description="face index -> {position, quaternion} or {position, axis, angle}")
+    face_orders: list[Any] | None = Field(None, description=(
+        "FOLD faceOrders of this key's flat stacks: [[f, g, s], ...], s = 1 f above g (on g's top side), "
+        "-1 below, 0 unknown"))
 
 
 class SceneModel(_Model):
@@ -747,7 +752,21 @@ class _SceneBuilder:
                 self.check_position(where + ("position",), pose.position, pattern)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
                             root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens,
-                            easing=k.easing, hold=k.hold, **self.driven_fields(loc, k, pattern))
+                            easing=k.easing, hold=k.hold, face_orders=self.face_orders(loc, k, pattern),
+                            **self.driven_fields(loc, k, pattern))
+
+    def face_orders(self, loc, k: KeyframeModel, pattern: CreasePattern | None) -> tuple:
+        """The key's `face_orders` (each bad triple at its line); `pose: folded` takes the FOLD file's."""
+        from origami_anim.io.face_orders import face_order_problems
+
+        if k.face_orders is None:
+            return tuple(self.fold.face_orders) if k.pose == "folded" and self.fold is not None else ()
+        if pattern is None:
+            return ()
+        orders, problems = face_order_problems(k.face_orders, pattern.n_faces)
+        for tail, message in problems:
+            self.report(loc + ("face_orders",) + tail, message)
+        return () if orders is None else tuple(map(tuple, orders.tolist()))
 
     # ---------------------------------------------------- driven keys
     def driven_fields(self, loc, k: KeyframeModel, pattern: CreasePattern | None) -> dict:
@@ -1027,7 +1046,8 @@ def _scene_from_fold(path: Path) -> Scene:
     if not angles:
         raise SceneError([Problem(str(path), None, None, "", "nothing to fold: the FOLD file has no "
                                   "edges_foldAngle and no M or V creases; write a scene file with keyframes")])
-    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles))
+    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles,
+                                                                face_orders=fold.face_orders))
     scene = Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)
     over = over_budget(scene)
     if over:

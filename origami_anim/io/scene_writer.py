@@ -87,6 +87,8 @@ def _keyframe(k: KeyframeSpec) -> dict:
     if k.faces:
         out["faces"] = {int(f): {"position": [float(x) for x in p.position],
                                  "quaternion": [float(x) for x in p.quaternion]} for f, p in k.faces.items()}
+    if k.face_orders:
+        out["face_orders"] = [[int(x) for x in t] for t in k.face_orders]
     out.update(_driven(k))
     return out
 

@@ -157,6 +157,7 @@ class KeyframeSpec:
     inbetweens: int | None = None
     easing: str | None = None
     hold: float | None = None
+    face_orders: tuple = ()  # FOLD faceOrders [f, g, s] of this key's flat stacks (io/face_orders.py)
 
     @property
     def driven(self) -> bool:
@@ -177,8 +178,14 @@ class Scene:
         # Effects are assembled into the solver here, once, whenever a scene is made or replaced.
         method = self.correction.method
         if method is not None:
-            assembled = method.with_effects(terms(self.effects))
+            assembled = method.with_effects(self._terms())
             object.__setattr__(self, "correction", replace(self.correction, method=assembled))
+
+    def _terms(self) -> tuple:
+        """The effects' terms; contact also takes the first key's stated face orders (its start)."""
+        first = self.keyframes[0].face_orders if self.keyframes else ()
+        return tuple(replace(t, start_orders=tuple(first)) if first and t.kind == "contact" else t
+                     for t in terms(self.effects))
 
     def problems(self) -> list:
         """What a run of this scene would refuse: its solver's and effects' `SettingProblem`s."""

@@ -12,6 +12,7 @@ import numpy as np
 from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides
 from origami_anim.model.pattern import CreasePattern
 
+from origami_anim.io.face_orders import order_levels  # noqa: F401  (the stated order's levels; tests use it here)
 from origami_anim.render.style import Style, _srgb
 
 
@@ -143,7 +144,8 @@ class Layers:
 
     `real`: per sequence, True where its layers already lie apart (the contact effect holds them
     about its thickness apart): drawn where they are, no offsets. `orders`: frame -> FOLD
-    faceOrders triples (M, 3) [f, g, s] (s = +1: f above g on f's normal side, -1 below), the
+    faceOrders triples (M, 3) [f, g, s] (s = +1: f above g, on the side g's normal points to; -1
+    below; 0 unknown), the
     stated order of a flat stack at that frame (a key's `face_orders`), drawn in that order."""
 
     real: tuple[bool, ...] = ()
@@ -153,31 +155,21 @@ class Layers:
         return sequence < len(self.real) and self.real[sequence]
 
 
-def order_levels(n_faces: int, face_orders: np.ndarray, normals: np.ndarray, reference=None) -> np.ndarray:
-    """Each face's level (F,) in a flat stack along `reference` (default the first ordered face's normal), from FOLD
-    faceOrders triples (M, 3): 0 at the bottom, one more per layer above (the longest chain of
-    faces below it); faces the order does not name are level 0. ValueError on a cycle."""
-    orders = np.asarray(face_orders, dtype=np.int64).reshape(-1, 3)
-    levels = np.zeros(n_faces, dtype=np.int64)
-    if not len(orders):
-        return levels
-    f, g, s = orders.T
-    reference = normals[f[0]] if reference is None else np.asarray(reference, dtype=float)
-    up = s * np.sign(normals[f] @ reference) > 0  # f above g along the reference normal
-    lower, upper = np.where(up, g, f), np.where(up, f, g)
-    for _ in range(n_faces + 1):  # a longest-path relaxation: at most F rounds without a cycle
-        before = levels.copy()
-        np.maximum.at(levels, upper, levels[lower] + 1)
-        if np.array_equal(before, levels):
-            return levels
-    raise ValueError("faceOrders: the order has a cycle (a face above itself through others)")
-
-
 def order_offsets(pattern: CreasePattern, normals: np.ndarray, face_orders: np.ndarray, lift: float) -> np.ndarray:
     """Per-face offsets (F, 3) of one frame that stack its faces `lift` apart in the stated order."""
     levels = order_levels(pattern.n_faces, face_orders, normals)
     reference = normals[int(np.asarray(face_orders).reshape(-1, 3)[0, 0])]
     return lift * (levels - levels.mean())[:, None] * reference
+
+
+STACK_PARALLEL = math.cos(math.radians(15.0))
+"""Faces within 15 degrees of parallel are layers of one flat stack (a stated order applies to them)."""
+
+
+def _one_stack(normals: np.ndarray, triples) -> bool:
+    """Whether the faces a stated order names lie as one flat stack (else crease offsets stay)."""
+    faces = np.unique(np.asarray(triples, dtype=np.int64).reshape(-1, 3)[:, :2])
+    return bool((np.abs(normals[faces] @ normals[faces[0]]) > STACK_PARALLEL).all())
 
 
 def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray],
@@ -196,7 +188,7 @@ def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray],
         sides = fold_sides(angles, assignment_signs(pattern))
         offsets = layer_offsets(pattern, normals, angles, sides, lift)
         for frame, triples in (layers.orders or {}).items():
-            if 0 <= frame < len(corners) and len(triples):
+            if 0 <= frame < len(corners) and len(triples) and _one_stack(normals[frame], triples):
                 offsets[frame] = order_offsets(pattern, normals[frame], triples, lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared

@@ -41,7 +41,7 @@ class ContactHooks:
         from origami_anim.effects.contact import Contact, ContactRun
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
-        return replace(solver, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY))
+        return replace(solver, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY, term.start_orders))
 
     def contact_begin(self, state):
         if self.contact is not None:
