@@ -131,7 +131,8 @@ class Contact:
                                "layer order (face_orders)")
         if self.crossing(corners):
             raise ContactError("contact: the first frame already has faces passing through each other; "
-                               "start from a frame that is free of crossings (e.g. the flat sheet)")
+                               "start from a frame that is free of crossings (e.g. the flat sheet), or state a flat "
+                               "folded first key's layer order (face_orders)")
 
     def layered_start(self, corners: np.ndarray, face_orders) -> np.ndarray:
         """A flat folded first frame (corners (C, 3)) stacked free: each face moved `thickness` x its
