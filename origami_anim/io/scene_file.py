@@ -760,7 +760,8 @@ class _SceneBuilder:
         from origami_anim.io.face_orders import face_order_problems
 
         if k.face_orders is None:
-            return tuple(self.fold.face_orders) if k.pose == "folded" and self.fold is not None else ()
+            stated = getattr(self.fold, "face_orders", ()) if k.pose == "folded" else ()  # an SVG states none
+            return tuple(stated)
         if pattern is None:
             return ()
         orders, problems = face_order_problems(k.face_orders, pattern.n_faces)
