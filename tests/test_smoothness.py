@@ -38,3 +38,25 @@ def test_a_jump_to_a_key_is_caught():
     drifted[1:-1, 0, 1] = 0.3  # carried off the raw path, back at the key in one step
     assert step_ratio(raw, drifted, np.array([0, 10])).max() > STEP_LIMIT
     assert step_ratio(raw, raw, np.array([0, 10])).max() == pytest.approx(1.0)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "kinematic solver on linearly interpolated keys pops before a key (frame 121: a corner steps 0.97 "
+    "where the raw frames step 0.011): the carried correction accumulates a lag in the back petal's fold "
+    "angle (hinge 10-11 at 41 degrees against 133 raw at frame 90, -1 against 177 at frame 120, a corner "
+    "0.99 of the sheet off raw) that the carry weight only removes in the last frames; a fix needs the "
+    "carry in fold-angle space or a blend over the segment, not a local edit"))
+def test_held_out_bird_base_back_petal_alone_does_not_pop_under_the_kinematic_solver():
+    from dataclasses import replace
+
+    from conftest import KEYFRAMES
+
+    scene = load_scene(KEYFRAMES / "bird_base_driven.yaml")
+    keys = list(scene.keyframes)
+    for k, angle in ((1, 90.0), (2, 180.0)):  # the back petal folds, the front flap stays on the base
+        keys[k] = replace(keys[k], fold_angles={"10-11": angle})
+    scene = replace(scene, keyframes=tuple(keys), animation=replace(scene.animation, interpolation="linear"))
+    result = run(scene)
+    ratio = step_ratio(result.raw_corners(), result.corrected_corners(), result.key_frames)
+    assert ratio.max() <= STEP_LIMIT
