@@ -97,8 +97,9 @@ LINE_SHARE = 0.9
 class NewtonContact:
     """Contact over one run's frames for the Newton solver: the last corrected sheet, this frame's x."""
 
-    def __init__(self, contact: Contact, stiffness: float = STIFFNESS):
+    def __init__(self, contact: Contact, stiffness: float = STIFFNESS, start_orders=()):
         self.contact = contact
+        self.start_orders = start_orders  # the first key's stated face orders (a flat folded start)
         self.kappa = stiffness / contact.thickness ** 2
         self.barrier = ipctk.BarrierPotential(contact.thickness, self.kappa)
         self.previous: np.ndarray | None = None  # the last corrected frame's x (V, 3)
@@ -124,6 +125,8 @@ class NewtonContact:
         if here:
             placed = start
         elif self.previous is None:
+            if len(self.start_orders):
+                start = contact.layered_start(start, self.start_orders)
             contact.check_start(start)
             placed = start
         else:  # the last sheet (each copy on its vertex) moved toward the start, face by face, without crossing
@@ -399,8 +402,8 @@ class ClosedContactRun(ContactRun):
     reach with contact (faces off the sheet by their hinge gaps, so faces that share a vertex can cross
     near it) is closed by `close`, from that free sheet; the next frame starts from the closed one."""
 
-    def __init__(self, contact: Contact, every: int, root: int = 0):
-        super().__init__(contact, every)
+    def __init__(self, contact: Contact, every: int, root: int = 0, start_orders=()):
+        super().__init__(contact, every, start_orders)
         self.closing = NewtonContact(contact)
         self.root = root
         self.unclosed = 0  # frames left as the free sheet (their faces off it by their gaps)
