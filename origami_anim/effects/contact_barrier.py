@@ -142,6 +142,8 @@ class NewtonContact:
         hint = np.sign(state.angles)
         state.angles = kinematics.fold_angles(pattern, state.poses(), np.where(hint == 0, 1.0, hint))
         state.factor = BarrierFactor(state.factor, state.system, pattern.n_vertices)
+        if hasattr(state, "free_factor"):  # a newton that factorises steps without holds apart (branch newton-fast)
+            state.free_factor = BarrierFactor(state.free_factor, state.free_system, pattern.n_vertices)
         self._build(self.x, self.x)
 
     def finish(self, state) -> None:
@@ -299,6 +301,11 @@ class BarrierFactor:
         return self.solution
 
 
+def _factors(state):
+    """The state's factorisations, each wrapped by `NewtonContact.begin`."""
+    return [f for f in (state.factor, getattr(state, "free_factor", None)) if isinstance(f, BarrierFactor)]
+
+
 def barrier_step(state, run: NewtonContact, active=None) -> None:
     """One Levenberg-Marquardt step of a one-frame state with contact, in place (newton.newton_step's
     retries at growing damping included)."""
@@ -331,7 +338,8 @@ def _try_step(state, run: NewtonContact) -> bool:
     x_gradient = -(pattern.corner_to_vertex @ rho[0]) + barrier_gradient + mu * (run.x - run.target)
     if mu:
         hessian = hessian + mu * sparse.identity(hessian.shape[0], format="csc")
-    state.factor.set(hessian, x_gradient)
+    for factor in _factors(state):
+        factor.set(hessian, x_gradient)
     state.vertices = x  # the holds keep a wing at its x (newton._vertex_means)
     state.slack = newton._slack(state)
     held = np.zeros(state.angles.shape, dtype=bool)
@@ -346,7 +354,7 @@ def _try_step(state, run: NewtonContact) -> bool:
             break
         held |= more
         state.held_count += int(more.sum())
-    dx = state.factor.solution.reshape(-1, 3)
+    dx = getattr(state.linear, "factor", state.factor).solution.reshape(-1, 3)  # the factor the step used
     share = run.step_size(run.x, run.x + dx)
     if share < 1.0:
         run.clipped += 1
