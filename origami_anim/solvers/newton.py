@@ -27,6 +27,7 @@ states, the step goes to one near where it starts.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from scipy import sparse
 
 from origami_anim.errors import ConvergenceError
@@ -35,6 +36,7 @@ from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_rotate
 from origami_anim.model.rotations import cross
+from origami_anim.solvers.projection import FAST
 
 INITIAL_DAMPING = 1e-8
 """Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry."""
@@ -124,15 +126,17 @@ class VertexSystem:
         self.indptr = np.concatenate([(indptr_one[:-1][None] + (offsets * self.nnz)[:, None]).ravel(),
                                       [frames * self.nnz]]).astype(np.int32)
         self.slots = (inverse[None] + (offsets * self.nnz)[:, None]).ravel()
+        # one frame's data index of every (face, attachment a, attachment b, i, j) entry, -1 off the pattern
+        self.block_slots = np.full(self.pairs.shape + (3, 3), -1, dtype=np.int64)
+        self.block_slots[self.pairs] = inverse[:len(va) * 9].reshape(-1, 3, 3)
+        self.diagonal_slots = inverse[len(va) * 9:]
         # attachment slot -> vertex, to sum per-slot vectors over vertices: (V, F (S + E))
         f_slots = self.attached.size
         self.gather = sparse.csr_matrix((np.ones(int(self.attached.sum())), (vertex[self.attached],
                                         np.flatnonzero(self.attached.ravel()))), shape=(pattern.n_vertices, f_slots))
 
-    def matrix(self, blocks: np.ndarray, diagonal: np.ndarray) -> sparse.csc_matrix:
-        """The block-diagonal matrix of (N, pairs, 3, 3) attachment-pair blocks plus a (N, 3V) diagonal."""
-        values = np.concatenate([blocks.reshape(self.frames, -1), diagonal], axis=1).ravel()
-        data = np.bincount(self.slots, weights=values, minlength=self.frames * self.nnz)
+    def matrix(self, data: np.ndarray) -> sparse.csc_matrix:
+        """The block-diagonal matrix of all frames from its (N nnz,) values in this layout."""
         n = self.frames * self.size
         return sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
 
@@ -286,10 +290,10 @@ class Linearisation:
     attachments' maps A (N, F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and
     P = A K, and the holds it was made with."""
 
-    def __init__(self, inverse, corner_maps):
+    def __init__(self, inverse, corner_maps, projected):
         self.inverse, self.corner_maps = inverse, corner_maps
         self.hold = None  # the held creases' (blocks, right-hand sides), if any
-        self.projected = corner_maps @ inverse  # P = B K, (N, F, 3S, 6)
+        self.projected = projected  # P = A K, (N, F, 3A, 6)
 
 
 def newton_step(state: NewtonState, active=None) -> None:
@@ -368,19 +372,89 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         np.add.at(hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
         attach[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
-    inverse = np.linalg.inv(hess + _damping(hess, state.damping))
-    inverse[:, state.root] = 0.0  # the gauge: the root face does not move
     attach = attach.reshape(n, f, -1, 6)
-    linear = Linearisation(inverse, attach)
-    linear.hold = holds
-    within = -(linear.projected @ np.swapaxes(attach, -1, -2))  # (N, F, 3A, 3A)
-    a = system.attached.shape[1]
-    within = within.reshape(n, f, a, 3, a, 3).transpose(0, 1, 2, 4, 3, 5)
-    if extra is not None:
-        np.add.at(within, (frame, face, slot, slot), extra)
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
-    state.factor.factorise(system.matrix(within[:, system.pairs], diagonal))
+    data = np.zeros(n * system.nnz)
+    inverse = np.empty((n, f, 6, 6))
+    projected = np.empty(attach.shape)
+    _eliminate_faces(hess + _damping(hess, state.damping), attach, state.root, system.block_slots,
+                     system.diagonal_slots, diagonal, system.nnz, data, inverse, projected)
+    if extra is not None:
+        np.add.at(data, system.block_slots[face, slot, slot] + (frame * system.nnz)[:, None, None], extra)
+    if not np.isfinite(data.sum()):
+        raise ConvergenceError("newton: a face's damped block is singular or not finite")
+    linear = Linearisation(inverse, attach, projected)
+    linear.hold = holds
+    state.factor.factorise(system.matrix(data))
     state.linear = linear
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _eliminate_faces(hess, maps, root, block_slots, diagonal_slots, diagonal, nnz, data, inverse, projected):
+    """Per frame and face: K_f = (damped H_f)^-1 (by Cholesky; zero for the root face, the gauge),
+    P = A K_f, and the Schur complement's blocks -P A^T added into `data` (the layout's values,
+    zeros on entry) at each attachment pair's slots, with the (N, 3V) `diagonal`."""
+    n, f, rows = maps.shape[0], maps.shape[1], maps.shape[2]
+    slots = rows // 3
+    low = np.empty((6, 6))
+    for k in range(n):
+        base = k * nnz
+        for s in range(diagonal_slots.shape[0]):
+            data[base + diagonal_slots[s]] += diagonal[k, s]
+        for face in range(f):
+            inv = inverse[k, face]
+            if face == root:
+                inv[:] = 0.0
+            else:
+                _spd_inverse(hess[k, face], low, inv)
+            for r in range(rows):
+                for c in range(6):
+                    acc = 0.0
+                    for t in range(6):
+                        acc += maps[k, face, r, t] * inv[t, c]
+                    projected[k, face, r, c] = acc
+            for a in range(slots):
+                for b in range(slots):
+                    if block_slots[face, a, b, 0, 0] < 0:
+                        continue
+                    for i in range(3):
+                        for j in range(3):
+                            acc = 0.0
+                            for t in range(6):
+                                acc += projected[k, face, 3 * a + i, t] * maps[k, face, 3 * b + j, t]
+                            data[base + block_slots[face, a, b, i, j]] -= acc
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _spd_inverse(m, low, out):
+    """out = m^-1 for a symmetric positive definite 6 x 6 m, through its Cholesky factor (`low`,
+    scratch); a non-positive pivot gives NaN, which the caller's check reports."""
+    size = m.shape[0]
+    for j in range(size):
+        d = m[j, j]
+        for t in range(j):
+            d -= low[j, t] * low[j, t]
+        d = np.sqrt(d)
+        low[j, j] = d
+        for i in range(j + 1, size):
+            acc = m[i, j]
+            for t in range(j):
+                acc -= low[i, t] * low[j, t]
+            low[i, j] = acc / d
+    for j in range(size):  # low <- low^-1, column by column (lower triangular)
+        low[j, j] = 1.0 / low[j, j]
+        for i in range(j + 1, size):
+            acc = 0.0
+            for t in range(j, i):
+                acc -= low[i, t] * low[t, j]
+            low[i, j] = acc / low[i, i]
+    for i in range(size):  # out = low^-T low^-1
+        for j in range(i, size):
+            acc = 0.0
+            for t in range(j, size):
+                acc += low[t, i] * low[t, j]
+            out[i, j] = acc
+            out[j, i] = acc
 
 
 def _damping(hess: np.ndarray, damping: np.ndarray) -> np.ndarray:
