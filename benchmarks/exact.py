@@ -1,7 +1,7 @@
 """Exact at scale (issue 12, target 3): the newton solver at 100, 1,000, 2,500 and 10,000 faces.
 
     .venv/bin/python benchmarks/exact.py [--repeats 3] [--sizes 10 32 50 100] [--families miura-ori "square grid"]
-                                         [--cases perturbed mid-fold] [--json renders/exact.json]
+                                         [--cases perturbed mid-fold] [--baseline 0cca614] [--json renders/exact.json]
 
 For a Miura-ori and a square grid of n x n cells (n = 10, 32, 50, 100: 100, 1,024, 2,500 and
 10,000 faces), the two starts benchmarks/scale.py uses:
@@ -11,12 +11,17 @@ For a Miura-ori and a square grid of n x n cells (n = 10, 32, 50, 100: 100, 1,02
   rigid motion; grid: pleated along x, then along y);
 each corrected by `solver: newton` until the worst gap is <= 1e-9 (`iterations: {until: 1e-9,
 max: 30}`; a frame left above 1e-9 shows as such, where a scene run would be refused). Printed per frame:
-the wall time `correct()` reports and the CPU time of the call (time.process_time: the machine is
-shared, so CPU time is the figure to judge), the iterations, the worst gap before and after, the
-creases folded through (`measure`'s count, which must be 0) and the worst rotation
-orthonormality error. Beside it, in the same run, the kinematic solver at the sizes it takes
-(<= 400 faces), with the same loop. Medians over the repeats, one thread. The target (<= 100 ms
-per frame at 10,000 faces, gap <= 1e-9, nothing folded through) is reported, not asserted.
+the wall time `correction.correct()` reports and the CPU time of the call (time.process_time: the
+machine is shared, so CPU time is the figure to judge; the scene's keys are resolved once, outside
+the timing, as a run of many frames does), the iterations, the vertex-system factorisations and
+refused steps (all frames together), the worst gap before and after, the creases folded through
+(`measure`'s count, which must be 0) and the worst rotation orthonormality error. Beside it, in
+the same run and interleaved repeat by repeat: the baseline, `origami_anim/solvers/newton.py` of
+git revision `--baseline` (default 0cca614, main before this work) read with `git show` into a
+temporary module of its own, on the same inputs; and the kinematic solver at the sizes it takes
+(<= 400 faces). Medians over the repeats (a solver whose run takes over 5 s is timed once), one
+thread. The target (<= 100 ms per frame at 10,000 faces, gap <= 1e-9, nothing folded through) is
+reported, not asserted.
 """
 import os
 
@@ -24,15 +29,19 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
     os.environ[_name] = "1"  # before numpy loads: one core, as the targets are stated
 
 import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import importlib.util  # noqa: E402
 import json  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from origami_anim import correct  # noqa: E402
-from origami_anim.interpolation import interpolate  # noqa: E402
+from origami_anim import correction  # noqa: E402
+from origami_anim.interpolation import interpolate, schedule  # noqa: E402
 from origami_anim.metrics.gaps import gap_stats  # noqa: E402
 from origami_anim.metrics.measure import continuous_fold_angles, folded_through  # noqa: E402
 from origami_anim.model import generators as gen  # noqa: E402
@@ -40,13 +49,16 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.model.poses import orthonormality_error  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.solvers import newton  # noqa: E402
-from origami_anim.solvers.catalog import KINEMATIC_MAX_FACES  # noqa: E402
+from origami_anim.solvers.catalog import KINEMATIC_MAX_FACES, HingeNewton  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
 
 SIZES = (10, 32, 50, 100)  # n x n cells: 100, 1,024, 2,500, 10,000 faces
 FRAMES = 4
 GAP = 1e-9
 TARGET_MS = 100.0
 MAX_ITERATIONS = 30
+TIMED_ONCE_S = 5.0
 
 
 def settings(solver: str) -> Correction:
@@ -83,44 +95,127 @@ def mid_fold_case(family: str, n: int):
     return scene, raw[1:-1]  # the in-betweens only: the keys are closed already
 
 
-def measure_solver(scene, frames, solver: str, repeats: int) -> dict:
+# ------------------------------------------------------------------ the baseline solver
+def load_baseline(revision: str):
+    """The newton module of `revision`, as a module of its own (its layouts cached on the pattern
+    under keys of their own, its numba cache in a temp dir)."""
+    source = subprocess.run(["git", "show", f"{revision}:origami_anim/solvers/newton.py"], cwd=ROOT,
+                            check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="newton_baseline_")) / "newton_baseline.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("newton_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+
+    def vertex_system(pattern, frames, holdable):
+        key = ("newton-system baseline", frames, np.packbits(holdable).tobytes())
+        return pattern.cached(key, lambda p: module.VertexSystem(p, frames, holdable))
+
+    module.vertex_system = vertex_system
+    return module
+
+
+def counting(method, kernel):
+    """`method` (a HingeNewton) running `kernel` (this tree's newton module or the baseline's); each
+    finished state's factorisations and refused steps are added to its `counts`."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Counting(type(method)):
+        def init(self, pattern, start, frames=slice(None)):
+            hint = None if self.sides is None else self.sides[frames]
+            backend = None if self.backend == "auto" else self.backend
+            return kernel.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
+
+        def step(self, state, active=None):
+            kernel.newton_step(state, active)
+
+        def check_converged(self, state, first_frame: int = 0):
+            kernel.check_converged(state, self.tolerance, first_frame)
+
+        def finish(self, pattern, state):
+            COUNTS[-1]["factorisations"] += getattr(state, "factorisations", 0)
+            COUNTS[-1]["refused"] += getattr(state, "refused", 0)
+            COUNTS[-1]["held"] += state.held_count
+            return super().finish(pattern, state)
+
+    fields = {f.name: getattr(method, f.name) for f in dataclasses.fields(method) if f.init}
+    return Counting(**fields)
+
+
+COUNTS = [{"factorisations": 0, "refused": 0, "held": 0}]
+
+
+# ------------------------------------------------------------------ measuring
+def solvers_for(scene, baseline) -> dict:
+    """name -> Correction for this scene: newton (this tree), newton at the baseline, kinematic."""
+    current = settings("newton")
+    out = {"newton": dataclasses.replace(current, method=counting(current.method, newton))}
+    if baseline is not None:
+        out["baseline"] = dataclasses.replace(current, method=counting(current.method, baseline))
+    if scene.pattern.n_faces <= KINEMATIC_MAX_FACES:
+        out["kinematic"] = settings("kinematic")
+    return out
+
+
+def measure_case(scene, frames, baseline, repeats: int) -> list[dict]:
+    """Every solver on the same frames, interleaved repeat by repeat; a row per solver."""
     pattern = scene.pattern
-    before = gap_stats(pattern, frames.corners(pattern))[0]
-    wall, cpu, result = [], [], None
+    keys = resolve_keyframes(scene)
+    plan = schedule(scene, keys)
+    runs = solvers_for(scene, baseline)
+    for c in runs.values():
+        correction.correct(pattern, frames[:1], plan, c)  # warm the caches (numba, layouts, analyses, trees)
+    cpu = {name: [] for name in runs}
+    wall = {name: [] for name in runs}
+    results, counts = {}, {}
     for _ in range(repeats):
-        start = time.process_time()
-        result = correct(scene, frames, settings(solver))
-        cpu.append(1000.0 * (time.process_time() - start) / frames.n_frames)
-        wall.append(result.ms_per_frame)
-    after = gap_stats(pattern, result.corners)[0]
-    first_key = resolve_keyframes(scene)[0].angles
-    through = folded_through(pattern, continuous_fold_angles(pattern, result.corners, first_key))[0]
-    return {"solver": solver, "faces": pattern.n_faces, "frames": frames.n_frames,
-            "ms_per_frame": float(np.median(wall)), "cpu_ms_per_frame": float(np.median(cpu)),
-            "iterations": int(result.iterations.max()), "gap_before": float(before.max()),
-            "gap_after": float(after.max()), "folded_through": int(through.max()),
-            "orthonormality": float(orthonormality_error(result.poses.rot))}
+        for name, c in runs.items():
+            if cpu[name] and cpu[name][0] * frames.n_frames > 1000.0 * TIMED_ONCE_S:
+                continue
+            COUNTS.append({"factorisations": 0, "refused": 0, "held": 0})
+            start = time.process_time()
+            results[name] = correction.correct(pattern, frames, plan, c)
+            cpu[name].append(1000.0 * (time.process_time() - start) / frames.n_frames)
+            wall[name].append(results[name].ms_per_frame)
+            counts[name] = COUNTS.pop()
+    before = gap_stats(pattern, frames.corners(pattern))[0]
+    rows = []
+    for name, result in results.items():
+        after = gap_stats(pattern, result.corners)[0]
+        through = folded_through(pattern, continuous_fold_angles(pattern, result.corners, keys[0].angles))[0]
+        rows.append({"solver": name, "faces": pattern.n_faces, "frames": frames.n_frames,
+                     "ms_per_frame": float(np.median(wall[name])), "cpu_ms_per_frame": float(np.median(cpu[name])),
+                     "runs": len(cpu[name]), "iterations": int(result.iterations.max()),
+                     **(counts[name] if name == "newton" else {}),
+                     "gap_before": float(before.max()), "gap_after": float(after.max()),
+                     "folded_through": int(through.max()), "orthonormality": float(orthonormality_error(result.poses.rot))})
+    return rows
 
 
 FAMILIES = ("miura-ori", "square grid")
 CASES = ("perturbed", "mid-fold")
 
 
-def run(sizes, repeats: int, families=FAMILIES, cases=CASES) -> list[dict]:
+def run(sizes, repeats: int, families=FAMILIES, cases=CASES, baseline=None) -> list[dict]:
     rows = []
     makers = {"perturbed": perturbed_case, "mid-fold": mid_fold_case}
     for family in families:
         for case in cases:
-            make = makers[case]
             for n in sizes:
-                scene, frames = make(family, n)
-                solvers = ["newton"] + (["kinematic"] if scene.pattern.n_faces <= KINEMATIC_MAX_FACES else [])
-                for solver in solvers:
-                    correct(scene, frames[:1], settings(solver))  # warm the caches (layouts, analyses, trees)
-                    row = {"pattern": family, "case": case, **measure_solver(scene, frames, solver, repeats)}
-                    print(f"  {family:12s} {case:10s} {row['faces']:6d} faces  {solver:9s} {row['ms_per_frame']:9.2f} ms/frame "
-                          f"wall {row['cpu_ms_per_frame']:9.2f} cpu  {row['iterations']:2d} iterations  worst gap "
-                          f"{row['gap_before']:.3g} -> {row['gap_after']:.3g}  folded through {row['folded_through']}  "
+                scene, frames = makers[case](family, n)
+                case_rows = measure_case(scene, frames, baseline, repeats)
+                ours = case_rows[0]
+                for row in case_rows:
+                    row.update(pattern=family, case=case)
+                    ratio = ""
+                    if row["solver"] != "newton":
+                        ratio = f" ({row['cpu_ms_per_frame'] / ours['cpu_ms_per_frame']:5.1f}x newton's)"
+                    counts = (f"  {row['factorisations']:2d} factorisations {row['refused']:2d} refused {row['held']:3d} held"
+                              if "factorisations" in row else "")
+                    print(f"  {family:12s} {case:10s} {row['faces']:6d} faces  {row['solver']:9s} "
+                          f"{row['cpu_ms_per_frame']:9.2f} ms/frame cpu ({row['ms_per_frame']:9.2f} wall){ratio}  "
+                          f"{row['iterations']:2d} iterations{counts}  worst gap {row['gap_before']:.3g} -> "
+                          f"{row['gap_after']:.3g}  folded through {row['folded_through']}  "
                           f"orthonormality {row['orthonormality']:.1e}", flush=True)
                     rows.append(row)
     return rows
@@ -132,9 +227,14 @@ def report_targets(rows: list[dict]) -> list[str]:
         if r["solver"] != "newton" or r["faces"] < 10_000:
             continue
         met = r["cpu_ms_per_frame"] <= TARGET_MS and r["gap_after"] <= GAP and r["folded_through"] == 0
+        base = next((b for b in rows if b["solver"] == "baseline" and b["pattern"] == r["pattern"]
+                     and b["case"] == r["case"] and b["faces"] == r["faces"]), None)
+        against = (f", baseline {base['cpu_ms_per_frame']:.0f} ms ({base['cpu_ms_per_frame'] / r['cpu_ms_per_frame']:.1f}x)"
+                   if base else "")
         lines.append(f"  [{'met' if met else 'NOT met'}] {r['pattern']} {r['case']} {r['faces']} faces: "
-                     f"{r['cpu_ms_per_frame']:.1f} ms/frame cpu ({r['ms_per_frame']:.1f} wall), gap {r['gap_after']:.2g}, "
-                     f"folded through {r['folded_through']} (target <= {TARGET_MS:g} ms, gap <= {GAP:g}, none through)")
+                     f"{r['cpu_ms_per_frame']:.1f} ms/frame cpu ({r['ms_per_frame']:.1f} wall){against}, gap "
+                     f"{r['gap_after']:.2g}, folded through {r['folded_through']} (target <= {TARGET_MS:g} ms, "
+                     f"gap <= {GAP:g}, none through)")
     return lines
 
 
@@ -144,11 +244,16 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="n of the n x n patterns")
     parser.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
+    parser.add_argument("--baseline", default="0cca614", help="git revision whose newton.py is the baseline "
+                                                               "('none': no baseline)")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = parser.parse_args(argv)
+    baseline = None if args.baseline == "none" else load_baseline(args.baseline)
+    load = os.getloadavg()
     print(f"newton solver (sparse Cholesky: {newton.best_backend()}), until the worst gap <= {GAP:g}; "
-          f"{FRAMES} frames at once, one thread, median of {args.repeats} runs")
-    rows = run(args.sizes, args.repeats, args.families, args.cases)
+          f"{FRAMES} frames at once, one thread, median of {args.repeats} runs; baseline: newton.py of "
+          f"{args.baseline}; load average {load[0]:.1f} on {os.cpu_count()} cores")
+    rows = run(args.sizes, args.repeats, args.families, args.cases, baseline)
     print("targets:")
     print("\n".join(report_targets(rows)) or "  (no 10,000-face case run)")
     if args.json:

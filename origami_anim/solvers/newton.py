@@ -256,6 +256,8 @@ class NewtonState:
         self.linear = None  # the last factorised system
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
+        self.factorisations = 0  # numeric factorisations of the vertex system (all frames at once)
+        self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
         self._corners = None
 
     def poses(self) -> Poses:
@@ -347,6 +349,7 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     state.angles = np.where(keep[:, None], angles, state.angles)
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     grow = ~keep & active
+    state.refused += int(grow.sum())
     state.damping = np.clip(np.where(keep, state.damping / 10.0, np.where(grow, state.damping * 10.0, state.damping)),
                             MIN_DAMPING, MAX_DAMPING)
     return grow & (state.damping < MAX_DAMPING)
@@ -386,6 +389,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     linear = Linearisation(inverse, attach, projected)
     linear.hold = holds
     state.factor.factorise(system.matrix(data))
+    state.factorisations += 1
     state.linear = linear
 
 
