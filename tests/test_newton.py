@@ -226,3 +226,25 @@ def test_the_bench_shows_a_frame_left_open_as_not_converged():
     status = {r["iterations"]: (r["status"], r.get("note", "")) for r in rows}
     assert status[0][0] == "not converged" and "tolerance 1e-09" in status[0][1]
     assert status[5][0] == "ok"
+
+
+# ------------------------------------------------------------------ step logic
+def test_a_step_that_overshoots_is_halved_not_refused(monkeypatch):
+    """A step three times too long (the energy rises, as along a soft mode at small damping) is
+    halved until it lowers the energy: kept without a new factorisation, and the damping grows."""
+    scene, start = folded_case("grid", frames=2)
+    state = newton.NewtonState(scene.pattern, start, root=0)
+    exact_step = newton._step
+    monkeypatch.setattr(newton, "_step", lambda s, grad: 3.0 * exact_step(s, grad))
+    before = newton.energy(scene.pattern, state.corners())
+    damping = state.damping.copy()
+    newton.newton_step(state)
+    assert state.halved == 2 and state.refused == 0 and state.factorisations == 1
+    assert (newton.energy(scene.pattern, state.corners()) < 0.5 * before).all()
+    assert (state.damping > damping).all()
+
+
+def test_the_first_damping_falls_with_the_pattern_size():
+    small, large = gen.square_grid(4, 4), gen.square_grid(100, 100)
+    assert newton.initial_damping(small) == 1e-8
+    assert newton.initial_damping(large) == pytest.approx(1e-10)

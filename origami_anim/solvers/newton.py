@@ -38,8 +38,12 @@ from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, qua
 from origami_anim.model.rotations import cross
 from origami_anim.solvers.projection import FAST
 
-INITIAL_DAMPING = 1e-8
-"""Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry."""
+INITIAL_DAMPING = 1e-6
+"""Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry, over the
+number of faces (at most 1e-8): a pattern's soft modes (stiffness ~ 1 / cells^2) move only under a
+damping below theirs, and a step that overshoots along one is halved (`HALVINGS`) rather than
+refused. A fixed 1e-8 took 5 iterations on the perturbed 100 x 100 Miura-ori and 18 on the grid;
+1e-10 3 and 6 (benchmarks/exact.py)."""
 MIN_DAMPING = 1e-12
 MAX_DAMPING = 1e8
 HOLD_WEIGHT = 100.0
@@ -66,7 +70,14 @@ TRIES = 6
 BACKTRACKS = 6
 """Halvings of a step that would still fold a crease through before the frame's step is refused."""
 BACKENDS = ("cholmod", "cholespy", "splu")
+HALVINGS = 3
+"""Halvings of a step that raised the energy, tried before the frame's step is refused (a new
+factorisation at ten times the damping): most such steps overshot along a soft mode."""
 
+
+
+def initial_damping(pattern: CreasePattern) -> float:
+    return float(np.clip(INITIAL_DAMPING / pattern.n_faces, MIN_DAMPING, 1e-8))
 
 
 def available_backends() -> tuple[str, ...]:
@@ -248,7 +259,7 @@ class NewtonState:
         n = len(self.rot)
         hint = kinematics.assignment_signs(pattern) if sides is None else np.sign(sides)
         self.angles = kinematics.fold_angles(pattern, Poses(self.rot, self.pos), hint)  # (N, K) within [-pi, pi]
-        self.damping = np.full(n, INITIAL_DAMPING)
+        self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
         self.system = vertex_system(pattern, n, holdable)
@@ -257,6 +268,7 @@ class NewtonState:
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
         self.factorisations = 0  # numeric factorisations of the vertex system (all frames at once)
+        self.halved = 0  # frame steps that raised the energy and were halved until they did not
         self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
         self._corners = None
 
@@ -339,8 +351,9 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
         held |= more  # solve again with those creases held flat too
         state.held_count += int(more.sum())
     delta, trial = _shorten(state, delta, trial)
+    after = energy(pattern, trial[3])
+    delta, trial, after, overshot = _backtrack(state, delta, trial, before, after, floor, active)
     rot, pos, angles, corners_after = trial
-    after = energy(pattern, corners_after)
     keep = ((after <= before) | (after <= floor)) & np.isfinite(after)
     keep &= ~_crossed(state, trial).any(axis=1)
     keep &= active
@@ -350,9 +363,29 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     grow = ~keep & active
     state.refused += int(grow.sum())
-    state.damping = np.clip(np.where(keep, state.damping / 10.0, np.where(grow, state.damping * 10.0, state.damping)),
+    shrink = np.where(overshot, 0.1, 10.0)  # a step that had to be shortened: more damping next time
+    state.damping = np.clip(np.where(keep, state.damping / shrink, np.where(grow, state.damping * 10.0, state.damping)),
                             MIN_DAMPING, MAX_DAMPING)
     return grow & (state.damping < MAX_DAMPING)
+
+
+def _backtrack(state, delta, trial, before, after, floor, active):
+    """Frames whose full step raised the energy: the step halved (HALVINGS times at most) until it
+    lowers it, without a new factorisation; `overshot` (N,) marks them (their damping then grows)."""
+    overshot = active & ~((after <= before) | (after <= floor)) & ~_crossed(state, trial).any(axis=1)
+    scale = np.ones(len(delta))
+    for _ in range(HALVINGS if overshot.any() else 0):
+        scale = np.where(overshot & ~(after <= before), scale * 0.5, scale)
+        shorter = _trial(state, delta, scale)
+        lower = energy(state.pattern, shorter[3])
+        better = (scale < 1) & (lower < after) & ~_crossed(state, shorter).any(axis=1)
+        trial = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a) for a, b in zip(trial, shorter))
+        after = np.where(better, lower, after)
+        if (after[overshot] <= before[overshot]).all():
+            break
+    delta = delta * np.where(after <= before, scale, 1.0)[:, None, None]
+    state.halved += int((overshot & (after <= before)).sum())
+    return delta, trial, after, overshot
 
 
 def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
