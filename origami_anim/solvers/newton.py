@@ -397,29 +397,30 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     S = D - sum_f A K_f A^T over pairs of f's attachments, D = copies (1 + lambda) on the diagonal
     plus w^2 n n^T at each hold's wing."""
     pattern, system = state.pattern, state.system
-    hess = _face_hessian(pattern, arms)
     holds = _holds(state, held)
     n, f = len(arms), pattern.n_faces
-    attach = np.zeros((n, f, system.attached.shape[1], 3, 6))
-    attach[:, :, :system.corner_slots] = _corner_maps(pattern, arms).reshape(n, f, -1, 3, 6)
+    table, real = pattern.padded_face_corners
+    maps = np.zeros((n, f, system.attached.shape[1], 3, 6))  # the kernel writes the corners' B_c
+    hold_hess = np.zeros((0, 0, 6, 6))
     extra = None
     if holds is not None:
         frame, face, slot, j, normal, w2 = (holds[k] for k in ("frame", "face", "slot", "j", "n", "w2"))
-        np.add.at(hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
-        attach[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
+        hold_hess = np.zeros((n, f, 6, 6))
+        np.add.at(hold_hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
+        maps[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
-    attach = attach.reshape(n, f, -1, 6)
+    maps = maps.reshape(n, f, -1, 6)
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
     data = np.zeros(n * system.nnz)
     inverse = np.empty((n, f, 6, 6))
-    projected = np.empty(attach.shape)
-    _eliminate_faces(hess + _damping(hess, state.damping), attach, state.root, system.block_slots,
-                     system.diagonal_slots, diagonal, system.nnz, data, inverse, projected)
+    projected = np.empty(maps.shape)
+    _eliminate_faces(arms[:, table], real, hold_hess, state.damping, state.root, system.block_slots,
+                     system.diagonal_slots, diagonal, system.nnz, data, maps, inverse, projected)
     if extra is not None:
         np.add.at(data, system.block_slots[face, slot, slot] + (frame * system.nnz)[:, None, None], extra)
     if not np.isfinite(data.sum()):
         raise ConvergenceError("newton: a face's damped block is singular or not finite")
-    linear = Linearisation(inverse, attach, projected)
+    linear = Linearisation(inverse, maps, projected)
     linear.hold = holds
     state.factor.factorise(system.matrix(data))
     state.factorisations += 1
@@ -427,23 +428,50 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _eliminate_faces(hess, maps, root, block_slots, diagonal_slots, diagonal, nnz, data, inverse, projected):
-    """Per frame and face: K_f = (damped H_f)^-1 (by Cholesky; zero for the root face, the gauge),
-    P = A K_f, and the Schur complement's blocks -P A^T added into `data` (the layout's values,
-    zeros on entry) at each attachment pair's slots, with the (N, 3V) `diagonal`."""
+def _eliminate_faces(arms, real, hold_hess, damping, root, block_slots, diagonal_slots, diagonal, nnz, data, maps,
+                     inverse, projected):
+    """Per frame and face, from its corners' arms a_c (N, F, S, 3; `real` (F, S) marks the corners):
+    B_c = [I, -[a_c]x] into `maps` (its hold rows, if any, written already), H_f = sum B_c^T B_c
+    (+ `hold_hess`, when it has frames), damped as `_damping` says, K_f = H_f^-1 (by Cholesky; zero
+    for the root face, the gauge), P = A K_f, and the Schur complement's blocks -P A^T added into
+    `data` (the layout's values, zeros on entry) at each attachment pair's slots, with the (N, 3V)
+    `diagonal`."""
     n, f, rows = maps.shape[0], maps.shape[1], maps.shape[2]
-    slots = rows // 3
+    corners, slots = arms.shape[2], rows // 3
     low = np.empty((6, 6))
+    hess = np.empty((6, 6))
     for k in range(n):
         base = k * nnz
         for s in range(diagonal_slots.shape[0]):
             data[base + diagonal_slots[s]] += diagonal[k, s]
         for face in range(f):
+            hess[:] = 0.0
+            for c in range(corners):
+                if not real[face, c]:
+                    continue
+                x, y, z = arms[k, face, c, 0], arms[k, face, c, 1], arms[k, face, c, 2]
+                block = maps[k, face, 3 * c:3 * c + 3]
+                for i in range(3):
+                    block[i, i] = 1.0
+                block[0, 4], block[0, 5] = z, -y  # -[a]x
+                block[1, 3], block[1, 5] = -z, x
+                block[2, 3], block[2, 4] = y, -x
+                for i in range(6):
+                    for j in range(6):
+                        hess[i, j] += block[0, i] * block[0, j] + block[1, i] * block[1, j] + block[2, i] * block[2, j]
+            if hold_hess.shape[0] > 0:
+                hess += hold_hess[k, face]
             inv = inverse[k, face]
             if face == root:
                 inv[:] = 0.0
             else:
-                _spd_inverse(hess[k, face], low, inv)
+                lam = damping[k] + 1e-12
+                move = lam * (hess[0, 0] + hess[1, 1] + hess[2, 2]) / 3.0
+                turn = lam * (hess[3, 3] + hess[4, 4] + hess[5, 5]) / 3.0
+                for i in range(3):
+                    hess[i, i] += move
+                    hess[i + 3, i + 3] += turn
+                _spd_inverse(hess, low, inv)
             for r in range(rows):
                 for c in range(6):
                     acc = 0.0
@@ -492,16 +520,6 @@ def _spd_inverse(m, low, out):
                 acc += low[t, i] * low[t, j]
             out[i, j] = acc
             out[j, i] = acc
-
-
-def _damping(hess: np.ndarray, damping: np.ndarray) -> np.ndarray:
-    """Levenberg-Marquardt damping of each face, (N, F, 6, 6): lambda times the mean diagonal of
-    its translation and of its rotation block, each as a multiple of I (the same in any world
-    frame, so a fold moved rigidly is corrected the same way), plus 1e-12 of it whatever lambda."""
-    diag = np.diagonal(hess, axis1=2, axis2=3)
-    scale = np.concatenate([np.repeat(diag[..., :3].mean(axis=-1, keepdims=True), 3, axis=-1),
-                            np.repeat(diag[..., 3:].mean(axis=-1, keepdims=True), 3, axis=-1)], axis=-1)
-    return ((damping[:, None, None] + 1e-12) * scale)[..., None] * np.eye(6)
 
 
 def _holds(state: NewtonState, held: np.ndarray):
@@ -554,17 +572,6 @@ def _vertex_means(state: NewtonState) -> np.ndarray:
     return vertex_means(state.pattern, state.corners())
 
 
-def _corner_maps(pattern, arms) -> np.ndarray:
-    """B_c = [I, -[a_c]x] of every face's corners, padded slots zero, (N, F, 3S, 6)."""
-    table, real = pattern.padded_face_corners
-    a = arms[:, table] * real[None, :, :, None]  # (N, F, S, 3)
-    n, f, s = a.shape[:3]
-    maps = np.zeros((n, f, s, 3, 6))
-    maps[..., :3] = np.eye(3) * real[None, :, :, None, None]
-    maps[..., 3:] = -_skew(a)
-    return maps.reshape(n, f, 3 * s, 6)
-
-
 def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
     """Sum (N, F, A, 3) per attachment slot over each vertex -> (N, V, 3)."""
     from origami_anim.metrics.gaps import apply_sparse
@@ -576,27 +583,6 @@ def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
 def _face_gradient(pattern, arms, rho) -> np.ndarray:
     """g_f = sum_c B_c^T rho_c = [sum rho_c, sum a_c x rho_c], (N, F, 6)."""
     return np.concatenate([_face_sums(pattern, rho), _face_sums(pattern, cross(arms, rho))], axis=-1)
-
-
-def _face_hessian(pattern, arms) -> np.ndarray:
-    """H_f = sum_c B_c^T B_c, (N, F, 6, 6)."""
-    return _face_blocks(pattern, arms, None)[0]
-
-
-def _face_blocks(pattern, arms, rho):
-    """Per face H_f = sum_c B_c^T B_c (N, F, 6, 6) and g_f = sum_c B_c^T rho_c (N, F, 6)."""
-    n, f = arms.shape[0], pattern.n_faces
-    count = pattern.face_sizes.astype(float)
-    sum_arm = _face_sums(pattern, arms)
-    outer = _face_sums(pattern, (arms[..., :, None] * arms[..., None, :]).reshape(n, -1, 9)).reshape(n, f, 3, 3)
-    sq = np.trace(outer, axis1=2, axis2=3)
-    hess = np.zeros((n, f, 6, 6))
-    hess[:, :, :3, :3] = count[None, :, None, None] * np.eye(3)
-    skew = _skew(sum_arm)
-    hess[:, :, :3, 3:] = -skew
-    hess[:, :, 3:, :3] = skew
-    hess[:, :, 3:, 3:] = sq[..., None, None] * np.eye(3) - outer
-    return hess, None if rho is None else _face_gradient(pattern, arms, rho)
 
 
 def _trial(state: NewtonState, delta: np.ndarray, scale=None):
@@ -653,16 +639,6 @@ def _raw_fold_angles(pattern: CreasePattern, rot: np.ndarray) -> np.ndarray:
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]x for (..., 3) -> (..., 3, 3)."""
-    out = np.zeros(v.shape + (3,))
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    out[..., 0, 1], out[..., 0, 2] = -z, y
-    out[..., 1, 0], out[..., 1, 2] = z, -x
-    out[..., 2, 0], out[..., 2, 1] = -y, x
-    return out
 
 
 def _face_sums(pattern, per_corner):
