@@ -244,6 +244,27 @@ def test_a_step_that_overshoots_is_halved_not_refused(monkeypatch):
     assert (state.damping > damping).all()
 
 
+def test_a_step_that_holds_nothing_solves_the_layout_without_the_holds(petal_scene):
+    """Room for holds costs fill in the factor: only a step that holds a crease pays for it."""
+    scene, start = folded_case("miura", n=4, frames=2)
+    every = np.ones(scene.pattern.n_creases, dtype=bool)
+    state = newton.NewtonState(scene.pattern, start, root=0, holdable=every)
+    assert state.free_system.nnz < state.system.nnz and state.free_system.hold_creases.size == 0
+    newton.newton_step(state)
+    assert state.held_count == 0 and state.linear.system is state.free_system
+    # the Petal fold's flat layers (fold-angle in-betweens) are held: those steps use the full layout
+    flat = replace(petal_scene, animation=replace(petal_scene.animation, interpolation="fold-angles"))
+    keys = resolve_keyframes(flat)
+    raw = interpolate(flat, keys)[::8]
+    held = catalog.HingeNewton().prepare(flat.pattern, raw, schedule(flat, keys)).init(flat.pattern, raw)
+    layouts = []
+    for _ in range(3):
+        count = held.held_count
+        newton.newton_step(held)
+        layouts.append((held.held_count > count, held.linear.system is held.system))
+    assert any(h for h, _ in layouts) and all(h == on_hold_layout for h, on_hold_layout in layouts)
+
+
 def test_the_first_damping_falls_with_the_pattern_size():
     small, large = gen.square_grid(4, 4), gen.square_grid(100, 100)
     assert newton.initial_damping(small) == 1e-8

@@ -17,7 +17,8 @@ crease's fold angle is followed continuously from the start (its flat folds on t
 solved again with that crease held flat: each of its two faces keeps a corner of the other (a
 wing) in its plane, one more residual row of that face and that vertex, so faces are still
 eliminated one by one, exactly, and the layout (which has room for the holds of every crease
-near flat on the run's frames) and its analysis stay. If the step still would, it is shortened
+near flat on the run's frames) and its analysis stay; a step that holds nothing, most of them,
+solves a sparser layout without those attachments (its own analysis, also made once). If the step still would, it is shortened
 until it does not. Steps are kept only where they lower E (Levenberg-Marquardt: otherwise the
 frame tries again at once with more damping).
 
@@ -262,8 +263,11 @@ class NewtonState:
         self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
-        self.system = vertex_system(pattern, n, holdable)
+        self.system = vertex_system(pattern, n, holdable)  # with room for the holds: a step that holds creases
         self.factor = factorisation(self.system, self.backend)
+        # a step that holds none (most) solves the sparser layout without the holds' attachments
+        self.free_system = vertex_system(pattern, n, np.zeros_like(holdable)) if holdable.any() else self.system
+        self.free_factor = factorisation(self.free_system, self.backend)
         self.linear = None  # the last factorised system
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
@@ -396,8 +400,9 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     A_c = B_c for a corner and A_q = -w^2 n j^T for a hold's wing; eliminating the faces leaves
     S = D - sum_f A K_f A^T over pairs of f's attachments, D = copies (1 + lambda) on the diagonal
     plus w^2 n n^T at each hold's wing."""
-    pattern, system = state.pattern, state.system
     holds = _holds(state, held)
+    pattern = state.pattern
+    system, factor = (state.system, state.factor) if holds is not None else (state.free_system, state.free_factor)
     n, f = len(arms), pattern.n_faces
     table, real = pattern.padded_face_corners
     maps = np.zeros((n, f, system.attached.shape[1], 3, 6))  # the kernel writes the corners' B_c
@@ -422,7 +427,8 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         raise ConvergenceError("newton: a face's damped block is singular or not finite")
     linear = Linearisation(inverse, maps, projected)
     linear.hold = holds
-    state.factor.factorise(system.matrix(data))
+    factor.factorise(system.matrix(data))
+    linear.system, linear.factor = system, factor
     state.factorisations += 1
     state.linear = linear
 
@@ -547,8 +553,8 @@ def _holds(state: NewtonState, held: np.ndarray):
 
 def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
     """The step of every face (N, F, 6) [translation, rotation] of the factorised system for `grad`."""
-    pattern, system = state.pattern, state.system
     linear, holds = state.linear, state.linear.hold
+    pattern, system = state.pattern, linear.system
     n, f = len(grad), pattern.n_faces
     grad = grad.copy()
     slot_rhs = np.zeros((n, f, system.attached.shape[1], 3))
@@ -559,7 +565,7 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
     # rhs_a = -g_a - A_a K_f g_f, summed over the attachments of each vertex
     slot_rhs -= (linear.projected @ grad[..., None])[..., 0].reshape(n, f, -1, 3)
     rhs = _attachment_sums(system, slot_rhs)
-    dx = state.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
+    dx = linear.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
     # delta_f = K_f (-g_f + sum_a A_a^T dx_a)
     dx_slots = dx[:, system.attached_vertex].reshape(n, f, -1)
     push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_slots[..., None])[..., 0] - grad
