@@ -275,6 +275,7 @@ class NewtonState:
         self.halved = 0  # frame steps that raised the energy and were halved until they did not
         self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
         self._corners = None
+        self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
 
     def poses(self) -> Poses:
         return Poses(self.rot.copy(), self.pos.copy())
@@ -415,11 +416,15 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         maps[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
     maps = maps.reshape(n, f, -1, 6)
+    still = np.zeros(f, dtype=bool)  # faces a step leaves where they are: the root (the gauge), pinned faces
+    still[state.root] = True
+    if state.fixed is not None:
+        still[state.fixed] = True
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
     data = np.zeros(n * system.nnz)
     inverse = np.empty((n, f, 6, 6))
     projected = np.empty(maps.shape)
-    _eliminate_faces(arms[:, table], real, hold_hess, state.damping, state.root, system.block_slots,
+    _eliminate_faces(arms[:, table], real, hold_hess, state.damping, still, system.block_slots,
                      system.diagonal_slots, diagonal, system.nnz, data, maps, inverse, projected)
     if extra is not None:
         np.add.at(data, system.block_slots[face, slot, slot] + (frame * system.nnz)[:, None, None], extra)
@@ -434,14 +439,15 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _eliminate_faces(arms, real, hold_hess, damping, root, block_slots, diagonal_slots, diagonal, nnz, data, maps,
+def _eliminate_faces(arms, real, hold_hess, damping, still, block_slots, diagonal_slots, diagonal, nnz, data, maps,
                      inverse, projected):
     """Per frame and face, from its corners' arms a_c (N, F, S, 3; `real` (F, S) marks the corners):
     B_c = [I, -[a_c]x] into `maps` (its hold rows, if any, written already), H_f = sum B_c^T B_c
-    (+ `hold_hess`, when it has frames), damped as `_damping` says, K_f = H_f^-1 (by Cholesky; zero
-    for the root face, the gauge), P = A K_f, and the Schur complement's blocks -P A^T added into
-    `data` (the layout's values, zeros on entry) at each attachment pair's slots, with the (N, 3V)
-    `diagonal`."""
+    (+ `hold_hess`, when it has frames), damped (lambda + 1e-12 times the mean diagonal of its
+    translation and of its rotation block, each as a multiple of I: the same in any world frame),
+    K_f = H_f^-1 (by Cholesky; zero for the `still` faces: the root, the gauge, and pinned ones),
+    P = A K_f, and the Schur complement's blocks -P A^T added into `data` (the layout's values,
+    zeros on entry) at each attachment pair's slots, with the (N, 3V) `diagonal`."""
     n, f, rows = maps.shape[0], maps.shape[1], maps.shape[2]
     corners, slots = arms.shape[2], rows // 3
     low = np.empty((6, 6))
@@ -468,7 +474,7 @@ def _eliminate_faces(arms, real, hold_hess, damping, root, block_slots, diagonal
             if hold_hess.shape[0] > 0:
                 hess += hold_hess[k, face]
             inv = inverse[k, face]
-            if face == root:
+            if still[face]:
                 inv[:] = 0.0
             else:
                 lam = damping[k] + 1e-12
