@@ -122,6 +122,8 @@ def counting(method, kernel):
     @dataclasses.dataclass(frozen=True)
     class Counting(type(method)):
         def init(self, pattern, start, frames=slice(None)):
+            if kernel is newton:
+                return super().init(pattern, start, frames)
             hint = None if self.sides is None else self.sides[frames]
             backend = None if self.backend == "auto" else self.backend
             return kernel.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
