@@ -272,7 +272,8 @@ def test_random_triangles_agree_with_edge_piercing_reference():
     assert (result.pairs == expected).all()
 
 
-def test_tree_broad_phase_matches_all_pairs(monkeypatch):
+@pytest.mark.parametrize("cells_per_face", [4, 0])  # 0: the fewest, largest cells the grid allows
+def test_grid_broad_phase_matches_all_pairs(monkeypatch, cells_per_face):
     import origami_anim.metrics.penetration as module
     pattern = petal_pattern()
     start, end = (np.array([angles.get(name, 0.0) for name in pattern.crease_names]) * D
@@ -281,10 +282,10 @@ def test_tree_broad_phase_matches_all_pairs(monkeypatch):
     all_pairs = penetration(pattern, corners)
     assert all_pairs.pairs.sum() > 20
     monkeypatch.setattr(module, "ALL_PAIRS_MAX_FACES", 0)
-    monkeypatch.setattr(module, "FACES_PER_STEP", 5 * pattern.n_faces)  # and frames in groups of 5
-    tree = penetration(pattern, corners)
-    assert tree.offending.tolist() == all_pairs.offending.tolist()
-    assert tree.depth.tolist() == all_pairs.depth.tolist()
+    monkeypatch.setattr(module, "CELLS_PER_FACE", cells_per_face)
+    grid = penetration(pattern, corners)
+    assert grid.offending.tolist() == all_pairs.offending.tolist()
+    assert grid.depth.tolist() == all_pairs.depth.tolist()
 
 
 # ----------------------------------------------------------------------------------- input

@@ -7,6 +7,7 @@ zero-length springs minimise; the reported gap is the distance between copies, p
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from origami_anim.model.pattern import CreasePattern
 
@@ -47,12 +48,26 @@ def pair_distances(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
 
 
 def gap_stats(pattern: CreasePattern, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest and root-mean-square copy distance per frame, (N,), (N,)."""
-    d = pair_distances(pattern, corners)
-    if d.shape[1] == 0:
-        zero = np.zeros(corners.shape[0])
-        return zero, zero
-    return d.max(axis=1), np.sqrt(np.mean(d * d, axis=1))
+    """Largest and root-mean-square copy distance per frame, (N,), (N,): one compiled pass over the
+    copy pairs (`pair_distances` would hold an (N, P) array for two numbers a frame)."""
+    corners = np.asarray(corners, dtype=float)
+    largest, rms = np.zeros(corners.shape[0]), np.zeros(corners.shape[0])
+    _pair_gap_stats(np.ascontiguousarray(corners), pattern.copy_pairs, largest, rms)
+    return largest, rms
+
+
+@njit(cache=True)
+def _pair_gap_stats(corners, pairs, largest, rms):
+    for n in range(corners.shape[0]):
+        top = total = 0.0
+        for p in range(len(pairs)):
+            i, j = pairs[p, 0], pairs[p, 1]
+            dx, dy, dz = corners[n, i, 0] - corners[n, j, 0], corners[n, i, 1] - corners[n, j, 1], \
+                corners[n, i, 2] - corners[n, j, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            top, total = max(top, d2), total + d2
+        if len(pairs):
+            largest[n], rms[n] = np.sqrt(top), np.sqrt(total / len(pairs))
 
 
 def face_sums(pattern: CreasePattern, per_corner: np.ndarray) -> np.ndarray:

@@ -104,7 +104,12 @@ def folded_through(pattern: CreasePattern, angles: np.ndarray) -> tuple[np.ndarr
 
 
 def _crease_reach(pattern: CreasePattern) -> np.ndarray:
-    """For each crease, the smaller of its two faces' farthest distances from the crease line."""
+    """For each crease, the smaller of its two faces' farthest distances from the crease line
+    (cached on the pattern: it depends on the flat sheet alone)."""
+    return pattern.cached(("metrics", "crease reach"), _crease_reach_of)
+
+
+def _crease_reach_of(pattern: CreasePattern) -> np.ndarray:
     direction, point = kinematics.crease_axes(pattern)
     faces = pattern.crease_faces.ravel()  # (2K,): left, right, left, right, ...
     sizes = pattern.face_sizes[faces]

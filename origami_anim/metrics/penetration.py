@@ -20,14 +20,17 @@ Tolerance: one length, `REL_TOLERANCE * pattern.sheet_size` unless given in shee
 vertex that close to a plane lies on it and a shared segment no longer than that is a point, so
 counts do not change when the whole fold is scaled or moved rigidly, and depth scales with it.
 
-Method. Broad phase: face pairs whose bounding boxes overlap in the same frame; all pairs at once
-for small patterns, for large ones a k-d tree of the faces' bounding spheres (one tree for all
-frames, each frame shifted along x so that frames never meet). Narrow phase: every candidate
-pair of fan triangles at once, by Möller's interval test ("A fast triangle-triangle intersection
-test", 1997): where each triangle crosses the other's plane is a segment on the line common to
-both planes, and the interiors cross where the two segments overlap by more than the tolerance.
-A fan diagonal lies inside its face, so a triangle that meets the other plane along a diagonal
-crosses it (its neighbour across the diagonal is on the plane's other side).
+Method: one compiled pass per frame (numba). Broad phase: face pairs whose bounding boxes overlap
+within the tolerance, found on a uniform grid of cells about a face's size (every face listed in
+the cells its box covers, each pair reported once, in the first cell the two boxes share); all
+pairs at once for small patterns. Narrow phase, pair by pair as the broad phase finds them: the
+fan triangles of the two faces by Möller's interval test ("A fast triangle-triangle
+intersection test", 1997): where each triangle crosses the other's plane is a segment on the
+line common to both planes, and the interiors cross where the two segments overlap by more than
+the tolerance; a face pair stops at its first crossing triangle pair. A fan diagonal lies inside
+its face, so a triangle that meets the other plane along a diagonal crosses it (its neighbour
+across the diagonal is on the plane's other side). tests/penetration_reference.py is the same
+test over every face pair in whole-array numpy; tests hold the two equal.
 
 What zero thickness cannot show is the order of coplanar layers. A flap folded to the wrong side
 of a flat stack whose layers all lie in one plane hangs beyond all of them and meets them only
@@ -39,7 +42,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
+from numba import njit
 
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
@@ -48,14 +51,11 @@ REL_TOLERANCE = 1e-9
 """Default tolerance as a fraction of the sheet size (the diagonal of the crease pattern)."""
 
 ALL_PAIRS_MAX_FACES = 32
-"""Up to this many faces the broad phase tests all face pairs; above it a k-d tree (measured:
-the two break even near 32 faces over 120 frames; at 200 faces the tree is 3 times faster)."""
+"""Up to this many faces the broad phase tests all face pairs; above it the grid."""
 
-FACES_PER_STEP = 1 << 18
-"""Frames are measured in groups of about this many faces in all (bounds memory)."""
-
-PAIRS_PER_STEP = 1 << 17
-"""Candidate triangle pairs tested per narrow-phase step (bounds memory)."""
+CELLS_PER_FACE = 4
+"""The grid has at most this many cells a face (and 64 more): its cells grow where the frame's
+extent would need more, so the grid's memory and the time to clear it stay linear in the faces."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,10 +89,12 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
     corners = checked_corners(pattern, corners, "penetration")
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
     n_frames = corners.shape[0]
-    step = max(1, FACES_PER_STEP // pattern.n_faces)
-    found = [_offending(pattern, corners[s:s + step], tol) + [s, 0, 0] for s in range(0, n_frames, step)]
-    offending = np.concatenate(found) if found else np.zeros((0, 3), dtype=np.int64)
-    pair_depth = _depths(pattern, corners, offending)
+    t = _tables(pattern)
+    found, pair_depth = _crossing_pairs(np.ascontiguousarray(corners), pattern.triangles, t.offsets, t.tri_start, t.tri_count,
+                            t.tri_internal, t.neighbour_offsets, t.neighbours, tol,
+                            pattern.n_faces <= ALL_PAIRS_MAX_FACES, CELLS_PER_FACE)
+    order = _sorted(found, pattern.n_faces)
+    offending, pair_depth = np.ascontiguousarray(found[order]), pair_depth[order]
     pairs = np.bincount(offending[:, 0], minlength=n_frames)
     depth = np.zeros(n_frames)
     if len(offending):
@@ -101,43 +103,27 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
     return PenetrationResult(pairs, depth, offending, pair_depth)
 
 
-def _offending(pattern: CreasePattern, corners: np.ndarray, tol: float) -> np.ndarray:
-    """(frame, face_a, face_b) of every penetrating pair in these frames."""
-    lo, hi = _face_boxes(pattern, corners)
-    frame, fa, fb = _candidate_faces(pattern, lo, hi, tol)
-    frame, ta, tb = _triangle_pairs(pattern, frame, fa, fb)
-    triangles = _Triangles.of(pattern, corners)
-    hit = np.zeros(len(frame), dtype=bool)
-    for s in range(0, len(frame), PAIRS_PER_STEP):
-        part = slice(s, s + PAIRS_PER_STEP)
-        hit[part] = _triangles_cross(pattern, triangles, frame[part], ta[part], tb[part], tol)
-    return _unique_face_pairs(pattern, frame[hit], ta[hit], tb[hit])
+def _sorted(found: np.ndarray, n_faces: int) -> np.ndarray:
+    """The order that sorts the kernel's (frame, face_a, face_b) rows (each pair once, in no order)."""
+    return np.argsort((found[:, 0] * n_faces + found[:, 1]) * n_faces + found[:, 2], kind="stable")
 
 
 # ------------------------------------------------------ per-pattern tables
 class _Tables:
-    """Index arrays the test needs, derived once per pattern."""
+    """Index arrays the kernel needs, derived once per pattern."""
 
     def __init__(self, pattern: CreasePattern):
-        self.n_faces = n = pattern.n_faces
-        left, right = pattern.crease_faces.T
-        self.adjacent_keys = np.unique(np.minimum(left, right) * n + np.maximum(left, right))
-        self.tri_count = pattern.face_sizes - 2
-        self.all_triangles = bool((self.tri_count == 1).all())  # then triangle index = face index
-        self.tri_start = pattern.corner_offsets[:-1] - 2 * np.arange(n)
+        n = pattern.n_faces
+        self.offsets = np.ascontiguousarray(pattern.corner_offsets)
+        self.tri_count = np.ascontiguousarray(pattern.face_sizes - 2)
+        self.tri_start = np.ascontiguousarray(pattern.corner_offsets[:-1] - 2 * np.arange(n))
         self.tri_internal = _internal_edges(pattern)
-        self.face_corners, self.real_slot = pattern.padded_face_corners
-        self._all_pairs = None
-
-    def not_adjacent(self, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
-        return ~np.isin(fa * self.n_faces + fb, self.adjacent_keys)
-
-    def all_pairs(self) -> np.ndarray:
-        if self._all_pairs is None:
-            fa, fb = np.triu_indices(self.n_faces, k=1)
-            keep = self.not_adjacent(fa, fb)
-            self._all_pairs = np.stack([fa[keep], fb[keep]])
-        return self._all_pairs
+        # faces that share a crease, per face (CSR): never tested
+        left, right = pattern.crease_faces.T
+        a, b = np.concatenate([left, right]), np.concatenate([right, left])
+        order = np.lexsort((b, a))
+        self.neighbours = np.ascontiguousarray(b[order], dtype=np.int64)
+        self.neighbour_offsets = np.searchsorted(a[order], np.arange(n + 1)).astype(np.int64)
 
 
 def _tables(pattern: CreasePattern) -> _Tables:
@@ -150,188 +136,286 @@ def _internal_edges(pattern: CreasePattern) -> np.ndarray:
     first, c, _ = pattern.triangles.T
     local = c - first
     size = pattern.face_sizes[pattern.triangle_face]
-    return np.stack([local > 1, np.zeros_like(local, dtype=bool), local < size - 2], axis=1)
+    return np.ascontiguousarray(np.stack([local > 1, np.zeros_like(local, dtype=bool), local < size - 2], axis=1))
 
 
-# ------------------------------------------------------------ broad phase
-def _face_boxes(pattern: CreasePattern, corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    starts = pattern.corner_offsets[:-1]
-    return np.minimum.reduceat(corners, starts, axis=1), np.maximum.reduceat(corners, starts, axis=1)
+# ------------------------------------------------------------ the kernel
+@njit(cache=True)
+def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets, neighbours,
+                    tol, all_pairs, cells_per_face):
+    """(M, 3) rows (frame, face_a, face_b), face_a < face_b, of every crossing pair, frame by frame, in
+    no order, and their depths (M,)."""
+    n_faces = len(offsets) - 1
+    points = np.empty((len(triangles), 3, 3))
+    normals, offset = np.empty((len(triangles), 3)), np.empty(len(triangles))
+    lo, hi = np.empty((n_faces, 3)), np.empty((n_faces, 3))
+    out, depth = np.empty((64, 3), dtype=np.int64), np.empty(64)
+    plane, planed = np.empty((n_faces, 6)), np.full(n_faces, -1, dtype=np.int64)
+    count = 0
+    for frame in range(corners.shape[0]):
+        _triangle_planes(corners[frame], triangles, points, normals, offset)
+        _face_boxes(corners[frame], offsets, tol, lo, hi)
+        if all_pairs:
+            pairs = _all_box_pairs(lo, hi)
+        else:
+            pairs = _grid_box_pairs(lo, hi, cells_per_face)
+        for p in range(len(pairs)):
+            a, b = pairs[p, 0], pairs[p, 1]
+            if _share_crease(a, b, neighbour_offsets, neighbours):
+                continue
+            if _faces_cross(points, normals, offset, internal, tri_start[a], tri_count[a], tri_start[b], tri_count[b],
+                            tol):
+                if count == len(out):
+                    out, depth = _grown(out), _grown(depth)
+                out[count, 0], out[count, 1], out[count, 2] = frame, a, b
+                depth[count] = _pair_depth(corners[frame], offsets, a, b, frame, plane, planed)
+                count += 1
+    return out[:count].copy(), depth[:count].copy()
 
 
-def _candidate_faces(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, tol: float):
-    """(frame, face_a, face_b) with face_a < face_b, not sharing a crease, boxes overlapping."""
-    if pattern.n_faces <= ALL_PAIRS_MAX_FACES:
-        fa, fb = _tables(pattern).all_pairs()
-        overlap = ((lo[:, fa] <= hi[:, fb] + tol) & (lo[:, fb] <= hi[:, fa] + tol)).all(axis=-1)
-        frame, p = np.nonzero(overlap)
-        return frame, fa[p], fb[p]
-    return _tree_candidates(pattern, lo, hi, tol)
+@njit(cache=True)
+def _grown(rows):
+    bigger = np.empty((2 * len(rows),) + rows.shape[1:], dtype=rows.dtype)
+    bigger[:len(rows)] = rows
+    return bigger
 
 
-def _tree_candidates(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, tol: float):
-    n_frames, n_faces, _ = lo.shape
-    centre = 0.5 * (lo + hi)
-    reach = np.linalg.norm(hi - lo, axis=-1).max() + tol  # twice the largest bounding-sphere radius
-    points = centre.reshape(-1, 3).copy()
-    # frames side by side along x, further apart than any pair the query returns
-    spacing = np.ptp(points[:, 0]) + 2.0 * reach + pattern.sheet_size
-    points[:, 0] += np.repeat(np.arange(n_frames), n_faces) * spacing
-    i, j = cKDTree(points).query_pairs(reach, output_type="ndarray").T
-    i, j = _overlapping(lo.reshape(-1, 3), hi.reshape(-1, 3), i, j, tol)
-    frame, fa, fb = i // n_faces, i % n_faces, j % n_faces  # i < j within one frame: fa < fb
-    keep = _tables(pattern).not_adjacent(fa, fb)
-    return frame[keep], fa[keep], fb[keep]
+@njit(cache=True)
+def _triangle_planes(corners, triangles, points, normals, offset):
+    """Each fan triangle's corners, unit normal (0 for a degenerate triangle: every point on its plane)
+    and offset normal . first corner."""
+    for t in range(len(triangles)):
+        for k in range(3):
+            for i in range(3):
+                points[t, k, i] = corners[triangles[t, k], i]
+        ux, uy, uz = points[t, 1, 0] - points[t, 0, 0], points[t, 1, 1] - points[t, 0, 1], points[t, 1, 2] - points[t, 0, 2]
+        vx, vy, vz = points[t, 2, 0] - points[t, 0, 0], points[t, 2, 1] - points[t, 0, 1], points[t, 2, 2] - points[t, 0, 2]
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if norm > 0:
+            nx, ny, nz = nx / norm, ny / norm, nz / norm
+        normals[t, 0], normals[t, 1], normals[t, 2] = nx, ny, nz
+        offset[t] = nx * points[t, 0, 0] + ny * points[t, 0, 1] + nz * points[t, 0, 2]
 
 
-def _overlapping(lo: np.ndarray, hi: np.ndarray, i: np.ndarray, j: np.ndarray, tol: float):
-    """The pairs (i, j) of boxes (rows of lo, hi) that overlap within `tol`, one axis at a time: each
-    axis tests only the pairs the last one kept (the spheres' pairs are mostly boxes apart)."""
-    for axis in range(3):
-        low, high = np.ascontiguousarray(lo[:, axis]), np.ascontiguousarray(hi[:, axis])
-        keep = (np.take(low, i) <= np.take(high, j) + tol) & (np.take(low, j) <= np.take(high, i) + tol)
-        i, j = i[keep], j[keep]
-    return i, j
+@njit(cache=True)
+def _face_boxes(corners, offsets, tol, lo, hi):
+    """Each face's box, its upper corner raised by `tol`: boxes a and b overlap within the tolerance
+    (lo_a <= hi_b + tol and lo_b <= hi_a + tol on every axis) exactly when these intersect."""
+    for f in range(len(offsets) - 1):
+        for i in range(3):
+            low = high = corners[offsets[f], i]
+            for c in range(offsets[f] + 1, offsets[f + 1]):
+                low, high = min(low, corners[c, i]), max(high, corners[c, i])
+            lo[f, i], hi[f, i] = low, high + tol
 
 
-def _triangle_pairs(pattern: CreasePattern, frame: np.ndarray, fa: np.ndarray, fb: np.ndarray):
-    """Every pair of fan triangles of the candidate face pairs: (frame, triangle_a, triangle_b)."""
-    t = _tables(pattern)
-    if t.all_triangles:
-        return frame, fa, fb
-    na, nb = t.tri_count[fa], t.tri_count[fb]
-    m = na * nb
-    owner = np.repeat(np.arange(len(fa)), m)
-    local = np.arange(int(m.sum())) - np.repeat(np.cumsum(m) - m, m)
-    nb_owner = nb[owner]
-    return frame[owner], t.tri_start[fa][owner] + local // nb_owner, t.tri_start[fb][owner] + local % nb_owner
+@njit(cache=True)
+def _boxes_meet(lo, hi, a, b):
+    for i in range(3):
+        if lo[a, i] > hi[b, i] or lo[b, i] > hi[a, i]:
+            return False
+    return True
 
 
-# ----------------------------------------------------------- narrow phase
-@dataclass(frozen=True)
-class _Triangles:
-    """Every triangle of every frame, flattened to index frame * T + triangle."""
-
-    points: np.ndarray  # (N T, 3, 3)
-    normals: np.ndarray  # (N T, 3) unit; 0 for a degenerate triangle (every point on its plane)
-    offsets: np.ndarray  # (N T,) normal . first vertex
-    per_frame: int
-
-    @staticmethod
-    def of(pattern: CreasePattern, corners: np.ndarray) -> "_Triangles":
-        points = np.take(corners, pattern.triangles, axis=1).reshape(-1, 3, 3)  # take: contiguous, reshape free
-        n = np.cross(points[:, 1] - points[:, 0], points[:, 2] - points[:, 0])
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        n /= np.where(norm > 0, norm, 1.0)
-        return _Triangles(points, n, np.einsum("mi,mi->m", n, points[:, 0]), len(pattern.triangles))
+@njit(cache=True)
+def _all_box_pairs(lo, hi):
+    n = len(lo)
+    pairs = np.empty((max(n * (n - 1) // 2, 1), 2), dtype=np.int64)
+    k = 0
+    for a in range(n):
+        for b in range(a + 1, n):
+            if _boxes_meet(lo, hi, a, b):
+                pairs[k, 0], pairs[k, 1] = a, b
+                k += 1
+    return pairs[:k]
 
 
-def _triangles_cross(pattern, triangles: _Triangles, frame, ta, tb, tol) -> np.ndarray:
-    """Whether the interiors of triangles ta and tb cross in their frames (Möller's interval test).
+@njit(cache=True)
+def _grid_box_pairs(lo, hi, cells_per_face):
+    """Pairs (a < b) of intersecting boxes, each once, by a uniform grid: cells about the mean box's
+    longest side, every box in the cells it covers, a pair reported in the first cell both cover."""
+    n = len(lo)
+    origin, top = np.empty(3), np.empty(3)
+    size = 0.0
+    for i in range(3):
+        origin[i], top[i] = lo[:, i].min(), hi[:, i].max()
+    for f in range(n):
+        size += max(hi[f, 0] - lo[f, 0], hi[f, 1] - lo[f, 1], hi[f, 2] - lo[f, 2])
+    span = max(top[0] - origin[0], top[1] - origin[1], top[2] - origin[2])
+    cell = max(size / n, span * 1e-6, 1e-300)
+    dims = np.empty(3, dtype=np.int64)
+    while True:
+        total = 1
+        for i in range(3):
+            dims[i] = int((top[i] - origin[i]) / cell) + 1
+            total *= dims[i]
+        if total <= cells_per_face * n + 64:
+            break
+        cell *= 1.25
+    first, last = np.empty((n, 3), dtype=np.int64), np.empty((n, 3), dtype=np.int64)
+    starts = np.zeros(total + 1, dtype=np.int64)
+    for f in range(n):
+        for i in range(3):
+            first[f, i] = min(int((lo[f, i] - origin[i]) / cell), dims[i] - 1)
+            last[f, i] = min(int((hi[f, i] - origin[i]) / cell), dims[i] - 1)
+        for x in range(first[f, 0], last[f, 0] + 1):
+            for y in range(first[f, 1], last[f, 1] + 1):
+                for z in range(first[f, 2], last[f, 2] + 1):
+                    starts[(x * dims[1] + y) * dims[2] + z + 1] += 1
+    for c in range(total):
+        starts[c + 1] += starts[c]
+    filled = starts[:-1].copy()
+    members = np.empty(starts[total], dtype=np.int64)
+    for f in range(n):
+        for x in range(first[f, 0], last[f, 0] + 1):
+            for y in range(first[f, 1], last[f, 1] + 1):
+                for z in range(first[f, 2], last[f, 2] + 1):
+                    c = (x * dims[1] + y) * dims[2] + z
+                    members[filled[c]] = f
+                    filled[c] += 1
+    pairs = np.empty((max(4 * n, 16), 2), dtype=np.int64)
+    k = 0
+    for x in range(dims[0]):
+        for y in range(dims[1]):
+            for z in range(dims[2]):
+                c = (x * dims[1] + y) * dims[2] + z
+                for i in range(starts[c], starts[c + 1]):
+                    a = members[i]
+                    for j in range(i + 1, starts[c + 1]):
+                        b = members[j]
+                        if (max(first[a, 0], first[b, 0]) != x or max(first[a, 1], first[b, 1]) != y
+                                or max(first[a, 2], first[b, 2]) != z or not _boxes_meet(lo, hi, a, b)):
+                            continue  # reported in an earlier cell, or boxes apart
+                        if k == len(pairs):
+                            pairs = _grown(pairs)
+                        pairs[k, 0], pairs[k, 1] = min(a, b), max(a, b)
+                        k += 1
+    return pairs[:k]
 
-    Each stage runs only on the pairs the last one kept: most candidates (coplanar contact, apart)
-    stop at the first, whether triangle a crosses b's plane."""
-    internal = _tables(pattern).tri_internal
-    ka, kb = frame * triangles.per_frame + ta, frame * triangles.per_frame + tb
-    d_p, s_p = _to_plane(triangles, ka, kb, tol)
-    m = np.flatnonzero(_crosses_plane(s_p, np.take(internal, ta, axis=0)))
-    d_p, s_p, ka, kb = d_p[m], s_p[m], ka[m], kb[m]
-    d_q, s_q = _to_plane(triangles, kb, ka, tol)
-    both = np.flatnonzero(_crosses_plane(s_q, np.take(internal, np.take(tb, m), axis=0)))
-    m, ka, kb = m[both], ka[both], kb[both]
-    d_p, s_p, d_q, s_q = d_p[both], s_p[both], d_q[both], s_q[both]
-    p, q = (np.take(triangles.points, k, axis=0) for k in (ka, kb))  # take: far faster than p[k]
-    line = np.cross(np.take(triangles.normals, ka, axis=0), np.take(triangles.normals, kb, axis=0))
-    line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), np.finfo(float).tiny)
-    lo_p, hi_p = _interval(np.einsum("mij,mj->mi", p, line), d_p, s_p)
-    lo_q, hi_q = _interval(np.einsum("mij,mj->mi", q, line), d_q, s_q)
-    hit = np.zeros(len(frame), dtype=bool)
-    hit[m] = np.minimum(hi_p, hi_q) - np.maximum(lo_p, lo_q) > tol
-    return hit
+
+@njit(cache=True)
+def _share_crease(a, b, neighbour_offsets, neighbours):
+    for k in range(neighbour_offsets[a], neighbour_offsets[a + 1]):
+        if neighbours[k] == b:
+            return True
+    return False
 
 
-def _to_plane(triangles: _Triangles, k: np.ndarray, other: np.ndarray, tol: float):
-    """Signed distances (M, 3) of triangles k's vertices to triangles other's planes, and their sides."""
-    points = np.take(triangles.points, k, axis=0)
-    d = np.einsum("mij,mj->mi", points, np.take(triangles.normals, other, axis=0)) - np.take(triangles.offsets, other)[:, None]
-    return d, _sides(d, tol)
+@njit(cache=True)
+def _faces_cross(points, normals, offset, internal, start_a, count_a, start_b, count_b, tol):
+    for ta in range(start_a, start_a + count_a):
+        for tb in range(start_b, start_b + count_b):
+            if _triangles_cross(points, normals, offset, internal, ta, tb, tol):
+                return True
+    return False
 
 
-def _sides(d: np.ndarray, tol: float) -> np.ndarray:
-    return (d > tol).astype(np.int8) - (d < -tol)
+@njit(cache=True)
+def _triangles_cross(points, normals, offset, internal, ta, tb, tol):
+    """Whether the interiors of triangles ta and tb cross (Möller's interval test). Most pairs
+    (coplanar contact, apart) stop at the first stage, whether ta crosses tb's plane."""
+    dp0, dp1, dp2 = _to_plane(points, normals, offset, ta, tb)
+    sp0, sp1, sp2 = _side(dp0, tol), _side(dp1, tol), _side(dp2, tol)
+    if not _crosses_plane(sp0, sp1, sp2, internal[ta, 0], internal[ta, 1], internal[ta, 2]):
+        return False
+    dq0, dq1, dq2 = _to_plane(points, normals, offset, tb, ta)
+    sq0, sq1, sq2 = _side(dq0, tol), _side(dq1, tol), _side(dq2, tol)
+    if not _crosses_plane(sq0, sq1, sq2, internal[tb, 0], internal[tb, 1], internal[tb, 2]):
+        return False
+    na, nb = normals[ta], normals[tb]
+    lx, ly, lz = na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0]
+    norm = max(np.sqrt(lx * lx + ly * ly + lz * lz), np.finfo(np.float64).tiny)
+    lx, ly, lz = lx / norm, ly / norm, lz / norm
+    lo_p, hi_p = _interval(points, ta, lx, ly, lz, dp0, dp1, dp2, sp0, sp1, sp2)
+    lo_q, hi_q = _interval(points, tb, lx, ly, lz, dq0, dq1, dq2, sq0, sq1, sq2)
+    return min(hi_p, hi_q) - max(lo_p, lo_q) > tol
 
 
-def _crosses_plane(s: np.ndarray, internal: np.ndarray) -> np.ndarray:
+@njit(cache=True)
+def _to_plane(points, normals, offset, t, other):
+    """Signed distances of triangle t's corners to triangle other's plane."""
+    nx, ny, nz, o = normals[other, 0], normals[other, 1], normals[other, 2], offset[other]
+    return ((points[t, 0, 0] * nx + points[t, 0, 1] * ny + points[t, 0, 2] * nz) - o,
+            (points[t, 1, 0] * nx + points[t, 1, 1] * ny + points[t, 1, 2] * nz) - o,
+            (points[t, 2, 0] * nx + points[t, 2, 1] * ny + points[t, 2, 2] * nz) - o)
+
+
+@njit(cache=True)
+def _side(d, tol):
+    return 1 if d > tol else (-1 if d < -tol else 0)
+
+
+@njit(cache=True)
+def _crosses_plane(s0, s1, s2, internal0, internal1, internal2):
     """Whether the face passes through the plane within this triangle.
 
     Vertices on both sides; or two vertices on the plane and their edge a fan diagonal (the face
     then crosses the plane along it). A whole edge or a lone vertex on the plane is a touch.
     """
-    s0, s1, s2 = s.T  # columns, not reductions over an axis of 3: those are slow in numpy
-    both_sides = ((s0 > 0) | (s1 > 0) | (s2 > 0)) & ((s0 < 0) | (s1 < 0) | (s2 < 0))
-    on0, on1, on2 = s0 == 0, s1 == 0, s2 == 0
-    along_diagonal = ((on0 & on1 & ~on2 & internal[:, 0])
-                      | (on1 & on2 & ~on0 & internal[:, 1])
-                      | (on2 & on0 & ~on1 & internal[:, 2]))
-    return both_sides | along_diagonal
+    if (s0 > 0 or s1 > 0 or s2 > 0) and (s0 < 0 or s1 < 0 or s2 < 0):
+        return True
+    return ((s0 == 0 and s1 == 0 and s2 != 0 and internal0) or (s1 == 0 and s2 == 0 and s0 != 0 and internal1)
+            or (s2 == 0 and s0 == 0 and s1 != 0 and internal2))
 
 
-def _interval(t: np.ndarray, d: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The extent along the common line (projections t) of where a triangle meets the other plane.
-
-    Its points are the vertices on the plane and the edges' sign changes; the caller has checked
-    there are some. Column by column with fmin/fmax (which skip NaN): nanmin over an axis of 6 is slow.
-    """
-    t, d, s = t.T, d.T, s.T  # columns: vertex k, and edge k from vertex k to k + 1
-    points = [np.where(s[k] == 0, t[k], np.nan) for k in range(3)]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for k, j in ((0, 1), (1, 2), (2, 0)):
-            points.append(np.where(s[k] * s[j] < 0, t[k] + d[k] / (d[k] - d[j]) * (t[j] - t[k]), np.nan))
-    lo, hi = points[0], points[0].copy()
-    for column in points[1:]:  # 5 columns: the candidate points of one triangle, not faces or frames
-        np.fmin(lo, column, out=lo)
-        np.fmax(hi, column, out=hi)
+@njit(cache=True)
+def _interval(points, t, lx, ly, lz, d0, d1, d2, s0, s1, s2):
+    """The extent along the common line of where triangle t meets the other plane: its corners on
+    the plane and its edges' sign changes (the caller has checked there are some)."""
+    t0 = points[t, 0, 0] * lx + points[t, 0, 1] * ly + points[t, 0, 2] * lz
+    t1 = points[t, 1, 0] * lx + points[t, 1, 1] * ly + points[t, 1, 2] * lz
+    t2 = points[t, 2, 0] * lx + points[t, 2, 1] * ly + points[t, 2, 2] * lz
+    lo, hi = np.inf, -np.inf
+    for tk, sk in ((t0, s0), (t1, s1), (t2, s2)):
+        if sk == 0:
+            lo, hi = min(lo, tk), max(hi, tk)
+    for tk, tj, dk, dj, sk, sj in ((t0, t1, d0, d1, s0, s1), (t1, t2, d1, d2, s1, s2), (t2, t0, d2, d0, s2, s0)):
+        if sk * sj < 0:
+            point = tk + dk / (dk - dj) * (tj - tk)
+            lo, hi = min(lo, point), max(hi, point)
     return lo, hi
 
 
-# ------------------------------------------------------------- the pairs
-def _unique_face_pairs(pattern: CreasePattern, frame, ta, tb) -> np.ndarray:
-    n = pattern.n_faces
-    fa, fb = pattern.triangle_face[ta], pattern.triangle_face[tb]
-    keys = np.unique((frame * n + fa) * n + fb)
-    return np.stack([keys // (n * n), keys // n % n, keys % n], axis=1).astype(np.int64)
+# ------------------------------------------------------------- the depths
+@njit(cache=True)
+def _face_plane(corners, offsets, f, plane):
+    """Face f's unit normal (Newell's, about its first corner, so a far-off fold loses no digits;
+    robust for any polygon) and the mean of its corners, into plane[f] (6 numbers)."""
+    c0 = offsets[f]
+    nx = ny = nz = 0.0
+    for c in range(c0 + 1, offsets[f + 1] - 1):
+        ax, ay, az = corners[c, 0] - corners[c0, 0], corners[c, 1] - corners[c0, 1], corners[c, 2] - corners[c0, 2]
+        bx, by, bz = (corners[c + 1, 0] - corners[c0, 0], corners[c + 1, 1] - corners[c0, 1],
+                      corners[c + 1, 2] - corners[c0, 2])
+        nx, ny, nz = nx + (ay * bz - az * by), ny + (az * bx - ax * bz), nz + (ax * by - ay * bx)
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if norm > 0:
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+    plane[f, 0], plane[f, 1], plane[f, 2] = nx, ny, nz
+    for i in range(3):
+        total = 0.0
+        for c in range(c0, offsets[f + 1]):
+            total += corners[c, i]
+        plane[f, 3 + i] = total / (offsets[f + 1] - c0)
 
 
-def _depths(pattern: CreasePattern, corners: np.ndarray, offending: np.ndarray) -> np.ndarray:
-    frame, fa, fb = offending.T
-    t = _tables(pattern)
-    flat, per_frame = corners.reshape(-1, 3), corners.shape[1]
-    ring_a, ring_b = (np.take(flat, frame[:, None] * per_frame + np.take(t.face_corners, f, axis=0), axis=0)
-                      for f in (fa, fb))  # (M, S, 3)
-    plane_a, plane_b = _plane(ring_a, t.real_slot[fa]), _plane(ring_b, t.real_slot[fb])
-    return np.minimum(_reach_through(ring_a, plane_b), _reach_through(ring_b, plane_a))
+@njit(cache=True)
+def _reach_through(corners, offsets, f, plane, other):
+    """d_f: how far face f reaches through face other's plane on its shallower side."""
+    above = below = 0.0
+    for c in range(offsets[f], offsets[f + 1]):
+        s = ((corners[c, 0] - plane[other, 3]) * plane[other, 0] + (corners[c, 1] - plane[other, 4]) * plane[other, 1]
+             + (corners[c, 2] - plane[other, 5]) * plane[other, 2])
+        above, below = max(above, s), max(below, -s)
+    return min(above, below)
 
 
-def _plane(ring: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each face's plane (unit normal, centre) from its padded corners (M, S, 3), real slots `weight`.
-
-    Slot by slot (S is a face's size, a handful): numpy reduces a short middle axis slowly."""
-    slots = [ring[:, k] for k in range(ring.shape[1])]
-    rel = [slot - slots[0] for slot in slots]  # about a corner, so a far-off fold loses no digits
-    normal = sum(np.cross(a, b) for a, b in zip(rel, rel[1:] + rel[:1]))  # Newell: robust for any polygon
-    norm = np.linalg.norm(normal, axis=1, keepdims=True)
-    normal /= np.where(norm > 0, norm, 1.0)
-    weights = [w[:, None] for w in weight.T.astype(float)]
-    centre = sum(slot * w for slot, w in zip(slots, weights)) / sum(weights)
-    return normal, centre
-
-
-def _reach_through(pts: np.ndarray, plane: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """d_face: how far a face (its corners pts) reaches through the other's plane on its shallower side."""
-    normal, centre = plane
-    s = np.einsum("msj,mj->sm", pts - centre[:, None], normal)  # (S, M): slot by slot below
-    above, below = np.maximum(s[0], 0), np.maximum(-s[0], 0)
-    for side in s[1:]:
-        np.maximum(above, side, out=above)
-        np.maximum(below, -side, out=below)
-    return np.minimum(above, below)
+@njit(cache=True)
+def _pair_depth(corners, offsets, a, b, frame, plane, planed):
+    """depth = min(d_a, d_b) of a crossing pair (module docstring); the two faces' planes made once a frame."""
+    for f in (a, b):
+        if planed[f] != frame:
+            _face_plane(corners, offsets, f, plane)
+            planed[f] = frame
+    return min(_reach_through(corners, offsets, a, plane, b), _reach_through(corners, offsets, b, plane, a))

@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from origami_anim.metrics.gaps import face_sums
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
 from origami_anim.model.rotations import axis_angle_one, compiled, multiply_one, rotate_one
@@ -109,19 +108,57 @@ def fold_angles(pattern: CreasePattern, poses: Poses, hint=None) -> np.ndarray:
 
 def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
     """Unit normals of every face from its corners (Newell's method, exact for planar faces), (N, F, 3)."""
-    n = face_sums(pattern, np.cross(corners, corners[:, pattern.next_corner]))
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
+    out = np.empty((len(corners), pattern.n_faces, 3))
+    _newell_normals(np.ascontiguousarray(corners, dtype=float), pattern.corner_offsets, out)
+    return out
+
+
+@njit(cache=True)
+def _newell_normals(corners, offsets, out):
+    """out[n, f] = the unit sum over face f's corners of corner x next corner (one pass, no temporaries)."""
+    for n in range(corners.shape[0]):
+        for f in range(len(offsets) - 1):
+            x = y = z = 0.0
+            last = offsets[f + 1] - 1
+            for c in range(offsets[f], last + 1):
+                d = c + 1 if c < last else offsets[f]
+                px, py, pz, qx, qy, qz = corners[n, c, 0], corners[n, c, 1], corners[n, c, 2], corners[n, d, 0], \
+                    corners[n, d, 1], corners[n, d, 2]
+                x, y, z = x + (py * qz - pz * qy), y + (pz * qx - px * qz), z + (px * qy - py * qx)
+            norm = np.sqrt(x * x + y * y + z * z)
+            out[n, f, 0], out[n, f, 1], out[n, f, 2] = x / norm, y / norm, z / norm
 
 
 def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=None, normals=None) -> np.ndarray:
     """`fold_angles` measured on corner positions (N, C, 3): works for faces that bend too.
     `normals` (N, F, 3): the faces' normals, when the caller has them already."""
-    normals = face_normals(pattern, corners) if normals is None else normals
-    left, right = pattern.crease_faces.T
-    ends = pattern.crease_corners[:, 0]  # the left face's copies of i and j
-    e = corners[:, ends[:, 1]] - corners[:, ends[:, 0]]
-    e = e / np.linalg.norm(e, axis=-1, keepdims=True)
-    return _signed_angle(normals[:, left], normals[:, right], e, hint)
+    return _flat_side(crease_angles(pattern, corners, normals), hint)
+
+
+def crease_angles(pattern: CreasePattern, corners: np.ndarray, normals=None) -> np.ndarray:
+    """Every crease's angle (N, K) in [-pi, pi] on corners (N, C, 3), frame by frame, before a flat
+    fold is given its side: rho = atan2(n_R . (n_L x e), n_R . n_L), e the crease's unit direction
+    on the left face's copies of its ends (one compiled pass over the creases)."""
+    corners = np.ascontiguousarray(corners, dtype=float)
+    normals = face_normals(pattern, corners) if normals is None else np.ascontiguousarray(normals, dtype=float)
+    out = np.empty((len(corners), pattern.n_creases))
+    _crease_angles(corners, normals, np.ascontiguousarray(pattern.crease_faces),
+                   np.ascontiguousarray(pattern.crease_corners[:, 0]), out)
+    return out
+
+
+@njit(cache=True)
+def _crease_angles(corners, normals, faces, ends, out):
+    for n in range(corners.shape[0]):
+        for k in range(len(faces)):
+            a, b = normals[n, faces[k, 0]], normals[n, faces[k, 1]]
+            i, j = ends[k, 0], ends[k, 1]
+            ex, ey, ez = corners[n, j, 0] - corners[n, i, 0], corners[n, j, 1] - corners[n, i, 1], \
+                corners[n, j, 2] - corners[n, i, 2]
+            length = np.sqrt(ex * ex + ey * ey + ez * ez)
+            ex, ey, ez = ex / length, ey / length, ez / length
+            sin = b[0] * (a[1] * ez - a[2] * ey) + b[1] * (a[2] * ex - a[0] * ez) + b[2] * (a[0] * ey - a[1] * ex)
+            out[n, k] = np.arctan2(sin, b[0] * a[0] + b[1] * a[1] + b[2] * a[2])
 
 
 def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) -> np.ndarray:
