@@ -6,10 +6,14 @@ For a Miura-ori and a square grid of n x n cells (n = 32, 100: 1,024 and 10,000 
 in-betweens of two keys (the mid-fold case of benchmarks/scale.py: Miura-ori between two states
 of its rigid motion, the grid pleated along x then along y), corrected by projection (10
 iterations, carry false). Prints, per frame, medians over the repeats:
-- `correct`: the projection correction (`correct()`, scene form);
+- `correct`: the projection correction as the pipeline runs it (`correction.correct` on the
+  resolved keys' schedule: the iterations and the poses to corners), the target's denominator;
+- `scene form`: `origami_anim.correct(scene, raw)`, which resolves the keys again first (what the
+  earlier runs of this benchmark timed: key resolution is half of it at 10,000 faces);
 - `measure raw` / `measure corrected`: `metrics.measure` as the pipeline calls it on the raw and
   on the corrected frames (rigid faces: no deformation metrics), and its penetration part alone;
-- the ratio of the two measure calls together to the correction: target 5 is `measure <= correct`.
+- the ratio of the two measure calls together to the correction: target 5 is `measure <= correct`
+  (judged on CPU time against the pipeline's correction; the ratio to the scene form beside it).
 CPU time (time.process_time: what one core spends, which the machine's other load inflates less)
 and wall time (time.perf_counter) of each. Targets are reported, not asserted.
 """
@@ -27,7 +31,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from origami_anim import correct  # noqa: E402  (the scene form)
-from origami_anim.interpolation import interpolate  # noqa: E402
+from origami_anim import correction  # noqa: E402
+from origami_anim.interpolation import interpolate, schedule  # noqa: E402
 from origami_anim.metrics.measure import measure  # noqa: E402
 from origami_anim.metrics.penetration import penetration  # noqa: E402
 from origami_anim.model import generators as gen  # noqa: E402
@@ -50,7 +55,7 @@ def mid_fold(family: str, n: int):
         keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
     scene = gen.fold_scene(pattern, keys, inbetweens=FRAMES, correction=PROJECTION)
     key_states = resolve_keyframes(scene)
-    return scene, interpolate(scene, key_states)[1:-1], key_states[0].angles
+    return scene, interpolate(scene, key_states)[1:-1], key_states[0].angles, schedule(scene, key_states)
 
 
 def timed(work, n_frames: int, repeats: int) -> tuple[dict, object]:
@@ -65,30 +70,33 @@ def timed(work, n_frames: int, repeats: int) -> tuple[dict, object]:
 
 
 def case(family: str, n: int, repeats: int) -> dict:
-    scene, raw, first = mid_fold(family, n)
+    scene, raw, first, plan = mid_fold(family, n)
     p, frames = scene.pattern, raw.n_frames
-    correct(scene, raw[:1], PROJECTION)  # warm the pattern's caches (operators, trees)
+    correct(scene, raw[:1], PROJECTION)  # warm the pattern's caches (operators, tables) and compile
     measure(p, raw.corners(p)[:1], first, deforming=False)
-    correct_ms, result = timed(lambda: correct(scene, raw, PROJECTION), frames, repeats)
+    correct_ms, result = timed(lambda: correction.correct(p, raw, plan, scene.correction), frames, repeats)
+    scene_ms, _ = timed(lambda: correct(scene, raw, PROJECTION), frames, repeats)
     raw_corners, deforming = raw.corners(p), deforms(PROJECTION)
     raw_ms, _ = timed(lambda: measure(p, raw_corners, first, deforming=False), frames, repeats)
     corrected_ms, m = timed(lambda: measure(p, result.corners, first, deforming=deforming), frames, repeats)
     penetration_ms, _ = timed(lambda: penetration(p, result.corners), frames, repeats)
     both = {k: raw_ms[k] + corrected_ms[k] for k in ("cpu", "wall")}
     return {"pattern": family, "faces": p.n_faces, "frames": frames, "correct_ms": correct_ms,
-            "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms, "penetration_corrected_ms": penetration_ms,
-            "measure_both_ms": both, "ratio_cpu": both["cpu"] / correct_ms["cpu"],
-            "ratio_wall": both["wall"] / correct_ms["wall"], "corrected_penetrations": int(m.penetrations.sum())}
+            "correct_scene_form_ms": scene_ms, "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms,
+            "penetration_corrected_ms": penetration_ms, "measure_both_ms": both,
+            "ratio_cpu": both["cpu"] / correct_ms["cpu"], "ratio_wall": both["wall"] / correct_ms["wall"],
+            "ratio_scene_form_cpu": both["cpu"] / scene_ms["cpu"],
+            "corrected_penetrations": int(m.penetrations.sum())}
 
 
 def line(r: dict) -> str:
     def pair(t):
-        return f"{t['cpu']:8.2f} cpu {t['wall']:8.2f} wall"
+        return f"{t['cpu']:7.2f} cpu {t['wall']:7.2f} wall"
 
-    return (f"  {r['pattern']:12s} {r['faces']:6d} faces  correct {pair(r['correct_ms'])} | measure raw "
-            f"{pair(r['measure_raw_ms'])} | corrected {pair(r['measure_corrected_ms'])} (penetration "
-            f"{r['penetration_corrected_ms']['cpu']:.2f} cpu) | both / correct {r['ratio_cpu']:.2f} cpu, "
-            f"{r['ratio_wall']:.2f} wall")
+    return (f"  {r['pattern']:12s} {r['faces']:6d} faces  correct {pair(r['correct_ms'])} (scene form "
+            f"{r['correct_scene_form_ms']['cpu']:.2f} cpu) | measure raw {pair(r['measure_raw_ms'])} | corrected "
+            f"{pair(r['measure_corrected_ms'])} (penetration {r['penetration_corrected_ms']['cpu']:.2f} cpu) | "
+            f"both / correct {r['ratio_cpu']:.2f} cpu, {r['ratio_wall']:.2f} wall")
 
 
 def main(argv=None) -> int:
@@ -102,12 +110,13 @@ def main(argv=None) -> int:
         for n in SIZES:
             rows.append(case(family, n, args.repeats))
             print(line(rows[-1]), flush=True)
+    print(f"target 5, measuring <= correcting (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     for r in rows:
-        if r["faces"] >= 10_000:
-            met = r["ratio_cpu"] <= 1.0
-            print(f"  [{'met' if met else 'NOT met'}] {r['pattern']} {r['faces']} faces: measuring raw + corrected "
-                  f"{r['measure_both_ms']['cpu']:.1f} ms/frame cpu = {r['ratio_cpu']:.2f} x the correction "
-                  f"(target <= 1); one measure {r['measure_corrected_ms']['cpu'] / r['correct_ms']['cpu']:.2f} x")
+        met = r["ratio_cpu"] <= 1.0
+        print(f"  [{'met' if met else 'NOT met'}] {r['pattern']} {r['faces']} faces: measuring raw + corrected "
+              f"{r['measure_both_ms']['cpu']:.2f} ms/frame cpu = {r['ratio_cpu']:.2f} x the correction "
+              f"({r['correct_ms']['cpu']:.2f}; target <= 1); one measure {r['measure_corrected_ms']['cpu'] / r['correct_ms']['cpu']:.2f} x; "
+              f"{r['ratio_scene_form_cpu']:.2f} x the scene form")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=1))

@@ -53,6 +53,8 @@ REL_TOLERANCE = 1e-9
 ALL_PAIRS_MAX_FACES = 32
 """Up to this many faces the broad phase tests all face pairs; above it the grid."""
 
+_TINY = float(np.finfo(float).tiny)
+
 CELLS_PER_FACE = 4
 """The grid has at most this many cells a face (and 64 more): its cells grow where the frame's
 extent would need more, so the grid's memory and the time to clear it stay linear in the faces."""
@@ -323,9 +325,9 @@ def _triangles_cross(points, normals, offset, internal, ta, tb, tol):
     sq0, sq1, sq2 = _side(dq0, tol), _side(dq1, tol), _side(dq2, tol)
     if not _crosses_plane(sq0, sq1, sq2, internal[tb, 0], internal[tb, 1], internal[tb, 2]):
         return False
-    na, nb = normals[ta], normals[tb]
-    lx, ly, lz = na[1] * nb[2] - na[2] * nb[1], na[2] * nb[0] - na[0] * nb[2], na[0] * nb[1] - na[1] * nb[0]
-    norm = max(np.sqrt(lx * lx + ly * ly + lz * lz), np.finfo(np.float64).tiny)
+    ax, ay, az, bx, by, bz = normals[ta, 0], normals[ta, 1], normals[ta, 2], normals[tb, 0], normals[tb, 1], normals[tb, 2]
+    lx, ly, lz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    norm = max(np.sqrt(lx * lx + ly * ly + lz * lz), _TINY)
     lx, ly, lz = lx / norm, ly / norm, lz / norm
     lo_p, hi_p = _interval(points, ta, lx, ly, lz, dp0, dp1, dp2, sp0, sp1, sp2)
     lo_q, hi_q = _interval(points, tb, lx, ly, lz, dq0, dq1, dq2, sq0, sq1, sq2)
@@ -367,13 +369,21 @@ def _interval(points, t, lx, ly, lz, d0, d1, d2, s0, s1, s2):
     t1 = points[t, 1, 0] * lx + points[t, 1, 1] * ly + points[t, 1, 2] * lz
     t2 = points[t, 2, 0] * lx + points[t, 2, 1] * ly + points[t, 2, 2] * lz
     lo, hi = np.inf, -np.inf
-    for tk, sk in ((t0, s0), (t1, s1), (t2, s2)):
-        if sk == 0:
-            lo, hi = min(lo, tk), max(hi, tk)
-    for tk, tj, dk, dj, sk, sj in ((t0, t1, d0, d1, s0, s1), (t1, t2, d1, d2, s1, s2), (t2, t0, d2, d0, s2, s0)):
-        if sk * sj < 0:
-            point = tk + dk / (dk - dj) * (tj - tk)
-            lo, hi = min(lo, point), max(hi, point)
+    if s0 == 0:
+        lo, hi = min(lo, t0), max(hi, t0)
+    if s1 == 0:
+        lo, hi = min(lo, t1), max(hi, t1)
+    if s2 == 0:
+        lo, hi = min(lo, t2), max(hi, t2)
+    if s0 * s1 < 0:
+        t = t0 + d0 / (d0 - d1) * (t1 - t0)
+        lo, hi = min(lo, t), max(hi, t)
+    if s1 * s2 < 0:
+        t = t1 + d1 / (d1 - d2) * (t2 - t1)
+        lo, hi = min(lo, t), max(hi, t)
+    if s2 * s0 < 0:
+        t = t2 + d2 / (d2 - d0) * (t0 - t2)
+        lo, hi = min(lo, t), max(hi, t)
     return lo, hi
 
 
