@@ -10,7 +10,9 @@ kernel repeat by repeat (a noisy machine slows both alike).
 1. Speed: Miura-ori and square grid, n x n cells (n = 10, 32, 100: 100, 1,024, 10,000 faces),
    `perturbed` and `mid-fold` frames as benchmarks/scale.py makes them, 8 frames at once, 10
    iterations at the solver's defaults: CPU ms per frame (and wall), the baseline's, their ratio,
-   the growth exponent, and the memory-bandwidth bound measured here: a numpy copy of a 64 MB
+   how many frame-steps the energy guard sent back to the plain step (each costs one more fit
+   pass), the growth exponent, and the memory-bandwidth bound measured here (both cases of a size
+   and both kernels interleaved repeat by repeat, so the cases meet the same load): a numpy copy of a 64 MB
    array gives the machine's bandwidth (the best of the repeats), and one iteration of one frame must at least read the
    poses and targets, write the new poses and means, and read the pattern's corner tables.
 2. Convergence: the worst gap after 10 iterations as a share of the worst before (worst frame),
@@ -115,11 +117,15 @@ def bytes_per_iteration(pattern) -> int:
 
 
 # ------------------------------------------------------------------ measuring
-def run_current(pattern, frames, **acceleration):
+def run_current(pattern, frames, rejections=None, **acceleration):
+    """10 iterations from `frames`; `rejections` (a list) gets how many frames the energy guard sent
+    back to the plain step at each iteration."""
     state = projection.ProjectionState(pattern, frames)
     settings = {"momentum": DEFAULTS.momentum, "anderson": DEFAULTS.anderson, **acceleration}
     for _ in range(ITERATIONS):
         projection.projection_step(state, **settings)
+        if rejections is not None:
+            rejections.append(int(state.work[0][3].sum()))  # the kernel's `redo` flags of this step
     return state.poses()
 
 
@@ -142,24 +148,35 @@ def residual(pattern, frames, poses) -> float:
     return float(np.max(gap_stats(pattern, poses.corners(pattern))[0] / before))
 
 
-def speed_row(old, family: str, case: str, n: int, repeats: int, bandwidth: float) -> dict:
-    make = scale.perturbed_scene_and_frames if case == "perturbed" else scale.mid_fold_scene_and_frames
-    scene, frames = make(family, n)
-    pattern = scene.pattern
-    run_current(pattern, frames[:1]), run_baseline(old, pattern, frames[:1])  # compile and warm the caches
-    new, base = [], []
-    for _ in range(repeats):  # interleaved
-        new.append(timed(lambda: run_current(pattern, frames), frames.n_frames))
-        base.append(timed(lambda: run_baseline(old, pattern, frames), frames.n_frames))
-    new, base = np.median(new, axis=0), np.median(base, axis=0)
-    bound = ITERATIONS * bytes_per_iteration(pattern) / (bandwidth * 1e9) * 1000.0
-    return {"pattern": family, "case": case, "faces": pattern.n_faces, "frames": frames.n_frames,
-            "cpu_ms": float(new[0]), "wall_ms": float(new[1]), "baseline_cpu_ms": float(base[0]),
-            "baseline_wall_ms": float(base[1]), "speedup_cpu": float(base[0] / new[0]), "bound_ms": float(bound),
-            "over_bound": float(new[0] / bound),
-            "residual": residual(pattern, frames, run_current(pattern, frames)),
-            "residual_anderson": residual(pattern, frames, run_current(pattern, frames, anderson=ANDERSON)),
-            "baseline_residual": residual(pattern, frames, run_baseline(old, pattern, frames))}
+def speed_rows(old, family: str, n: int, repeats: int, bandwidth: float) -> list[dict]:
+    """Both cases of one pattern and size, the current and the baseline kernel, all four interleaved
+    repeat by repeat: the cases are compared under the same load."""
+    cases = {"perturbed": scale.perturbed_scene_and_frames(family, n), "mid-fold": scale.mid_fold_scene_and_frames(family, n)}
+    runs = {}
+    for case, (scene, frames) in cases.items():
+        pattern = scene.pattern
+        run_current(pattern, frames[:1]), run_baseline(old, pattern, frames[:1])  # compile and warm the caches
+        runs[(case, "new")] = (lambda p=pattern, f=frames: run_current(p, f), frames.n_frames)
+        runs[(case, "base")] = (lambda p=pattern, f=frames: run_baseline(old, p, f), frames.n_frames)
+    times = {key: [] for key in runs}
+    for _ in range(repeats):
+        for key, (fn, n_frames) in runs.items():
+            times[key].append(timed(fn, n_frames))
+    rows = []
+    for case, (scene, frames) in cases.items():
+        pattern = scene.pattern
+        new, base = np.median(times[(case, "new")], axis=0), np.median(times[(case, "base")], axis=0)
+        bound = ITERATIONS * bytes_per_iteration(pattern) / (bandwidth * 1e9) * 1000.0
+        rejected = []
+        poses = run_current(pattern, frames, rejected)
+        rows.append({"pattern": family, "case": case, "faces": pattern.n_faces, "frames": frames.n_frames,
+                     "cpu_ms": float(new[0]), "wall_ms": float(new[1]), "baseline_cpu_ms": float(base[0]),
+                     "baseline_wall_ms": float(base[1]), "speedup_cpu": float(base[0] / new[0]), "bound_ms": float(bound),
+                     "over_bound": float(new[0] / bound), "guard_rejections": int(sum(rejected)),
+                     "residual": residual(pattern, frames, poses),
+                     "residual_anderson": residual(pattern, frames, run_current(pattern, frames, anderson=ANDERSON)),
+                     "baseline_residual": residual(pattern, frames, run_baseline(old, pattern, frames))})
+    return rows
 
 
 def growth(rows: list[dict], key: str) -> float:
@@ -213,15 +230,14 @@ def main(argv=None) -> int:
           f"copy bandwidth {bandwidth:.1f} GB/s")
     rows = []
     for family, sizes in scale.SIZES.items():
-        for case in ("perturbed", "mid-fold"):
-            for n in sizes:
-                r = speed_row(old, family, case, n, args.repeats, bandwidth)
+        for n in sizes:
+            for r in speed_rows(old, family, n, args.repeats, bandwidth):
                 rows.append(r)
-                print(f"  {family:12s} {case:10s} {r['faces']:6d} faces  {r['cpu_ms']:7.3f} ms/frame cpu "
+                print(f"  {family:12s} {r['case']:10s} {r['faces']:6d} faces  {r['cpu_ms']:7.3f} ms/frame cpu "
                       f"({r['wall_ms']:7.3f} wall), baseline {r['baseline_cpu_ms']:7.3f} cpu: {r['speedup_cpu']:4.1f}x; "
-                      f"bound {r['bound_ms']:.3f} ms ({r['over_bound']:.1f}x it); left after 10: "
-                      f"{100 * r['residual']:.2f} % (anderson {ANDERSON}: {100 * r['residual_anderson']:.2f} %, "
-                      f"baseline {100 * r['baseline_residual']:.2f} %)", flush=True)
+                      f"bound {r['bound_ms']:.3f} ms ({r['over_bound']:.1f}x it); guard rejections "
+                      f"{r['guard_rejections']}; left after 10: {100 * r['residual']:.2f} % (anderson {ANDERSON}: "
+                      f"{100 * r['residual_anderson']:.2f} %, baseline {100 * r['baseline_residual']:.2f} %)", flush=True)
     exponents = {}
     for family in scale.SIZES:
         for case in ("perturbed", "mid-fold"):
