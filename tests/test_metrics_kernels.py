@@ -1,0 +1,61 @@
+"""The compiled passes measuring uses (gap statistics, face normals, crease angles) against their
+whole-array numpy forms, on random and on folded frames."""
+import numpy as np
+import pytest
+
+from origami_anim.metrics.gaps import face_sums, gap_stats, pair_distances
+from origami_anim.metrics.measure import _crease_reach, _crease_reach_of
+from origami_anim.model import generators as gen
+from origami_anim.model import kinematics
+
+
+def frames(kind: str):
+    pattern = gen.miura_ori(6, 5)
+    if kind == "random":
+        return pattern, np.random.default_rng(7).normal(size=(5, pattern.n_corners, 3))
+    angles = np.linspace(0.2, 2.8, 5)[:, None] * np.sign(gen.miura_fold_angles(pattern, 1.0))[None]
+    poses = gen.perturbed(gen.folded_poses(pattern, angles), distance=0.05, angle=0.05, seed=2)
+    return pattern, poses.corners(pattern)
+
+
+@pytest.mark.parametrize("kind", ["random", "folded"])
+def test_gap_stats_are_the_pair_distances_largest_and_rms(kind):
+    pattern, corners = frames(kind)
+    d = pair_distances(pattern, corners)
+    largest, rms = gap_stats(pattern, corners)
+    assert np.allclose(largest, d.max(axis=1), rtol=1e-14, atol=0)
+    assert np.allclose(rms, np.sqrt(np.mean(d * d, axis=1)), rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("kind", ["random", "folded"])
+def test_face_normals_are_newell_sums(kind):
+    pattern, corners = frames(kind)
+    n = face_sums(pattern, np.cross(corners, corners[:, pattern.next_corner]))
+    expected = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    assert np.allclose(kinematics.face_normals(pattern, corners), expected, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("kind", ["random", "folded"])
+def test_crease_angles_are_atan2_of_the_normals(kind):
+    pattern, corners = frames(kind)
+    normals = kinematics.face_normals(pattern, corners)
+    left, right = pattern.crease_faces.T
+    ends = pattern.crease_corners[:, 0]
+    e = corners[:, ends[:, 1]] - corners[:, ends[:, 0]]
+    e /= np.linalg.norm(e, axis=-1, keepdims=True)
+    sin = np.einsum("nki,nki->nk", normals[:, right], np.cross(normals[:, left], e))
+    cos = np.einsum("nki,nki->nk", normals[:, right], normals[:, left])
+    assert np.allclose(kinematics.crease_angles(pattern, corners), np.arctan2(sin, cos), rtol=0, atol=1e-13)
+
+
+def test_folded_frames_measure_their_fold_angles():
+    pattern = gen.miura_ori(6, 5)
+    angles = gen.miura_fold_angles(pattern, 1.3)
+    corners = gen.folded_poses(pattern, angles).corners(pattern)
+    assert np.allclose(kinematics.fold_angles_from_corners(pattern, corners), angles[None], atol=1e-12)
+
+
+def test_crease_reach_is_cached_on_the_pattern():
+    pattern = gen.miura_ori(4, 4)
+    assert _crease_reach(pattern) is _crease_reach(pattern)
+    assert np.array_equal(_crease_reach(pattern), _crease_reach_of(pattern))
