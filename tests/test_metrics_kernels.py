@@ -59,3 +59,16 @@ def test_crease_reach_is_cached_on_the_pattern():
     pattern = gen.miura_ori(4, 4)
     assert _crease_reach(pattern) is _crease_reach(pattern)
     assert np.array_equal(_crease_reach(pattern), _crease_reach_of(pattern))
+
+
+def test_non_finite_corners_give_non_finite_gaps_and_degenerate_faces_nan_normals():
+    pattern, corners = frames("folded")
+    corners = corners.copy()
+    corners[1, 3, 0], corners[2, 5, 1] = np.nan, np.inf
+    largest, rms = gap_stats(pattern, corners)
+    assert np.isfinite(largest[[0, 3, 4]]).all() and np.isnan(largest[1]) and np.isnan(rms[1])
+    assert not np.isfinite(largest[2]) and not np.isfinite(rms[2])
+    flat = corners[:1].copy()
+    flat[0, pattern.corner_offsets[0]:pattern.corner_offsets[1]] = 0.0  # face 0 collapsed to a point
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(kinematics.face_normals(pattern, flat)[0, 0]).all()

@@ -56,7 +56,7 @@ def gap_stats(pattern: CreasePattern, corners: np.ndarray) -> tuple[np.ndarray, 
     return largest, rms
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pair_gap_stats(corners, pairs, largest, rms):
     for n in range(corners.shape[0]):
         top = total = 0.0
@@ -66,8 +66,8 @@ def _pair_gap_stats(corners, pairs, largest, rms):
                 corners[n, i, 2] - corners[n, j, 2]
             d2 = dx * dx + dy * dy + dz * dz
             top, total = max(top, d2), total + d2
-        if len(pairs):
-            largest[n], rms[n] = np.sqrt(top), np.sqrt(total / len(pairs))
+        if len(pairs):  # a NaN copy makes both NaN, as numpy's max and mean would
+            largest[n], rms[n] = np.sqrt(top) if total == total else np.nan, np.sqrt(total / len(pairs))
 
 
 def face_sums(pattern: CreasePattern, per_corner: np.ndarray) -> np.ndarray:

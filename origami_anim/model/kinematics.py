@@ -113,7 +113,7 @@ def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # a degenerate face or crease: NaN, as numpy gives
 def _newell_normals(corners, offsets, out):
     """out[n, f] = the unit sum over face f's corners of corner x next corner (one pass, no temporaries)."""
     for n in range(corners.shape[0]):
@@ -147,7 +147,7 @@ def crease_angles(pattern: CreasePattern, corners: np.ndarray, normals=None) -> 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")  # a degenerate face or crease: NaN, as numpy gives
 def _crease_angles(corners, normals, faces, ends, out):
     for n in range(corners.shape[0]):
         for k in range(len(faces)):
