@@ -92,9 +92,9 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
     n_frames = corners.shape[0]
     t = _tables(pattern)
-    found, pair_depth = _crossing_pairs(np.ascontiguousarray(corners), pattern.triangles, t.offsets, t.tri_start, t.tri_count,
-                            t.tri_internal, t.neighbour_offsets, t.neighbours, tol,
-                            pattern.n_faces <= ALL_PAIRS_MAX_FACES, CELLS_PER_FACE)
+    found, pair_depth = _crossing_pairs(np.ascontiguousarray(corners), pattern.triangles, t.offsets, t.tri_start,
+                                        t.tri_count, t.tri_internal, t.neighbour_offsets, t.neighbours, tol,
+                                        pattern.n_faces <= ALL_PAIRS_MAX_FACES, CELLS_PER_FACE)
     order = _sorted(found, pattern.n_faces)
     offending, pair_depth = np.ascontiguousarray(found[order]), pair_depth[order]
     pairs = np.bincount(offending[:, 0], minlength=n_frames)
