@@ -35,12 +35,12 @@ GROWTH_LIMIT = 1e6
 """A dynamics run whose gap energy grows by this factor has blown up, finite or not."""
 
 __all__ = ["GROWTH_LIMIT", "MAX_SUBSTEPS", "SOLVERS", "CorrectionError", "CorrectionResult", "carry_weights",
-           "correct", "correct_scene", "iterate", "scene_problems"]
+           "correct", "correct_frames", "correct_scene", "iterate", "prepared_solver", "scene_problems"]
 
 
 @dataclass
 class CorrectionResult:
-    corners: np.ndarray  # (N, C, 3) world corner positions: what every model produces
+    corners: np.ndarray | None  # (N, C, 3) world corner positions; None where a run kept only the rigid poses
     poses: Poses | None  # rigid face poses, for models whose faces stay rigid
     iterations: np.ndarray  # (N,) iterations run on each frame
     seconds: float  # wall time of the correction alone
@@ -50,29 +50,39 @@ class CorrectionResult:
 
     @property
     def ms_per_frame(self) -> float:
-        return 1000.0 * self.seconds / max(len(self.corners), 1)
+        return 1000.0 * self.seconds / max(len(self.iterations), 1)
 
 
 def correct(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> CorrectionResult:
     """Correct the raw frames of `pattern` with `correction` (its solver assembled with its effects)."""
-    solver = correction.method
-    if solver is None:
+    if correction.method is None:
         return CorrectionResult(raw.corners(pattern), raw, np.zeros(raw.n_frames, dtype=int), 0.0, "no correction")
-    problems = solver.problems(pattern)
-    if problems:
-        raise problems[0].exception()
     start = time.perf_counter()
-    solver = solver.prepare(pattern, raw, schedule)
-    frames = solver.frames(pattern, raw)
-    if correction.carry:
-        weights = schedule.carry_weights[:raw.n_frames]  # frames from the first: a script may correct a prefix
-        corners, poses, iterations = _carried(solver, pattern, frames, weights, correction)
-    else:
-        state, iterations = iterate(solver, pattern, frames, correction)
-        corners, poses = solver.finish(pattern, state)
+    solver = prepared_solver(pattern, raw, schedule, correction)
+    corners, poses, iterations = correct_frames(solver, pattern, raw, schedule.carry_weights[:raw.n_frames], correction)
     seconds = time.perf_counter() - start
     return CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
                             solver.substeps_per_step, tuple(t.kind for t in solver.effects))
+
+
+def prepared_solver(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> Solver:
+    """The scene's solver bound to this run over all of `raw` (refusing what its `problems()` name)."""
+    solver = correction.method
+    problems = solver.problems(pattern)
+    if problems:
+        raise problems[0].exception()
+    return solver.prepare(pattern, raw, schedule)
+
+
+def correct_frames(solver: Solver, pattern, raw: Poses, weights: np.ndarray, correction: Correction):
+    """(corners, poses, iterations) of the frames `raw` with a prepared solver (restricted to
+    these frames, `Solver.restricted`) and their carry weights: all at once or carried."""
+    frames = solver.frames(pattern, raw)
+    if correction.carry:
+        return _carried(solver, pattern, frames, weights, correction)
+    state, iterations = iterate(solver, pattern, frames, correction)
+    corners, poses = solver.finish(pattern, state)
+    return corners, poses, iterations
 
 
 def correct_scene(scene: Scene, raw: Poses, settings: Correction | None = None) -> CorrectionResult:

@@ -107,7 +107,7 @@ def worse_note(run: Run) -> str | None:
     if not w["count"]:
         return None
     s = run.scene.correction
-    return (f"warning: the correction ({s.model}/{s.solver}) left {w['count']} of {len(run.correction.corners)} frames "
+    return (f"warning: the correction ({s.model}/{s.solver}) left {w['count']} of {run.n_frames} frames "
             f"with a larger gap than the raw interpolation; worst: frame {w['worst_frame']}, gap "
             f"{w['worst_corrected_gap']:.3g} against {w['worst_raw_gap']:.3g} raw ({w['worst_ratio']:.3g} times)")
 
@@ -134,7 +134,7 @@ def report_dict(run: Run) -> dict:
                      "held_frames": scene.key_holds().astype(int).tolist()},
         "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],
         "stability": correction.stability,
-        "frames": int(len(correction.corners)),
+        "frames": run.n_frames,
         "key_frames": run.key_frames.astype(int).tolist(),
         "iterations": correction.iterations.astype(int).tolist(),
         "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
@@ -156,7 +156,7 @@ def effect_dict(effect) -> dict:
 def summary_table(run: Run) -> str:
     rows = [("", "raw", "corrected")]
     raw, cor = run.raw_metrics.summary(), run.corrected_metrics.summary()
-    n = len(run.correction.corners)
+    n = run.n_frames
     rows += [
         ("worst gap", f"{raw['gap_max_worst']:.3g}", f"{cor['gap_max_worst']:.3g}"),
         ("mean gap (max per frame)", f"{raw['gap_max_mean']:.3g}", f"{cor['gap_max_mean']:.3g}"),
@@ -211,7 +211,7 @@ def per_frame_csv(run: Run) -> str:
     keys = set(run.key_frames.tolist())
     metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
     columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()] + list(contact.values())
-    for i in range(len(run.correction.corners)):
+    for i in range(run.n_frames):
         writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
     return out.getvalue()
 
@@ -221,7 +221,7 @@ def _cell(value) -> str:
 
 
 def plot(run: Run, path: Path) -> Path:
-    frames = np.arange(len(run.correction.corners))
+    frames = np.arange(run.n_frames)
     fig, (top, bottom) = new_figure(2, 1, figsize=(8, 5.5), sharex=True)
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")

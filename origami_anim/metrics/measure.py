@@ -73,18 +73,51 @@ def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarra
     """Metrics of a sequence of corner positions (N, C, 3); `start_angles` (K,) radians gives the
     first frame's flat-fold sides. `deforming=False` (rigid faces) skips face flatness and edge
     length error, which are rounding for rigid faces: they come back as zeros, not measured."""
+    return combine(pattern, [measure_part(pattern, corners, deforming)], start_angles)
+
+
+@dataclass(frozen=True, eq=False)
+class PartMetrics:
+    """What one chunk of frames measures on its own; `combine` joins chunks in frame order and
+    adds what looks along the frames (flat folds' sides, angles followed through +-180)."""
+
+    gap_max: np.ndarray
+    gap_rms: np.ndarray
+    crossing_pairs: np.ndarray
+    crossing_depth: np.ndarray
+    crease_angles: np.ndarray  # (n, K) radians in [-pi, pi], flat folds not yet given a side
+    face_flatness: np.ndarray
+    edge_length_error: np.ndarray
+    deforming: bool
+
+
+def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = True) -> PartMetrics:
+    """The frame-by-frame metrics of the frames `corners` (N, C, 3), for `combine`."""
     if not np.isfinite(corners).all():
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
     gap_max, gap_rms = gap_stats(pattern, corners)
     faces = penetration(pattern, corners)
-    angles = continuous_fold_angles(pattern, corners, start_angles)
-    through, depth = folded_through(pattern, angles)
     if deforming:  # a deforming model (spring-mesh) shows its bend and stretch here
         flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
     else:
         flatness = stretch = np.zeros(len(corners))
-    return Metrics(gap_max, gap_rms, faces.pairs, np.maximum(faces.depth, depth), np.degrees(angles), through,
-                   flatness, stretch, deforming)
+    return PartMetrics(gap_max, gap_rms, faces.pairs, faces.depth, kinematics.crease_angles(pattern, corners),
+                       flatness, stretch, deforming)
+
+
+def combine(pattern: CreasePattern, parts, start_angles: np.ndarray | None = None) -> Metrics:
+    """Metrics of consecutive chunks of one sequence (`measure_part`), as `measure` of them all."""
+    parts = list(parts)
+    joined = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
+        "gap_max", "gap_rms", "crossing_pairs", "crossing_depth", "face_flatness", "edge_length_error")}
+    rho = np.concatenate([p.crease_angles for p in parts]) if len(parts) != 1 else parts[0].crease_angles
+    hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
+    angles = np.unwrap(kinematics.sided_angles(rho, hint), axis=0)
+    del rho
+    through, depth = folded_through(pattern, angles)
+    return Metrics(joined["gap_max"], joined["gap_rms"], joined["crossing_pairs"],
+                   np.maximum(joined["crossing_depth"], depth), np.degrees(angles), through,
+                   joined["face_flatness"], joined["edge_length_error"], all(p.deforming for p in parts))
 
 
 def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:

@@ -116,24 +116,37 @@ def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
 def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=None, normals=None) -> np.ndarray:
     """`fold_angles` measured on corner positions (N, C, 3): works for faces that bend too.
     `normals` (N, F, 3): the faces' normals, when the caller has them already."""
+    return _flat_side(crease_angles(pattern, corners, normals), hint)
+
+
+def crease_angles(pattern: CreasePattern, corners: np.ndarray, normals=None) -> np.ndarray:
+    """Every crease's angle (N, K) in [-pi, pi] on corners (N, C, 3), frame by frame, before a flat
+    fold is given its side (`fold_sides`, which looks at the neighbouring frames)."""
     normals = face_normals(pattern, corners) if normals is None else normals
     left, right = pattern.crease_faces.T
     ends = pattern.crease_corners[:, 0]  # the left face's copies of i and j
     e = corners[:, ends[:, 1]] - corners[:, ends[:, 0]]
     e = e / np.linalg.norm(e, axis=-1, keepdims=True)
-    return _signed_angle(normals[:, left], normals[:, right], e, hint)
+    return _unsided_angle(normals[:, left], normals[:, right], e)
 
 
 def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) -> np.ndarray:
     """rho = atan2(n_R . (n_L x e), n_R . n_L) per crease, (N, K), a flat fold's side from `hint`."""
+    return _flat_side(_unsided_angle(n_left, n_right, e), hint)
+
+
+def _unsided_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray) -> np.ndarray:
     sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
     cos = np.einsum("nki,nki->nk", n_right, n_left)
-    return _flat_side(np.arctan2(sin, cos), hint)
+    return np.arctan2(sin, cos)
 
 
-def _flat_side(rho: np.ndarray, hint) -> np.ndarray:
-    """rho with every flat fold on the side `fold_sides` gives it."""
+def sided_angles(rho: np.ndarray, hint) -> np.ndarray:
+    """rho (`crease_angles`) with every flat fold on the side `fold_sides` gives it."""
     return fold_sides(rho, hint) * np.abs(rho)
+
+
+_flat_side = sided_angles
 
 
 def fold_sides(angles: np.ndarray, hint=None, tolerance: float = FLAT_TOLERANCE) -> np.ndarray:

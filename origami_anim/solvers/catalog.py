@@ -204,6 +204,9 @@ class HingeKinematic(RigidFrames, Solver):
         sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
         return replace(self, root=schedule.root, sides=sides)
 
+    def restricted(self, frames: slice):
+        return self if self.sides is None else replace(self, sides=self.sides[frames])
+
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import kinematic
 
@@ -250,6 +253,9 @@ class HingeNewton(RigidFrames, Solver):
 
         angles = continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles)
         return replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles))
+
+    def restricted(self, frames: slice):
+        return self if self.sides is None else replace(self, sides=self.sides[frames])
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import newton

@@ -89,6 +89,17 @@ class Solver:
         """This solver bound to one run over `raw` (Poses) with `schedule`; by default itself."""
         return self
 
+    def restricted(self, frames: slice) -> "Solver":
+        """This prepared solver for the frames `frames` of its run alone (one chunk of a run, its
+        frames renumbered from 0): per-frame tables that `prepare` made are cut to them."""
+        return self
+
+    @property
+    def splittable(self) -> bool:
+        """Whether chunks of frames (keys to keys when carried) may be corrected apart; an effect
+        that follows the sheet from frame to frame (contact) keeps a run whole."""
+        return not any(t.kind == "contact" for t in self.effects)
+
     def describe_stability(self) -> str:
         """What the prepared solver found about its step size and did."""
         return f"{self.name}: no step size, unconditionally stable"

@@ -62,7 +62,7 @@ def page_data(run, glb: bytes) -> dict:
 
     scene = run.scene
     return {
-        "name": scene.name, "fps": scene.animation.fps, "frames": int(len(run.correction.corners)),
+        "name": scene.name, "fps": scene.animation.fps, "frames": int(run.n_frames),
         "keyFrames": run.key_frames.astype(int).tolist(), "keyNames": key_names(scene), "captions": frame_captions(scene),
         "gap": {"raw": _floats(run.raw_metrics.gap_max), "corrected": _floats(run.corrected_metrics.gap_max)},
         "penetration": {"raw": run.raw_metrics.penetrations.astype(int).tolist(),
