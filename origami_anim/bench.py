@@ -84,7 +84,7 @@ class Setting:
 def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | None = UNTIL_GAP,
           until_cap: int = UNTIL_CAP, repeats: int = 5, solvers: Iterable | None = None,
           carry: bool | Sequence[bool] = False, peers: bool = True, mujoco_timestep: float = 0.01,
-          slow_seconds: float = 2.0) -> list[dict]:
+          slow_seconds: float = 2.0, executor=None) -> list[dict]:
     """Rows of the accuracy/time table for `scene` (see the module docstring for the fields).
 
     `solvers`: (model, solver) pairs or "model/solver" names; None means every registered one.
@@ -92,6 +92,9 @@ def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | N
     carried mode; a pair of both gives rows for each. `peers`: add the MuJoCo rows when it imports.
     A setting whose one run takes longer than `slow_seconds` is not repeated (its row's `repeats`
     says so): a median is not needed to tell 100 ms per frame from 0.1.
+    `executor` (`parallel.executor`) with more than one worker: each setting is one task, warmed
+    up and repeated on its worker (so settings are interleaved only with those on the same
+    worker); accuracy is the same as in one process, times are each worker's own.
     """
     iterations = _check_iterations(iterations)
     repeats = max(int(repeats), 1)
@@ -106,9 +109,14 @@ def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | N
         from origami_anim.research.mujoco_peer import MujocoPeer
     peer = MujocoPeer.maybe(scene.pattern, mujoco_timestep) if peers else None
     peer_times = []
-    _warm_up(scene, raw, timing, settings)
+    spread = executor is not None and executor.workers > 1
+    if spread:
+        shared = _BenchShared(scene, raw, timing, start_angles, repeats, slow_seconds)
+        runs = dict(zip(settings, executor.map(_setting_task, settings, shared)))
+    else:
+        _warm_up(scene, raw, timing, settings)
     for r in range(repeats):
-        for s in _rotated(settings, r):
+        for s in [] if spread else _rotated(settings, r):
             runs[s].once(scene, raw, timing, start_angles, slow_seconds)
         if peer is not None and peer.available:
             peer_times.append(peer.run(raw, iterations, keep_poses=r == 0))
@@ -160,6 +168,25 @@ def _warm_up(scene: Scene, raw: Poses, timing: Schedule, settings: list[Setting]
     for s in {(s.model, s.solver, s.carry, s.mode): s for s in settings}.values():
         run = _Run(replace(s, iterations=min(s.iterations, 2), cap=2))
         run.once(scene, frames, timing, np.zeros(scene.pattern.n_creases))
+
+
+@dataclass(frozen=True, eq=False)
+class _BenchShared:
+    scene: Scene
+    raw: Poses
+    timing: Schedule
+    start_angles: np.ndarray
+    repeats: int
+    slow_seconds: float
+
+
+def _setting_task(setting: Setting, shared: _BenchShared) -> "_Run":
+    """One setting on a worker: warmed up untimed, then timed `repeats` times."""
+    _warm_up(shared.scene, shared.raw, shared.timing, [setting])
+    run = _Run(setting)
+    for _ in range(shared.repeats):
+        run.once(shared.scene, shared.raw, shared.timing, shared.start_angles, shared.slow_seconds)
+    return run
 
 
 def _rotated(items: list, r: int) -> list:

@@ -1,4 +1,4 @@
-"""`origami-anim render|report|validate|bench|experiment`: a thin shell over the package.
+"""`origami-anim render|report|validate|bench|batch|experiment`: a thin shell over the package.
 
 It parses arguments, calls the pipeline's functions, prints and writes. Bad input (a scene file
 or a setting that cannot run) prints one line per problem, `path:line:column: field: message`,
@@ -160,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scene_arguments(p)
     p.add_argument("--json", action="store_true", help="print the JSON report to stdout instead of the table")
     p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"), help="where the report files go (default renders/)")
+    _worker_arguments(p)
     p.set_defaults(command=cmd_report)
 
     p = sub.add_parser("render", help="render raw | corrected side by side to a video, with the report beside it")
@@ -201,7 +202,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", dest="iteration_counts", type=_int_list, default=(0, 1, 2, 5, 10, 20, 50, 100),
                    help="comma-separated iteration counts (default 0,1,2,5,10,20,50,100)")
     p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"))
+    _worker_arguments(p, what="settings (each solver x iteration count, timed on its worker)")
     p.set_defaults(command=cmd_bench)
+
+    p = sub.add_parser("batch", help="report (and with --render, render) many scenes, each a task on the workers; "
+                       "one summary table; exit 2 if any scene was bad")
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE", help="scene files (e.g. scenes/*.yaml)")
+    p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"), help="where each scene's outputs go "
+                   "(default renders/): <stem>.csv, .json, _report.png, and <stem>.mp4 with --render")
+    p.add_argument("--render", action="store_true", help="also render each scene's video (as `render FILE`)")
+    p.add_argument("--quality", "-q", choices=list(QUALITY), default=DEFAULT_QUALITY, help="render quality with --render")
+    p.add_argument("--json", action="store_true", help="print the summary rows as JSON instead of the table")
+    _worker_arguments(p, what="scenes")
+    p.set_defaults(command=cmd_batch, file="")
 
     p = sub.add_parser("experiment", help="the paper's experiments")
     p.add_argument("name", choices=("convergence",), help="convergence: section 3.2, figures 4 and 5")
@@ -223,6 +236,29 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     carry = p.add_mutually_exclusive_group()
     carry.add_argument("--carry", dest="carry", action="store_true", default=None, help="paper's carry-over mode")
     carry.add_argument("--no-carry", dest="carry", action="store_false", help="correct every frame independently")
+
+
+def _worker_arguments(p, what: str = "chunks of frames (keys to keys when carried)") -> None:
+    from origami_anim.parallel import default_workers
+
+    p.add_argument("--workers", type=int, metavar="N", help=f"processes on this machine that share the {what} "
+                   f"(default: every core, {default_workers()} here; 1: this process only)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the same tasks on an existing Dask cluster, e.g. "
+                   "tcp://10.0.0.5:8786 (needs dask.distributed: pip install distributed)")
+
+
+@contextlib.contextmanager
+def _workers(args):
+    """The executor --workers and --scheduler ask for (parallel.executor), closed afterwards."""
+    from origami_anim.parallel import executor
+
+    if args.workers is not None and args.scheduler is not None:
+        raise CliError("--workers and --scheduler: give one (the cluster's workers are its own)", EXIT_BAD_INPUT)
+    where = executor(args.workers, args.scheduler)
+    try:
+        yield where
+    finally:
+        where.close()
 
 
 def _authoring_arguments(p) -> None:
@@ -332,7 +368,8 @@ def cmd_report(args) -> int:
 
     scene = load(args)
     check_outputs(report_paths(args.out_dir, args.file.stem), run_inputs(args))
-    result = run(scene)
+    with _workers(args) as where:
+        result = run(scene, executor=where)
     check_finite(result)
     paths = write_report(result, args.out_dir, args.file.stem)
     warn_about(result)
@@ -595,7 +632,8 @@ def cmd_bench(args) -> int:
     scene = load(args)
     name = f"bench_{args.file.stem}"
     check_outputs([args.out_dir / f"{name}.{ext}" for ext in ("csv", "json", "png")], run_inputs(args))
-    rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats)
+    with _workers(args) as where:
+        rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats, executor=where)
     paths = bench.write_outputs(rows, args.out_dir, name, title=scene.name)
     if args.json:
         say(bench.rows_to_json(rows))
@@ -603,6 +641,23 @@ def cmd_bench(args) -> int:
         say(bench.format_table(rows))
         say("wrote " + ", ".join(str(p) for p in paths))
     return 0
+
+
+def cmd_batch(args) -> int:
+    from origami_anim import batch
+
+    stems = [f.stem for f in args.files]
+    twice = sorted({stem for stem in stems if stems.count(stem) > 1})
+    if twice:
+        raise CliError(f"batch: scenes named {', '.join(twice)} would write the same outputs in {args.out_dir}: "
+                       "give each scene its own file name", EXIT_BAD_INPUT)
+    with _workers(args) as where:
+        rows = batch.run_batch(args.files, args.out_dir, render=args.render, quality=args.quality, executor=where)
+    say(json.dumps(rows, indent=1, allow_nan=False) if args.json else batch.summary_table(rows, where.where))
+    for row in rows:
+        if row["status"] != "ok":
+            print(row["message"], file=sys.stderr)
+    return batch.exit_code(rows)
 
 
 def cmd_experiment(args) -> int:

@@ -84,7 +84,7 @@ def run(scene: Scene, settings: Correction | None = None, with_metrics: bool = T
     keys = resolve_keyframes(scene)
     raw = interpolate(scene, keys)
     timing["interpolate_ms"] = 1000 * (time.perf_counter() - start)
-    timed = _Timed(scene, keys, raw, with_metrics)
+    timed = ChunkedRun(scene, keys, raw, with_metrics)
     results = (executor or Serial()).map(run_chunk, timed.jobs(), timed.shared)
     result, raw_metrics, corrected_metrics = timed.finish(results, timing)
     return Run(scene, keys, raw, result, raw_metrics, corrected_metrics, timing)
@@ -178,7 +178,7 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
                        time.perf_counter() - start - seconds, raw_part, corrected_part)
 
 
-class _Timed:
+class ChunkedRun:
     """One run cut into chunks: the jobs, and their results put back together in frame order."""
 
     def __init__(self, scene: Scene, keys, raw: Poses, with_metrics: bool):

@@ -172,10 +172,10 @@ def test_still_counts_from_the_end_as_the_api_does(still, frame):
 def test_a_non_finite_metric_is_exit_3_and_writes_nothing(tmp_path, capsys, monkeypatch):
     import numpy as np
 
-    from origami_anim.metrics import measure
+    from origami_anim.model import kinematics
 
-    real = measure.continuous_fold_angles
-    monkeypatch.setattr(measure, "continuous_fold_angles", lambda *a, **k: real(*a, **k) * np.nan)
+    real = kinematics.sided_angles  # what measuring gives flat folds their sides with
+    monkeypatch.setattr(kinematics, "sided_angles", lambda *a, **k: real(*a, **k) * np.nan)
     code = main(["report", str(KEYFRAMES / "valley_90.yaml"), "-o", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 3 and "numerical trouble" in err and "fold angles is NaN" in err and "Traceback" not in err, err

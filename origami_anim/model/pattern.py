@@ -101,6 +101,14 @@ class CreasePattern:
         object.__setattr__(self, "faces", faces)
         object.__setattr__(self, "assignments", assignments)
 
+    def __getstate__(self) -> dict:
+        """Pickled (to send to workers) as its defining fields: derived tables are rebuilt where used."""
+        return {"vertices": self.vertices, "faces": self.faces, "assignments": self.assignments, "name": self.name}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.vertices.setflags(write=False)
+
     # ----------------------------------------------------------------- sizes
     @property
     def n_vertices(self) -> int:
