@@ -20,7 +20,7 @@ corner's offset (corrected corners - raw corners): the solver's frames mixin say
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -40,13 +40,19 @@ __all__ = ["GROWTH_LIMIT", "MAX_SUBSTEPS", "SOLVERS", "CorrectionError", "Correc
 
 @dataclass
 class CorrectionResult:
-    corners: np.ndarray | None  # (N, C, 3) world corner positions; None where a run kept only the rigid poses
+    kept_corners: np.ndarray | None  # (N, C, 3) world corner positions, or None where only rigid poses were kept
     poses: Poses | None  # rigid face poses, for models whose faces stay rigid
     iterations: np.ndarray  # (N,) iterations run on each frame
     seconds: float  # wall time of the correction alone
     stability: str = ""  # what the stability check found and did
     substeps: int = 1
     effects: tuple[str, ...] = ()
+    pattern: object = field(default=None, repr=False)  # whose corners the poses place (with kept_corners None)
+
+    @property
+    def corners(self) -> np.ndarray:
+        """(N, C, 3) world corner positions: what every model produces (made from the poses when not kept)."""
+        return self.kept_corners if self.kept_corners is not None else self.poses.corners(self.pattern)
 
     @property
     def ms_per_frame(self) -> float:
@@ -60,6 +66,7 @@ def correct(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> 
     start = time.perf_counter()
     solver = prepared_solver(pattern, raw, schedule, correction)
     corners, poses, iterations = correct_frames(solver, pattern, raw, schedule.carry_weights[:raw.n_frames], correction)
+    corners = poses.corners(pattern) if corners is None else corners
     seconds = time.perf_counter() - start
     return CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
                             solver.substeps_per_step, tuple(t.kind for t in solver.effects))
@@ -76,7 +83,8 @@ def prepared_solver(pattern, raw: Poses, schedule: Schedule, correction: Correct
 
 def correct_frames(solver: Solver, pattern, raw: Poses, weights: np.ndarray, correction: Correction):
     """(corners, poses, iterations) of the frames `raw` with a prepared solver (restricted to
-    these frames, `Solver.restricted`) and their carry weights: all at once or carried."""
+    these frames, `Solver.restricted`) and their carry weights: all at once or carried. Carried
+    rigid frames come back without corners (None): they are the poses' own."""
     frames = solver.frames(pattern, raw)
     if correction.carry:
         return _carried(solver, pattern, frames, weights, correction)

@@ -25,7 +25,7 @@ import numpy as np
 from origami_anim.correction import CorrectionResult, correct_frames, prepared_solver
 from origami_anim.interpolation import interpolate, key_frame_indices, schedule
 from origami_anim.model.keyframes import Key, resolve_keyframes
-from origami_anim.metrics.measure import Metrics, PartMetrics, combine, measure_part
+from origami_anim.metrics.measure import Metrics, PartMetrics, combine, join_parts, measure_part
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Correction, Scene
 
@@ -58,8 +58,7 @@ class Run:
 
     def corrected_corners(self):
         """(N, C, 3): the corrected faces' corners (made from the poses where the faces are rigid)."""
-        kept = self.correction.corners
-        return kept if kept is not None else self.correction.poses.corners(self.scene.pattern)
+        return self.correction.corners
 
 
 def deforms(correction: Correction) -> bool:
@@ -120,8 +119,12 @@ def frame_chunks(n_frames: int, carry_weights: np.ndarray, carry: bool, n_corner
 
 
 def chunk_frames(n_frames: int, n_corners: int) -> int:
-    by_memory = int(CHUNK_BYTES // (WORKING_COPIES * 24 * max(n_corners, 1)))
-    return max(1, min(math.ceil(n_frames / TARGET_CHUNKS), by_memory))
+    return max(1, min(math.ceil(n_frames / TARGET_CHUNKS), frames_in_memory(n_corners)))
+
+
+def frames_in_memory(n_corners: int) -> int:
+    """Frames whose working arrays fit CHUNK_BYTES: a chunk is measured this many frames at a time."""
+    return max(1, int(CHUNK_BYTES // (WORKING_COPIES * 24 * max(n_corners, 1))))
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,13 +170,16 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
         corners = corners if poses is None else None  # rigid faces: corners are made from the poses
     seconds = time.perf_counter() - start
     raw_part = corrected_part = None
-    if shared.with_metrics:
-        raw_part = measure_part(pattern, job.raw.corners(pattern), deforming=False)  # rigid poses
+    if shared.with_metrics:  # a few frames at a time: a carried chunk may be long
+        step = frames_in_memory(pattern.n_corners)
+        parts = [slice(s, s + step) for s in range(0, job.raw.n_frames, step)]
+        raw_part = join_parts([measure_part(pattern, job.raw[p].corners(pattern), deforming=False) for p in parts])
         if solver is None:
             corrected_part = raw_part
         else:
-            made = corners if corners is not None else poses.corners(pattern)
-            corrected_part = measure_part(pattern, made, deforming=shared.deforming)
+            corrected_part = join_parts([measure_part(pattern, corners[p] if corners is not None else
+                                                      poses[p].corners(pattern), deforming=shared.deforming)
+                                         for p in parts])
     return ChunkResult(job.frames, poses if corners is None else None, corners, iterations, seconds,
                        time.perf_counter() - start - seconds, raw_part, corrected_part)
 
@@ -202,13 +208,13 @@ class ChunkedRun:
         seconds = self.prepare_seconds + sum(r.seconds for r in results)
         iterations = np.concatenate([r.iterations for r in results])
         if solver is None:
-            result = CorrectionResult(None, self.raw, iterations, 0.0, "no correction")
+            result = CorrectionResult(None, self.raw, iterations, 0.0, "no correction", pattern=scene.pattern)
         else:
             rigid = results[0].poses is not None
             poses = Poses.concatenate([r.poses for r in results]) if rigid else None
             corners = None if rigid else np.concatenate([r.corners for r in results])
             result = CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
-                                      solver.substeps_per_step, tuple(t.kind for t in solver.effects))
+                                      solver.substeps_per_step, tuple(t.kind for t in solver.effects), scene.pattern)
         timing["correct_ms"] = 1000 * result.seconds
         timing["correct_ms_per_frame"] = result.ms_per_frame
         raw_metrics = corrected_metrics = None

@@ -86,7 +86,7 @@ def test_a_scene_with_contact_is_one_chunk():
 
 def test_a_run_keeps_poses_not_corners():
     result = run(gen.miura_scene(4, 3, inbetweens=6))
-    assert result.correction.corners is None
+    assert result.correction.kept_corners is None
     assert result.corrected_corners().shape == (result.n_frames, result.scene.pattern.n_corners, 3)
 
 
@@ -270,3 +270,14 @@ def test_a_chunk_whose_dask_worker_is_killed_is_recomputed(cluster, tmp_path):
         want = run_chunk(job, chunked.shared)
         assert np.array_equal(got.poses.rot, want.poses.rot)
         assert np.array_equal(got.corrected_metrics.crease_angles, want.corrected_metrics.crease_angles)
+
+
+@pytest.mark.parametrize("name", ["petal carried", "miura at once"])
+def test_measuring_a_few_frames_at_a_time_changes_nothing(name, monkeypatch):
+    from origami_anim import pipeline
+
+    scene = _scenes()[name]
+    whole = run(scene)
+    monkeypatch.setattr(pipeline, "CHUNK_BYTES", 3 * pipeline.WORKING_COPIES * 24 * scene.pattern.n_corners)
+    assert pipeline.frames_in_memory(scene.pattern.n_corners) == 3
+    _same_run(whole, run(scene))

@@ -76,6 +76,10 @@ def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarra
     return combine(pattern, [measure_part(pattern, corners, deforming)], start_angles)
 
 
+CREASES_PER_STEP = 1024
+"""Flat folds' sides and angles followed along the frames are worked out for this many creases at a time."""
+
+
 @dataclass(frozen=True, eq=False)
 class PartMetrics:
     """What one chunk of frames measures on its own; `combine` joins chunks in frame order and
@@ -105,19 +109,27 @@ def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = 
                        flatness, stretch, deforming)
 
 
+def join_parts(parts) -> PartMetrics:
+    """Consecutive parts of one sequence as one part."""
+    parts = list(parts)
+    if len(parts) == 1:
+        return parts[0]
+    fields = ("gap_max", "gap_rms", "crossing_pairs", "crossing_depth", "crease_angles", "face_flatness",
+              "edge_length_error")
+    return PartMetrics(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields), all(p.deforming for p in parts))
+
+
 def combine(pattern: CreasePattern, parts, start_angles: np.ndarray | None = None) -> Metrics:
     """Metrics of consecutive chunks of one sequence (`measure_part`), as `measure` of them all."""
-    parts = list(parts)
-    joined = {name: np.concatenate([getattr(p, name) for p in parts]) for name in (
-        "gap_max", "gap_rms", "crossing_pairs", "crossing_depth", "face_flatness", "edge_length_error")}
-    rho = np.concatenate([p.crease_angles for p in parts]) if len(parts) != 1 else parts[0].crease_angles
+    whole = join_parts(parts)
     hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
-    angles = np.unwrap(kinematics.sided_angles(rho, hint), axis=0)
-    del rho
+    angles = np.empty_like(whole.crease_angles)
+    for k in range(0, angles.shape[1], CREASES_PER_STEP):  # creases are independent: a few at a time bounds memory
+        block = slice(k, k + CREASES_PER_STEP)
+        angles[:, block] = np.unwrap(kinematics.sided_angles(whole.crease_angles[:, block], hint[block]), axis=0)
     through, depth = folded_through(pattern, angles)
-    return Metrics(joined["gap_max"], joined["gap_rms"], joined["crossing_pairs"],
-                   np.maximum(joined["crossing_depth"], depth), np.degrees(angles), through,
-                   joined["face_flatness"], joined["edge_length_error"], all(p.deforming for p in parts))
+    return Metrics(whole.gap_max, whole.gap_rms, whole.crossing_pairs, np.maximum(whole.crossing_depth, depth),
+                   np.degrees(angles), through, whole.face_flatness, whole.edge_length_error, whole.deforming)
 
 
 def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:

@@ -164,8 +164,8 @@ class HingeProjection(ContactHooks, RigidFrames, Solver):
         self.contact_after_step(state)
 
     def carried(self, pattern, raw, weights, iterations: int):
-        """The carried (frame-by-frame) correction in one compiled loop: (corners, poses, iterations),
-        or None where it does not apply (over-relaxation and contact run frame by frame through `step`)."""
+        """The carried (frame-by-frame) correction in one compiled loop: (None, poses, iterations) (the
+        corners are the poses' own, `correct` makes them), or None where it does not apply (over-relaxation and contact run frame by frame through `step`)."""
         from origami_anim.errors import DivergenceError
         from origami_anim.model.poses import Poses
         from origami_anim.solvers import projection
@@ -177,7 +177,7 @@ class HingeProjection(ContactHooks, RigidFrames, Solver):
                                           self.momentum))
         if not (np.isfinite(poses.rot).all() and np.isfinite(poses.pos).all()):
             raise DivergenceError(f"correction ({self.label()}): the solver produced NaN/Inf in the carried frames")
-        return poses.corners(pattern), poses, np.full(len(weights), iterations)
+        return None, poses, np.full(len(weights), iterations)  # corners: made from the poses where needed
 
 
 @dataclass(frozen=True)

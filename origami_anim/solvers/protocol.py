@@ -167,10 +167,10 @@ class RigidFrames:
         return d_rot, out[1][j] - raw.pos[j]
 
     def carried_result(self, pattern, out):
+        """(None, poses): the corners are the poses' own, made where they are needed (`correct`)."""
         from origami_anim.model.poses import Poses
 
-        poses = Poses(*out)
-        return poses.corners(pattern), poses
+        return None, Poses(*out)
 
 
 class DeformingFrames:
