@@ -253,10 +253,20 @@ def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
     data = report_dict(run)
     paths = [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
     check_outputs(paths, scene_inputs(run.scene.source) if run.scene.source else ())  # never over the scene
-    text = strict_json(data)
     with contextlib.ExitStack() as stack:
         csv_tmp, json_tmp, png_tmp = (stack.enter_context(atomic_path(p)) for p in paths)
         csv_tmp.write_text(per_frame_csv(run))
-        json_tmp.write_text(text + "\n")
+        write_strict_json(data, json_tmp)
         plot(run, png_tmp)
     return paths
+
+
+def write_strict_json(data: dict, path: Path) -> None:
+    """`strict_json(data)` into `path`, encoded piece by piece: the text of every frame's fold
+    angles is never held whole (at 10,000 faces it would be several times the angles' size)."""
+    try:
+        with open(path, "w") as out:
+            json.dump(data, out, indent=1, allow_nan=False)
+            out.write("\n")
+    except ValueError as e:
+        raise NonFiniteResult(f"the report holds a non-finite number ({e}); nothing was written") from None

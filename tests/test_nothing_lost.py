@@ -91,9 +91,21 @@ def fail_png_writes(monkeypatch, error: BaseException):
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", some_bytes_then_fail)
 
 
+def fail_json_writes(monkeypatch, error: BaseException):
+    """The report's JSON is written piece by piece (json.dump): a part of it, then `error`."""
+
+    def part_then_fail(data, out, *args, **kwargs):
+        out.write(json.dumps(data, *args, **kwargs)[:200])
+        raise error
+
+    monkeypatch.setattr(json, "dump", part_then_fail)
+
+
 def inject(monkeypatch, target: str, error: BaseException):
     if target == "png":
         fail_png_writes(monkeypatch, error)
+    elif target == "json":
+        fail_json_writes(monkeypatch, error)
     else:
         fail_text_writes(monkeypatch, f".{target}", error)
 
