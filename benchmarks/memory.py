@@ -6,7 +6,8 @@ The scene: a Miura-ori of size x size cells (`generators.miura_scene`: keys at z
 90 and 162 degrees, 60 in-betweens a segment, 123 frames, projection solver, carried), written
 to a scene file. Each command runs end to end as a person runs it (`origami-anim report FILE`,
 `origami-anim render FILE -q Q`, with `--workers 1` where the command takes it, so one process
-holds everything) in a fresh child process, once with this tree's code and once with the code of
+holds everything) in a fresh child process (all children at once: each peak is its own
+process's, the seconds are inflated by the others), once with this tree's code and once with the code of
 git revision `--baseline` (read with `git archive` into a temporary folder), in the same run.
 Each child first runs the same command on a small Miura-ori, so numba's compiled kernels come
 from its cache and their compilation stays out of the figures. Printed per run: the process's
@@ -68,19 +69,24 @@ def write_scenes(folder: Path, size: int) -> tuple[Path, Path]:
 def baseline_tree(revision: str, folder: Path) -> Path:
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision, "origami_anim"], check=True,
                              capture_output=True).stdout
+    folder.mkdir(parents=True, exist_ok=True)
     subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
     return folder
 
 
-def measure(source: Path, command: str, small: Path, scene: Path, out: Path, quality: str, new: bool) -> dict:
+def start(source: Path, command: str, small: Path, scene: Path, out: Path, quality: str, new: bool):
     out.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": str(source), "ORIGAMI_ANIM_MEMORY_MB": "100000"}  # measure, do not refuse
-    done = subprocess.run([sys.executable, "-c", CHILD, command, str(small), str(scene), str(out), quality,
-                           "yes" if new and command == "report" else "no"], env=env, capture_output=True, text=True,
-                          cwd=str(out))
-    if done.returncode != 0 or not done.stdout.strip():
-        return {"error": (done.stderr.strip().splitlines() or ["no output"])[-1]}
-    return json.loads(done.stdout.strip().splitlines()[-1])
+    return subprocess.Popen([sys.executable, "-c", CHILD, command, str(small), str(scene), str(out), quality,
+                             "yes" if new and command == "report" else "no"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=str(out))
+
+
+def figures_of(child) -> dict:
+    stdout, stderr = child.communicate()
+    if child.returncode != 0 or not stdout.strip():
+        return {"error": (stderr.strip().splitlines() or ["no output"])[-1]}
+    return json.loads(stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> None:
@@ -98,18 +104,18 @@ def main(argv=None) -> None:
         print(f"{args.size * args.size:,} faces x 123 frames ({scene.name}), one process per run, target <= "
               f"{TARGET_MB:.0f} MB resident peak")
         print(f"{'command':8} {'code':18} {'resident peak MB':>17} {'floor MB':>9} {'tracemalloc MB':>15} {'s':>7}")
-        for command in commands:
-            for name, source in sources.items():
-                figures = measure(source, command, small, scene, tmp / "out" / name.split()[0], args.quality,
-                                  name.startswith("new"))
-                if "error" in figures:
-                    print(f"{command:8} {name:18} failed: {figures['error']}")
-                    continue
-                peak = figures["peak"] / 1e6
-                verdict = "[met]" if peak <= TARGET_MB else "[NOT met]"
-                print(f"{command:8} {name:18} {peak:17.0f} {figures['floor'] / 1e6:9.0f} {figures['traced'] / 1e6:15.0f} "
-                      f"{figures['seconds']:7.1f}  {verdict}", flush=True)
-
+        runs = {(command, name): start(source, command, small, scene, tmp / "out" / f"{command}-{name.split()[0]}",
+                                       args.quality, name.startswith("new"))
+                for command in commands for name, source in sources.items()}  # all at once: peaks are per process
+        for (command, name), child in runs.items():
+            figures = figures_of(child)
+            if "error" in figures:
+                print(f"{command:8} {name:18} failed: {figures['error']}")
+                continue
+            peak = figures["peak"] / 1e6
+            verdict = "[met]" if peak <= TARGET_MB else "[NOT met]"
+            print(f"{command:8} {name:18} {peak:17.0f} {figures['floor'] / 1e6:9.0f} {figures['traced'] / 1e6:15.0f} "
+                  f"{figures['seconds']:7.1f}  {verdict}", flush=True)
 
 if __name__ == "__main__":
     main()

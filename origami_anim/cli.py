@@ -242,19 +242,24 @@ def _worker_arguments(p, what: str = "chunks of frames (keys to keys when carrie
     from origami_anim.parallel import default_workers
 
     p.add_argument("--workers", type=int, metavar="N", help=f"processes on this machine that share the {what} "
-                   f"(default: every core, {default_workers()} here; 1: this process only)")
+                   f"(default: every core, {default_workers()} here, except for a small run; 1: this process only)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run the same tasks on an existing Dask cluster, e.g. "
                    "tcp://10.0.0.5:8786 (needs dask.distributed: pip install distributed)")
 
 
+SMALL_RUN = 50_000
+"""Face-frames below which a run without --workers stays in this process: starting workers would cost more."""
+
+
 @contextlib.contextmanager
-def _workers(args):
+def _workers(args, face_frames: int | None = None):
     """The executor --workers and --scheduler ask for (parallel.executor), closed afterwards."""
     from origami_anim.parallel import executor
 
     if args.workers is not None and args.scheduler is not None:
         raise CliError("--workers and --scheduler: give one (the cluster's workers are its own)", EXIT_BAD_INPUT)
-    where = executor(args.workers, args.scheduler)
+    small = args.workers is None and args.scheduler is None and face_frames is not None and face_frames < SMALL_RUN
+    where = executor(1 if small else args.workers, args.scheduler)
     try:
         yield where
     finally:
@@ -368,7 +373,7 @@ def cmd_report(args) -> int:
 
     scene = load(args)
     check_outputs(report_paths(args.out_dir, args.file.stem), run_inputs(args))
-    with _workers(args) as where:
+    with _workers(args, scene.n_frames * scene.pattern.n_faces) as where:
         result = run(scene, executor=where)
     check_finite(result)
     paths = write_report(result, args.out_dir, args.file.stem)

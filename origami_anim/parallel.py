@@ -78,6 +78,8 @@ class Processes:
         self.reruns = 0  # tasks run again after their worker died (for reports and tests)
 
     def map(self, function: Callable, tasks: Sequence, shared: Any = None) -> list:
+        if len(tasks) <= 1:  # nothing to share: no pool
+            return Serial().map(function, tasks, shared)
         results: dict[int, Any] = {}
         todo = list(range(len(tasks)))
         for _ in range(RETRIES + 1):

@@ -2,6 +2,7 @@
 processes and on a Dask cluster; a task lost with its worker is run again."""
 import json
 import os
+from dataclasses import replace
 import signal
 import sys
 from pathlib import Path
@@ -26,12 +27,17 @@ METRIC_FIELDS = ("gap_max", "gap_rms", "crossing_pairs", "penetration_depth", "f
                  "face_flatness", "edge_length_error")
 
 
+def _short(scene, inbetweens=8):
+    return replace(scene, animation=replace(scene.animation, inbetweens=inbetweens),
+                   keyframes=tuple(replace(k, inbetweens=None) for k in scene.keyframes))
+
+
 def _scenes():
-    petal = oa.load_scene(KEYFRAMES / "petal_fold.yaml")  # carried, kinematic, holds
+    petal = _short(oa.load_scene(KEYFRAMES / "petal_fold.yaml"))  # carried, kinematic, holds
     miura = gen.miura_scene(5, 4, inbetweens=12)  # projection
     return {"petal carried": petal, "petal at once": petal.with_correction(carry=False),
             "miura carried": miura, "miura at once": miura.with_correction(carry=False),
-            "paper explicit": oa.load_scene(KEYFRAMES / "petal_fold_paper.yaml")}
+            "paper explicit": _short(oa.load_scene(KEYFRAMES / "petal_fold_paper.yaml"))}
 
 
 def _whole_array_run(scene):
@@ -98,8 +104,11 @@ def test_two_processes_give_the_single_process_run(tmp_path):
 
 
 def test_report_with_two_workers_writes_the_single_process_report(tmp_path, capsys):
+    from origami_anim.io.scene_writer import save_scene
+
+    scene = save_scene(_scenes()["petal carried"], tmp_path / "petal_fold.yaml")
     for workers in ("1", "2"):
-        assert main(["report", str(KEYFRAMES / "petal_fold.yaml"), "-o", str(tmp_path / workers), "--workers", workers]) == 0
+        assert main(["report", str(scene), "-o", str(tmp_path / workers), "--workers", workers]) == 0
     one, two = (json.loads((tmp_path / w / "petal_fold.json").read_text()) for w in ("1", "2"))
     one.pop("timing"), two.pop("timing")
     assert one == two
