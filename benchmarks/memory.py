@@ -12,9 +12,9 @@ git revision `--baseline` (read with `git archive` into a temporary folder), in 
 Each child first runs the same command on a small Miura-ori, so numba's compiled kernels come
 from its cache and their compilation stays out of the figures. Printed per run: the process's
 resident peak (VmHWM: everything, the interpreter and the libraries included, as `ps` would
-show), the resident size after the imports and the small run (the floor), the peak of
-Python-tracked allocations (tracemalloc: numpy's arrays, not what C libraries allocate on their
-own), wall seconds, and [met]/[NOT met] against the target.
+show), the resident size after the imports and the small run (the floor), wall seconds, and
+[met]/[NOT met] against the target; with `--tracemalloc`, also the peak of Python-tracked
+allocations (numpy's arrays, not what C libraries allocate on their own), in runs of its own.
 """
 import argparse
 import json
@@ -37,7 +37,7 @@ def status(field):
             if line.startswith(field + ":"):
                 return int(line.split()[1]) * 1024
 
-command, small, scene, out, quality, workers = sys.argv[1:7]
+command, small, scene, out, quality, workers, trace = sys.argv[1:8]
 def argv(path, name):
     if command == "render":
         return ["render", path, "-o", f"{out}/{name}.mp4", "-q", quality]
@@ -47,11 +47,12 @@ if main(argv(small, "small")) != 0:
 floor = status("VmRSS")
 with open("/proc/self/clear_refs", "w") as f:
     f.write("5")  # the resident peak from here on (VmHWM reset to the current size)
-tracemalloc.start()
+if trace == "yes":
+    tracemalloc.start()
 start = time.perf_counter()
 code = main(argv(scene, "large"))
 seconds = time.perf_counter() - start
-traced = tracemalloc.get_traced_memory()[1]
+traced = tracemalloc.get_traced_memory()[1] if trace == "yes" else None
 print(json.dumps({"code": code, "peak": status("VmHWM"), "floor": floor, "traced": traced, "seconds": seconds}))
 """
 
@@ -74,11 +75,12 @@ def baseline_tree(revision: str, folder: Path) -> Path:
     return folder
 
 
-def start(source: Path, command: str, small: Path, scene: Path, out: Path, quality: str, new: bool):
+def start(source: Path, command: str, small: Path, scene: Path, out: Path, quality: str, new: bool, trace: bool):
     out.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": str(source), "ORIGAMI_ANIM_MEMORY_MB": "100000"}  # measure, do not refuse
     return subprocess.Popen([sys.executable, "-c", CHILD, command, str(small), str(scene), str(out), quality,
-                             "yes" if new and command == "report" else "no"], env=env, stdout=subprocess.PIPE,
+                             "yes" if new and command == "report" else "no", "yes" if trace else "no"], env=env,
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=str(out))
 
 
@@ -95,6 +97,8 @@ def main(argv=None) -> None:
     parser.add_argument("--baseline", default="0cca614", help="git revision of the old path (default: before streaming)")
     parser.add_argument("--quality", default="l", help="render quality preset (default l)")
     parser.add_argument("--no-render", dest="render", action="store_false", help="only the report command")
+    parser.add_argument("--tracemalloc", action="store_true", help="also the tracemalloc peak, in runs of its own "
+                        "(its bookkeeping of every allocation would inflate the resident peak)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -103,19 +107,25 @@ def main(argv=None) -> None:
         commands = ["report"] + (["render"] if args.render else [])
         print(f"{args.size * args.size:,} faces x 123 frames ({scene.name}), one process per run, target <= "
               f"{TARGET_MB:.0f} MB resident peak")
-        print(f"{'command':8} {'code':18} {'resident peak MB':>17} {'floor MB':>9} {'tracemalloc MB':>15} {'s':>7}")
-        runs = {(command, name): start(source, command, small, scene, tmp / "out" / f"{command}-{name.split()[0]}",
-                                       args.quality, name.startswith("new"))
-                for command in commands for name, source in sources.items()}  # all at once: peaks are per process
-        for (command, name), child in runs.items():
+        print(f"{'command':8} {'code':18} {'resident peak MB':>17} {'floor MB':>9} {'s':>7}")
+        passes = [False] + ([True] if args.tracemalloc else [])
+        runs = {(command, name, trace): start(source, command, small, scene,
+                                              tmp / "out" / f"{command}-{name.split()[0]}-{trace}", args.quality,
+                                              name.startswith("new"), trace)
+                for trace in passes for command in commands for name, source in sources.items()}  # at once: peaks are per process
+        for (command, name, trace), child in runs.items():
             figures = figures_of(child)
             if "error" in figures:
                 print(f"{command:8} {name:18} failed: {figures['error']}")
                 continue
+            if trace:
+                print(f"{command:8} {name:18} tracemalloc peak {figures['traced'] / 1e6:.0f} MB "
+                      f"({figures['seconds']:.1f} s, traced)", flush=True)
+                continue
             peak = figures["peak"] / 1e6
             verdict = "[met]" if peak <= TARGET_MB else "[NOT met]"
-            print(f"{command:8} {name:18} {peak:17.0f} {figures['floor'] / 1e6:9.0f} {figures['traced'] / 1e6:15.0f} "
-                  f"{figures['seconds']:7.1f}  {verdict}", flush=True)
+            print(f"{command:8} {name:18} {peak:17.0f} {figures['floor'] / 1e6:9.0f} {figures['seconds']:7.1f}  {verdict}",
+                  flush=True)
 
 if __name__ == "__main__":
     main()

@@ -959,7 +959,11 @@ BYTES_PER_FRAME_ITEM = 600
 """Memory a run and its report hold per frame, and per frame and face or crease: poses, corners,
 metrics, fold angles, the report's lists. Measured (peak Python allocation, its growth with the
 frame count): the Petal fold (16 faces, 20 creases) 35 KB a frame, a 30 x 30 grid (900 faces,
-1740 creases) 1.25 MB a frame; tests/test_stress.py checks the estimate is not below either."""
+1740 creases) 1.25 MB a frame; tests/test_stress.py checks the estimate is not below either.
+Since frames are corrected and measured in chunks (pipeline.py) a run keeps poses and metrics,
+not corners: the grid's growth fell to 0.82 MB a frame (304 bytes per face or crease), so the
+estimate is above what streaming needs; it is kept for the render, which still holds its two
+sequences' corner arrays whole (about 700 bytes per face or crease a frame at 10,000 faces)."""
 MEMORY_BUDGET_MB = 4000.0
 BUDGET_VARIABLE = "ORIGAMI_ANIM_MEMORY_MB"
 
