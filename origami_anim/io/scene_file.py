@@ -28,8 +28,10 @@ correction:                        # optional, defaults shown; checked by the sc
   #                 YAML 1.2), rotation_share: 0.7 (0 < s <= 1; spring-hinge only), stability: substep | refuse
   # semi-implicit:  stiffness, damping, dt, rotation_share (spring-hinge only)
 effects:                           # optional list; each entry is a one-key mapping {kind: {parameters}}
-  - gravity: {acceleration: 9.81, direction: [0, 0, -1]}   # both optional; `- gravity: {}` for defaults
+  - gravity: {sag: 0.005, direction: [0, 0, -1]}   # both optional; sag: the gap it opens, a share of the sheet
+                                   # (or acceleration: sheet units per s^2, the older form)
   - contact: {thickness: 0.005}    # > 0, pattern units: frames never cross, layers ~thickness apart
+  - pin: {faces: [0]}              # or {vertices: [4]}: those faces stay exactly at their interpolated pose
 keyframes:                         # at least 2
   - name: flat                     # optional
     pose: flat                     # every face at its crease-pattern place (stands alone)
@@ -42,7 +44,9 @@ keyframes:                         # at least 2
     faces:                         # optional explicit poses by face index
       1: {position: [0.75, 0.5, 0], quaternion: [0, 0, 0, 1]}   # scalar-last x, y, z, w; |q| = 1 +- 1e-3
       # 1: {position: [...], axis: [0, 1, 0], angle: 90}       # or axis (nonzero) + angle in degrees
-  - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle
+  - pose: folded                   # only with a FOLD pattern: the file's edges_foldAngle (and faceOrders)
+    face_orders: [[1, 0, 1]]       # optional, any key: FOLD faceOrders [f, g, s] of its flat stacks (s 1: f above g
+                                   # on g's top side, -1 below): the renderer's layer order there, contact's start
 solve: rest                        # optional, every key's default for `solve` (default none)
 crease_groups:                     # optional: named lists of creases, for fold exceptions
   hinge: ["1-4"]
@@ -297,17 +301,33 @@ CorrectionSpec = Annotated[
 
 
 class GravityModel(_Model):
-    acceleration: Annotated[Float, Field(ge=0)] = Field(9.81, description="a number >= 0, sheet units per s^2")
+    sag: Annotated[Float, Field(ge=0, le=0.5)] | None = Field(None, description=(
+        "the gap gravity opens at the least-held hinge, as a share of the sheet's size, 0..0.5 (default 0.005)"))
+    acceleration: Annotated[Float, Field(ge=0)] | None = Field(None, description=(
+        "a number >= 0, sheet units per s^2 (the older form; prefer sag)"))
     direction: Vec3 = Field((0.0, 0.0, -1.0), description="a nonzero direction [x, y, z]")
+
+    @model_validator(mode="after")
+    def _one_strength(self):
+        if self.sag is not None and self.acceleration is not None:
+            raise ValueError("give sag (a share of the sheet's size, e.g. sag: 0.005) or acceleration "
+                             "(sheet units per s^2), not both")
+        return self
 
 
 class ContactModel(_Model):
     thickness: Annotated[Float, Field(gt=0)] = Field(description="a length > 0 in the pattern's units, e.g. 0.005")
 
 
+class PinModel(_Model):
+    faces: list[Int] = Field(default_factory=list, description="face indices held at their interpolated pose")
+    vertices: list[Int] = Field(default_factory=list, description="vertex indices: every face touching one is held")
+
+
 class EffectEntry(_Model):
-    gravity: GravityModel | None = Field(None, description="gravity: {acceleration: 9.81, direction: [0, 0, -1]}")
+    gravity: GravityModel | None = Field(None, description="gravity: {sag: 0.005, direction: [0, 0, -1]}")
     contact: ContactModel | None = Field(None, description="contact: {thickness: 0.005}")
+    pin: PinModel | None = Field(None, description="pin: {faces: [0]} or pin: {vertices: [4]}")
 
     @field_validator("gravity", mode="before")
     @classmethod
@@ -373,6 +393,9 @@ class KeyframeModel(_Model):
     hold: Hold | None = Field(None, description=f"seconds this key is held, 0..{MAX_HOLD:g}")
     faces: dict[Int, FacePoseModel] = Field(
         default_factory=dict, description="face index -> {position, quaternion} or {position, axis, angle}")
+    face_orders: list[Any] | None = Field(None, description=(
+        "FOLD faceOrders of this key's flat stacks: [[f, g, s], ...], s = 1 f above g (on g's top side), "
+        "-1 below, 0 unknown"))
 
 
 class SceneModel(_Model):
@@ -729,7 +752,22 @@ class _SceneBuilder:
                 self.check_position(where + ("position",), pose.position, pattern)
         return KeyframeSpec(name=k.name or "", fold_angles=angles, faces=faces, flat=k.pose == "flat",
                             root=k.root, interpolation=k.interpolation, inbetweens=k.inbetweens,
-                            easing=k.easing, hold=k.hold, **self.driven_fields(loc, k, pattern))
+                            easing=k.easing, hold=k.hold, face_orders=self.face_orders(loc, k, pattern),
+                            **self.driven_fields(loc, k, pattern))
+
+    def face_orders(self, loc, k: KeyframeModel, pattern: CreasePattern | None) -> tuple:
+        """The key's `face_orders` (each bad triple at its line); `pose: folded` takes the FOLD file's."""
+        from origami_anim.io.face_orders import face_order_problems
+
+        if k.face_orders is None:
+            stated = getattr(self.fold, "face_orders", ()) if k.pose == "folded" else ()  # an SVG states none
+            return tuple(stated)
+        if pattern is None:
+            return ()
+        orders, problems = face_order_problems(k.face_orders, pattern.n_faces)
+        for tail, message in problems:
+            self.report(loc + ("face_orders",) + tail, message)
+        return () if orders is None else tuple(map(tuple, orders.tolist()))
 
     # ---------------------------------------------------- driven keys
     def driven_fields(self, loc, k: KeyframeModel, pattern: CreasePattern | None) -> dict:
@@ -904,10 +942,18 @@ class _SceneBuilder:
                             "give a nonzero direction [x, y, z], e.g. [0, 0, -1]")
                 return None
             unit = tuple(x / length for x in g.direction)
-            return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
-                                      "vector": tuple(g.acceleration * x for x in unit)})
+            if g.acceleration is not None:
+                return Effect("gravity", {"acceleration": g.acceleration, "direction": unit,
+                                          "vector": tuple(g.acceleration * x for x in unit)})
+            from origami_anim.effects.gravity import DEFAULT_SAG
+
+            return Effect("gravity", {"sag": DEFAULT_SAG if g.sag is None else g.sag, "direction": unit})
         if entry.contact is not None:
             return Effect("contact", {"thickness": entry.contact.thickness})
+        if entry.pin is not None:
+            params = {name: tuple(getattr(entry.pin, name)) for name in ("faces", "vertices")
+                      if getattr(entry.pin, name)}
+            return Effect("pin", params)
         return None
 
 
@@ -1005,7 +1051,8 @@ def _scene_from_fold(path: Path) -> Scene:
     if not angles:
         raise SceneError([Problem(str(path), None, None, "", "nothing to fold: the FOLD file has no "
                                   "edges_foldAngle and no M or V creases; write a scene file with keyframes")])
-    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles))
+    keys = (KeyframeSpec(name="flat", flat=True), KeyframeSpec(name="folded", fold_angles=angles,
+                                                                face_orders=fold.face_orders))
     scene = Scene(name=path.stem, pattern=fold.pattern, keyframes=keys, source=path)
     over = over_budget(scene)
     if over:

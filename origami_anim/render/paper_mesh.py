@@ -12,6 +12,7 @@ import numpy as np
 from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides
 from origami_anim.model.pattern import CreasePattern
 
+from origami_anim.io.face_orders import order_levels  # noqa: F401  (the stated order's levels; tests use it here)
 from origami_anim.render.style import Style, _srgb
 
 
@@ -137,14 +138,57 @@ class _PaperMesh:
         return np.concatenate([positions, positions]).astype(np.float32), np.concatenate([n, -n])
 
 
-def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per sequence: corners with flat layers lifted apart, and face normals."""
+@dataclass(frozen=True)
+class Layers:
+    """What the renderer knows of the layers beyond the geometry.
+
+    `real`: per sequence, True where its layers already lie apart (the contact effect holds them
+    about its thickness apart): drawn where they are, no offsets. `orders`: frame -> FOLD
+    faceOrders triples (M, 3) [f, g, s] (s = +1: f above g, on the side g's normal points to; -1
+    below; 0 unknown), the
+    stated order of a flat stack at that frame (a key's `face_orders`), drawn in that order."""
+
+    real: tuple[bool, ...] = ()
+    orders: dict = None
+
+    def is_real(self, sequence: int) -> bool:
+        return sequence < len(self.real) and self.real[sequence]
+
+
+def order_offsets(pattern: CreasePattern, normals: np.ndarray, face_orders: np.ndarray, lift: float) -> np.ndarray:
+    """Per-face offsets (F, 3) of one frame that stack its faces `lift` apart in the stated order."""
+    levels = order_levels(pattern.n_faces, face_orders, normals)
+    reference = normals[int(np.asarray(face_orders).reshape(-1, 3)[0, 0])]
+    return lift * (levels - levels.mean())[:, None] * reference
+
+
+STACK_PARALLEL = math.cos(math.radians(15.0))
+"""Faces within 15 degrees of parallel are layers of one flat stack (a stated order applies to them)."""
+
+
+def _one_stack(normals: np.ndarray, triples) -> bool:
+    """Whether the faces a stated order names lie as one flat stack (else crease offsets stay)."""
+    faces = np.unique(np.asarray(triples, dtype=np.int64).reshape(-1, 3)[:, :2])
+    return bool((np.abs(normals[faces] @ normals[faces[0]]) > STACK_PARALLEL).all())
+
+
+def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray],
+             layers: Layers | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per sequence: corners with flat layers lifted apart (by a stated order where `layers` gives
+    one, not at all where the layers already lie apart), and face normals."""
     lift = LAYER_OFFSET * pattern.sheet_size
+    layers = layers or Layers()
     prepared = []
-    for corners in sequences:
+    for k, corners in enumerate(sequences):
         normals = face_normals(pattern, corners)
+        if layers.is_real(k):
+            prepared.append((corners, normals))
+            continue
         angles = fold_angles_from_corners(pattern, corners, normals=normals)
         sides = fold_sides(angles, assignment_signs(pattern))
         offsets = layer_offsets(pattern, normals, angles, sides, lift)
+        for frame, triples in (layers.orders or {}).items():
+            if 0 <= frame < len(corners) and len(triples) and _one_stack(normals[frame], triples):
+                offsets[frame] = order_offsets(pattern, normals[frame], triples, lift)
         prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
     return prepared
