@@ -37,7 +37,8 @@ def _scenes():
     miura = gen.miura_scene(5, 4, inbetweens=12)  # projection
     return {"petal carried": petal, "petal at once": petal.with_correction(carry=False),
             "miura carried": miura, "miura at once": miura.with_correction(carry=False),
-            "paper explicit": _short(oa.load_scene(KEYFRAMES / "petal_fold_paper.yaml"))}
+            "paper explicit": _short(oa.load_scene(KEYFRAMES / "petal_fold_paper.yaml")),
+            "pinned": oa.load_scene(KEYFRAMES / "valley_pinned.yaml")}
 
 
 def _whole_array_run(scene):
