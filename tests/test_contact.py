@@ -326,7 +326,7 @@ def test_contact_off_is_the_bare_projection_solver_bit_for_bit():
             projection.projection_step(state, 1.0, None, 0.7)
         frames.store(out, j, state)
         carried = frames.correction_of(raw, j, out)
-    assert np.array_equal(result.corrected_corners(), frames.carried_result(scene.pattern, out)[0])
+    assert np.array_equal(result.corrected_corners(), frames.carried_result(scene.pattern, out)[1].corners(scene.pattern))
 
 
 def test_the_report_has_contact_columns_only_when_the_scene_has_contact(tmp_path):

@@ -176,9 +176,10 @@ def test_compiled_carried_loop_is_the_frame_by_frame_loop(settings, petal_scene,
     keys = resolve_keyframes(scene)
     solver = scene.correction.method.prepare(scene.pattern, petal_raw, None)
     weights = schedule(scene, keys).carry_weights[:petal_raw.n_frames]
-    fast = solver.carried(scene.pattern, petal_raw, weights, 7)
-    corners, poses, iterations = correction._carried_by_frame(solver, scene.pattern, petal_raw, weights, scene.correction)
-    assert np.abs(fast[0] - corners).max() < 1e-12 and (fast[2] == iterations).all()
+    fast = solver.carried(scene.pattern, petal_raw, weights, 7)  # (None, poses, iterations): corners are the poses'
+    _, poses, iterations = correction._carried_by_frame(solver, scene.pattern, petal_raw, weights, scene.correction)
+    corners = poses.corners(scene.pattern)
+    assert np.abs(fast[1].corners(scene.pattern) - corners).max() < 1e-12 and (fast[2] == iterations).all()
     assert np.abs(correct(scene, petal_raw).corners - corners).max() < 1e-12
 
 
