@@ -163,14 +163,21 @@ def _crease_angles(corners, normals, faces, ends, out):
 
 def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) -> np.ndarray:
     """rho = atan2(n_R . (n_L x e), n_R . n_L) per crease, (N, K), a flat fold's side from `hint`."""
+    return _flat_side(_unsided_angle(n_left, n_right, e), hint)
+
+
+def _unsided_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray) -> np.ndarray:
     sin = np.einsum("nki,nki->nk", n_right, np.cross(n_left, e))
     cos = np.einsum("nki,nki->nk", n_right, n_left)
-    return _flat_side(np.arctan2(sin, cos), hint)
+    return np.arctan2(sin, cos)
 
 
-def _flat_side(rho: np.ndarray, hint) -> np.ndarray:
-    """rho with every flat fold on the side `fold_sides` gives it."""
+def sided_angles(rho: np.ndarray, hint) -> np.ndarray:
+    """rho (`crease_angles`) with every flat fold on the side `fold_sides` gives it."""
     return fold_sides(rho, hint) * np.abs(rho)
+
+
+_flat_side = sided_angles
 
 
 def fold_sides(angles: np.ndarray, hint=None, tolerance: float = FLAT_TOLERANCE) -> np.ndarray:

@@ -108,6 +108,11 @@ class PinHooks:
         changes = {"root": int(held.faces[0])} if hasattr(solver, "root") else {}
         return replace(solver, held=held, **changes)
 
+    def restricted(self, frames: slice):
+        """For one chunk of the run's frames: the pinned faces' raw poses of those frames only."""
+        solver = super().restricted(frames)
+        return solver if self.held is None else replace(solver, held=self.held.restricted(frames))
+
     def pin_start(self, start, frames: slice):
         if self.held is None:
             return start
@@ -254,8 +259,9 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
         self.contact_after_step(state)
 
     def carried(self, pattern, raw, weights, iterations: int):
-        """The carried (frame-by-frame) correction in one compiled loop: (corners, poses, iterations),
-        or None where it does not apply (over-relaxation, contact and pin run frame by frame through `step`)."""
+        """The carried (frame-by-frame) correction in one compiled loop: (None, poses, iterations) (the
+        corners are the poses' own, `correct` makes them), or None where it does not apply
+        (over-relaxation, contact and pin run frame by frame through `step`)."""
         from origami_anim.errors import DivergenceError
         from origami_anim.model.poses import Poses
         from origami_anim.solvers import projection
@@ -267,7 +273,7 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
                                           self.momentum))
         if not (np.isfinite(poses.rot).all() and np.isfinite(poses.pos).all()):
             raise DivergenceError(f"correction ({self.label()}): the solver produced NaN/Inf in the carried frames")
-        return poses.corners(pattern), poses, np.full(len(weights), iterations)
+        return None, poses, np.full(len(weights), iterations)  # corners: made from the poses where needed
 
 
 @dataclass(frozen=True)
@@ -296,6 +302,10 @@ class HingeKinematic(PinHooks, RigidFrames, Solver):
 
         sides = np.sign(continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles))
         return self.bind_pin(replace(self, root=schedule.root, sides=sides), pattern, raw)
+
+    def restricted(self, frames: slice):
+        solver = super().restricted(frames)
+        return solver if solver.sides is None else replace(solver, sides=solver.sides[frames])
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import kinematic
@@ -346,6 +356,10 @@ class HingeNewton(PinHooks, RigidFrames, Solver):
         angles = continuous_fold_angles(pattern, raw.corners(pattern), schedule.first_angles)
         prepared = replace(self, root=schedule.root, sides=np.sign(angles), holdable=newton.holdable_creases(angles))
         return self.bind_pin(prepared, pattern, raw)
+
+    def restricted(self, frames: slice):
+        solver = super().restricted(frames)
+        return solver if solver.sides is None else replace(solver, sides=solver.sides[frames])
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import newton
