@@ -172,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--distance", type=float, help="camera distance in sheet units (default: fit the fold)")
     p.add_argument("--orbit", type=float, default=0.0, help="degrees of azimuth the camera turns over the video")
     p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video (negative counts from the end: -1 is the last)")
+    p.add_argument("--workers", type=_worker_count, metavar="N",
+                   help="processes rendering the frames, each with its own GL context (default: every core)")
     _authoring_arguments(p)
     p.set_defaults(command=cmd_render)
 
@@ -233,6 +235,16 @@ def _authoring_arguments(p) -> None:
     p.add_argument("--no-shadow", dest="shadow", action="store_false", help="no soft ground shadow under the fold")
     p.add_argument("--no-key-captions", dest="key_captions", action="store_false",
                    help="no caption of the key (or keys) each frame shows, from the keys' names")
+
+
+def _worker_count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number of processes, 1 or more, got {text!r}")
+    return n
 
 
 def _frame_range(text: str) -> tuple[int | None, int | None]:
@@ -407,7 +419,8 @@ def cmd_render(args) -> int:
     try:
         render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,
                                  camera=camera, fps=scene.animation.fps, overlay=[o[shown] for o in overlay],
-                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)))
+                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)),
+                                 workers=args.workers)
         if still is not None:
             render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
                                 camera=camera, overlay=overlay, captions=captions, extras=extras)

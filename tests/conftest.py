@@ -11,6 +11,17 @@ KEYFRAMES = ROOT / "keyframes"
 SHARED = ROOT.parent / "shared"
 
 
+@pytest.fixture(autouse=True)
+def _render_in_process(monkeypatch):
+    """Videos rendered inside the test process use one process unless a test asks for workers:
+    once a process has drawn, its workers come from a fork server (see render/workers.py), whose
+    start-up would add seconds to every small test video. The CLI run as a subprocess keeps its
+    default (every core), and tests/test_workers.py asks for workers explicitly."""
+    from origami_anim.render import workers
+
+    monkeypatch.setattr(workers, "default_workers", lambda: 1)
+
+
 def shipped_scenes():
     return sorted(KEYFRAMES.glob("*.yaml"))
 

@@ -8,7 +8,7 @@ import origami_anim
 
 def test_import_and_version_load_neither_numba_nor_scipy():
     code = ("import sys, origami_anim, origami_anim.cli; "
-            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy', 'pydantic', 'OpenGL', 'PIL'}); "
+            "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy', 'pydantic', 'OpenGL', 'moderngl', 'PIL'}); "
             "print(heavy)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

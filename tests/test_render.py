@@ -170,12 +170,13 @@ def test_interrupt_mid_video_keeps_the_old_file_and_leaves_no_partial(tmp_path, 
 
 
 def test_missing_egl_is_one_clear_line_and_writes_nothing(tmp_path, monkeypatch):
-    class NoEGL:
-        @staticmethod
-        def OffscreenRenderer(*args):
-            raise RuntimeError("eglInitialize failed:\n  EGL_NOT_INITIALIZED")
+    import moderngl
 
-    monkeypatch.setattr(gl, "_import_pyrender", lambda: NoEGL)
+    def no_egl(*args, **kwargs):
+        raise RuntimeError("eglInitialize failed:\n  EGL_NOT_INITIALIZED")
+
+    monkeypatch.setattr(moderngl, "create_context", no_egl)
+    monkeypatch.setattr(gl, "_CONTEXTS", {})  # this process's context, if it drew before, is not used
     pattern, corners = valley_fold()
     with pytest.raises(RenderError) as error:
         render_comparison(pattern, corners, corners, tmp_path / "v.mp4", quality="l", progress=False)
@@ -216,7 +217,7 @@ def test_quality_table_drives_the_help():
 
 
 def test_importing_the_package_needs_no_opengl():
-    code = "import sys, origami_anim, origami_anim.render; assert 'OpenGL' not in sys.modules and 'pyrender' not in sys.modules"
+    code = "import sys, origami_anim, origami_anim.render; assert 'moderngl' not in sys.modules and 'glcontext' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

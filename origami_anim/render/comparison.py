@@ -35,10 +35,11 @@ from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 from origami_anim.render.camera import Camera
 from origami_anim.render.gl import _Painter
-from origami_anim.render.overlay import measured_overlay, _annotate, _check_overlay, _check_texts, _legend, _title_card, reserved
+from origami_anim.render.overlay import measured_overlay, _Annotator, _check_overlay, _check_texts, _legend, _title_card, reserved
 from origami_anim.render.style import Style
 from origami_anim.render.video import _Progress, _frame_schedule, _open_writer, _resolve_format, _resolve_quality
 from origami_anim.render.quality import DEFAULT_QUALITY, Quality
+from origami_anim.render import workers as _workers
 
 CAPTIONS = ("raw interpolation", "spring-hinge corrected")
 
@@ -68,13 +69,13 @@ def render_frames(pattern: CreasePattern, corners, camera: Camera | None = None,
     texts = _check_texts(captions, len(corners), "captions")
     style = style or Style()
     out = np.empty((len(corners), height, width, 3), dtype=np.uint8)
+    annotator = _Annotator((width, height), 1, style, None)
     with _Painter(pattern, [corners], camera or Camera(), width, height, line_px, style, frame_on=0,
                   clear=reserved(height, caption=bool(texts), readout_lines=0)) as painter:
         for i in range(len(corners)):
-            frame = painter.render(0, i)
+            out[i] = painter.render(0, i)
             if texts and texts[i]:
-                frame = _annotate(frame, [{"caption": " ".join(texts[i])}], style, None)
-            out[i] = frame
+                annotator.annotate(out[i], [{"caption": " ".join(texts[i])}])
     return out
 
 
@@ -130,9 +131,13 @@ class _Comparison:
         self.painter = _Painter(pattern, [raw, corrected], camera or Camera(), quality.width // len(self.panes),
                                 quality.height, quality.line_px, style, frame_on=1, clear=clear, shadow=extras.shadow)
         self.clipped = {k: self.painter.leaves_view(k) for k in self.panes}
+        self.annotator = _Annotator(self.size, len(self.panes), style, self.legend)
 
     def frame(self, i: int) -> np.ndarray:
-        panes = [self.painter.render(k, i) for k in self.panes]
+        image = np.empty((self.size[1], self.size[0], 3), dtype=np.uint8)
+        pane_w = self.size[0] // len(self.panes)
+        for slot, k in enumerate(self.panes):
+            image[:, slot * pane_w:(slot + 1) * pane_w] = self.painter.render(k, i)
         total = self.extras.total_frames or self.n
         info, edges = [], []
         for k in self.panes:
@@ -141,7 +146,7 @@ class _Comparison:
             info.append({"caption": self.captions[k], "lines": lines + (["red edge: part of the fold is out of view"] if out.any() else [])})
             edges.append(out if out.any() else None)
         banner = self.banners[i] if self.banners else ""
-        return _annotate(np.concatenate(panes, axis=1), info, self.style, self.legend, banner=banner, edges=edges)
+        return self.annotator.annotate(image, info, banner=banner, edges=edges)
 
     def title_frames(self, fps: float) -> tuple[np.ndarray, int]:
         """The title card and how many frames it is shown for (none without a title)."""
@@ -167,7 +172,7 @@ def _comparison_inputs(pattern, raw_corners, corrected_corners):
 def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, out_path, quality=DEFAULT_QUALITY,
                       camera: Camera | None = None, fps: float | None = None, overlay="metrics", progress: bool = True,
                       format: str | None = None, captions=CAPTIONS, style: Style | None = None,
-                      extras: Extras | None = None) -> RenderResult:
+                      extras: Extras | None = None, workers: int | None = None) -> RenderResult:
     """Write a video: the raw sequence on the left, the corrected one on the right.
 
     `quality`: a key of QUALITY or a Quality. `fps`: the rate the sequences were made at (the
@@ -177,7 +182,8 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     measures each frame's worst gap and penetrations, as the CLI shows them; None shows none. `format`: mp4 or gif,
     else from the suffix of out_path. The file appears only when complete; a failure or an
     interrupt leaves any earlier file at out_path as it was. `extras`: one pane, banners, a title
-    card, a shadow (see `Extras`).
+    card, a shadow (see `Extras`). `workers`: processes that render the frames (default every
+    core; 1 renders in this process; see `workers.frames_in_order`).
     """
     out_path = Path(out_path)
     fmt = _resolve_format(out_path, format)
@@ -189,14 +195,15 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     start = time.perf_counter()
     with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras) as comparison:
         card, card_frames = comparison.title_frames(out_fps)
-        with atomic_path(out_path) as tmp, _naming(out_path, tmp):
+        with _workers.frames_in_order(comparison, picks, workers or _workers.default_workers()) as frames, \
+                atomic_path(out_path) as tmp, _naming(out_path, tmp):
             writer = _open_writer(tmp, fmt, (q.width, q.height), out_fps)
             bar = _Progress(len(picks), progress, f"render {out_path.name}")
             try:
                 for _ in range(card_frames):
                     writer.append_data(card)
-                for i in picks:
-                    writer.append_data(comparison.frame(int(i)))
+                for frame in frames:
+                    writer.append_data(frame)
                     bar.update()
             except BaseException:
                 writer.abort()  # stops the encoder and closes every file: nothing left for the GC to flush

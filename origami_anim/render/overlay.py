@@ -13,17 +13,17 @@ from origami_anim.model.pattern import CreasePattern
 from origami_anim.render.style import Style, _srgb
 
 
+FONTS = Path(__file__).resolve().parent / "fonts"
+"""Open Sans 1.10 (Apache License 2.0, fonts/LICENSE), as pyrender shipped it."""
+
+
 @lru_cache(maxsize=16)
 def _font(size: int, bold: bool = False):
-    from importlib.util import find_spec
-
     from PIL import ImageFont
 
-    spec = find_spec("pyrender")  # finds pyrender's bundled Open Sans without importing it (no GL)
-    if spec and spec.submodule_search_locations:
-        path = Path(spec.submodule_search_locations[0], "fonts", f"OpenSans-{'Bold' if bold else 'Regular'}.ttf")
-        with contextlib.suppress(OSError):
-            return ImageFont.truetype(str(path), size)
+    path = FONTS / f"OpenSans-{'Bold' if bold else 'Regular'}.ttf"
+    with contextlib.suppress(OSError):
+        return ImageFont.truetype(str(path), size)
     return ImageFont.load_default(size=size)
 
 
@@ -81,45 +81,122 @@ def _annotate(frame: np.ndarray, halves: list[dict], style: Style, legend: list[
               banner: str = "", edges=None) -> np.ndarray:
     """Each half's caption (top left) and readout lines (bottom left), a divider, and a legend;
     `banner` centred above the captions; `edges` (per half: left, right, bottom, top flags) marks
-    in red the sides of a half the fold leaves the view through."""
+    in red the sides of a half the fold leaves the view through. (One frame: a video draws
+    through one `_Annotator`, which keeps what does not change between frames.)"""
+    h, w = frame.shape[:2]
+    return _Annotator((w, h), len(halves), style, legend).annotate(frame.copy(), halves, banner, edges)
+
+
+class _Annotator:
+    """The text over a video's frames, for frames of one size and number of halves.
+
+    What is the same from frame to frame (banner, captions, legend: their panels and text) is drawn
+    once per distinct banner and captions, as a per-pixel affine layer `image * gain + offset`
+    found by drawing it over black and over white (a translucent panel and antialiased text are
+    both affine in what lies under them), and laid with integer numpy over the boxes it covers.
+    Only the readouts, which change every frame, are drawn per frame, in their own boxes.
+    """
+
+    def __init__(self, size: tuple[int, int], halves: int, style: Style, legend: list[tuple[str, str, str]] | None):
+        self.size, self.halves, self.style, self.legend = size, halves, style, legend
+        w, h = size
+        self.half_w = w // halves
+        self.margin, big_size, small_size = _sizes(h)
+        self.big, self.small = _font(big_size, True), _font(small_size)
+        self._layers: dict[tuple, list] = {}
+
+    def annotate(self, image: np.ndarray, halves: list[dict], banner: str = "", edges=None) -> np.ndarray:
+        """`image` (h, w, 3) with its text, drawn in place."""
+        w, h = self.size
+        half_w = self.half_w
+        if len(halves) > 1:
+            image[:, half_w - 1:half_w + 1] = (0.4 * 255 + 0.6 * 255 * _srgb(self.style.boundary)).astype(np.uint8)
+        if edges is not None:
+            _mark_edges(image, edges, half_w, max(3, h // 120))
+        captions = tuple(half.get("caption") or "" for half in halves)
+        for region, gain, offset in self._static_layer(banner, captions):
+            under = image[region].astype(np.uint32)
+            image[region] = ((under * gain + offset) // 255).astype(np.uint8)
+        measure = _measure()
+        for k, half in enumerate(halves):
+            if half.get("lines"):
+                block = (*_text_box(measure, half["lines"], self.small, k * half_w + self.margin, h - self.margin,
+                                    from_bottom=True), half["lines"], self.small)
+                region = _clipped(block[0], w, h)
+                if region is not None:
+                    image[region] = _drawn(image[region], region, [block], self.style)
+        return image
+
+    def _static_layer(self, banner: str, captions: tuple[str, ...]) -> list:
+        """[(region, gain, offset)]: gain and offset (uint32, x255) of the panels and text that
+        do not change with the frame, per box they cover; kept per (banner, captions)."""
+        key = (banner, captions)
+        if key not in self._layers:
+            if len(self._layers) >= 16:  # per-frame captions (render_frames) must not pile up
+                self._layers.clear()
+            self._layers[key] = self._draw_static(banner, captions)
+        return self._layers[key]
+
+    def _draw_static(self, banner: str, captions: tuple[str, ...]) -> list:
+        w, h = self.size
+        measure, big, margin = _measure(), self.big, self.margin
+        items = []  # (blocks, legend or None, box): each drawn into its own box
+        caption_y = margin
+        if banner:
+            box, pad = _text_box(measure, [banner], big, 0, margin)
+            box = ((w - box[2]) // 2, *box[1:])
+            items.append(([(box, pad, [banner], big)], None, box))
+            caption_y += box[3] + margin // 2
+        for k, caption in enumerate(captions):
+            if caption:
+                block = (*_text_box(measure, [caption], big, k * self.half_w + margin, caption_y), [caption], big)
+                items.append(([block], None, block[0]))
+        if self.legend:
+            layout = _legend_layout(measure, self.legend, self.small, margin, w, h)
+            pad = self.small.size // 3
+            box = (layout[0] - pad, layout[1] - pad, layout[2] + 2 * pad, layout[3] * len(self.legend) + 2 * pad)
+            items.append(([], (self.legend, self.small, layout), box))
+        layers = []
+        for blocks, legend, box in items:
+            region = _clipped(box, w, h)
+            if region is None:
+                continue
+            shape = (region[0].stop - region[0].start, region[1].stop - region[1].start, 3)
+            black = _drawn(np.zeros(shape, np.uint8), region, blocks, self.style, legend).astype(np.uint32)
+            white = _drawn(np.full(shape, 255, np.uint8), region, blocks, self.style, legend).astype(np.uint32)
+            layers.append((region, white - black, 255 * black + 127))
+        return layers
+
+
+def _clipped(box, w: int, h: int):
+    """The (rows, columns) slices of box (x, y, w, h) inside a w x h frame, None if it is outside."""
+    x, y, bw, bh = (int(v) for v in box)
+    x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + bw, w), min(y + bh, h)
+    return (slice(y0, y1), slice(x0, x1)) if x1 > x0 and y1 > y0 else None
+
+
+def _drawn(canvas: np.ndarray, region, blocks, style: Style, legend=None) -> np.ndarray:
+    """`canvas` (the pixels of `region` of the frame) with the blocks' panels blended and their
+    text drawn, and `legend` (entries, font, layout) if given; coordinates are the frame's."""
     from PIL import Image, ImageDraw
 
-    h, w = frame.shape[:2]
-    half_w = w // len(halves)
-    margin, big_size, small_size = _sizes(h)
-    big, small = _font(big_size, True), _font(small_size)
-    measure = _measure()
-    blocks = []  # (box, pad, lines, font)
-    caption_y = margin
-    if banner:
-        box, pad = _text_box(measure, [banner], big, 0, margin)
-        box = ((w - box[2]) // 2, *box[1:])
-        blocks.append((box, pad, [banner], big))
-        caption_y += box[3] + margin // 2
-    for k, half in enumerate(halves):
-        x = k * half_w + margin
-        if half.get("caption"):
-            blocks.append((*_text_box(measure, [half["caption"]], big, x, caption_y), [half["caption"]], big))
-        if half.get("lines"):
-            blocks.append((*_text_box(measure, half["lines"], small, x, h - margin, from_bottom=True), half["lines"], small))
-    image = frame.copy()
-    if len(halves) > 1:
-        image[:, half_w - 1:half_w + 1] = (0.4 * 255 + 0.6 * 255 * _srgb(style.boundary)).astype(np.uint8)
-    if edges is not None:
-        _mark_edges(image, edges, half_w, max(3, h // 120))
-    for box, *_ in blocks:
-        _blend_panel(image, box, style)
-    if legend:
-        layout = _legend_layout(measure, legend, small, margin, w, h)
-        pad = small.size // 3
-        _blend_panel(image, (layout[0] - pad, layout[1] - pad, layout[2] + 2 * pad, layout[3] * len(legend) + 2 * pad), style)
-    pil = Image.fromarray(image)
+    oy, ox = region[0].start, region[1].start
+    canvas = canvas.copy()
+    for (x, y, bw, bh), *_ in blocks:
+        _blend_panel(canvas, (x - ox, y - oy, bw, bh), style)
+    if legend is not None:
+        entries, font, (lx, ly, lw, row) = legend
+        pad = font.size // 3
+        _blend_panel(canvas, (lx - pad - ox, ly - pad - oy, lw + 2 * pad, row * len(entries) + 2 * pad), style)
+    pil = Image.fromarray(canvas)
     draw = ImageDraw.Draw(pil)
     for (x, y, _, _), pad, lines, font in blocks:
         for i, line in enumerate(lines):
-            draw.text((x + pad, y + pad + i * LINE_SPACING * font.size), line, font=font, fill=_rgb255(style.text), anchor="la")
-    if legend:
-        _draw_legend(draw, legend, small, layout, style)
+            draw.text((x - ox + pad, y - oy + pad + i * LINE_SPACING * font.size), line, font=font,
+                      fill=_rgb255(style.text), anchor="la")
+    if legend is not None:
+        entries, font, (lx, ly, lw, row) = legend
+        _draw_legend(draw, entries, font, (lx - ox, ly - oy, lw, row), style)
     return np.asarray(pil)
 
 

@@ -1,0 +1,229 @@
+"""Issue 12's target 7: `make demo` (render included) in <= 6 s, preset m at <= 25 ms per frame,
+each beside the previous renderer measured in the same run.
+
+    .venv/bin/python benchmarks/render_speed.py [--baseline 0cca614] [--frames 40] [--repeats 3] [--no-demo]
+
+The baseline is the render package of git revision `--baseline` (default 0cca614, main before
+this work: pyrender with 4x MSAA, depth read back, overlay redrawn every frame, one process),
+read with `git show` into a temporary package and run on the same inputs, interleaved with the
+current code repeat by repeat (a busy machine slows both alike). It needs pyrender
+(`pip install scikit-robot-pyrender`); without it only the current figures are printed.
+
+1. Per frame at preset m (the Petal fold comparison: both panes, shadow, captions, readouts,
+   legend), in one process: CPU ms (time.process_time: every thread, Mesa's included) and wall
+   ms, broken down into the panes (GL draw and read back, with the shadow), the text overlay, and
+   the encoder (frames piped into ffmpeg); the best of the repeats. Then the whole video
+   (`render_comparison`: 183 frames rendered and encoded) with `--workers` 1 and every core, wall
+   ms per frame, which the 25 ms target judges.
+2. Pixel difference: the mean absolute difference (share of full scale, all channels) between the
+   current frames and the baseline's (4x MSAA), over the same frames; and the same for the
+   current renderer without anti-aliasing (`supersample=1`), to show what the 2x2 supersampling buys.
+3. `make demo`: the two renders it runs (`origami-anim render keyframes/petal_fold.yaml`, then
+   `petal_fold_contact.yaml`), as processes, wall seconds: the current tree and the baseline
+   revision (`git archive` into a temporary directory), each run once untimed first (numba's cache).
+"""
+import argparse
+import importlib
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from origami_anim.io.scene_file import load_scene  # noqa: E402
+from origami_anim.pipeline import run  # noqa: E402
+from origami_anim.render import Camera, Style, render_comparison  # noqa: E402
+from origami_anim.render import comparison as current  # noqa: E402
+from origami_anim.render.overlay import measured_overlay  # noqa: E402
+from origami_anim.render.quality import QUALITY  # noqa: E402
+from origami_anim.render.video import _Mp4Writer  # noqa: E402
+from origami_anim.render.workers import default_workers  # noqa: E402
+
+SCENE = ROOT / "keyframes" / "petal_fold.yaml"
+DEMO = ("keyframes/petal_fold.yaml", "keyframes/petal_fold_contact.yaml")
+CAPTIONS = ("raw interpolation", "spring-hinge corrected")
+TARGET_MS, TARGET_DEMO_S = 25.0, 6.0
+
+
+def load_baseline(revision: str):
+    """origami_anim/render of `revision` as the package `render_baseline` (its comparison module),
+    or None when pyrender, which it needs, is not installed."""
+    if importlib.util.find_spec("pyrender") is None:
+        return None
+    folder = Path(tempfile.mkdtemp(prefix="render_baseline_")) / "render_baseline"
+    folder.mkdir()
+    names = subprocess.run(["git", "ls-tree", "--name-only", f"{revision}:origami_anim/render"], cwd=ROOT,
+                           check=True, capture_output=True, text=True).stdout.split()
+    for name in (n for n in names if n.endswith(".py")):
+        source = subprocess.run(["git", "show", f"{revision}:origami_anim/render/{name}"], cwd=ROOT, check=True,
+                                capture_output=True, text=True).stdout
+        (folder / name).write_text(source.replace("origami_anim.render.", "render_baseline.")
+                                   .replace("from origami_anim.render import", "from render_baseline import"))
+    sys.path.insert(0, str(folder.parent))
+    return importlib.import_module("render_baseline.comparison")
+
+
+def timed(fn, frames) -> tuple[np.ndarray, list]:
+    """(CPU ms, wall ms) per frame of fn over frames, and what it returned."""
+    cpu, wall = time.process_time(), time.perf_counter()
+    out = [fn(int(i)) for i in frames]
+    return np.array([1000 * (time.process_time() - cpu), 1000 * (time.perf_counter() - wall)]) / len(frames), out
+
+
+def parts(module, result, overlay, frames, extras=None) -> tuple[dict, list]:
+    """Per-frame (CPU, wall) ms of the panes, the overlay and the whole frame; the frames."""
+    raw, corrected = result.raw_corners(), result.corrected_corners()
+    with module._Comparison(result.scene.pattern, raw, corrected, QUALITY["m"], Camera(), CAPTIONS, overlay, Style(),
+                            extras or module.Extras(shadow=True)) as comparison:
+        comparison.frame(int(frames[0]))  # GL set up: not timed
+        panes, images = timed(lambda i: [comparison.painter.render(k, i) for k in comparison.panes], frames)
+        whole, shown = timed(comparison.frame, frames)
+    return {"panes (GL draw, read back, shadow)": panes, "text overlay": whole - panes, "whole frame": whole}, shown
+
+
+def encode_ms(frames: list) -> np.ndarray:
+    """(CPU of this process, wall) ms per frame of piping the frames into ffmpeg (x264 runs beside)."""
+    with tempfile.TemporaryDirectory() as folder:
+        writer = _Mp4Writer(Path(folder) / "v.mp4", (frames[0].shape[1], frames[0].shape[0]), 30.0)
+        cpu, wall = time.process_time(), time.perf_counter()
+        for frame in frames:
+            writer.append_data(frame)
+        writer.close()
+        return np.array([1000 * (time.process_time() - cpu), 1000 * (time.perf_counter() - wall)]) / len(frames)
+
+
+def video_ms(result, overlay, workers: int) -> float:
+    with tempfile.TemporaryDirectory() as folder:
+        from origami_anim.render import Extras
+
+        done = render_comparison(result.scene.pattern, result.raw_corners(), result.corrected_corners(),
+                                 Path(folder) / "v.mp4", fps=result.scene.animation.fps, overlay=overlay,
+                                 captions=CAPTIONS, progress=False, workers=workers, extras=Extras(shadow=True))
+        return done.ms_per_frame
+
+
+def pixel_difference(a: list, b: list) -> float:
+    return float(np.mean([np.abs(x.astype(np.int16) - y).mean() for x, y in zip(a, b)]) / 255)
+
+
+def unsupersampled(result, overlay, frames) -> list:
+    """The current frames drawn without anti-aliasing (the renderer's supersample=1)."""
+    from origami_anim.render import gl
+
+    original = gl._Renderer.__init__.__defaults__
+    gl._Renderer.__init__.__defaults__ = (1,)
+    try:
+        return parts(current, result, overlay, frames)[1]
+    finally:
+        gl._Renderer.__init__.__defaults__ = original
+
+
+def demo_seconds(tree: Path, out: Path) -> float:
+    """Wall seconds of the demo's two renders, run from `tree` (its package first on the path)."""
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    start = time.perf_counter()
+    for scene in DEMO:
+        subprocess.run([sys.executable, "-m", "origami_anim", "render", scene, "-o", str(out / f"{Path(scene).stem}.mp4")],
+                       cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def baseline_tree(revision: str) -> Path:
+    tree = Path(tempfile.mkdtemp(prefix="demo_baseline_"))
+    archive = subprocess.run(["git", "archive", revision], cwd=ROOT, check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    return tree
+
+
+REFERENCE_FRAMES = (0, 60, 182)
+"""The Petal fold frames at preset l that tests/test_workers.py compares with the previous renderer's."""
+
+
+def write_reference(old, folder: Path) -> None:
+    """The baseline renderer's frames REFERENCE_FRAMES of the Petal fold comparison at preset l
+    (shadow, captions, readouts, legend) as PNGs: what the current renderer is tested against."""
+    from PIL import Image
+
+    result = run(load_scene(SCENE))
+    raw, corrected = result.raw_corners(), result.corrected_corners()
+    overlay = measured_overlay(result.scene.pattern, raw, corrected)
+    folder.mkdir(parents=True, exist_ok=True)
+    with old._Comparison(result.scene.pattern, raw, corrected, QUALITY["l"], Camera(), CAPTIONS, overlay, Style(),
+                         old.Extras(shadow=True)) as comparison:
+        for i in REFERENCE_FRAMES:
+            Image.fromarray(comparison.frame(i)).save(folder / f"petal_l_{i}.png", optimize=True)
+    print(f"wrote {len(REFERENCE_FRAMES)} frames of revision's renderer to {folder}")
+
+
+def met(ok: bool) -> str:
+    return "[met]" if ok else "[NOT met]"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", default="0cca614")
+    parser.add_argument("--frames", type=int, default=40)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-demo", action="store_true", help="skip the make-demo timing (two full renders each)")
+    parser.add_argument("--write-reference", type=Path, metavar="DIR",
+                        help="only write the baseline's reference frames for the tests (tests/data/previous_renderer)")
+    args = parser.parse_args()
+    old = load_baseline(args.baseline)
+    if args.write_reference:
+        write_reference(old, args.write_reference)
+        return
+    result = run(load_scene(SCENE))
+    overlay = measured_overlay(result.scene.pattern, result.raw_corners(), result.corrected_corners())
+    frames = np.linspace(0, result.raw.n_frames - 1, args.frames).round().astype(int)
+    codes = {"current": current, **({"baseline": old} if old else {})}
+    best, shown = {}, {}
+    for _ in range(args.repeats):
+        for name, module in codes.items():
+            measured, shown[name] = parts(module, result, overlay, frames)
+            for part, ms in measured.items():
+                best[name, part] = np.minimum(best.get((name, part), ms), ms)
+    encode = min((encode_ms(shown["current"]) for _ in range(args.repeats)), key=lambda ms: ms[1])
+    load = os.getloadavg()[0]
+    print(f"Petal fold, {len(frames)} frames at preset m (1280x720), best of {args.repeats} interleaved repeats, "
+          f"load average {load:.1f} on {os.cpu_count()} cores")
+    print(f"  {'per frame, one process':36} {'current CPU / wall ms':>22} {'baseline CPU / wall ms':>24} {'ratio (CPU)':>12}")
+    for part in ("panes (GL draw, read back, shadow)", "text overlay", "whole frame"):
+        now = best["current", part]
+        then = best.get(("baseline", part))
+        line = f"  {part:36} {now[0]:10.1f} / {now[1]:7.1f}"
+        if then is not None:
+            line += f" {then[0]:12.1f} / {then[1]:7.1f} {then[0] / now[0]:11.1f}x"
+        print(line)
+    print(f"  {'encoder (ffmpeg pipe, this process)':36} {encode[0]:10.1f} / {encode[1]:7.1f}")
+    if old:
+        print(f"  mean pixel difference, current (2x2 supersampled) vs baseline (4x MSAA): "
+              f"{pixel_difference(shown['current'], shown['baseline']):.2e}")
+        print(f"  mean pixel difference, current without anti-aliasing vs baseline:      "
+              f"{pixel_difference(unsupersampled(result, overlay, frames), shown['baseline']):.2e}")
+    for workers in sorted({1, default_workers()}):
+        ms = min(video_ms(result, overlay, workers) for _ in range(max(1, args.repeats - 1)))
+        label = f"whole video, render + encode, --workers {workers}"
+        print(f"  {label:52} {ms:6.1f} ms per frame (wall) "
+              + (met(ms <= TARGET_MS) + f" target {TARGET_MS:g} ms" if workers == default_workers() else ""))
+    if args.no_demo:
+        return
+    with tempfile.TemporaryDirectory() as out:
+        demo_seconds(ROOT, Path(out))  # numba's cache, GL and ffmpeg warm
+        now = demo_seconds(ROOT, Path(out))
+        line = f"  make demo (two renders, processes): current {now:.1f} s"
+        if old:
+            tree = baseline_tree(args.baseline)
+            demo_seconds(tree, Path(out))
+            then = demo_seconds(tree, Path(out))
+            line += f", baseline {then:.1f} s ({then / now:.1f}x)"
+        print(line + f" {met(now <= TARGET_DEMO_S)} target {TARGET_DEMO_S:g} s")
+
+
+if __name__ == "__main__":
+    main()
