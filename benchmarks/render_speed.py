@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT))
 
 from origami_anim.io.scene_file import load_scene  # noqa: E402
 from origami_anim.pipeline import run  # noqa: E402
-from origami_anim.render import Camera, Style, render_comparison  # noqa: E402
+from origami_anim.render import Camera, Style  # noqa: E402
 from origami_anim.render import comparison as current  # noqa: E402
 from origami_anim.render.overlay import measured_overlay  # noqa: E402
 from origami_anim.render.quality import QUALITY  # noqa: E402
@@ -98,14 +98,26 @@ def encode_ms(frames: list) -> np.ndarray:
         return np.array([1000 * (time.process_time() - cpu), 1000 * (time.perf_counter() - wall)]) / len(frames)
 
 
-def video_ms(result, overlay, workers: int) -> float:
-    with tempfile.TemporaryDirectory() as folder:
-        from origami_anim.render import Extras
+VIDEO = """
+import sys, tempfile
+from pathlib import Path
+from origami_anim.io.scene_file import load_scene
+from origami_anim.pipeline import run
+from origami_anim.render import Extras, render_comparison
+result = run(load_scene(Path(sys.argv[1])))
+with tempfile.TemporaryDirectory() as folder:
+    done = render_comparison(result.scene.pattern, result.raw_corners(), result.corrected_corners(), Path(folder) / "v.mp4",
+                             fps=result.scene.animation.fps, progress=False, workers=int(sys.argv[2]), extras=Extras(shadow=True))
+print(done.ms_per_frame, done.frames)
+"""
 
-        done = render_comparison(result.scene.pattern, result.raw_corners(), result.corrected_corners(),
-                                 Path(folder) / "v.mp4", fps=result.scene.animation.fps, overlay=overlay,
-                                 captions=CAPTIONS, progress=False, workers=workers, extras=Extras(shadow=True))
-        return done.ms_per_frame
+
+def video_ms(workers: int) -> float:
+    """Wall ms per frame of the whole video (render and encode) in a fresh process, as the CLI
+    runs it: one that has not drawn before forks its workers."""
+    out = subprocess.run([sys.executable, "-c", VIDEO, str(SCENE), str(workers)], cwd=ROOT, check=True,
+                         capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT))).stdout
+    return float(out.split()[0])
 
 
 def pixel_difference(a: list, b: list) -> float:
@@ -207,7 +219,7 @@ def main() -> None:
         print(f"  mean pixel difference, current without anti-aliasing vs baseline:      "
               f"{pixel_difference(unsupersampled(result, overlay, frames), shown['baseline']):.2e}")
     for workers in sorted({1, default_workers()}):
-        ms = min(video_ms(result, overlay, workers) for _ in range(max(1, args.repeats - 1)))
+        ms = min(video_ms(workers) for _ in range(max(1, args.repeats - 1)))
         label = f"whole video, render + encode, --workers {workers}"
         print(f"  {label:52} {ms:6.1f} ms per frame (wall) "
               + (met(ms <= TARGET_MS) + f" target {TARGET_MS:g} ms" if workers == default_workers() else ""))

@@ -438,7 +438,7 @@ def cmd_render(args) -> int:
 def _render_module():
     try:
         from origami_anim import render
-    except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
+    except ImportError as e:  # a rendering dependency missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
 

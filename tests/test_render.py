@@ -181,7 +181,7 @@ def test_missing_egl_is_one_clear_line_and_writes_nothing(tmp_path, monkeypatch)
     with pytest.raises(RenderError) as error:
         render_comparison(pattern, corners, corners, tmp_path / "v.mp4", quality="l", progress=False)
     message = str(error.value)
-    assert "\n" not in message and "libegl1 libegl-mesa0 libgl1-mesa-dri" in message
+    assert "\n" not in message and "libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri" in message
     assert "EGL_NOT_INITIALIZED" in message
     assert list(tmp_path.iterdir()) == []
 

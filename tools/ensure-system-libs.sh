@@ -1,6 +1,6 @@
 #!/bin/sh
 # Headless rendering needs EGL and Mesa's software renderer (Debian package names).
-packages="libegl1 libegl-mesa0 libgl1-mesa-dri"
+packages="libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri"
 missing=""
 for p in $packages; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

@@ -2,8 +2,9 @@
 
 The modules, from scene to pixels: `style` (colours), `camera` (where the viewer stands, one pose
 per frame), `paper_mesh` (the paper as triangles and the layer offsets of flat folds; no GL),
-`gl` (pyrender over EGL, imported only when a frame is drawn), `overlay` (captions, readouts,
-legend), `video` (formats, writers, frame-rate schedule) and `comparison` (the public calls).
+`gl` (moderngl over EGL, imported only when a frame is drawn), `overlay` (captions, readouts,
+legend), `video` (formats, writers, frame-rate schedule), `workers` (frames rendered by processes,
+in order) and `comparison` (the public calls).
 Importing this package never loads OpenGL.
 """
 # Loaded on first use (PEP 562), so that reading the quality presets (the CLI's help) does not

@@ -1,6 +1,6 @@
 """Rendering: frames of a fold as shaded paper; raw and corrected side by side to mp4, gif or png.
 
-pyrender (OpenGL through EGL, headless) is imported only inside the functions that render, so
+moderngl (OpenGL through EGL, headless) is imported only inside the functions that render, so
 importing origami_anim never needs GL; where no EGL context can be made, `RenderError` says so
 in one line and names the system packages.
 

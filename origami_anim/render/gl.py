@@ -21,7 +21,7 @@ from origami_anim.render.camera import _View, _view
 from origami_anim.render.paper_mesh import _PaperMesh, _prepare
 from origami_anim.render.style import Style, _srgb
 
-GL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
+GL_PACKAGES = "libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri"
 
 
 # ------------------------------------------------------------------------------ OpenGL
@@ -43,7 +43,9 @@ def _context():
         try:
             import moderngl
 
-            _CONTEXTS[pid] = moderngl.create_context(standalone=True, backend="egl", require=330)
+            # The versioned names: the runtime packages have them, the bare .so names are in the -dev packages.
+            _CONTEXTS[pid] = moderngl.create_context(standalone=True, backend="egl", require=330,
+                                                     libgl="libGL.so.1", libegl="libEGL.so.1")
         except Exception as exc:
             raise RenderError(_gl_message(exc)) from None
     return _CONTEXTS[pid]
@@ -295,7 +297,7 @@ class _Shadow:
     @property
     def renderer(self) -> _Renderer:
         if self._renderer is None:
-            self._renderer = _Renderer(*self.small, self.view, self.style)
+            self._renderer = _Renderer(*self.small, self.view, self.style, supersample=1)  # blurred: no need
         return self._renderer
 
     def close(self) -> None:

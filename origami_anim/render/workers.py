@@ -174,7 +174,10 @@ def _serve(comparison, pipe, workers: int) -> None:
         pass
     except BaseException as exc:  # noqa: BLE001  (handed to the parent, which raises it)
         with contextlib.suppress(Exception):
-            pipe.send(("error", exc))
+            try:
+                pipe.send(("error", exc))
+            except Exception:  # an exception that does not pickle: its words, as a RenderError
+                pipe.send(("error", RenderError(f"a render worker failed: {type(exc).__name__}: {exc}")))
     finally:
         with contextlib.suppress(Exception):
             comparison.painter.close()
