@@ -75,7 +75,7 @@ class _Pool:
         self.workers = []
         for _ in range(n):
             here, there = context.Pipe()
-            process = context.Process(target=_serve, args=(comparison, there, n), daemon=True)
+            process = context.Process(target=_serve, args=(comparison, there), daemon=True)
             process.start()
             there.close()
             self.workers.append((process, here))
@@ -156,13 +156,11 @@ def _death(process) -> str:
     return f"a render worker (pid {process.pid}) {how} before sending its frames; nothing was written"
 
 
-def _serve(comparison, pipe, workers: int) -> None:
+def _serve(comparison, pipe) -> None:
     """A worker: render each chunk it is sent, frame by frame; exceptions go back to the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, signal.SIG_DFL)
-    if workers >= default_workers():
-        os.environ.setdefault("LP_NUM_THREADS", "0")  # the cores are taken by the workers: llvmpipe draws inline
     try:
         while True:
             start, frames = pipe.recv()
