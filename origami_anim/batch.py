@@ -42,7 +42,9 @@ def scene_task(path: str, options: BatchOptions) -> dict:
 
     stem, out = Path(path).stem, Path(options.out_dir)
     if options.render:
-        argv = ["render", path, "-o", str(out / f"{stem}.mp4"), "-q", options.quality]
+        # one process a scene: the scenes are the tasks spread over the workers (a pool's worker
+        # cannot start a pool of its own)
+        argv = ["render", path, "-o", str(out / f"{stem}.mp4"), "-q", options.quality, "--workers", "1"]
     else:
         argv = ["report", path, "-o", str(out), "--workers", "1"]
     stdout, stderr = io.StringIO(), io.StringIO()

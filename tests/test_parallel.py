@@ -291,3 +291,13 @@ def test_measuring_a_few_frames_at_a_time_changes_nothing(name, monkeypatch):
     monkeypatch.setattr(pipeline, "CHUNK_BYTES", 3 * pipeline.WORKING_COPIES * 24 * scene.pattern.n_corners)
     assert pipeline.frames_in_memory(scene.pattern.n_corners) == 3
     _same_run(whole, run(scene))
+
+
+@pytest.mark.slow
+def test_batch_renders_scenes_on_two_workers(tmp_path, capsys):
+    """Each scene renders in its own pool worker, which renders in that process (a pool's worker
+    cannot start the render's own pool)."""
+    files = [str(KEYFRAMES / "valley_90.yaml"), str(KEYFRAMES / "valley_pinned.yaml")]
+    assert main(["batch", *files, "-o", str(tmp_path), "--workers", "2", "--render", "-q", "l"]) == 0
+    for stem in ("valley_90", "valley_pinned"):
+        assert (tmp_path / f"{stem}.mp4").stat().st_size > 0
