@@ -1,4 +1,4 @@
-"""`origami-anim render|report|validate|bench|experiment`: a thin shell over the package.
+"""`origami-anim render|report|validate|bench|batch|experiment`: a thin shell over the package.
 
 It parses arguments, calls the pipeline's functions, prints and writes. Bad input (a scene file
 or a setting that cannot run) prints one line per problem, `path:line:column: field: message`,
@@ -160,6 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scene_arguments(p)
     p.add_argument("--json", action="store_true", help="print the JSON report to stdout instead of the table")
     p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"), help="where the report files go (default renders/)")
+    _worker_arguments(p)
     p.set_defaults(command=cmd_report)
 
     p = sub.add_parser("render", help="render raw | corrected side by side to a video, with the report beside it")
@@ -172,6 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--distance", type=float, help="camera distance in sheet units (default: fit the fold)")
     p.add_argument("--orbit", type=float, default=0.0, help="degrees of azimuth the camera turns over the video")
     p.add_argument("--still", type=int, metavar="FRAME", help="also write a PNG of this frame beside the video (negative counts from the end: -1 is the last)")
+    p.add_argument("--workers", type=_worker_count, metavar="N",
+                   help="processes rendering the frames, each with its own GL context (default: every core)")
     _authoring_arguments(p)
     p.set_defaults(command=cmd_render)
 
@@ -201,7 +204,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", dest="iteration_counts", type=_int_list, default=(0, 1, 2, 5, 10, 20, 50, 100),
                    help="comma-separated iteration counts (default 0,1,2,5,10,20,50,100)")
     p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"))
+    _worker_arguments(p, what="settings (each solver x iteration count, timed on its worker)")
     p.set_defaults(command=cmd_bench)
+
+    p = sub.add_parser("batch", help="report (and with --render, render) many scenes, each a task on the workers; "
+                       "one summary table; exit 2 if any scene was bad")
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE", help="scene files (e.g. scenes/*.yaml)")
+    p.add_argument("-o", "--out-dir", type=Path, default=Path("renders"), help="where each scene's outputs go "
+                   "(default renders/): <stem>.csv, .json, _report.png, and <stem>.mp4 with --render")
+    p.add_argument("--render", action="store_true", help="also render each scene's video (as `render FILE`)")
+    p.add_argument("--quality", "-q", choices=list(QUALITY), default=DEFAULT_QUALITY, help="render quality with --render")
+    p.add_argument("--json", action="store_true", help="print the summary rows as JSON instead of the table")
+    _worker_arguments(p, what="scenes")
+    p.set_defaults(command=cmd_batch, file="")
 
     p = sub.add_parser("experiment", help="the paper's experiments")
     p.add_argument("name", choices=("convergence",), help="convergence: section 3.2, figures 4 and 5")
@@ -225,6 +240,34 @@ def _scene_arguments(p, overrides: bool = True) -> None:
     carry.add_argument("--no-carry", dest="carry", action="store_false", help="correct every frame independently")
 
 
+def _worker_arguments(p, what: str = "chunks of frames (keys to keys when carried)") -> None:
+    from origami_anim.parallel import default_workers
+
+    p.add_argument("--workers", type=int, metavar="N", help=f"processes on this machine that share the {what} "
+                   f"(default: every core, {default_workers()} here, except for a small run; 1: this process only)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="run the same tasks on an existing Dask cluster, e.g. "
+                   "tcp://10.0.0.5:8786 (needs dask.distributed: pip install distributed)")
+
+
+SMALL_RUN = 50_000
+"""Face-frames below which a run without --workers stays in this process: starting workers would cost more."""
+
+
+@contextlib.contextmanager
+def _workers(args, face_frames: int | None = None):
+    """The executor --workers and --scheduler ask for (parallel.executor), closed afterwards."""
+    from origami_anim.parallel import executor
+
+    if args.workers is not None and args.scheduler is not None:
+        raise CliError("--workers and --scheduler: give one (the cluster's workers are its own)", EXIT_BAD_INPUT)
+    small = args.workers is None and args.scheduler is None and face_frames is not None and face_frames < SMALL_RUN
+    where = executor(1 if small else args.workers, args.scheduler)
+    try:
+        yield where
+    finally:
+        where.close()
+
+
 def _authoring_arguments(p) -> None:
     p.add_argument("--only", choices=("corrected", "raw"), help="one pane, the video's full width, instead of both")
     p.add_argument("--title", nargs="?", const="", metavar="TEXT",
@@ -233,6 +276,16 @@ def _authoring_arguments(p) -> None:
     p.add_argument("--no-shadow", dest="shadow", action="store_false", help="no soft ground shadow under the fold")
     p.add_argument("--no-key-captions", dest="key_captions", action="store_false",
                    help="no caption of the key (or keys) each frame shows, from the keys' names")
+
+
+def _worker_count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number of processes, 1 or more, got {text!r}")
+    return n
 
 
 def _frame_range(text: str) -> tuple[int | None, int | None]:
@@ -332,7 +385,8 @@ def cmd_report(args) -> int:
 
     scene = load(args)
     check_outputs(report_paths(args.out_dir, args.file.stem), run_inputs(args))
-    result = run(scene)
+    with _workers(args, scene.n_frames * scene.pattern.n_faces) as where:
+        result = run(scene, executor=where)
     check_finite(result)
     paths = write_report(result, args.out_dir, args.file.stem)
     warn_about(result)
@@ -407,7 +461,8 @@ def cmd_render(args) -> int:
     try:
         render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,
                                  camera=camera, fps=scene.animation.fps, overlay=[o[shown] for o in overlay],
-                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)))
+                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)),
+                                 workers=args.workers)
         if still is not None:
             render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
                                 camera=camera, overlay=overlay, captions=captions, extras=extras)
@@ -425,7 +480,7 @@ def cmd_render(args) -> int:
 def _render_module():
     try:
         from origami_anim import render
-    except ImportError as e:  # pyrender or PyOpenGL missing: say so in one line
+    except ImportError as e:  # a rendering dependency missing: say so in one line
         raise CliError(f"render: cannot import the renderer ({e}); reinstall with `pip install -e .`", EXIT_ENVIRONMENT) from None
     return render
 
@@ -609,7 +664,8 @@ def cmd_bench(args) -> int:
     scene = load(args)
     name = f"bench_{args.file.stem}"
     check_outputs([args.out_dir / f"{name}.{ext}" for ext in ("csv", "json", "png")], run_inputs(args))
-    rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats)
+    with _workers(args) as where:
+        rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats, executor=where)
     paths = bench.write_outputs(rows, args.out_dir, name, title=scene.name)
     if args.json:
         say(bench.rows_to_json(rows))
@@ -617,6 +673,23 @@ def cmd_bench(args) -> int:
         say(bench.format_table(rows))
         say("wrote " + ", ".join(str(p) for p in paths))
     return 0
+
+
+def cmd_batch(args) -> int:
+    from origami_anim import batch
+
+    stems = [f.stem for f in args.files]
+    twice = sorted({stem for stem in stems if stems.count(stem) > 1})
+    if twice:
+        raise CliError(f"batch: scenes named {', '.join(twice)} would write the same outputs in {args.out_dir}: "
+                       "give each scene its own file name", EXIT_BAD_INPUT)
+    with _workers(args) as where:
+        rows = batch.run_batch(args.files, args.out_dir, render=args.render, quality=args.quality, executor=where)
+    say(json.dumps(rows, indent=1, allow_nan=False) if args.json else batch.summary_table(rows, where.where))
+    for row in rows:
+        if row["status"] != "ok":
+            print(row["message"], file=sys.stderr)
+    return batch.exit_code(rows)
 
 
 def cmd_experiment(args) -> int:

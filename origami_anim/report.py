@@ -108,7 +108,7 @@ def worse_note(run: Run) -> str | None:
         return None
     s = run.scene.correction
     effects = f" with effects {', '.join(w['effects'])}" if w["effects"] else ""
-    return (f"warning: the correction ({s.model}/{s.solver}{effects}) left {w['count']} of {len(run.correction.corners)} "
+    return (f"warning: the correction ({s.model}/{s.solver}{effects}) left {w['count']} of {run.n_frames} "
             f"frames with a larger gap than the raw interpolation; worst: frame {w['worst_frame']}, gap "
             f"{w['worst_corrected_gap']:.3g} against {w['worst_raw_gap']:.3g} raw ({w['worst_ratio']:.3g} times)")
 
@@ -135,7 +135,7 @@ def report_dict(run: Run) -> dict:
                      "held_frames": scene.key_holds().astype(int).tolist()},
         "effects": [effect_dict(e) for e in scene.effects if e.kind in correction.effects],
         "stability": correction.stability,
-        "frames": int(len(correction.corners)),
+        "frames": run.n_frames,
         "key_frames": run.key_frames.astype(int).tolist(),
         "iterations": correction.iterations.astype(int).tolist(),
         "sequences": {"raw": sequence_dict(run.raw_metrics), "corrected": sequence_dict(run.corrected_metrics)},
@@ -157,7 +157,7 @@ def effect_dict(effect) -> dict:
 def summary_table(run: Run) -> str:
     rows = [("", "raw", "corrected")]
     raw, cor = run.raw_metrics.summary(), run.corrected_metrics.summary()
-    n = len(run.correction.corners)
+    n = run.n_frames
     rows += [
         ("worst gap", f"{raw['gap_max_worst']:.3g}", f"{cor['gap_max_worst']:.3g}"),
         ("mean gap (max per frame)", f"{raw['gap_max_mean']:.3g}", f"{cor['gap_max_mean']:.3g}"),
@@ -212,7 +212,7 @@ def per_frame_csv(run: Run) -> str:
     keys = set(run.key_frames.tolist())
     metrics = {"raw": run.raw_metrics, "corrected": run.corrected_metrics}
     columns = [getattr(metrics[s], field) for s in SEQUENCES for field in fields.values()] + list(contact.values())
-    for i in range(len(run.correction.corners)):
+    for i in range(run.n_frames):
         writer.writerow([i, int(i in keys), int(run.correction.iterations[i])] + [_cell(c[i]) for c in columns])
     return out.getvalue()
 
@@ -222,7 +222,7 @@ def _cell(value) -> str:
 
 
 def plot(run: Run, path: Path) -> Path:
-    frames = np.arange(len(run.correction.corners))
+    frames = np.arange(run.n_frames)
     fig, (top, bottom) = new_figure(2, 1, figsize=(8, 5.5), sharex=True)
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
@@ -254,10 +254,20 @@ def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
     data = report_dict(run)
     paths = [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
     check_outputs(paths, scene_inputs(run.scene.source) if run.scene.source else ())  # never over the scene
-    text = strict_json(data)
     with contextlib.ExitStack() as stack:
         csv_tmp, json_tmp, png_tmp = (stack.enter_context(atomic_path(p)) for p in paths)
         csv_tmp.write_text(per_frame_csv(run))
-        json_tmp.write_text(text + "\n")
+        write_strict_json(data, json_tmp)
         plot(run, png_tmp)
     return paths
+
+
+def write_strict_json(data: dict, path: Path) -> None:
+    """`strict_json(data)` into `path`, encoded piece by piece: the text of every frame's fold
+    angles is never held whole (at 10,000 faces it would be several times the angles' size)."""
+    try:
+        with open(path, "w") as out:
+            json.dump(data, out, indent=1, allow_nan=False)
+            out.write("\n")
+    except ValueError as e:
+        raise NonFiniteResult(f"the report holds a non-finite number ({e}); nothing was written") from None

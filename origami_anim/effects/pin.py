@@ -81,6 +81,10 @@ class Held:
         return cls(faces, corners, raw.rot[:, faces].copy(), raw.pos[:, faces].copy(),
                    raw.corners(pattern)[:, corners])
 
+    def restricted(self, frames: slice) -> "Held":
+        """The same pin for the frames `frames` of the run only, renumbered from 0 (one chunk)."""
+        return Held(self.faces, self.corners, self.rot[frames], self.pos[frames], self.corner_pos[frames])
+
     def start_poses(self, start, frames: slice):
         """Rigid start poses with the pinned faces at their raw pose."""
         from origami_anim.model.poses import Poses

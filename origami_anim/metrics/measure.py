@@ -73,18 +73,63 @@ def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarra
     """Metrics of a sequence of corner positions (N, C, 3); `start_angles` (K,) radians gives the
     first frame's flat-fold sides. `deforming=False` (rigid faces) skips face flatness and edge
     length error, which are rounding for rigid faces: they come back as zeros, not measured."""
+    return combine(pattern, [measure_part(pattern, corners, deforming)], start_angles)
+
+
+CREASES_PER_STEP = 1024
+"""Flat folds' sides and angles followed along the frames are worked out for this many creases at a time."""
+
+
+@dataclass(frozen=True, eq=False)
+class PartMetrics:
+    """What one chunk of frames measures on its own; `combine` joins chunks in frame order and
+    adds what looks along the frames (flat folds' sides, angles followed through +-180)."""
+
+    gap_max: np.ndarray
+    gap_rms: np.ndarray
+    crossing_pairs: np.ndarray
+    crossing_depth: np.ndarray
+    crease_angles: np.ndarray  # (n, K) radians in [-pi, pi], flat folds not yet given a side
+    face_flatness: np.ndarray
+    edge_length_error: np.ndarray
+    deforming: bool
+
+
+def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = True) -> PartMetrics:
+    """The frame-by-frame metrics of the frames `corners` (N, C, 3), for `combine`."""
     if not np.isfinite(corners).all():
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
     gap_max, gap_rms = gap_stats(pattern, corners)
     faces = penetration(pattern, corners)
-    angles = continuous_fold_angles(pattern, corners, start_angles)
-    through, depth = folded_through(pattern, angles)
     if deforming:  # a deforming model (spring-mesh) shows its bend and stretch here
         flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
     else:
         flatness = stretch = np.zeros(len(corners))
-    return Metrics(gap_max, gap_rms, faces.pairs, np.maximum(faces.depth, depth), np.degrees(angles), through,
-                   flatness, stretch, deforming)
+    return PartMetrics(gap_max, gap_rms, faces.pairs, faces.depth, kinematics.crease_angles(pattern, corners),
+                       flatness, stretch, deforming)
+
+
+def join_parts(parts) -> PartMetrics:
+    """Consecutive parts of one sequence as one part."""
+    parts = list(parts)
+    if len(parts) == 1:
+        return parts[0]
+    fields = ("gap_max", "gap_rms", "crossing_pairs", "crossing_depth", "crease_angles", "face_flatness",
+              "edge_length_error")
+    return PartMetrics(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields), all(p.deforming for p in parts))
+
+
+def combine(pattern: CreasePattern, parts, start_angles: np.ndarray | None = None) -> Metrics:
+    """Metrics of consecutive chunks of one sequence (`measure_part`), as `measure` of them all."""
+    whole = join_parts(parts)
+    hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
+    angles = np.empty_like(whole.crease_angles)
+    for k in range(0, angles.shape[1], CREASES_PER_STEP):  # creases are independent: a few at a time bounds memory
+        block = slice(k, k + CREASES_PER_STEP)
+        angles[:, block] = np.unwrap(kinematics.sided_angles(whole.crease_angles[:, block], hint[block]), axis=0)
+    through, depth = folded_through(pattern, angles)
+    return Metrics(whole.gap_max, whole.gap_rms, whole.crossing_pairs, np.maximum(whole.crossing_depth, depth),
+                   np.degrees(angles), through, whole.face_flatness, whole.edge_length_error, whole.deforming)
 
 
 def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:
@@ -104,7 +149,12 @@ def folded_through(pattern: CreasePattern, angles: np.ndarray) -> tuple[np.ndarr
 
 
 def _crease_reach(pattern: CreasePattern) -> np.ndarray:
-    """For each crease, the smaller of its two faces' farthest distances from the crease line."""
+    """For each crease, the smaller of its two faces' farthest distances from the crease line
+    (cached on the pattern: it depends on the flat sheet alone)."""
+    return pattern.cached(("metrics", "crease reach"), _crease_reach_of)
+
+
+def _crease_reach_of(pattern: CreasePattern) -> np.ndarray:
     direction, point = kinematics.crease_axes(pattern)
     faces = pattern.crease_faces.ravel()  # (2K,): left, right, left, right, ...
     sizes = pattern.face_sizes[faces]
