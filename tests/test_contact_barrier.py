@@ -99,7 +99,8 @@ def test_newton_without_contact_is_the_bare_kernel_bit_for_bit():
             newton.newton_step(state)
         frames.store(out, j, state)
         carried = frames.correction_of(raw, j, out)
-    assert np.array_equal(result.corrected_corners(), frames.carried_result(scene.pattern, out)[0])
+    corners = frames.carried_result(scene.pattern, out)[1].corners(scene.pattern)  # rigid frames are poses
+    assert np.array_equal(result.corrected_corners(), corners)
 
 
 def test_the_barrier_hessian_couples_the_vertices_in_contact():
