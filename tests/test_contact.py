@@ -362,3 +362,65 @@ def test_the_dynamics_solvers_take_contact_too(solver):
     assert not any(contact.crossing(frame) for frame in out)
     assert crossings_at_shared_vertex(pattern, penetration(pattern, out))[1].sum() == 0
     assert gap_stats(pattern, out)[0].max() <= 2.0 * gap_stats(pattern, bare)[0].max()
+
+
+# ------------------------------------------------------------------ the shortcuts that skip CCD
+def test_a_region_lets_small_moves_through_without_ccd_and_refuses_one_that_would_cross():
+    from origami_anim.effects.contact import Region
+
+    pattern, t = two_squares(), 0.01
+    contact = Contact(pattern, t)
+    start = contact.points(layers_at(pattern, [0.02])[0])  # the top layer 2 thicknesses above
+    region = Region.at(contact, start)
+    assert 0 < region.floor <= 0.1 * t and (region.room > 0).all()
+    nudged = start.copy()
+    nudged[4:, 2] -= 0.5 * region.room[4:]  # down, within its room: free without CCD ...
+    assert contact.free_without_ccd(start, nudged)
+    found = ipctk.Candidates()
+    found.build(contact.mesh, start, nudged, t)
+    assert found.compute_collision_free_stepsize(contact.mesh, start, nudged, 0.0, ipctk.AdditiveCCD()) == 1.0  # ... as CCD says
+    through = start.copy()
+    through[4:, 2] -= 0.04  # down through the bottom layer: the region must not let it pass
+    assert not region.holds(through) and not contact.free_without_ccd(start, through)
+    out = contact.resolve(layers_at(pattern, [0.02])[0], layers_at(pattern, [-0.02])[0])
+    assert out[4:, 2].min() > out[:4, 2].max()  # CCD stopped it above
+
+
+def test_a_region_room_keeps_every_pair_above_the_floor_when_both_sides_use_it():
+    from origami_anim.effects.contact import Region
+
+    pattern, t = two_squares(), 0.01
+    contact = Contact(pattern, t)
+    start = contact.points(layers_at(pattern, [0.02])[0])
+    region = Region.at(contact, start)
+
+    def toward_each_other(share):
+        moved = start.copy()
+        moved[4:, 2] -= share * region.room[4:]
+        moved[:4, 2] += share * region.room[:4]
+        return moved
+
+    held = toward_each_other(0.99)
+    assert region.holds(held)
+    assert (held[4:, 2] - held[:4, 2]).min() >= region.floor  # both used their room: still above the floor
+    assert not region.holds(toward_each_other(1.01))
+
+
+def test_rigid_motions_are_kabsch_rotations_and_an_inverted_face_is_still_a_rotation():
+    pattern = generators.miura_ori(4, 3)
+    corners = generators.folded_poses(pattern, generators.miura_fold_angles(pattern, 1.2)).corners(pattern)[0]
+    noisy = corners + np.random.default_rng(1).normal(scale=1e-2, size=corners.shape)
+    rot, pos = rigid_motions(pattern, noisy)
+    f = pattern.face_of_corner
+    p = pattern.corner_local - (pattern.corner_to_face @ pattern.corner_local / pattern.face_sizes[:, None])[f]
+    q = noisy - (pattern.corner_to_face @ noisy / pattern.face_sizes[:, None])[f]
+    u, _, vt = np.linalg.svd((pattern.corner_to_face @ (p[:, :, None] * q[:, None, :]).reshape(-1, 9)).reshape(-1, 3, 3))
+    d = np.sign(np.linalg.det(np.einsum("fij,fjk->fik", u, vt)))
+    vt[:, 2] *= d[:, None]
+    np.testing.assert_allclose(rot, np.einsum("fji,fkj->fik", vt, u), atol=1e-9)  # Kabsch by SVD
+    inverted = corners.copy()
+    a, b = pattern.corner_offsets[0], pattern.corner_offsets[1]
+    inverted[a:b] = inverted[a:b][::-1]  # face 0's corners in mirrored order
+    rot, _ = rigid_motions(pattern, inverted)
+    np.testing.assert_allclose(np.einsum("fji,fjk->fik", rot, rot), np.broadcast_to(np.eye(3), rot.shape), atol=1e-12)
+    assert np.linalg.det(rot).min() > 0.999

@@ -43,6 +43,7 @@ from functools import cached_property
 
 import ipctk
 import numpy as np
+from numba import njit
 
 from origami_anim.errors import CorrectionError
 from origami_anim.model import kinematics
@@ -65,6 +66,12 @@ dynamics (Macklin et al. 2014)."""
 CONTACT_SHARE = 1.5
 """Points closer than this times the check's floor after a clipped step are the ones that stopped."""
 
+REGION_REACH = 4.0
+"""A region's broad phase finds every pair within this many thicknesses of its reference points."""
+
+POLAR_ITERATIONS = 30
+"""At most this many Newton steps of the polar decomposition in `rigid_motions` (it stops when converged)."""
+
 
 class ContactError(CorrectionError):
     """A sequence contact cannot start from (a first frame whose faces already cross or touch)."""
@@ -77,6 +84,7 @@ class Contact:
     pattern: CreasePattern
     thickness: float
     ccd: object = field(default_factory=lambda: ipctk.AdditiveCCD())
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)  # the current `Region`
 
     def __post_init__(self):
         if not np.isfinite(self.thickness) or self.thickness <= 0:
@@ -157,6 +165,8 @@ class Contact:
         pattern = self.pattern
         share = np.ones(pattern.n_faces)
         start, end = self.points(previous), self.points(proposed)
+        if self.free_without_ccd(start, end):
+            return share
         candidates = ipctk.Candidates()
         candidates.build(self.mesh, start, end, 2.0 * MIN_SHARE * self.thickness)  # every path below lies in this sweep
         floor = self._floor(candidates, start)
@@ -172,13 +182,35 @@ class Contact:
         ends = self.points(_toward(pattern, previous, proposed, share))
         return share * self._step(candidates, start, ends, floor)
 
+    def free_without_ccd(self, start: np.ndarray, end: np.ndarray) -> bool:
+        """Whether the linear move of the sheet's points from `start` (collision-free) to `end` is
+        shown free by the current region (`Region.holds`): no CCD needed. Otherwise a region is made
+        at `start` when one there could hold the move (no point moves farther than a room can be)."""
+        region = self._memo.get("region")
+        if region is not None and region.holds(start) and region.holds(end):
+            return True
+        if _distance_squared(end, start).max(initial=0.0) > (0.5 * REGION_REACH * self.thickness) ** 2:
+            return False  # farther than any room: CCD decides
+        region = self._memo["region"] = Region.at(self, start)
+        return region.holds(end)
+
+    def nearby(self, points: np.ndarray, reach: float) -> ipctk.NormalCollisions:
+        """Primitive pairs closer than `reach` at `points`, from the region's candidates where they
+        cover `reach` there, else from a broad phase of their own."""
+        region = self._memo.get("region")
+        if region is None or not region.covers(points, reach):
+            return self.collisions(points, reach)
+        found = ipctk.NormalCollisions()
+        found.build(region.candidates, self.mesh, points, reach)
+        return found
+
     def separated(self, corners: np.ndarray) -> np.ndarray | None:
         """Corners after one projection of the thickness constraints |d| >= T (position-based, Jacobi
         with averaging: each pair closer than T moves its points apart along its distance vector by
         the shortfall, shared by the stencil's barycentric weights), faces refitted rigidly; None
         when no two primitives are closer than the thickness."""
         points = self.points(corners)
-        ids, coefficients = self.stencils(self.collisions(points, self.thickness), points)
+        ids, coefficients = self.stencils(self.nearby(points, self.thickness), points)
         if not len(ids):
             return None
         vector = np.einsum("pk,pki->pi", coefficients, points[ids])  # between the closest points
@@ -289,6 +321,50 @@ class Contact:
         return out
 
 
+@dataclass(frozen=True, eq=False)
+class Region:
+    """One broad phase reused while the sheet stays near where it was made (the trust region of
+    offset geometric contact, Chen et al. 2025, with ipctk's per-vertex safe distances).
+
+    At `reference` (collision-free points), the candidates hold every pair closer than `reach`;
+    `room[v]` is half of what point v may travel before any pair it belongs to comes closer than
+    `floor` (ipctk: the pair's distance minus the floor, capped at reach - floor, the least over v's
+    pairs). A pair's distance is 1-Lipschitz in the largest move of each of its two primitives'
+    points, so while every point stays within its room of the reference, every pair stays at least
+    `floor` apart, on any path there: a linear move whose two ends both lie within the rooms is
+    free (each room is a ball, so the whole segment lies in it), with no CCD."""
+
+    reference: np.ndarray  # (V, 3)
+    candidates: ipctk.Candidates
+    reach: float
+    floor: float
+    room: np.ndarray  # (V,)
+
+    @classmethod
+    def at(cls, contact: "Contact", points: np.ndarray) -> "Region":
+        reach = REGION_REACH * contact.thickness
+        candidates = ipctk.Candidates()
+        candidates.build(contact.mesh, points, reach)  # boxes inflated by `reach`: every pair within it is found
+        floor = contact._floor(candidates, points)
+        room = 0.5 * candidates.compute_per_vertex_safe_distances(contact.mesh, points, reach, floor).ravel()
+        return cls(points, candidates, reach, floor, room)
+
+    def holds(self, points: np.ndarray) -> bool:
+        """Every point within its room of the reference."""
+        return bool((_distance_squared(points, self.reference) <= self.room ** 2).all())
+
+    def covers(self, points: np.ndarray, reach: float) -> bool:
+        """The candidates hold every pair closer than `reach` at `points` (each point moved at most
+        (self.reach - reach) / 2 from the reference)."""
+        limit = 0.5 * (self.reach - reach)
+        return limit > 0 and bool((_distance_squared(points, self.reference) <= limit ** 2).all())
+
+
+def _distance_squared(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = a - b
+    return np.einsum("vi,vi->v", d, d)
+
+
 class ContactRun:
     """Contact over one run's frames, corrected in order: what a solver holds to apply it.
 
@@ -342,19 +418,124 @@ def _toward(pattern: CreasePattern, previous: np.ndarray, proposed: np.ndarray, 
 
 
 def rigid_motions(pattern: CreasePattern, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each face's rigid motion that best fits its corners to `targets` (C, 3) (Kabsch): rotation
-    matrices (F, 3, 3) and centroid positions (F, 3), as `Poses` and the solvers' states hold them."""
-    f, counts = pattern.face_of_corner, pattern.face_sizes[:, None]
-    local = pattern.corner_local
-    to_face = pattern.corner_to_face
-    p_bar, q_bar = (to_face @ local) / counts, (to_face @ targets) / counts
-    p, q = local - p_bar[f], targets - q_bar[f]
-    h = (to_face @ (p[:, :, None] * q[:, None, :]).reshape(-1, 9)).reshape(-1, 3, 3)
-    u, _, vt = np.linalg.svd(h)
+    """Each face's rigid motion that best fits its corners to `targets` (C, 3): rotation matrices
+    (F, 3, 3) and centroid positions (F, 3), as `Poses` and the solvers' states hold them.
+
+    The rotation is the orthogonal factor of the face's cross-covariance sum q p^T (the Kabsch
+    rotation), whose third column, empty for a flat face, is filled with the targets' own normal
+    (scaled like the face's spread) so the factor is a proper rotation; one compiled pass over the
+    faces finds it by the scaled Newton iteration of the polar decomposition (Higham 1986): a few
+    steps for near-rigid targets, where numpy's batched SVD and the whole-array sums before it cost
+    ~10x more at 10,000 faces (contact fits every face several times a frame). Faces whose targets
+    turn inside out (no proper factor near) take the SVD with its sign fix."""
+    targets = np.ascontiguousarray(targets, dtype=float)
+    rot = np.empty((pattern.n_faces, 3, 3))
+    pos = np.empty((pattern.n_faces, 3))
+    cross, p_bar = np.empty((pattern.n_faces, 3, 3)), np.empty((pattern.n_faces, 3))
+    bad = _fit_faces(pattern.corner_offsets, pattern.corner_local, targets, rot, pos, cross, p_bar)
+    if bad.any():  # pos holds their targets' centroid
+        rot[bad] = _kabsch(cross[bad])
+        pos[bad] -= np.einsum("fij,fj->fi", rot[bad], p_bar[bad])
+    return rot, pos
+
+
+@njit(cache=True)
+def _fit_faces(offsets, local, targets, rot, pos, cross, p_bar):
+    """Per face: rotation (polar factor of the augmented cross-covariance) and position; `cross`
+    gets the augmented matrix, `p_bar` the local corners' mean, and `pos` the targets' centroid
+    for the faces flagged in the result (no proper factor found)."""
+    n_faces = len(offsets) - 1
+    bad = np.zeros(n_faces, dtype=np.bool_)
+    x, y, m = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    pb, qb, normal = np.empty(3), np.empty(3), np.empty(3)
+    for f in range(n_faces):
+        a, b = offsets[f], offsets[f + 1]
+        pb[:] = 0.0
+        qb[:] = 0.0
+        for c in range(a, b):
+            for i in range(3):
+                pb[i] += local[c, i]
+                qb[i] += targets[c, i]
+        for i in range(3):
+            pb[i] /= b - a
+            qb[i] /= b - a
+            p_bar[f, i] = pb[i]
+            pos[f, i] = qb[i]
+        m[:, :] = 0.0
+        normal[:] = 0.0
+        spread = 0.0
+        for c in range(a, b):
+            d = c + 1 if c + 1 < b else a
+            for i in range(3):
+                for j in range(3):
+                    m[i, j] += (targets[c, i] - qb[i]) * (local[c, j] - pb[j])
+                spread += 0.5 * (local[c, i] - pb[i]) ** 2
+            normal[0] += targets[c, 1] * targets[d, 2] - targets[c, 2] * targets[d, 1]
+            normal[1] += targets[c, 2] * targets[d, 0] - targets[c, 0] * targets[d, 2]
+            normal[2] += targets[c, 0] * targets[d, 1] - targets[c, 1] * targets[d, 0]
+        length = np.sqrt(normal[0] ** 2 + normal[1] ** 2 + normal[2] ** 2)
+        if length > 0.0:
+            for i in range(3):
+                m[i, 2] += spread / length * normal[i]
+        norm = 0.0
+        for i in range(3):
+            for j in range(3):
+                cross[f, i, j] = m[i, j]
+                norm += m[i, j] ** 2
+        norm = np.sqrt(norm)
+        if not norm > 0.0:
+            bad[f] = True
+            continue
+        for i in range(3):
+            for j in range(3):
+                x[i, j] = m[i, j] / norm
+        if not _polar_in_place(x, y):
+            bad[f] = True
+            continue
+        for i in range(3):
+            pos[f, i] = qb[i] - (x[i, 0] * pb[0] + x[i, 1] * pb[1] + x[i, 2] * pb[2])
+            for j in range(3):
+                rot[f, i, j] = x[i, j]
+    return bad
+
+
+@njit(cache=True)
+def _polar_in_place(x, y) -> bool:
+    """x (3 x 3, det > 0) replaced by its orthogonal factor (scaled Newton: x <- (g x + x^-T / g) / 2);
+    False when it does not converge or the determinant is not positive. y: scratch."""
+    for _ in range(POLAR_ITERATIONS):
+        for k in range(3):  # y = cofactor(x), by columns: (c1 x c2, c2 x c0, c0 x c1)
+            k1, k2 = (k + 1) % 3, (k + 2) % 3
+            y[0, k] = x[1, k1] * x[2, k2] - x[2, k1] * x[1, k2]
+            y[1, k] = x[2, k1] * x[0, k2] - x[0, k1] * x[2, k2]
+            y[2, k] = x[0, k1] * x[1, k2] - x[1, k1] * x[0, k2]
+        det = x[0, 0] * y[0, 0] + x[1, 0] * y[1, 0] + x[2, 0] * y[2, 0]
+        if not det > 0.0:
+            return False
+        xx, yy = 0.0, 0.0
+        for i in range(3):
+            for j in range(3):
+                y[i, j] /= det
+                xx += x[i, j] ** 2
+                yy += y[i, j] ** 2
+        gamma = np.sqrt(np.sqrt(yy / xx))
+        change = 0.0
+        for i in range(3):
+            for j in range(3):
+                v = 0.5 * (gamma * x[i, j] + y[i, j] / gamma)
+                change = max(change, abs(v - x[i, j]))
+                x[i, j] = v
+        if change <= 1e-13:
+            return True
+    return False
+
+
+def _kabsch(cross: np.ndarray) -> np.ndarray:
+    """The nearest proper rotation to each matrix by SVD (the reflection's sign fixed)."""
+    u, _, vt = np.linalg.svd(cross)
     d = np.sign(np.linalg.det(np.einsum("fij,fjk->fik", u, vt)))
-    vt[:, 2] *= d[:, None]  # a proper rotation, never a reflection
-    rot = np.einsum("fji,fkj->fik", vt, u)  # R = V diag(1, 1, d) U^T
-    return rot, q_bar - np.einsum("fij,fj->fi", rot, p_bar)
+    u[:, :, 2] *= d[:, None]
+    return np.einsum("fij,fjk->fik", u, vt)
 
 
 def rigid_fit(pattern: CreasePattern, targets: np.ndarray) -> np.ndarray:
