@@ -1,16 +1,26 @@
-"""Contact's cost from 100 to 10,000 faces, against the bare projection solver in the same run.
+"""Contact's cost from 100 to 10,000 faces against the bare projection solver, measured in one run.
 
-The scene: a triangulated square grid pleated as an accordion from 162 degrees to flat (180),
-every frame's faces disturbed (hinges opened by 1 % of a cell, turned 0.5 degrees), so the solver
-has gaps to close and contact has layers to hold apart (thickness 2 % of a cell) at the end.
+The scenes (`scene_of`): a Miura-ori (`generators.miura_ori`, n x n cells) and a triangulated
+square grid pleated as an accordion (`generators.square_grid` with diagonals), each folding from
+`--start` (share of 180 degrees, default 0.9) to flat (180): the last frames are flat stacks, where
+contact has the most to hold apart. `--frames` in-betweens, thickness 2 % of a cell, the projection
+solver's defaults (10 iterations, carry: true), corrected by `correct()` as a scene runs:
 
-Per frame: bare = 10 projection iterations (momentum 0.7) from the frame; contact = the same 10
-iterations as 2 rounds of 5, each followed by contact, after contact's move from the previous
-corrected frame (`Contact.frame`). Also the metrics per frame: thickness violations
-(`metrics.thickness`) and crossings (`metrics.penetration`). Times are wall-clock medians over
-repeats; the machine is shared, so read the ratios (measured in one run), not the absolute times.
+- bare: `effects: []`, the projection solver's compiled carried loop;
+- contact: `effects: [contact: {thickness}]`, frame by frame through the solver's contact hooks;
+- before: the same with `origami_anim/effects/contact.py` of git revision `--baseline` (default:
+  main before this work) loaded in its place, so before and after run on the same machine load.
 
-    PYTHONPATH=$PWD python benchmarks/contact.py [--sizes 7 22 50 71] [--frames 5] [--repeat 2]
+Each repeat runs the three in turn (interleaved), times are the medians of `correct()`'s own wall
+time per frame; the ratio contact / bare is what the issue's target judges (contact adds at most
+3x the bare solver's time at 10,000 faces: contact / bare <= 4). Then, from one profiled contact
+run, where contact's time goes (ipctk's CCD narrow phase, its broad phases, per-vertex safe
+distances, the rigid fits, the rest), which is what bounds it; the crossings of the contact run
+(between faces that share no vertex, and at a shared vertex: `metrics.thickness`), the smallest
+distance over the thickness, and what measuring them costs per frame.
+
+    PYTHONPATH=$PWD python benchmarks/contact.py [--sizes 10 32 50 100] [--families miura-ori grid]
+        [--frames 8] [--repeat 2] [--baseline REV | --no-baseline] [--json renders/contact.json]
 
 `--example FILE` instead runs a real pattern (a FOLD file from flat to folded, or a scene), e.g.
 ../shared/examples/origami-simulator/BoxPleatPyramid.fold (2,601 faces): its frames interpolated
@@ -21,80 +31,171 @@ contact effect (keyframes/petal_fold_contact.yaml) runs as it is, and without it
 from __future__ import annotations
 
 import argparse
+import cProfile
+import dataclasses
+import importlib.util
+import json
+import pstats
+import subprocess
+import sys
+import tempfile
 import time
+from contextlib import contextmanager
+from pathlib import Path
 
 import ipctk
 import numpy as np
 
-from origami_anim.effects.contact import Contact, rigid_motions
+from origami_anim.correction import correct
+from origami_anim.effects.contact import Contact
+from origami_anim.interpolation import interpolate, schedule
 from origami_anim.metrics.penetration import penetration
-from origami_anim.metrics.thickness import thickness
+from origami_anim.metrics.thickness import crossings_at_shared_vertex, thickness
 from origami_anim.model import generators
-from origami_anim.model.poses import Poses
-from origami_anim.solvers import projection
+from origami_anim.model.keyframes import resolve_keyframes
+from origami_anim.model.scene import Correction, Effect
 
-THICKNESS = 0.02
-ITERATIONS = 10
-
-
-def frames_of(n: int, count: int) -> tuple:
-    pattern = generators.square_grid(n, n, diagonals=True)
-    rho = np.linspace(0.9 * np.pi, np.pi, count)
-    exact = generators.folded_poses(pattern, generators.grid_pleat_angles(pattern, rho, 0))
-    disturbed = generators.perturbed(exact, 0.01, np.radians(0.5), seed=1)
-    start = Poses(np.concatenate([exact.rot[:1], disturbed.rot[1:]]), np.concatenate([exact.pos[:1], disturbed.pos[1:]]))
-    return pattern, start.corners(pattern)
+ROOT = Path(__file__).resolve().parent.parent
+THICKNESS = 0.02  # of a cell
+TARGET = 4.0  # contact / bare at 10,000 faces: contact adds at most 3x the bare solver's time
+BASELINE = "0cca614"  # main before this work
+GRID_CELLS = {10: 7, 32: 22, 50: 35, 100: 71}  # a grid of n x n cells with diagonals has 2 n^2 faces
+PARTS = (("CCD (narrow phase)", ("compute_collision_free_stepsize",)), ("broad phases", ("build",)),
+         ("safe distances", ("compute_per_vertex_safe_distances",)), ("rigid fits", ("_fit_faces", "svd")))
 
 
-def solver(pattern, iterations: int):
-    state = projection.ProjectionState(pattern, Poses.flat(pattern))
+def scene_of(family: str, n: int, frames: int, start: float):
+    """The scene folding to flat, and its contact thickness."""
+    if family == "miura-ori":
+        pattern = generators.miura_ori(n, n)
+        keys = [generators.miura_fold_angles(pattern, start * np.pi), generators.miura_fold_angles(pattern, np.pi)]
+        cell = pattern.sheet_size / n
+    else:
+        cells = GRID_CELLS.get(n, n)
+        pattern = generators.square_grid(cells, cells, diagonals=True)
+        keys = [generators.grid_pleat_angles(pattern, start * np.pi, 0), generators.grid_pleat_angles(pattern, np.pi, 0)]
+        cell = pattern.sheet_size / cells
+    correction = Correction.from_flat(solver="projection", iterations=10, carry=True)
+    return generators.fold_scene(pattern, keys, inbetweens=frames, correction=correction), THICKNESS * cell
 
-    def solve(corners: np.ndarray) -> np.ndarray:
-        rot, pos = rigid_motions(pattern, corners)
-        state.set_poses(rot[None], pos[None])
-        state.previous_rows = state.energy = None
-        for _ in range(iterations):
-            projection.projection_step(state, 1.0, None, 0.7)
-        return state.corners()[0]
-    return solve
+
+def load_baseline(revision: str):
+    """origami_anim/effects/contact.py of `revision`, as a module of its own."""
+    source = subprocess.run(["git", "show", f"{revision}:origami_anim/effects/contact.py"], cwd=ROOT, check=True,
+                            capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp(prefix="contact_baseline_")) / "contact_baseline.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location("contact_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up while it loads
+    spec.loader.exec_module(module)
+    return module
 
 
-def timed(run, repeat: int) -> float:
-    times = []
+@contextmanager
+def contact_module(module):
+    """The solvers' contact hooks import `origami_anim.effects.contact` when a run starts: `module` in its place."""
+    name = "origami_anim.effects.contact"
+    current = sys.modules[name]
+    sys.modules[name] = module or current
+    try:
+        yield
+    finally:
+        sys.modules[name] = current
+
+
+def profile_shares(run) -> dict:
+    """Share of `run`'s time in each of `PARTS` (by the profiler's own time of those calls) and the rest."""
+    profiler = cProfile.Profile()
+    profiler.enable()
+    run()
+    profiler.disable()
+    stats = pstats.Stats(profiler).stats
+    total = sum(v[2] for v in stats.values())
+    shares = {}
+    for label, names in PARTS:
+        shares[label] = sum(v[2] for k, v in stats.items() if k[2] in names or any(k[2].endswith(f"method {n}}}")
+                                                                                 or k[2] == f"<built-in method ipctk.{n}>"
+                                                                                 for n in names)) / total
+    shares["rest"] = 1.0 - sum(shares.values())
+    return shares
+
+
+def measure(family: str, n: int, frames: int, start: float, repeat: int, baseline) -> dict:
+    scene, t = scene_of(family, n, frames, start)
+    pattern = scene.pattern
+    keys = resolve_keyframes(scene)
+    raw, plan = interpolate(scene, keys), schedule(scene, keys)
+    bare_settings = scene.correction
+    with_contact = dataclasses.replace(scene, effects=(Effect("contact", {"thickness": t}),)).correction
+    runs = {"bare": lambda: correct(pattern, raw, plan, bare_settings),
+            "contact": lambda: correct(pattern, raw, plan, with_contact)}
+    if baseline is not None:
+        def before():
+            with contact_module(baseline):
+                return correct(pattern, raw, plan, with_contact)
+        runs["before"] = before
+    correct(pattern, raw[:2], plan, bare_settings)  # compile and warm the pattern's caches outside the clock
+    times = {k: [] for k in runs}
+    results = {}
     for _ in range(repeat):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+        for label, run in runs.items():
+            results[label] = run()
+            times[label].append(results[label].ms_per_frame)
+    ms = {k: float(np.median(v)) for k, v in times.items()}
+    out = results["contact"].corners
+    at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
+    start_clock = time.perf_counter()
+    measured = thickness(pattern, out, t)
+    thickness_ms = 1e3 * (time.perf_counter() - start_clock) / len(out)
+    row = dict(family=family, faces=pattern.n_faces, frames=len(out), bare_ms=ms["bare"], contact_ms=ms["contact"],
+               ratio=ms["contact"] / ms["bare"], before_ms=ms.get("before"),
+               before_ratio=ms["before"] / ms["bare"] if "before" in ms else None,
+               crossings_apart=int(apart.sum()), crossings_at_shared_vertex=int(at_vertex.sum()),
+               sheet_crossings=int(sum(Contact(pattern, t).crossing(f) for f in out)),
+               min_distance_share=float(measured.min_distance.min() / t), thickness_ms=thickness_ms,
+               parts=profile_shares(runs["contact"]))
+    if "before" in results:
+        _, before_apart = crossings_at_shared_vertex(pattern, penetration(pattern, results["before"].corners))
+        row["before_crossings_apart"] = int(before_apart.sum())
+    return row
 
 
-def measure(n: int, count: int, repeat: int) -> dict:
-    pattern, frames = frames_of(n, count)
-    contact = Contact(pattern, THICKNESS)
-    bare_solve, half_solve = solver(pattern, ITERATIONS), solver(pattern, ITERATIONS // 2)
-    bare_solve(frames[0])  # compile and warm the caches outside the clock
-    contact.check_start(frames[0])
-    out = np.empty_like(frames)
+def print_rows(rows: list[dict]) -> None:
+    print(f"{'pattern':<10} {'faces':>6} {'bare ms':>8} {'contact ms':>10} {'ratio':>6} {'before ms':>10} "
+          f"{'ratio':>6} {'speed-up':>8} {'x apart':>7} {'x vertex':>8} {'sheet x':>7} {'min d/T':>7} {'thick. ms':>9}")
+    for r in rows:
+        before = (f"{r['before_ms']:>10.1f} {r['before_ratio']:>6.1f} {r['before_ms'] / r['contact_ms']:>7.1f}x"
+                  if r["before_ms"] is not None else f"{'':>10} {'':>6} {'':>8}")
+        print(f"{r['family']:<10} {r['faces']:>6} {r['bare_ms']:>8.2f} {r['contact_ms']:>10.1f} {r['ratio']:>6.1f} {before} "
+              f"{r['crossings_apart']:>7} {r['crossings_at_shared_vertex']:>8} {r['sheet_crossings']:>7} "
+              f"{r['min_distance_share']:>7.2f} {r['thickness_ms']:>9.2f}")
+    print("\nwhere contact's time goes (one profiled run):")
+    print(f"{'pattern':<10} {'faces':>6} " + " ".join(f"{label:>18}" for label, _ in PARTS) + f" {'rest':>8}")
+    for r in rows:
+        print(f"{r['family']:<10} {r['faces']:>6} " + " ".join(f"{100 * r['parts'][label]:>17.0f}%" for label, _ in PARTS)
+              + f" {100 * r['parts']['rest']:>7.0f}%")
 
-    def bare():
-        for frame in frames[1:]:
-            bare_solve(frame)
 
-    def with_contact():
-        out[0] = frames[0]
-        for j in range(1, count):
-            out[j] = contact.frame(out[j - 1], frames[j], half_solve, rounds=2)
-
-    steps = count - 1
-    t_bare = timed(bare, repeat) / steps
-    t_contact = timed(with_contact, repeat) / steps
-    t_thickness = timed(lambda: thickness(pattern, out[1:], THICKNESS), repeat) / steps
-    t_penetration = timed(lambda: penetration(pattern, out[1:]), repeat) / steps
-    crossings = int(penetration(pattern, out).pairs.sum())
-    sheet_crossings = sum(contact.crossing(frame) for frame in out)
-    return dict(faces=pattern.n_faces, bare=t_bare, contact=t_contact, thickness=t_thickness,
-                penetration=t_penetration, crossings=crossings, sheet_crossings=sheet_crossings,
-                min_distance=float(thickness(pattern, out, THICKNESS).min_distance.min()))
+def print_targets(rows: list[dict]) -> None:
+    for r in rows:
+        if r["faces"] < 9000:
+            continue
+        worst = max(r["parts"], key=r["parts"].get)
+        met = "[met]" if r["ratio"] <= TARGET else "[NOT met]"
+        print(f"target: {r['family']} at {r['faces']} faces, contact adds {r['ratio'] - 1:.1f}x the bare solver's time "
+              f"(contact / bare {r['ratio']:.1f}, at most {TARGET:g}) {met}; bounded by {worst} "
+              f"({100 * r['parts'][worst]:.0f} % of contact's time)")
+    apart = sum(r["crossings_apart"] for r in rows)
+    print(f"crossings between faces sharing no vertex, all rows: {apart} {'[met]' if apart == 0 else '[NOT met]'}")
+    if len(rows) >= 2:
+        for family in dict.fromkeys(r["family"] for r in rows):
+            mine = [r for r in rows if r["family"] == family]
+            if len(mine) >= 2:
+                x = np.log([r["faces"] for r in mine])
+                y = np.log([r["contact_ms"] for r in mine])
+                print(f"growth ({family}): contact ms ~ faces^{np.polyfit(x, y, 1)[0]:.2f} from {mine[0]['faces']} "
+                      f"to {mine[-1]['faces']} faces (faces x log(faces): ~1.1)")
 
 
 def example(path: str, inbetweens: int, share: float) -> None:
@@ -128,9 +229,15 @@ def example(path: str, inbetweens: int, share: float) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sizes", type=int, nargs="+", default=[7, 22, 50, 71], help="grid cells per side (2 n^2 faces)")
-    parser.add_argument("--frames", type=int, default=5)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[10, 32, 50, 100],
+                        help="Miura-ori cells per side (n^2 faces); the grid takes 7, 22, 35, 71 for them (2 n^2 faces)")
+    parser.add_argument("--families", nargs="+", default=["miura-ori", "grid"], choices=["miura-ori", "grid"])
+    parser.add_argument("--frames", type=int, default=8, help="in-betweens from the start to flat")
+    parser.add_argument("--start", type=float, default=0.9, help="first key's fold, share of 180 degrees")
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--baseline", default=BASELINE, help="git revision of contact.py to run beside (before)")
+    parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--json", help="write the rows here")
     parser.add_argument("--example", help="a FOLD or scene file to fold with and without contact instead")
     parser.add_argument("--inbetweens", type=int, default=6)
     parser.add_argument("--thickness", type=float, default=0.005, help="as a share of the sheet's diagonal")
@@ -139,15 +246,26 @@ def main() -> None:
     if args.example:
         example(args.example, args.inbetweens, args.thickness)
         return
-    print(f"ipctk {ipctk.__version__}, {ipctk.get_num_threads()} threads; thickness {THICKNESS} cell; "
-          f"{args.frames} frames, {ITERATIONS} projection iterations per frame")
-    print(f"{'faces':>6} {'bare ms':>9} {'contact ms':>11} {'ratio':>7} {'thick. ms':>10} {'penet. ms':>10} "
-          f"{'crossings':>9} {'sheet x':>7} {'min d / T':>9}")
-    for n in args.sizes:
-        r = measure(n, args.frames, args.repeat)
-        print(f"{r['faces']:>6} {1e3 * r['bare']:>9.2f} {1e3 * r['contact']:>11.2f} {r['contact'] / r['bare']:>7.1f} "
-              f"{1e3 * r['thickness']:>10.2f} {1e3 * r['penetration']:>10.2f} {r['crossings']:>9} "
-              f"{r['sheet_crossings']:>7} {r['min_distance'] / THICKNESS:>9.2f}", flush=True)
+    baseline = None if args.no_baseline else load_baseline(args.baseline)
+    print(f"ipctk {ipctk.__version__}, {ipctk.get_num_threads()} threads; thickness {THICKNESS} of a cell; folding from "
+          f"{args.start:g} x 180 degrees to flat in {args.frames} in-betweens; projection, 10 iterations, carry: true; "
+          f"median of {args.repeat} interleaved repeats; before = contact.py at {args.baseline if baseline else '-'}",
+          flush=True)
+    rows = []
+    for family in args.families:
+        for n in args.sizes:
+            rows.append(measure(family, n, args.frames, args.start, args.repeat, baseline))
+            r = rows[-1]
+            print(f"  {family} {r['faces']} faces: bare {r['bare_ms']:.2f} ms, contact {r['contact_ms']:.1f} ms "
+                  f"({r['ratio']:.1f}x)" + (f", before {r['before_ms']:.1f} ms ({r['before_ratio']:.1f}x)"
+                                             if r["before_ms"] is not None else ""), flush=True)
+    print()
+    print_rows(rows)
+    print()
+    print_targets(rows)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

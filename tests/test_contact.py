@@ -424,3 +424,27 @@ def test_rigid_motions_are_kabsch_rotations_and_an_inverted_face_is_still_a_rota
     rot, _ = rigid_motions(pattern, inverted)
     np.testing.assert_allclose(np.einsum("fji,fjk->fik", rot, rot), np.broadcast_to(np.eye(3), rot.shape), atol=1e-12)
     assert np.linalg.det(rot).min() > 0.999
+
+
+def test_closest_point_weights_are_ipctks_own():
+    pattern = generators.miura_ori(6, 6)
+    contact = Contact(pattern, 0.02)
+    corners = generators.folded_poses(pattern, generators.miura_fold_angles(pattern, 3.1)).corners(pattern)[0]
+    corners = corners + np.random.default_rng(0).normal(scale=0.003, size=corners.shape)
+    points = contact.points(corners)
+    found = contact.collisions(points, 0.05)
+    ids, weights = contact.stencils(found, points)
+    edges, faces = contact.mesh.edges, contact.mesh.faces
+    every = [c for group in (found.vv_collisions, found.ev_collisions, found.ee_collisions, found.fv_collisions)
+             for c in group]
+    assert len(every) == len(ids) > 100 and {len(c.vertex_ids(edges, faces)) for c in every} == {4}
+    kinds = {type(c).__name__ for c in every}
+    assert {"EdgeEdgeNormalCollision", "FaceVertexNormalCollision"} <= kinds
+    theirs = np.stack([c.vertex_ids(edges, faces) for c in every])
+    np.testing.assert_array_equal(np.where(theirs < 0, 0, theirs), ids)
+    vector = np.einsum("pk,pki->pi", weights, points[ids])
+    for c, mine in zip(every, vector):
+        w = c.compute_coefficients(points, edges, faces)
+        reference = np.einsum("k,ki->i", w, points[np.maximum(c.vertex_ids(edges, faces)[:len(w)], 0)])
+        np.testing.assert_allclose(np.abs(mine), np.abs(reference), atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(mine), np.sqrt(c.compute_distance(points, edges, faces)), atol=1e-12)

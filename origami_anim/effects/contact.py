@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
+from operator import attrgetter
 
 import ipctk
 import numpy as np
@@ -68,6 +69,10 @@ CONTACT_SHARE = 1.5
 
 REGION_REACH = 4.0
 """A region's broad phase finds every pair within this many thicknesses of its reference points."""
+
+HELD_SHARE = 0.25
+"""A move whose points leave their rooms beyond this share is checked by one CCD of the whole move,
+not split into a free leg and a CCD leg of the faces held back."""
 
 POLAR_ITERATIONS = 30
 """At most this many Newton steps of the polar decomposition in `rigid_motions` (it stops when converged)."""
@@ -161,12 +166,28 @@ class Contact:
 
     def advance(self, previous: np.ndarray, proposed: np.ndarray) -> np.ndarray:
         """Per face, the share of its linear move from `previous` to `proposed` that is free of
-        crossings (1 where nothing is in the way), (F,)."""
+        crossings (1 where nothing is in the way), (F,).
+
+        The path is checked in up to two legs: the faces whose points stay within the region's
+        rooms move first, shown free without CCD (`Region.holds`); the others (`held_back`) then
+        move from there, checked by CCD, which has few candidates when only they move."""
+        start, end = self.points(previous), self.points(proposed)
+        region = self.region_at(start)
+        if region.holds(end):
+            return np.ones(self.pattern.n_faces)
+        held = self.held_back(region, previous, proposed)
+        if held is None:
+            return self.advance_by_ccd(previous, proposed)
+        share = np.ones(self.pattern.n_faces)
+        share[held] = self.advance_by_ccd(_toward(self.pattern, previous, proposed, (~held).astype(float)), proposed)[held]
+        return share
+
+    def advance_by_ccd(self, previous: np.ndarray, proposed: np.ndarray) -> np.ndarray:
+        """`advance` by continuous collision detection of the whole linear move (ipctk, AdditiveCCD):
+        the faces at the first time of impact stop there and the others go on, checked again."""
         pattern = self.pattern
         share = np.ones(pattern.n_faces)
         start, end = self.points(previous), self.points(proposed)
-        if self.free_without_ccd(start, end):
-            return share
         candidates = ipctk.Candidates()
         candidates.build(self.mesh, start, end, 2.0 * MIN_SHARE * self.thickness)  # every path below lies in this sweep
         floor = self._floor(candidates, start)
@@ -182,17 +203,33 @@ class Contact:
         ends = self.points(_toward(pattern, previous, proposed, share))
         return share * self._step(candidates, start, ends, floor)
 
+    def region_at(self, points: np.ndarray) -> "Region":
+        """The current region if it holds `points` (collision-free), else a new one made there."""
+        region = self._memo.get("region")
+        if region is None or not region.holds(points):
+            region = self._memo["region"] = Region.at(self, points)
+        return region
+
     def free_without_ccd(self, start: np.ndarray, end: np.ndarray) -> bool:
         """Whether the linear move of the sheet's points from `start` (collision-free) to `end` is
-        shown free by the current region (`Region.holds`): no CCD needed. Otherwise a region is made
-        at `start` when one there could hold the move (no point moves farther than a room can be)."""
-        region = self._memo.get("region")
-        if region is not None and region.holds(start) and region.holds(end):
-            return True
-        if _distance_squared(end, start).max(initial=0.0) > (0.5 * REGION_REACH * self.thickness) ** 2:
-            return False  # farther than any room: CCD decides
-        region = self._memo["region"] = Region.at(self, start)
-        return region.holds(end)
+        shown free by a region (`Region.holds`), so needs no CCD."""
+        return self.region_at(start).holds(end)
+
+    def held_back(self, region: "Region", previous: np.ndarray, proposed: np.ndarray) -> np.ndarray | None:
+        """Faces (F,) bool to hold at `previous` so that every point of the others' move stays within
+        its room (grown ring by ring from the faces of the points that leave it); None when that
+        would hold back more than `HELD_SHARE` of the points (then one CCD of the whole move)."""
+        pattern = self.pattern
+        leaving = ~region.within(self.points(proposed))
+        held = np.zeros(pattern.n_faces, dtype=bool)
+        for _ in range(4):
+            if leaving.mean() > HELD_SHARE:
+                return None
+            held |= np.bincount(pattern.face_of_corner, leaving[pattern.vertex_of_corner], minlength=pattern.n_faces) > 0
+            leaving = ~region.within(self.points(_toward(pattern, previous, proposed, (~held).astype(float))))
+            if not leaving.any():
+                return held
+        return None
 
     def nearby(self, points: np.ndarray, reach: float) -> ipctk.NormalCollisions:
         """Primitive pairs closer than `reach` at `points`, from the region's candidates where they
@@ -228,18 +265,36 @@ class Contact:
 
     def stencils(self, found: ipctk.NormalCollisions, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each collision's four vertex ids (unused slots: vertex 0 with weight 0) and the weights c
-        whose sum c_i x_i is the vector between its closest points, (P, 4) each. One call per pair
-        into ipctk: the pairs within the thickness only."""
-        edges, faces = self.mesh.edges, self.mesh.faces
-        ids = np.zeros((len(found), 4), dtype=np.int64)
-        coefficients = np.zeros((len(found), 4))
-        for k, stencil in enumerate(_each(found)):
-            ids[k] = stencil.vertex_ids(edges, faces)
-            c = stencil.compute_coefficients(points, edges, faces)
-            coefficients[k, :len(c)] = c
-        coefficients[ids < 0] = 0.0
+        whose sum c_i x_i is the vector between its closest points, (P, 4) each: the ids read once
+        per pair, the closest points whole-array (`closest_point_weights`)."""
+        ids, kind = self.collision_ids(found)
+        coefficients = closest_point_weights(points, ids, kind)
         ids[ids < 0] = 0
         return ids, coefficients
+
+    def collision_ids(self, found: ipctk.NormalCollisions) -> tuple[np.ndarray, np.ndarray]:
+        """(P, 4) vertex ids of every collision in ipctk's stencil order, -1 in unused slots, and
+        each one's kind (P,): vertex-vertex (v0, v1), edge-vertex (v, e0, e1), edge-edge
+        (a0, a1, b0, b1), face-vertex (v, f0, f1, f2). Read from the collisions' own ids (ipctk's `vertex_ids` copies the mesh's
+        edges and faces on every call: ~20 us a pair at 10,000 faces)."""
+        edges, faces = np.asarray(self.mesh.edges), np.asarray(self.mesh.faces)
+
+        def pairs(group, first: str, second: str) -> np.ndarray:
+            return np.array(list(map(attrgetter(first, second), group)), dtype=np.int64).reshape(-1, 2)
+
+        vv = pairs(found.vv_collisions, "vertex0_id", "vertex1_id")
+        ev = pairs(found.ev_collisions, "vertex_id", "edge_id")
+        ee = pairs(found.ee_collisions, "edge0_id", "edge1_id")
+        fv = pairs(found.fv_collisions, "vertex_id", "face_id")
+        unused = lambda n, k: np.full((n, k), -1, dtype=np.int64)
+        ids = np.concatenate([
+            np.hstack([vv, unused(len(vv), 2)]),
+            np.hstack([ev[:, :1], edges[ev[:, 1]], unused(len(ev), 1)]),
+            np.hstack([edges[ee[:, 0]], edges[ee[:, 1]]]),
+            np.hstack([fv[:, :1], faces[fv[:, 1]]]),
+        ]).astype(np.int64)
+        kind = np.repeat([VV, EV, EE, FV], [len(vv), len(ev), len(ee), len(fv)])
+        return ids, kind
 
     def crease_limit(self, previous: np.ndarray, proposed: np.ndarray) -> np.ndarray:
         """Per face, the share of its move before any of its creases folds past +-180 degrees, (F,)."""
@@ -278,10 +333,9 @@ class Contact:
         """Faces with a vertex in a pair within `CONTACT_SHARE` floors at `points`: those that stopped."""
         found = ipctk.NormalCollisions()
         found.build(candidates, self.mesh, points, CONTACT_SHARE * floor + 1e-12 * self.pattern.sheet_size)
-        edges, faces = self.mesh.edges, self.mesh.faces
-        ids = [v for stencil in _each(found) for v in stencil.vertex_ids(edges, faces) if v >= 0]
+        ids = self.collision_ids(found)[0].ravel()
         touching = np.zeros(self.pattern.n_vertices, dtype=bool)
-        touching[ids] = True
+        touching[ids[ids >= 0]] = True
         return np.bincount(self.pattern.face_of_corner, touching[self.pattern.vertex_of_corner],
                            minlength=self.pattern.n_faces) > 0
 
@@ -349,9 +403,13 @@ class Region:
         room = 0.5 * candidates.compute_per_vertex_safe_distances(contact.mesh, points, reach, floor).ravel()
         return cls(points, candidates, reach, floor, room)
 
+    def within(self, points: np.ndarray) -> np.ndarray:
+        """Per point (V,) bool: within its room of the reference."""
+        return _distance_squared(points, self.reference) <= self.room ** 2
+
     def holds(self, points: np.ndarray) -> bool:
         """Every point within its room of the reference."""
-        return bool((_distance_squared(points, self.reference) <= self.room ** 2).all())
+        return bool(self.within(points).all())
 
     def covers(self, points: np.ndarray, reach: float) -> bool:
         """The candidates hold every pair closer than `reach` at `points` (each point moved at most
@@ -405,11 +463,75 @@ class ContactRun:
         return self.reference
 
 
-def _each(found: ipctk.NormalCollisions):
-    """Every collision of the set, from its typed lists (copies: `found[k]` hands out a view that
-    is freed twice, a crash measured with ipctk 1.6.1)."""
-    for group in (found.vv_collisions, found.ev_collisions, found.ee_collisions, found.fv_collisions):
-        yield from group
+VV, EV, EE, FV = range(4)
+"""Stencil kinds (`Contact.collision_ids`)."""
+
+
+def closest_point_weights(points: np.ndarray, ids: np.ndarray, kind: np.ndarray) -> np.ndarray:
+    """For stencils (P, 4) of vertex ids of each `kind` (P,) (`Contact.collision_ids`), the weights
+    c (P, 4) whose sum c_i x_i is the vector from the second primitive's closest point to the
+    first's: vertex-vertex, point-segment, segment-segment (clamped; parallel edges too) and
+    point-triangle (the plane's foot where it falls inside, else the nearest edge point)."""
+    x = points[np.maximum(ids, 0)]  # (P, 4, 3)
+    c = np.zeros(ids.shape)
+    vv, ev, ee, fv = (kind == k for k in (VV, EV, EE, FV))
+    c[vv, 0], c[vv, 1] = 1.0, -1.0
+    t = _segment_parameter(x[ev, 0], x[ev, 1], x[ev, 2])
+    c[ev, 0], c[ev, 1], c[ev, 2] = 1.0, t - 1.0, -t
+    s, t = _segment_segment(x[ee, 0], x[ee, 1], x[ee, 2], x[ee, 3])
+    c[ee] = np.stack([1.0 - s, s, t - 1.0, -t], axis=1)
+    c[fv, 0] = 1.0
+    c[fv, 1:] = -_triangle_weights(x[fv, 0], x[fv, 1], x[fv, 2], x[fv, 3])
+    return c
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("pi,pi->p", a, b)
+
+
+def _segment_parameter(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """t in [0, 1] of the point of segment a-b closest to p, (P,)."""
+    d = b - a
+    return np.clip(_dot(p - a, d) / np.maximum(_dot(d, d), 1e-300), 0.0, 1.0)
+
+
+def _segment_segment(a0, a1, b0, b1) -> tuple[np.ndarray, np.ndarray]:
+    """Parameters (s, t) of the closest points a0 + s (a1 - a0), b0 + t (b1 - b0) (Ericson 2005, 5.1.9)."""
+    d1, d2, r = a1 - a0, b1 - b0, a0 - b0
+    a, e, f, c, b = _dot(d1, d1), _dot(d2, d2), _dot(d2, r), _dot(d1, r), _dot(d1, d2)
+    denom = a * e - b * b
+    parallel = denom <= 1e-12 * a * e
+    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0.0, 1.0))
+    t = (b * s + f) / np.maximum(e, 1e-300)
+    below, above = t < 0.0, t > 1.0
+    s = np.where(below, np.clip(-c / np.maximum(a, 1e-300), 0.0, 1.0), s)
+    s = np.where(above, np.clip((b - c) / np.maximum(a, 1e-300), 0.0, 1.0), s)
+    return s, np.clip(t, 0.0, 1.0)
+
+
+def _triangle_weights(p, t0, t1, t2) -> np.ndarray:
+    """Barycentric weights (P, 3) of the point of triangle t0 t1 t2 closest to p."""
+    e1, e2, r = t1 - t0, t2 - t0, p - t0
+    d11, d12, d22, r1, r2 = _dot(e1, e1), _dot(e1, e2), _dot(e2, e2), _dot(r, e1), _dot(r, e2)
+    denom = np.maximum(d11 * d22 - d12 * d12, 1e-300)
+    u, v = (d22 * r1 - d12 * r2) / denom, (d11 * r2 - d12 * r1) / denom
+    weights = np.stack([1.0 - u - v, u, v], axis=1)
+    outside = (u < 0) | (v < 0) | (u + v > 1)
+    if outside.any():  # the nearest of the three edges' closest points
+        q, corners = p[outside], (t0[outside], t1[outside], t2[outside])
+        best = np.full(len(q), np.inf)
+        chosen = np.zeros((len(q), 3))
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            t = _segment_parameter(q, corners[i], corners[j])
+            gap = q - (corners[i] + t[:, None] * (corners[j] - corners[i]))
+            distance = _dot(gap, gap)
+            closer = distance < best
+            best = np.where(closer, distance, best)
+            edge = np.zeros((len(q), 3))
+            edge[:, i], edge[:, j] = 1.0 - t, t
+            chosen[closer] = edge[closer]
+        weights[outside] = chosen
+    return weights
 
 
 def _toward(pattern: CreasePattern, previous: np.ndarray, proposed: np.ndarray, share: np.ndarray) -> np.ndarray:
