@@ -64,16 +64,16 @@ PARTS = (("CCD (narrow phase)", ("compute_collision_free_stepsize",)), ("broad p
          ("safe distances", ("compute_per_vertex_safe_distances",)), ("rigid fits", ("_fit_faces", "svd")))
 
 
-def scene_of(family: str, n: int, frames: int, start: float):
-    """The scene folding to flat, and its contact thickness."""
+def scene_of(family: str, n: int, frames: int, start: float, end: float = 1.0):
+    """The scene folding from `start` to `end` (shares of 180 degrees), and its contact thickness."""
     if family == "miura-ori":
         pattern = generators.miura_ori(n, n)
-        keys = [generators.miura_fold_angles(pattern, start * np.pi), generators.miura_fold_angles(pattern, np.pi)]
+        keys = [generators.miura_fold_angles(pattern, start * np.pi), generators.miura_fold_angles(pattern, end * np.pi)]
         cell = pattern.sheet_size / n
     else:
         cells = GRID_CELLS.get(n, n)
         pattern = generators.square_grid(cells, cells, diagonals=True)
-        keys = [generators.grid_pleat_angles(pattern, start * np.pi, 0), generators.grid_pleat_angles(pattern, np.pi, 0)]
+        keys = [generators.grid_pleat_angles(pattern, start * np.pi, 0), generators.grid_pleat_angles(pattern, end * np.pi, 0)]
         cell = pattern.sheet_size / cells
     correction = Correction.from_flat(solver="projection", iterations=10, carry=True)
     return generators.fold_scene(pattern, keys, inbetweens=frames, correction=correction), THICKNESS * cell
@@ -121,8 +121,8 @@ def profile_shares(run) -> dict:
     return shares
 
 
-def measure(family: str, n: int, frames: int, start: float, repeat: int, baseline) -> dict:
-    scene, t = scene_of(family, n, frames, start)
+def measure(family: str, n: int, frames: int, start: float, end: float, repeat: int, baseline) -> dict:
+    scene, t = scene_of(family, n, frames, start, end)
     pattern = scene.pattern
     keys = resolve_keyframes(scene)
     raw, plan = interpolate(scene, keys), schedule(scene, keys)
@@ -135,7 +135,8 @@ def measure(family: str, n: int, frames: int, start: float, repeat: int, baselin
             with contact_module(baseline):
                 return correct(pattern, raw, plan, with_contact)
         runs["before"] = before
-    correct(pattern, raw[:2], plan, bare_settings)  # compile and warm the pattern's caches outside the clock
+    correct(pattern, raw[:2], plan, bare_settings)  # load the compiled kernels, warm the pattern's caches: unclocked
+    correct(pattern, raw[:2], plan, with_contact)
     times = {k: [] for k in runs}
     results = {}
     for _ in range(repeat):
@@ -234,6 +235,7 @@ def main() -> None:
     parser.add_argument("--families", nargs="+", default=["miura-ori", "grid"], choices=["miura-ori", "grid"])
     parser.add_argument("--frames", type=int, default=8, help="in-betweens from the start to flat")
     parser.add_argument("--start", type=float, default=0.9, help="first key's fold, share of 180 degrees")
+    parser.add_argument("--end", type=float, default=1.0, help="last key's fold, share of 180 degrees (1: flat stacks)")
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--baseline", default=BASELINE, help="git revision of contact.py to run beside (before)")
     parser.add_argument("--no-baseline", action="store_true")
@@ -248,13 +250,13 @@ def main() -> None:
         return
     baseline = None if args.no_baseline else load_baseline(args.baseline)
     print(f"ipctk {ipctk.__version__}, {ipctk.get_num_threads()} threads; thickness {THICKNESS} of a cell; folding from "
-          f"{args.start:g} x 180 degrees to flat in {args.frames} in-betweens; projection, 10 iterations, carry: true; "
+          f"{args.start:g} to {args.end:g} x 180 degrees in {args.frames} in-betweens; projection, 10 iterations, carry: true; "
           f"median of {args.repeat} interleaved repeats; before = contact.py at {args.baseline if baseline else '-'}",
           flush=True)
     rows = []
     for family in args.families:
         for n in args.sizes:
-            rows.append(measure(family, n, args.frames, args.start, args.repeat, baseline))
+            rows.append(measure(family, n, args.frames, args.start, args.end, args.repeat, baseline))
             r = rows[-1]
             print(f"  {family} {r['faces']} faces: bare {r['bare_ms']:.2f} ms, contact {r['contact_ms']:.1f} ms "
                   f"({r['ratio']:.1f}x)" + (f", before {r['before_ms']:.1f} ms ({r['before_ratio']:.1f}x)"

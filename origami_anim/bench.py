@@ -17,6 +17,10 @@ Row fields (one dict per setting; `bench FILE --json` prints them):
   `penetrating_frames`: frames with any, `penetration_depth`: the deepest (sheet units; layers
   of a flat fold that a correction leaves a hair apart cross at depths near the gap);
 - `ms_per_frame` (median over repeats), `ms_per_frame_min`, `ms_per_iteration`, `repeats`;
+- `<effect>_share` per effect kind (`contact_share`, `gravity_share`): the share of the correction
+  time spent in that effect of the scene (median over repeats), for effects that keep their own
+  clock (contact: `ContactRun`); None when the scene lacks the effect or it runs inside the
+  solver's own step (gravity: a force term in the same kernel, not separable);
 - `status`: "ok", "refused" (the solver declines the setting), "not converged" (an exact
   solver, newton, left a frame above its tolerance in the row's iterations), "diverged", "error",
   "skipped";
@@ -44,6 +48,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
+from origami_anim.effects import EFFECT_TERMS
 from origami_anim.solvers import SOLVERS
 from origami_anim.io.atomic import write_text
 from origami_anim.plotting import new_figure, save_figure
@@ -62,9 +67,14 @@ UNTIL_GAP = 1e-3
 """Default `until` threshold, sheet units: a thousandth of a unit sheet, below what a render shows."""
 UNTIL_CAP = 1000
 
+EFFECT_KINDS = tuple(EFFECT_TERMS)
+SHARE_FIELDS = tuple(f"{kind}_share" for kind in EFFECT_KINDS)
+"""One column per effect kind: its share of the correction time."""
+
 FIELDS = ("model", "solver", "mode", "carry", "iterations", "iterations_mean", "until_gap", "substeps",
           "gap_max", "gap_mean", "gap_rms", "penetrating_pairs", "penetrating_frames", "penetration_depth",
-          "ms_per_frame", "ms_per_frame_min", "ms_per_iteration", "frames", "repeats", "resolved", "status", "note", "pareto")
+          "ms_per_frame", "ms_per_frame_min", "ms_per_iteration", *SHARE_FIELDS, "frames", "repeats", "resolved",
+          "status", "note", "pareto")
 
 
 @dataclass(frozen=True)
@@ -175,6 +185,7 @@ class _Run:
     def __init__(self, setting: Setting):
         self.setting = setting
         self.ms: list[float] = []
+        self.shares: dict[str, list[float]] = {}
         self.stats: dict | None = None
         self.failure: tuple[str, str] | None = None
 
@@ -205,6 +216,8 @@ class _Run:
             self.failure = ("error", f"{type(e).__name__}: {e}")
             return
         self.ms.append(1000.0 * result.seconds / max(raw.n_frames, 1))
+        for kind, seconds in result.effect_seconds.items():
+            self.shares.setdefault(kind, []).append(seconds / result.seconds if result.seconds > 0 else 0.0)
 
     def row(self, n_frames: int) -> dict:
         s = self.setting
@@ -214,6 +227,7 @@ class _Run:
             return row
         row.update(self.stats)
         row.update(_timing(self.ms, row["iterations_mean"], n_frames))
+        row.update({f"{kind}_share": float(np.median(v)) for kind, v in self.shares.items()})
         return row
 
 
@@ -311,19 +325,30 @@ def format_table(rows: list[dict]) -> str:
     """The rows as an aligned text table, with notes on its markers: `*` marks the Pareto front,
     `~` a time the bench could not resolve."""
     show_carry = any(r["carry"] for r in rows)
+    kinds = effect_kinds(rows)
     header = ["model/solver"] + (["carry"] if show_carry else []) + ["iterations", "gap max", "gap mean", "gap rms",
-                                                                    "pen. pairs", "pen. depth", "ms/frame", "", "status"]
+                                                                    "pen. pairs", "pen. depth", "ms/frame", ""] + [
+        f"{kind} %" for kind in kinds] + ["status"]
     lines = [header]
     for r in rows:
         ok = r["status"] == "ok"
         lines.append([f"{r['model']}/{r['solver']}"] + ([str(r["carry"]).lower()] if show_carry else []) + [
             _iterations_cell(r), _num(r["gap_max"]), _num(r["gap_mean"]), _num(r["gap_rms"]),
-            str(r["penetrating_pairs"]) if ok else "-", _num(r["penetration_depth"]), _ms_cell(r), "*" if r["pareto"] else "",
-            r["status"] if ok else f"{r['status']}: {r['note']}"])
+            str(r["penetrating_pairs"]) if ok else "-", _num(r["penetration_depth"]), _ms_cell(r), "*" if r["pareto"] else ""]
+            + [_percent(r.get(f"{kind}_share")) for kind in kinds] + [r["status"] if ok else f"{r['status']}: {r['note']}"])
     widths = [max(len(line[k]) for line in lines) for k in range(len(header))]
     text = ["  ".join(cell.ljust(w) for cell, w in zip(line, widths)).rstrip() for line in lines]
     notes = [n.format(spread=SPREAD, ticks=CLOCK_TICKS, cap=UNTIL_CAP) for n in TABLE_NOTES]
     return "\n".join(text[:1] + ["-" * len(text[0])] + text[1:] + [""] + notes)
+
+
+def effect_kinds(rows: list[dict]) -> list[str]:
+    """The effect kinds some row has a time share for: the table's and the plot's effect columns."""
+    return [kind for kind in EFFECT_KINDS if any(r.get(f"{kind}_share") is not None for r in rows)]
+
+
+def _percent(share) -> str:
+    return "-" if share is None else f"{100.0 * share:.0f}"
 
 
 def _ms_cell(r: dict) -> str:
@@ -367,6 +392,7 @@ def write_csv(rows: list[dict], path) -> None:
 def plot(rows: list[dict], path, title: str = "") -> None:
     """Residual worst gap against ms per frame, log-log, one curve per solver, the Pareto front marked."""
     ok = [r for r in rows if r["status"] == "ok"]
+    kinds = effect_kinds(ok)
     floor = 0.5 * min((r["gap_max"] for r in ok if r["gap_max"] > 0), default=1e-16)
     fig, ax = new_figure(figsize=(8, 5.5), layout="tight")
     for label, curve in _curves(ok).items():
@@ -374,8 +400,8 @@ def plot(rows: list[dict], path, title: str = "") -> None:
         y = [max(r["gap_max"], floor) for r in curve]
         (line,) = ax.plot(x, y, "o-", ms=4, label=label)
         for r, xi, yi in zip(curve, x, y):
-            ax.annotate(str(r["iterations"]), (xi, yi), textcoords="offset points", xytext=(3, 3), fontsize=7,
-                        color=line.get_color())
+            ax.annotate(str(r["iterations"]) + _shares_label(r, kinds), (xi, yi), textcoords="offset points",
+                        xytext=(3, 3), fontsize=7, color=line.get_color())
         for r in (u for u in ok if u["mode"] == "until" and _curve_label(u) == label):
             ax.plot(r["ms_per_frame"], max(r["gap_max"], floor), "*", ms=11, color=line.get_color())
     front = sorted((r for r in ok if r["pareto"]), key=lambda r: r["ms_per_frame"])
@@ -388,10 +414,17 @@ def plot(rows: list[dict], path, title: str = "") -> None:
     ax.set_yscale("log")
     ax.set_xlabel("correction time per frame (ms, median)")
     ax.set_ylabel("worst gap after correction (sheet units)")
-    ax.set_title(f"{title + ': ' if title else ''}accuracy against time (numbers: iterations; stars: until)")
+    shares = f"; in brackets: {', '.join(kinds)} % of the time" if kinds else ""
+    ax.set_title(f"{title + ': ' if title else ''}accuracy against time (numbers: iterations; stars: until{shares})",
+                 **({"fontsize": 9} if kinds else {}))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path, dpi=120)
+
+
+def _shares_label(r: dict, kinds: list[str]) -> str:
+    cells = [_percent(r.get(f"{kind}_share")) for kind in kinds]
+    return f" ({'/'.join(cells)}%)" if cells and any(c != "-" for c in cells) else ""
 
 
 def _curves(rows: list[dict]) -> dict[str, list[dict]]:

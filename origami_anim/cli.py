@@ -595,7 +595,8 @@ def cmd_bench(args) -> int:
     scene = load(args)
     name = f"bench_{args.file.stem}"
     check_outputs([args.out_dir / f"{name}.{ext}" for ext in ("csv", "json", "png")], run_inputs(args))
-    rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats)
+    carry = scene.correction.carry if scene.effects else False  # effects such as contact need the scene's carry
+    rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats, carry=carry)
     paths = bench.write_outputs(rows, args.out_dir, name, title=scene.name)
     if args.json:
         say(bench.rows_to_json(rows))

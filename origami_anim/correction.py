@@ -20,7 +20,7 @@ corner's offset (corrected corners - raw corners): the solver's frames mixin say
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -47,6 +47,7 @@ class CorrectionResult:
     stability: str = ""  # what the stability check found and did
     substeps: int = 1
     effects: tuple[str, ...] = ()
+    effect_seconds: dict = field(default_factory=dict)  # wall seconds inside each timed effect (contact)
 
     @property
     def ms_per_frame(self) -> float:
@@ -72,7 +73,7 @@ def correct(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> 
         corners, poses = solver.finish(pattern, state)
     seconds = time.perf_counter() - start
     return CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
-                            solver.substeps_per_step, tuple(t.kind for t in solver.effects))
+                            solver.substeps_per_step, tuple(t.kind for t in solver.effects), solver.effect_seconds())
 
 
 def correct_scene(scene: Scene, raw: Poses, settings: Correction | None = None) -> CorrectionResult:

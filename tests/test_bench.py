@@ -1,5 +1,6 @@
 """The accuracy/time bench on a tiny scene: one row per solver and setting, outputs written."""
 import csv
+import dataclasses
 import json
 import sys
 from dataclasses import dataclass
@@ -131,3 +132,31 @@ def test_the_mujoco_peer_model_has_a_body_per_face_and_a_link_per_extra_copy():
     root = ET.fromstring(mjcf(pattern))
     assert len(root.findall("./worldbody/body")) == pattern.n_faces
     assert len(root.findall("./equality/connect")) == pattern.n_corners - pattern.n_vertices
+
+
+def test_a_contact_scene_has_a_contact_share_column_in_the_table_csv_json_and_plot(tmp_path):
+    from pathlib import Path
+
+    from origami_anim.io.scene_file import load_scene
+
+    root = Path(__file__).resolve().parent.parent
+    scene = load_scene(root / "keyframes" / "petal_fold_contact.yaml")
+    scene = dataclasses.replace(scene, animation=dataclasses.replace(scene.animation, inbetweens=2))
+    rows = bench.bench(scene, iterations=(0, 5), until=None, repeats=1, peers=False, carry=True,
+                       solvers=["spring-hinge/projection", "spring-hinge/kinematic"])
+    projection = [r for r in rows if r["solver"] == "projection"]
+    assert all(0.0 < r["contact_share"] < 1.0 for r in projection)  # contact's own clock over the correction's
+    assert all(r["contact_share"] is None and r["status"] == "refused" for r in rows if r["solver"] == "kinematic")
+    assert all(r["gravity_share"] is None for r in rows)
+    table = bench.format_table(rows)
+    assert "contact %" in table.splitlines()[0] and "gravity %" not in table
+    paths = bench.write_outputs(rows, tmp_path, "contact")
+    header = paths[0].read_text().splitlines()[0].split(",")
+    assert "contact_share" in header
+    assert json.loads(paths[1].read_text())[0]["contact_share"] == projection[0]["contact_share"]
+    assert paths[2].stat().st_size > 0
+
+
+def test_a_scene_without_effects_has_no_effect_column(rows):
+    assert all(r[f] is None for r in rows for f in bench.SHARE_FIELDS)
+    assert "%" not in bench.format_table(rows).splitlines()[0]

@@ -371,7 +371,7 @@ def test_a_region_lets_small_moves_through_without_ccd_and_refuses_one_that_woul
     pattern, t = two_squares(), 0.01
     contact = Contact(pattern, t)
     start = contact.points(layers_at(pattern, [0.02])[0])  # the top layer 2 thicknesses above
-    region = Region.at(contact, start)
+    region = Region.at(contact, start, 0.0)
     assert 0 < region.floor <= 0.1 * t and (region.room > 0).all()
     nudged = start.copy()
     nudged[4:, 2] -= 0.5 * region.room[4:]  # down, within its room: free without CCD ...
@@ -392,7 +392,7 @@ def test_a_region_room_keeps_every_pair_above_the_floor_when_both_sides_use_it()
     pattern, t = two_squares(), 0.01
     contact = Contact(pattern, t)
     start = contact.points(layers_at(pattern, [0.02])[0])
-    region = Region.at(contact, start)
+    region = Region.at(contact, start, 0.0)
 
     def toward_each_other(share):
         moved = start.copy()

@@ -38,6 +38,8 @@ push has not acted yet.
 """
 from __future__ import annotations
 
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cached_property
 from operator import attrgetter
@@ -67,8 +69,13 @@ dynamics (Macklin et al. 2014)."""
 CONTACT_SHARE = 1.5
 """Points closer than this times the check's floor after a clipped step are the ones that stopped."""
 
-REGION_REACH = 4.0
-"""A region's broad phase finds every pair within this many thicknesses of its reference points."""
+REGION_REACH = 2.0
+"""A region's broad phase finds every pair within at least this many thicknesses of its reference
+points; more when the move that makes it is larger (`Contact.region_at`), up to `REACH_EDGES`."""
+
+REACH_EDGES = 0.5
+"""... up to this share of the sheet's median edge: farther, a region's candidates would grow past a
+few per primitive."""
 
 HELD_SHARE = 0.25
 """A move whose points leave their rooms beyond this share is checked by one CCD of the whole move,
@@ -172,7 +179,7 @@ class Contact:
         rooms move first, shown free without CCD (`Region.holds`); the others (`held_back`) then
         move from there, checked by CCD, which has few candidates when only they move."""
         start, end = self.points(previous), self.points(proposed)
-        region = self.region_at(start)
+        region = self.region_at(start, end)
         if region.holds(end):
             return np.ones(self.pattern.n_faces)
         held = self.held_back(region, previous, proposed)
@@ -203,17 +210,29 @@ class Contact:
         ends = self.points(_toward(pattern, previous, proposed, share))
         return share * self._step(candidates, start, ends, floor)
 
-    def region_at(self, points: np.ndarray) -> "Region":
-        """The current region if it holds `points` (collision-free), else a new one made there."""
+    def region_at(self, points: np.ndarray, toward: np.ndarray | None = None) -> "Region":
+        """The current region if it holds `points` (collision-free), else a new one made there,
+        reaching twice as far as the points move `toward` (within `REGION_REACH` thicknesses and
+        `REACH_EDGES` of an edge), so that rooms can hold that move where nothing is near."""
         region = self._memo.get("region")
         if region is None or not region.holds(points):
-            region = self._memo["region"] = Region.at(self, points)
+            reach = REGION_REACH * self.thickness
+            if toward is not None:
+                farthest = np.sqrt(_distance_squared(toward, points).max(initial=0.0))
+                reach = max(reach, min(2.0 * farthest + self.thickness, REACH_EDGES * self.edge_length))
+            region = self._memo["region"] = Region.at(self, points, reach)
         return region
+
+    @cached_property
+    def edge_length(self) -> float:
+        """The sheet's median edge length (crease pattern)."""
+        ends = self.pattern.vertices[np.asarray(self.mesh.edges)]
+        return float(np.median(np.linalg.norm(ends[:, 0] - ends[:, 1], axis=1)))
 
     def free_without_ccd(self, start: np.ndarray, end: np.ndarray) -> bool:
         """Whether the linear move of the sheet's points from `start` (collision-free) to `end` is
         shown free by a region (`Region.holds`), so needs no CCD."""
-        return self.region_at(start).holds(end)
+        return self.region_at(start, end).holds(end)
 
     def held_back(self, region: "Region", previous: np.ndarray, proposed: np.ndarray) -> np.ndarray | None:
         """Faces (F,) bool to hold at `previous` so that every point of the others' move stays within
@@ -395,8 +414,8 @@ class Region:
     room: np.ndarray  # (V,)
 
     @classmethod
-    def at(cls, contact: "Contact", points: np.ndarray) -> "Region":
-        reach = REGION_REACH * contact.thickness
+    def at(cls, contact: "Contact", points: np.ndarray, reach: float) -> "Region":
+        reach = max(float(reach), REGION_REACH * contact.thickness)
         candidates = ipctk.Candidates()
         candidates.build(contact.mesh, points, reach)  # boxes inflated by `reach`: every pair within it is found
         floor = contact._floor(candidates, points)
@@ -439,28 +458,40 @@ class ContactRun:
         self.previous: np.ndarray | None = None  # the last corrected frame
         self.reference: np.ndarray | None = None  # this frame's last collision-free corners
         self.steps = 0
+        self.seconds = 0.0  # wall time spent in contact over the run (the bench's `contact %`)
 
     def begin(self, corners: np.ndarray) -> np.ndarray:
-        if self.previous is None:
-            self.contact.check_start(corners)
-            self.reference = corners
-        else:
-            self.reference = self.contact.resolve(self.previous, corners)
-        self.steps = 0
-        return self.reference
+        with self._clock():
+            if self.previous is None:
+                self.contact.check_start(corners)
+                self.reference = corners
+            else:
+                self.reference = self.contact.resolve(self.previous, corners)
+            self.steps = 0
+            return self.reference
 
     def after_step(self, corners: np.ndarray) -> np.ndarray | None:
         self.steps += 1
         if self.steps % self.every:
             return None
-        self.reference = self.contact.resolve(self.reference, corners)
-        return self.reference
+        with self._clock():
+            self.reference = self.contact.resolve(self.reference, corners)
+            return self.reference
 
     def finish(self, corners: np.ndarray) -> np.ndarray:
-        if self.steps % self.every or self.steps == 0:
-            self.reference = self.contact.resolve(self.reference, corners)
-        self.previous = self.reference
-        return self.reference
+        with self._clock():
+            if self.steps % self.every or self.steps == 0:
+                self.reference = self.contact.resolve(self.reference, corners)
+            self.previous = self.reference
+            return self.reference
+
+    @contextmanager
+    def _clock(self):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds += time.perf_counter() - start
 
 
 VV, EV, EE, FV = range(4)

@@ -43,6 +43,10 @@ class ContactHooks:
 
         return replace(solver, contact=ContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY))
 
+    def effect_seconds(self) -> dict[str, float]:
+        """Wall time this run spent in each effect that keeps its own clock (contact)."""
+        return {} if self.contact is None else {"contact": self.contact.seconds}
+
     def contact_begin(self, state):
         if self.contact is not None:
             if len(state.corners()) != 1:

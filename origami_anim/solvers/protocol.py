@@ -89,6 +89,11 @@ class Solver:
         """This solver bound to one run over `raw` (Poses) with `schedule`; by default itself."""
         return self
 
+    def effect_seconds(self) -> dict[str, float]:
+        """After a run of the prepared solver: wall seconds spent in each effect that keeps its own
+        clock (effects computed inside the solver's own step, as gravity, have none)."""
+        return {}
+
     def describe_stability(self) -> str:
         """What the prepared solver found about its step size and did."""
         return f"{self.name}: no step size, unconditionally stable"
