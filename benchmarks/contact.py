@@ -89,6 +89,8 @@ def load_baseline(revision: str):
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # its dataclasses look their module up while it loads
     spec.loader.exec_module(module)
+    if not hasattr(module.ContactRun, "seconds"):
+        module.ContactRun.seconds = 0.0  # the solvers now ask a contact run for its own clock; the old one kept none
     return module
 
 
@@ -226,6 +228,11 @@ def example(path: str, inbetweens: int, share: float) -> None:
               f"{sum(contact.crossing(f) for f in out)} / {len(out)}; crossing pair-frames: faces sharing no vertex "
               f"{int(apart.sum())}, at a shared vertex {int(at_vertex.sum())}; worst gap {gap_stats(pattern, out)[0].max():.3g}; "
               f"smallest distance / T {thickness(pattern, out, t).min_distance.min() / t:.2f}", flush=True)
+        if effects:
+            print(f"target: with contact, 0 crossings between faces sharing no vertex: {int(apart.sum())} "
+                  f"{'[met]' if apart.sum() == 0 else '[NOT met]'}; {run.correction.ms_per_frame:.0f} ms per frame "
+                  f"({pattern.n_faces} faces); crossings at a shared vertex (projection's hinge gaps, left to the "
+                  f"exact solvers): {int(at_vertex.sum())}")
 
 
 def main() -> None:
