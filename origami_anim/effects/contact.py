@@ -70,12 +70,8 @@ CONTACT_SHARE = 1.5
 """Points closer than this times the check's floor after a clipped step are the ones that stopped."""
 
 REGION_REACH = 2.0
-"""A region's broad phase finds every pair within at least this many thicknesses of its reference
-points; more when the move that makes it is larger (`Contact.region_at`), up to `REACH_EDGES`."""
-
-REACH_EDGES = 0.5
-"""... up to this share of the sheet's median edge: farther, a region's candidates would grow past a
-few per primitive."""
+"""A region's broad phase finds every pair within this many thicknesses of its reference points;
+a move farther than that is left to CCD (`Contact.region_at`)."""
 
 HELD_SHARE = 0.25
 """A move whose points leave their rooms beyond this share is checked by one CCD of the whole move,
@@ -180,6 +176,8 @@ class Contact:
         move from there, checked by CCD, which has few candidates when only they move."""
         start, end = self.points(previous), self.points(proposed)
         region = self.region_at(start, end)
+        if region is None:
+            return self.advance_by_ccd(previous, proposed)
         if region.holds(end):
             return np.ones(self.pattern.n_faces)
         held = self.held_back(region, previous, proposed)
@@ -210,29 +208,24 @@ class Contact:
         ends = self.points(_toward(pattern, previous, proposed, share))
         return share * self._step(candidates, start, ends, floor)
 
-    def region_at(self, points: np.ndarray, toward: np.ndarray | None = None) -> "Region":
-        """The current region if it holds `points` (collision-free), else a new one made there,
-        reaching twice as far as the points move `toward` (within `REGION_REACH` thicknesses and
-        `REACH_EDGES` of an edge), so that rooms can hold that move where nothing is near."""
+    def region_at(self, points: np.ndarray, toward: np.ndarray | None = None) -> "Region | None":
+        """The current region if it holds `points` (collision-free), else a new one made there when
+        the move `toward` stays within `REGION_REACH` thicknesses (a farther move would leave the
+        rooms anyway: None, CCD decides, without a broad phase spent on a region)."""
         region = self._memo.get("region")
-        if region is None or not region.holds(points):
-            reach = REGION_REACH * self.thickness
-            if toward is not None:
-                farthest = np.sqrt(_distance_squared(toward, points).max(initial=0.0))
-                reach = max(reach, min(2.0 * farthest + self.thickness, REACH_EDGES * self.edge_length))
-            region = self._memo["region"] = Region.at(self, points, reach)
+        if region is not None and region.holds(points):
+            return region
+        reach = REGION_REACH * self.thickness
+        if toward is not None and _distance_squared(toward, points).max(initial=0.0) > reach ** 2:
+            return None
+        region = self._memo["region"] = Region.at(self, points, reach)
         return region
-
-    @cached_property
-    def edge_length(self) -> float:
-        """The sheet's median edge length (crease pattern)."""
-        ends = self.pattern.vertices[np.asarray(self.mesh.edges)]
-        return float(np.median(np.linalg.norm(ends[:, 0] - ends[:, 1], axis=1)))
 
     def free_without_ccd(self, start: np.ndarray, end: np.ndarray) -> bool:
         """Whether the linear move of the sheet's points from `start` (collision-free) to `end` is
         shown free by a region (`Region.holds`), so needs no CCD."""
-        return self.region_at(start, end).holds(end)
+        region = self.region_at(start, end)
+        return region is not None and region.holds(end)
 
     def held_back(self, region: "Region", previous: np.ndarray, proposed: np.ndarray) -> np.ndarray | None:
         """Faces (F,) bool to hold at `previous` so that every point of the others' move stays within
