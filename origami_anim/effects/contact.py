@@ -11,10 +11,13 @@ collision-free frame and a proposed next one (corners (C, 3) each) and returns t
 from `previous` toward `proposed` without crossing, with layers pushed toward `thickness` apart:
 
 1. Crease limit: a face whose crease would fold past +-180 degrees stops at 180 (cheap, exact).
-2. Advance (continuous collision detection of the linear motion): the whole move if it is free;
-   otherwise the faces at the first time of impact stop there and the others go on, checked again
-   (`MAX_ROUNDS`), so one contact does not stall the whole sheet. Every accepted path is checked
-   by ipctk's collision-free step size with the broad phase's candidates built once per move.
+2. Advance: a move whose points all stay within their rooms of the current `Region` (one broad
+   phase reused across the moves of a frame while the sheet stays near it; rooms from ipctk's
+   per-vertex safe distances) is free without CCD; one that leaves the rooms for a few faces moves
+   the others first and checks those few by CCD. Otherwise continuous collision detection of the
+   linear motion: the whole move if it is free; else the faces at the first time of impact stop
+   there and the others go on, checked again (`MAX_ROUNDS`), so one contact does not stall the
+   whole sheet (ipctk's collision-free step size, the sweep's candidates built once per move).
 3. Separate: every pair closer than the thickness is projected apart along the vector between its
    closest points (position-based, averaged Jacobi, `PUSH_ROUNDS` times; a barrier's Newton step
    was measured to grow a tiny distance only by sqrt 2 per step), each face is refitted rigidly to
