@@ -17,7 +17,8 @@ crease's fold angle is followed continuously from the start (its flat folds on t
 solved again with that crease held flat: each of its two faces keeps a corner of the other (a
 wing) in its plane, one more residual row of that face and that vertex, so faces are still
 eliminated one by one, exactly, and the layout (which has room for the holds of every crease
-near flat on the run's frames) and its analysis stay. If the step still would, it is shortened
+near flat on the run's frames) and its analysis stay; a step that holds nothing, most of them,
+solves a sparser layout without those attachments (its own analysis, also made once). If the step still would, it is shortened
 until it does not. Steps are kept only where they lower E (Levenberg-Marquardt: otherwise the
 frame tries again at once with more damping).
 
@@ -27,6 +28,7 @@ states, the step goes to one near where it starts.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from scipy import sparse
 
 from origami_anim.errors import ConvergenceError
@@ -35,9 +37,14 @@ from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_rotate
 from origami_anim.model.rotations import cross
+from origami_anim.solvers.projection import FAST
 
-INITIAL_DAMPING = 1e-8
-"""Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry."""
+INITIAL_DAMPING = 1e-6
+"""Levenberg-Marquardt damping to start from, relative to each unknown's diagonal entry, over the
+number of faces (at most 1e-8): a pattern's soft modes (stiffness ~ 1 / cells^2) move only under a
+damping below theirs, and a step that overshoots along one is halved (`HALVINGS`) rather than
+refused. A fixed 1e-8 took 5 iterations on the perturbed 100 x 100 Miura-ori and 18 on the grid;
+1e-10 3 and 6 (benchmarks/exact.py)."""
 MIN_DAMPING = 1e-12
 MAX_DAMPING = 1e8
 HOLD_WEIGHT = 100.0
@@ -64,7 +71,14 @@ TRIES = 6
 BACKTRACKS = 6
 """Halvings of a step that would still fold a crease through before the frame's step is refused."""
 BACKENDS = ("cholmod", "cholespy", "splu")
+HALVINGS = 3
+"""Halvings of a step that raised the energy, tried before the frame's step is refused (a new
+factorisation at ten times the damping): most such steps overshot along a soft mode."""
 
+
+
+def initial_damping(pattern: CreasePattern) -> float:
+    return float(np.clip(INITIAL_DAMPING / pattern.n_faces, MIN_DAMPING, 1e-8))
 
 
 def available_backends() -> tuple[str, ...]:
@@ -124,15 +138,17 @@ class VertexSystem:
         self.indptr = np.concatenate([(indptr_one[:-1][None] + (offsets * self.nnz)[:, None]).ravel(),
                                       [frames * self.nnz]]).astype(np.int32)
         self.slots = (inverse[None] + (offsets * self.nnz)[:, None]).ravel()
+        # one frame's data index of every (face, attachment a, attachment b, i, j) entry, -1 off the pattern
+        self.block_slots = np.full(self.pairs.shape + (3, 3), -1, dtype=np.int64)
+        self.block_slots[self.pairs] = inverse[:len(va) * 9].reshape(-1, 3, 3)
+        self.diagonal_slots = inverse[len(va) * 9:]
         # attachment slot -> vertex, to sum per-slot vectors over vertices: (V, F (S + E))
         f_slots = self.attached.size
         self.gather = sparse.csr_matrix((np.ones(int(self.attached.sum())), (vertex[self.attached],
                                         np.flatnonzero(self.attached.ravel()))), shape=(pattern.n_vertices, f_slots))
 
-    def matrix(self, blocks: np.ndarray, diagonal: np.ndarray) -> sparse.csc_matrix:
-        """The block-diagonal matrix of (N, pairs, 3, 3) attachment-pair blocks plus a (N, 3V) diagonal."""
-        values = np.concatenate([blocks.reshape(self.frames, -1), diagonal], axis=1).ravel()
-        data = np.bincount(self.slots, weights=values, minlength=self.frames * self.nnz)
+    def matrix(self, data: np.ndarray) -> sparse.csc_matrix:
+        """The block-diagonal matrix of all frames from its (N nnz,) values in this layout."""
         n = self.frames * self.size
         return sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
 
@@ -244,15 +260,22 @@ class NewtonState:
         n = len(self.rot)
         hint = kinematics.assignment_signs(pattern) if sides is None else np.sign(sides)
         self.angles = kinematics.fold_angles(pattern, Poses(self.rot, self.pos), hint)  # (N, K) within [-pi, pi]
-        self.damping = np.full(n, INITIAL_DAMPING)
+        self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
-        self.system = vertex_system(pattern, n, holdable)
+        self.system = vertex_system(pattern, n, holdable)  # with room for the holds: a step that holds creases
         self.factor = factorisation(self.system, self.backend)
+        # a step that holds none (most) solves the sparser layout without the holds' attachments
+        self.free_system = vertex_system(pattern, n, np.zeros_like(holdable)) if holdable.any() else self.system
+        self.free_factor = factorisation(self.free_system, self.backend)
         self.linear = None  # the last factorised system
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
+        self.factorisations = 0  # numeric factorisations of the vertex system (all frames at once)
+        self.halved = 0  # frame steps that raised the energy and were halved until they did not
+        self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
         self._corners = None
+        self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
 
     def poses(self) -> Poses:
         return Poses(self.rot.copy(), self.pos.copy())
@@ -286,10 +309,10 @@ class Linearisation:
     attachments' maps A (N, F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and
     P = A K, and the holds it was made with."""
 
-    def __init__(self, inverse, corner_maps):
+    def __init__(self, inverse, corner_maps, projected):
         self.inverse, self.corner_maps = inverse, corner_maps
         self.hold = None  # the held creases' (blocks, right-hand sides), if any
-        self.projected = corner_maps @ inverse  # P = B K, (N, F, 3S, 6)
+        self.projected = projected  # P = A K, (N, F, 3A, 6)
 
 
 def newton_step(state: NewtonState, active=None) -> None:
@@ -333,8 +356,9 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
         held |= more  # solve again with those creases held flat too
         state.held_count += int(more.sum())
     delta, trial = _shorten(state, delta, trial)
+    after = energy(pattern, trial[3])
+    delta, trial, after, overshot = _backtrack(state, delta, trial, before, after, floor, active)
     rot, pos, angles, corners_after = trial
-    after = energy(pattern, corners_after)
     keep = ((after <= before) | (after <= floor)) & np.isfinite(after)
     keep &= ~_crossed(state, trial).any(axis=1)
     keep &= active
@@ -343,9 +367,30 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     state.angles = np.where(keep[:, None], angles, state.angles)
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     grow = ~keep & active
-    state.damping = np.clip(np.where(keep, state.damping / 10.0, np.where(grow, state.damping * 10.0, state.damping)),
+    state.refused += int(grow.sum())
+    shrink = np.where(overshot, 0.1, 10.0)  # a step that had to be shortened: more damping next time
+    state.damping = np.clip(np.where(keep, state.damping / shrink, np.where(grow, state.damping * 10.0, state.damping)),
                             MIN_DAMPING, MAX_DAMPING)
     return grow & (state.damping < MAX_DAMPING)
+
+
+def _backtrack(state, delta, trial, before, after, floor, active):
+    """Frames whose full step raised the energy: the step halved (HALVINGS times at most) until it
+    lowers it, without a new factorisation; `overshot` (N,) marks them (their damping then grows)."""
+    overshot = active & ~((after <= before) | (after <= floor)) & ~_crossed(state, trial).any(axis=1)
+    scale = np.ones(len(delta))
+    for _ in range(HALVINGS if overshot.any() else 0):
+        scale = np.where(overshot & ~(after <= before), scale * 0.5, scale)
+        shorter = _trial(state, delta, scale)
+        lower = energy(state.pattern, shorter[3])
+        better = (scale < 1) & (lower < after) & ~_crossed(state, shorter).any(axis=1)
+        trial = tuple(np.where(better.reshape((-1,) + (1,) * (a.ndim - 1)), b, a) for a, b in zip(trial, shorter))
+        after = np.where(better, lower, after)
+        if (after[overshot] <= before[overshot]).all():
+            break
+    delta = delta * np.where(after <= before, scale, 1.0)[:, None, None]
+    state.halved += int((overshot & (after <= before)).sum())
+    return delta, trial, after, overshot
 
 
 def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
@@ -356,41 +401,137 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     A_c = B_c for a corner and A_q = -w^2 n j^T for a hold's wing; eliminating the faces leaves
     S = D - sum_f A K_f A^T over pairs of f's attachments, D = copies (1 + lambda) on the diagonal
     plus w^2 n n^T at each hold's wing."""
-    pattern, system = state.pattern, state.system
-    hess = _face_hessian(pattern, arms)
     holds = _holds(state, held)
+    pattern = state.pattern
+    system, factor = (state.system, state.factor) if holds is not None else (state.free_system, state.free_factor)
     n, f = len(arms), pattern.n_faces
-    attach = np.zeros((n, f, system.attached.shape[1], 3, 6))
-    attach[:, :, :system.corner_slots] = _corner_maps(pattern, arms).reshape(n, f, -1, 3, 6)
+    table, real = pattern.padded_face_corners
+    maps = np.zeros((n, f, system.attached.shape[1], 3, 6))  # the kernel writes the corners' B_c
+    hold_hess = np.zeros((0, 0, 6, 6))
     extra = None
     if holds is not None:
         frame, face, slot, j, normal, w2 = (holds[k] for k in ("frame", "face", "slot", "j", "n", "w2"))
-        np.add.at(hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
-        attach[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
+        hold_hess = np.zeros((n, f, 6, 6))
+        np.add.at(hold_hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
+        maps[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
-    inverse = np.linalg.inv(hess + _damping(hess, state.damping))
-    inverse[:, state.root] = 0.0  # the gauge: the root face does not move
-    attach = attach.reshape(n, f, -1, 6)
-    linear = Linearisation(inverse, attach)
-    linear.hold = holds
-    within = -(linear.projected @ np.swapaxes(attach, -1, -2))  # (N, F, 3A, 3A)
-    a = system.attached.shape[1]
-    within = within.reshape(n, f, a, 3, a, 3).transpose(0, 1, 2, 4, 3, 5)
-    if extra is not None:
-        np.add.at(within, (frame, face, slot, slot), extra)
+    maps = maps.reshape(n, f, -1, 6)
+    still = np.zeros(f, dtype=bool)  # faces a step leaves where they are: the root (the gauge), pinned faces
+    still[state.root] = True
+    if state.fixed is not None:
+        still[state.fixed] = True
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
-    state.factor.factorise(system.matrix(within[:, system.pairs], diagonal))
+    data = np.zeros(n * system.nnz)
+    inverse = np.empty((n, f, 6, 6))
+    projected = np.empty(maps.shape)
+    _eliminate_faces(arms[:, table], real, hold_hess, state.damping, still, system.block_slots,
+                     system.diagonal_slots, diagonal, system.nnz, data, maps, inverse, projected)
+    if extra is not None:
+        np.add.at(data, system.block_slots[face, slot, slot] + (frame * system.nnz)[:, None, None], extra)
+    if not np.isfinite(data.sum()):
+        raise ConvergenceError("newton: a face's damped block is singular or not finite")
+    linear = Linearisation(inverse, maps, projected)
+    linear.hold = holds
+    factor.factorise(system.matrix(data))
+    linear.system, linear.factor = system, factor
+    state.factorisations += 1
     state.linear = linear
 
 
-def _damping(hess: np.ndarray, damping: np.ndarray) -> np.ndarray:
-    """Levenberg-Marquardt damping of each face, (N, F, 6, 6): lambda times the mean diagonal of
-    its translation and of its rotation block, each as a multiple of I (the same in any world
-    frame, so a fold moved rigidly is corrected the same way), plus 1e-12 of it whatever lambda."""
-    diag = np.diagonal(hess, axis1=2, axis2=3)
-    scale = np.concatenate([np.repeat(diag[..., :3].mean(axis=-1, keepdims=True), 3, axis=-1),
-                            np.repeat(diag[..., 3:].mean(axis=-1, keepdims=True), 3, axis=-1)], axis=-1)
-    return ((damping[:, None, None] + 1e-12) * scale)[..., None] * np.eye(6)
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _eliminate_faces(arms, real, hold_hess, damping, still, block_slots, diagonal_slots, diagonal, nnz, data, maps,
+                     inverse, projected):
+    """Per frame and face, from its corners' arms a_c (N, F, S, 3; `real` (F, S) marks the corners):
+    B_c = [I, -[a_c]x] into `maps` (its hold rows, if any, written already), H_f = sum B_c^T B_c
+    (+ `hold_hess`, when it has frames), damped (lambda + 1e-12 times the mean diagonal of its
+    translation and of its rotation block, each as a multiple of I: the same in any world frame),
+    K_f = H_f^-1 (by Cholesky; zero for the `still` faces: the root, the gauge, and pinned ones),
+    P = A K_f, and the Schur complement's blocks -P A^T added into `data` (the layout's values,
+    zeros on entry) at each attachment pair's slots, with the (N, 3V) `diagonal`."""
+    n, f, rows = maps.shape[0], maps.shape[1], maps.shape[2]
+    corners, slots = arms.shape[2], rows // 3
+    low = np.empty((6, 6))
+    hess = np.empty((6, 6))
+    for k in range(n):
+        base = k * nnz
+        for s in range(diagonal_slots.shape[0]):
+            data[base + diagonal_slots[s]] += diagonal[k, s]
+        for face in range(f):
+            hess[:] = 0.0
+            for c in range(corners):
+                if not real[face, c]:
+                    continue
+                x, y, z = arms[k, face, c, 0], arms[k, face, c, 1], arms[k, face, c, 2]
+                block = maps[k, face, 3 * c:3 * c + 3]
+                for i in range(3):
+                    block[i, i] = 1.0
+                block[0, 4], block[0, 5] = z, -y  # -[a]x
+                block[1, 3], block[1, 5] = -z, x
+                block[2, 3], block[2, 4] = y, -x
+                for i in range(6):
+                    for j in range(6):
+                        hess[i, j] += block[0, i] * block[0, j] + block[1, i] * block[1, j] + block[2, i] * block[2, j]
+            if hold_hess.shape[0] > 0:
+                hess += hold_hess[k, face]
+            inv = inverse[k, face]
+            if still[face]:
+                inv[:] = 0.0
+            else:
+                lam = damping[k] + 1e-12
+                move = lam * (hess[0, 0] + hess[1, 1] + hess[2, 2]) / 3.0
+                turn = lam * (hess[3, 3] + hess[4, 4] + hess[5, 5]) / 3.0
+                for i in range(3):
+                    hess[i, i] += move
+                    hess[i + 3, i + 3] += turn
+                _spd_inverse(hess, low, inv)
+            for r in range(rows):
+                for c in range(6):
+                    acc = 0.0
+                    for t in range(6):
+                        acc += maps[k, face, r, t] * inv[t, c]
+                    projected[k, face, r, c] = acc
+            for a in range(slots):
+                for b in range(slots):
+                    if block_slots[face, a, b, 0, 0] < 0:
+                        continue
+                    for i in range(3):
+                        for j in range(3):
+                            acc = 0.0
+                            for t in range(6):
+                                acc += projected[k, face, 3 * a + i, t] * maps[k, face, 3 * b + j, t]
+                            data[base + block_slots[face, a, b, i, j]] -= acc
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _spd_inverse(m, low, out):
+    """out = m^-1 for a symmetric positive definite 6 x 6 m, through its Cholesky factor (`low`,
+    scratch); a non-positive pivot gives NaN, which the caller's check reports."""
+    size = m.shape[0]
+    for j in range(size):
+        d = m[j, j]
+        for t in range(j):
+            d -= low[j, t] * low[j, t]
+        d = np.sqrt(d)
+        low[j, j] = d
+        for i in range(j + 1, size):
+            acc = m[i, j]
+            for t in range(j):
+                acc -= low[i, t] * low[j, t]
+            low[i, j] = acc / d
+    for j in range(size):  # low <- low^-1, column by column (lower triangular)
+        low[j, j] = 1.0 / low[j, j]
+        for i in range(j + 1, size):
+            acc = 0.0
+            for t in range(j, i):
+                acc -= low[i, t] * low[t, j]
+            low[i, j] = acc / low[i, i]
+    for i in range(size):  # out = low^-T low^-1
+        for j in range(i, size):
+            acc = 0.0
+            for t in range(j, size):
+                acc += low[t, i] * low[t, j]
+            out[i, j] = acc
+            out[j, i] = acc
 
 
 def _holds(state: NewtonState, held: np.ndarray):
@@ -418,8 +559,8 @@ def _holds(state: NewtonState, held: np.ndarray):
 
 def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
     """The step of every face (N, F, 6) [translation, rotation] of the factorised system for `grad`."""
-    pattern, system = state.pattern, state.system
     linear, holds = state.linear, state.linear.hold
+    pattern, system = state.pattern, linear.system
     n, f = len(grad), pattern.n_faces
     grad = grad.copy()
     slot_rhs = np.zeros((n, f, system.attached.shape[1], 3))
@@ -430,7 +571,7 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
     # rhs_a = -g_a - A_a K_f g_f, summed over the attachments of each vertex
     slot_rhs -= (linear.projected @ grad[..., None])[..., 0].reshape(n, f, -1, 3)
     rhs = _attachment_sums(system, slot_rhs)
-    dx = state.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
+    dx = linear.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
     # delta_f = K_f (-g_f + sum_a A_a^T dx_a)
     dx_slots = dx[:, system.attached_vertex].reshape(n, f, -1)
     push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_slots[..., None])[..., 0] - grad
@@ -441,17 +582,6 @@ def _vertex_means(state: NewtonState) -> np.ndarray:
     from origami_anim.metrics.gaps import vertex_means
 
     return vertex_means(state.pattern, state.corners())
-
-
-def _corner_maps(pattern, arms) -> np.ndarray:
-    """B_c = [I, -[a_c]x] of every face's corners, padded slots zero, (N, F, 3S, 6)."""
-    table, real = pattern.padded_face_corners
-    a = arms[:, table] * real[None, :, :, None]  # (N, F, S, 3)
-    n, f, s = a.shape[:3]
-    maps = np.zeros((n, f, s, 3, 6))
-    maps[..., :3] = np.eye(3) * real[None, :, :, None, None]
-    maps[..., 3:] = -_skew(a)
-    return maps.reshape(n, f, 3 * s, 6)
 
 
 def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
@@ -465,27 +595,6 @@ def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
 def _face_gradient(pattern, arms, rho) -> np.ndarray:
     """g_f = sum_c B_c^T rho_c = [sum rho_c, sum a_c x rho_c], (N, F, 6)."""
     return np.concatenate([_face_sums(pattern, rho), _face_sums(pattern, cross(arms, rho))], axis=-1)
-
-
-def _face_hessian(pattern, arms) -> np.ndarray:
-    """H_f = sum_c B_c^T B_c, (N, F, 6, 6)."""
-    return _face_blocks(pattern, arms, None)[0]
-
-
-def _face_blocks(pattern, arms, rho):
-    """Per face H_f = sum_c B_c^T B_c (N, F, 6, 6) and g_f = sum_c B_c^T rho_c (N, F, 6)."""
-    n, f = arms.shape[0], pattern.n_faces
-    count = pattern.face_sizes.astype(float)
-    sum_arm = _face_sums(pattern, arms)
-    outer = _face_sums(pattern, (arms[..., :, None] * arms[..., None, :]).reshape(n, -1, 9)).reshape(n, f, 3, 3)
-    sq = np.trace(outer, axis1=2, axis2=3)
-    hess = np.zeros((n, f, 6, 6))
-    hess[:, :, :3, :3] = count[None, :, None, None] * np.eye(3)
-    skew = _skew(sum_arm)
-    hess[:, :, :3, 3:] = -skew
-    hess[:, :, 3:, :3] = skew
-    hess[:, :, 3:, 3:] = sq[..., None, None] * np.eye(3) - outer
-    return hess, None if rho is None else _face_gradient(pattern, arms, rho)
 
 
 def _trial(state: NewtonState, delta: np.ndarray, scale=None):
@@ -542,16 +651,6 @@ def _raw_fold_angles(pattern: CreasePattern, rot: np.ndarray) -> np.ndarray:
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    """[v]x for (..., 3) -> (..., 3, 3)."""
-    out = np.zeros(v.shape + (3,))
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    out[..., 0, 1], out[..., 0, 2] = -z, y
-    out[..., 1, 0], out[..., 1, 2] = z, -x
-    out[..., 2, 0], out[..., 2, 1] = -y, x
-    return out
 
 
 def _face_sums(pattern, per_corner):
