@@ -664,8 +664,9 @@ def cmd_bench(args) -> int:
     scene = load(args)
     name = f"bench_{args.file.stem}"
     check_outputs([args.out_dir / f"{name}.{ext}" for ext in ("csv", "json", "png")], run_inputs(args))
+    carry = scene.correction.carry if scene.effects else False  # effects such as contact need the scene's carry
     with _workers(args) as where:
-        rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats, executor=where)
+        rows = bench.bench(scene, iterations=args.iteration_counts, repeats=args.repeats, carry=carry, executor=where)
     paths = bench.write_outputs(rows, args.out_dir, name, title=scene.name)
     if args.json:
         say(bench.rows_to_json(rows))

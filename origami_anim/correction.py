@@ -48,6 +48,7 @@ class CorrectionResult:
     substeps: int = 1
     effects: tuple[str, ...] = ()
     pattern: object = field(default=None, repr=False)  # whose corners the poses place (with kept_corners None)
+    effect_seconds: dict = field(default_factory=dict)  # wall seconds inside each timed effect (contact)
 
     @property
     def corners(self) -> np.ndarray:
@@ -69,7 +70,7 @@ def correct(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> 
     corners = poses.corners(pattern) if corners is None else corners
     seconds = time.perf_counter() - start
     return CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
-                            solver.substeps_per_step, tuple(t.kind for t in solver.effects))
+                            solver.substeps_per_step, tuple(t.kind for t in solver.effects), solver.effect_seconds())
 
 
 def prepared_solver(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> Solver:

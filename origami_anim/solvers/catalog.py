@@ -48,6 +48,10 @@ class ContactHooks:
         root = 0 if schedule is None else schedule.root
         return replace(solver, contact=ClosedContactRun(contact, RESOLVE_EVERY, root, term.start_orders))
 
+    def effect_seconds(self) -> dict[str, float]:
+        """Wall time this run spent in each effect that keeps its own clock (contact)."""
+        return {} if self.contact is None else {"contact": self.contact.seconds}
+
     def contact_begin(self, state):
         if self.contact is not None:
             if len(state.corners()) != 1:

@@ -100,6 +100,11 @@ class Solver:
         that follows the sheet from frame to frame (contact) keeps a run whole."""
         return not any(t.kind == "contact" for t in self.effects)
 
+    def effect_seconds(self) -> dict[str, float]:
+        """After a run of the prepared solver: wall seconds spent in each effect that keeps its own
+        clock (effects computed inside the solver's own step, as gravity, have none)."""
+        return {}
+
     def describe_stability(self) -> str:
         """What the prepared solver found about its step size and did."""
         return f"{self.name}: no step size, unconditionally stable"
