@@ -70,7 +70,8 @@ def correct(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> 
     corners = poses.corners(pattern) if corners is None else corners
     seconds = time.perf_counter() - start
     return CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
-                            solver.substeps_per_step, tuple(t.kind for t in solver.effects), solver.effect_seconds())
+                            solver.substeps_per_step, tuple(t.kind for t in solver.effects), pattern=pattern,
+                            effect_seconds=solver.effect_seconds())
 
 
 def prepared_solver(pattern, raw: Poses, schedule: Schedule, correction: Correction) -> Solver:

@@ -156,6 +156,7 @@ class ChunkResult:
     measure_seconds: float
     raw_metrics: PartMetrics | None
     corrected_metrics: PartMetrics | None
+    effect_seconds: dict = field(default_factory=dict)  # wall seconds inside each timed effect (contact)
 
 
 def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
@@ -165,9 +166,10 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
     if solver is None:
         poses, corners, iterations = job.raw, None, np.zeros(job.raw.n_frames, dtype=int)
     else:
-        corners, poses, iterations = correct_frames(solver.restricted(job.frames), pattern, job.raw, job.weights,
-                                                    shared.correction)
+        chunk_solver = solver.restricted(job.frames)
+        corners, poses, iterations = correct_frames(chunk_solver, pattern, job.raw, job.weights, shared.correction)
         corners = corners if poses is None else None  # rigid faces: corners are made from the poses
+    effect_seconds = {} if solver is None else chunk_solver.effect_seconds()
     seconds = time.perf_counter() - start
     raw_part = corrected_part = None
     if shared.with_metrics:  # a few frames at a time: a carried chunk may be long
@@ -181,7 +183,15 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
                                                       poses[p].corners(pattern), deforming=shared.deforming)
                                          for p in parts])
     return ChunkResult(job.frames, poses if corners is None else None, corners, iterations, seconds,
-                       time.perf_counter() - start - seconds, raw_part, corrected_part)
+                       time.perf_counter() - start - seconds, raw_part, corrected_part, effect_seconds)
+
+
+def _summed_effect_seconds(results: list[ChunkResult]) -> dict[str, float]:
+    total: dict[str, float] = {}
+    for r in results:
+        for kind, seconds in r.effect_seconds.items():
+            total[kind] = total.get(kind, 0.0) + seconds
+    return total
 
 
 class ChunkedRun:
@@ -214,7 +224,8 @@ class ChunkedRun:
             poses = Poses.concatenate([r.poses for r in results]) if rigid else None
             corners = None if rigid else np.concatenate([r.corners for r in results])
             result = CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
-                                      solver.substeps_per_step, tuple(t.kind for t in solver.effects), scene.pattern)
+                                      solver.substeps_per_step, tuple(t.kind for t in solver.effects), scene.pattern,
+                                      _summed_effect_seconds(results))
         timing["correct_ms"] = 1000 * result.seconds
         timing["correct_ms_per_frame"] = result.ms_per_frame
         raw_metrics = corrected_metrics = None

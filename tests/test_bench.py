@@ -145,8 +145,12 @@ def test_a_contact_scene_has_a_contact_share_column_in_the_table_csv_json_and_pl
     rows = bench.bench(scene, iterations=(0, 5), until=None, repeats=1, peers=False, carry=True,
                        solvers=["spring-hinge/projection", "spring-hinge/kinematic"])
     projection = [r for r in rows if r["solver"] == "projection"]
-    assert all(0.0 < r["contact_share"] < 1.0 for r in projection)  # contact's own clock over the correction's
-    assert all(r["contact_share"] is None and r["status"] == "refused" for r in rows if r["solver"] == "kinematic")
+    kinematic = [r for r in rows if r["solver"] == "kinematic"]
+    assert projection and kinematic and all(r["status"] == "ok" for r in projection + kinematic)
+    # contact's own clock (its pushes and the closing of each frame) over the correction's; the
+    # kinematic solver's barrier steps are its own iterations, with no clock apart
+    assert all(0.0 < r["contact_share"] < 1.0 for r in projection)
+    assert all(r.get("contact_share") is None for r in kinematic)
     assert all(r["gravity_share"] is None for r in rows)
     table = bench.format_table(rows)
     assert "contact %" in table.splitlines()[0] and "gravity %" not in table

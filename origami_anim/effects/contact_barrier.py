@@ -418,7 +418,8 @@ class ClosedContactRun(ContactRun):
 
     def finish(self, corners: np.ndarray) -> np.ndarray:
         free = super().finish(corners)
-        state = close(self.closing, free, self.root, here=True)
+        with self._clock():  # closing is contact's time too (the bench's `contact %`)
+            state = close(self.closing, free, self.root, here=True)
         from origami_anim.solvers import newton
 
         if newton.worst_gaps(state)[0] > UNCLOSED * self.contact.pattern.sheet_size:
