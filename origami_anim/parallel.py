@@ -122,10 +122,15 @@ def _with_shared(function, task):
 
 def _context():
     import multiprocessing
+    import sys
 
-    # fork shares the loaded modules (numba's compiled kernels included) at no cost; elsewhere spawn
+    # fork shares the loaded modules (numba's compiled kernels included) at no cost; elsewhere spawn.
+    # A process that has drawn holds a GL context, and a forked copy of it can deadlock inside Mesa
+    # when it draws (batch --render): then the workers are fresh interpreters (spawn).
     methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    gl = sys.modules.get("origami_anim.render.gl")
+    has_drawn = gl is not None and os.getpid() in gl._CONTEXTS
+    return multiprocessing.get_context("fork" if "fork" in methods and not has_drawn else "spawn")
 
 
 class Cluster:

@@ -294,10 +294,20 @@ def test_measuring_a_few_frames_at_a_time_changes_nothing(name, monkeypatch):
 
 
 @pytest.mark.slow
-def test_batch_renders_scenes_on_two_workers(tmp_path, capsys):
-    """Each scene renders in its own pool worker, which renders in that process (a pool's worker
-    cannot start the render's own pool)."""
+def test_batch_renders_scenes_on_two_workers_after_this_process_has_drawn(tmp_path):
+    """Each scene renders in its own pool worker. A process that has drawn holds a GL context, and a
+    forked copy of it deadlocked inside Mesa when it drew (seen under pytest-xdist, whose worker had
+    rendered before): its pool's workers must be fresh interpreters. Run in a child with a timeout,
+    so a deadlock fails the test instead of hanging it."""
+    import subprocess
+
     files = [str(KEYFRAMES / "valley_90.yaml"), str(KEYFRAMES / "valley_pinned.yaml")]
-    assert main(["batch", *files, "-o", str(tmp_path), "--workers", "2", "--render", "-q", "l"]) == 0
+    script = (
+        "import sys\n"
+        "from origami_anim.cli import main\n"
+        f"assert main(['render', {files[0]!r}, '-o', {str(tmp_path / 'first.mp4')!r}, '-q', 'l', '--workers', '1']) == 0\n"
+        f"sys.exit(main(['batch', *{files!r}, '-o', {str(tmp_path / 'out')!r}, '--workers', '2', '--render', '-q', 'l']))\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
     for stem in ("valley_90", "valley_pinned"):
-        assert (tmp_path / f"{stem}.mp4").stat().st_size > 0
+        assert (tmp_path / "out" / f"{stem}.mp4").stat().st_size > 0
