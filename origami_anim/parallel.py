@@ -93,7 +93,7 @@ class Processes:
 
     def _run(self, function, tasks, shared, todo, results) -> list[int]:
         """Run tasks `todo`, filling `results`; the indices lost with a dead worker."""
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(todo)), mp_context=_context(),
+        with ProcessPoolExecutor(max_workers=min(self.workers, len(todo)), mp_context=process_context(),
                                  initializer=_keep_shared, initargs=(shared,)) as pool:
             futures = {i: pool.submit(_with_shared, function, tasks[i]) for i in todo}
             lost = []
@@ -120,17 +120,25 @@ def _with_shared(function, task):
     return function(task, _SHARED)
 
 
-def _context():
+def process_context(preload: Sequence[str] = ()):
+    """The start method of worker processes. Fork while this process has never drawn: the workers
+    share its loaded modules (numba's compiled kernels included) and its data at no cost. Once it
+    holds a GL context, a forked copy of it can deadlock inside Mesa when it draws (seen with
+    `batch --render` and frame-parallel renders), so the workers then come from a fork server, a
+    fresh interpreter that has imported `preload` once (spawn where there is no fork server)."""
     import multiprocessing
     import sys
 
-    # fork shares the loaded modules (numba's compiled kernels included) at no cost; elsewhere spawn.
-    # A process that has drawn holds a GL context, and a forked copy of it can deadlock inside Mesa
-    # when it draws (batch --render): then the workers are fresh interpreters (spawn).
     methods = multiprocessing.get_all_start_methods()
     gl = sys.modules.get("origami_anim.render.gl")
     has_drawn = gl is not None and os.getpid() in gl._CONTEXTS
-    return multiprocessing.get_context("fork" if "fork" in methods and not has_drawn else "spawn")
+    if "fork" in methods and not has_drawn:
+        return multiprocessing.get_context("fork")
+    if "forkserver" not in methods:
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(preload))
+    return context
 
 
 class Cluster:

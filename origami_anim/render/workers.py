@@ -13,8 +13,6 @@ writer is aborted, so nothing half-written is left (the video appears only when 
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
-import os
 import signal
 from multiprocessing.connection import wait
 from typing import Iterator
@@ -22,6 +20,7 @@ from typing import Iterator
 import numpy as np
 
 from origami_anim.errors import RenderError
+from origami_anim.parallel import default_workers, process_context  # noqa: F401  (default_workers: the render's default)
 
 CHUNK = 4
 """Frames per chunk: small enough that both workers start at once on a short video, large enough
@@ -29,13 +28,6 @@ that a chunk's messages cost little beside its rendering."""
 
 AHEAD = 2
 """Chunks per worker that may be rendered ahead of the frame being encoded."""
-
-
-def default_workers() -> int:
-    """Every core this process may run on."""
-    with contextlib.suppress(AttributeError):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
 
 
 def render_frame_range(comparison, frames: np.ndarray) -> np.ndarray:
@@ -70,7 +62,7 @@ class _Pool:
     """Forked worker processes, each with one pipe for chunks out and frames back."""
 
     def __init__(self, comparison, n: int):
-        context = _process_context()
+        context = process_context(["origami_anim.render.comparison"])  # the comparison is pickled to a fork server
         self.size = comparison.size
         self.workers = []
         for _ in range(n):
@@ -133,20 +125,6 @@ class _Pool:
         for process, pipe in self.workers:
             process.join()
             pipe.close()
-
-
-def _process_context():
-    """Fork while this process has never drawn (the comparison, its camera and layer offsets, is
-    inherited, nothing to import or send); once it has a GL context, a forked copy of it can
-    deadlock inside Mesa, so then the workers come from a fork server: a fresh interpreter that
-    has imported the renderer once (the comparison is pickled to them)."""
-    from origami_anim.render import gl
-
-    if os.getpid() not in gl._CONTEXTS and "fork" in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("fork")
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["origami_anim.render.comparison"])
-    return context
 
 
 def _death(process) -> str:
