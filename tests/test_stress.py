@@ -664,7 +664,7 @@ def folded_strips(draw):
     return p, perturbed(poses, 0.01, 0.05, seed=draw(st.integers(0, 1000)))
 
 
-property_settings = settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+property_settings = settings(max_examples=8, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
 
 @solvers
