@@ -141,17 +141,55 @@ def _carried(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction
 
 
 def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction):
+    """Frame by frame, a segment (the frames after a key up to the next) at a time. A solver whose
+    run carries more than the correction from frame to frame (contact's last sheet) may meet a key
+    away from the written one; a segment that then steps into its key faster than `STEP_LIMIT` x its
+    raw steps is corrected again, its carried correction blended toward the key's as corrected
+    (`Solver.carried_start`'s `toward`), so the key is approached over the segment, not snapped to."""
     out = solver.new_output(raw)
     iterations = np.zeros(len(weights), dtype=int)
     correction = solver.no_correction(raw)
-    for j in range(len(weights)):
-        start = solver.carried_start(raw, j, correction, weights[j])
+    for frames in _segments(weights):
+        mark = solver.carry_mark()
+        before = correction
+        correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before)
+        if mark is not None and _pops(solver, pattern, raw, out, frames):
+            solver.carry_rewind(mark)
+            toward = solver.correction_of(raw, frames.stop - 1, out)
+            correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before, toward)
+    corners, poses = solver.carried_result(pattern, out)
+    return corners, poses, iterations
+
+
+def _carry_segment(solver, pattern, raw, weights, loop, frames: slice, out, iterations, correction, toward=None):
+    """Frames `frames` corrected in turn, each from the one before (stored in `out`); the last one's correction."""
+    for j in range(frames.start, frames.stop):
+        start = solver.carried_start(raw, j, correction, weights[j], toward)
         state, its = iterate(solver, pattern, start, loop, slice(j, j + 1))
         solver.store(out, j, state)
         iterations[j] = its[0]
         correction = solver.correction_of(raw, j, out)
-    corners, poses = solver.carried_result(pattern, out)
-    return corners, poses, iterations
+    return correction
+
+
+def _segments(weights: np.ndarray) -> list[slice]:
+    """The frames up to and including each key (weight 0), and any frames after the last key."""
+    ends = np.flatnonzero(np.asarray(weights) == 0) + 1
+    bounds = np.unique(np.concatenate([[0], ends, [len(weights)]]))
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _pops(solver: Solver, pattern, raw, out, frames: slice) -> bool:
+    """Whether the segment's corrected frames (from the frame before it) step faster than
+    `STEP_LIMIT` x its largest raw step anywhere (`metrics.smoothness`)."""
+    from origami_anim.metrics.smoothness import STEP_LIMIT, corner_steps
+
+    if frames.start == 0 or frames.stop - frames.start < 2:
+        return False  # a key alone (or held): nothing to blend over
+    span = slice(frames.start - 1, frames.stop)
+    corrected = solver.carried_corners(pattern, out, span)
+    raw_corners = raw[span].corners(pattern) if isinstance(raw, Poses) else raw[span]
+    return bool(corner_steps(corrected).max() > STEP_LIMIT * corner_steps(raw_corners).max())
 
 
 def _check_finite(state, where: str) -> None:

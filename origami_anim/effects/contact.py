@@ -492,6 +492,14 @@ class ContactRun:
             self.previous = self.reference
             return self.reference
 
+    def mark(self) -> dict:
+        """This run's state between frames (`rewind` comes back to it: a segment corrected again);
+        the clock keeps running."""
+        return {k: v for k, v in vars(self).items() if k != "seconds"}
+
+    def rewind(self, mark: dict) -> None:
+        vars(self).update(mark)
+
     @contextmanager
     def _clock(self):
         start = time.perf_counter()

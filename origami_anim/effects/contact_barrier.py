@@ -150,6 +150,13 @@ class NewtonContact:
         self.previous = self.x
         self.sides = np.sign(state.angles[0])
 
+    def mark(self) -> dict:
+        """The run's state between frames (`rewind` comes back to it); the benchmark's counters keep counting."""
+        return {k: v for k, v in vars(self).items() if k not in ("steps", "clipped")}
+
+    def rewind(self, mark: dict) -> None:
+        vars(self).update(mark)
+
     def sheet_corners(self) -> np.ndarray:
         """Corners (C, 3) each on its vertex of the last corrected sheet (their vertex means are that sheet)."""
         return self.previous[self.contact.pattern.vertex_of_corner]
@@ -415,6 +422,13 @@ class ClosedContactRun(ContactRun):
         self.closing = NewtonContact(contact)
         self.root = root
         self.unclosed = 0  # frames left as the free sheet (their faces off it by their gaps)
+
+    def mark(self) -> dict:
+        return {"run": super().mark(), "closing": self.closing.mark()}
+
+    def rewind(self, mark: dict) -> None:
+        super().rewind(mark["run"])
+        self.closing.rewind(mark["closing"])
 
     def finish(self, corners: np.ndarray) -> np.ndarray:
         free = super().finish(corners)

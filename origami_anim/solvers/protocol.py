@@ -105,6 +105,16 @@ class Solver:
         clock (effects computed inside the solver's own step, as gravity, have none)."""
         return {}
 
+    def carry_mark(self):
+        """What a carried run holds from frame to frame besides the correction (an effect's state,
+        as contact's last corrected sheet), to come back to with `carry_rewind` and correct a
+        segment again; None when it holds nothing (then a segment is never corrected twice)."""
+        run = getattr(self, "contact", None)
+        return None if run is None else run.mark()
+
+    def carry_rewind(self, mark) -> None:
+        self.contact.rewind(mark)
+
     def describe_stability(self) -> str:
         """What the prepared solver found about its step size and did."""
         return f"{self.name}: no step size, unconditionally stable"
@@ -146,16 +156,23 @@ class RigidFrames:
         d_rot[:, 3] = 1.0
         return d_rot, np.zeros_like(raw.pos[0])
 
-    def carried_start(self, raw, j: int, correction, weight):
-        """Frame j's raw pose moved by `weight` of the carried correction (slerped from identity)."""
+    def carried_start(self, raw, j: int, correction, weight, toward=None):
+        """Frame j's raw pose moved by `weight` of the carried correction (slerped from identity, or
+        from the correction `toward`, the next key's as corrected: the rest of the way is its)."""
         from origami_anim.interpolation import slerp
         from origami_anim.model.poses import Poses, quat_multiply
 
         d_rot, d_pos = correction
-        identity = self.no_correction(raw)[0]
+        key_rot, key_pos = self.no_correction(raw) if toward is None else toward
         w = np.array([weight])
-        start_rot = quat_multiply(slerp(identity, d_rot, w)[0], raw.rot[j])
-        return Poses(start_rot[None], (raw.pos[j] + w[0] * d_pos)[None])
+        start_rot = quat_multiply(slerp(key_rot, d_rot, w)[0], raw.rot[j])
+        return Poses(start_rot[None], (raw.pos[j] + key_pos + w[0] * (d_pos - key_pos))[None])
+
+    def carried_corners(self, pattern, out, frames: slice) -> np.ndarray:
+        """Corners (n, C, 3) of the stored frames `frames` of a carried run's output."""
+        from origami_anim.model.poses import Poses
+
+        return Poses(out[0][frames], out[1][frames]).corners(pattern)
 
     def new_output(self, raw):
         return raw.rot.copy(), raw.pos.copy()
@@ -192,8 +209,12 @@ class DeformingFrames:
     def no_correction(self, raw):
         return np.zeros_like(raw[0])
 
-    def carried_start(self, raw, j: int, correction, weight):
-        return (raw[j] + weight * correction)[None]
+    def carried_start(self, raw, j: int, correction, weight, toward=None):
+        key = 0.0 if toward is None else toward
+        return (raw[j] + key + weight * (correction - key))[None]
+
+    def carried_corners(self, pattern, out, frames: slice) -> np.ndarray:
+        return out[frames]
 
     def new_output(self, raw):
         return raw.copy()
