@@ -27,6 +27,7 @@ import numpy as np
 from origami_anim.errors import CorrectionError, DivergenceError
 from origami_anim.interpolation import Schedule, carry_weights as _carry_weights, frame_schedule, schedule as _schedule
 from origami_anim.metrics.gaps import gap_energy, gap_stats
+from origami_anim.metrics.smoothness import STEP_LIMIT
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Correction, Scene
 from origami_anim.solvers import MAX_SUBSTEPS, SOLVERS, Solver  # noqa: F401  (MAX_SUBSTEPS, SOLVERS: re-exported)
@@ -141,11 +142,17 @@ def _carried(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction
 
 
 def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction):
-    """Frame by frame, a segment (the frames after a key up to the next) at a time. A solver whose
-    run carries more than the correction from frame to frame (contact's last sheet) may meet a key
-    away from the written one; a segment that then steps into its key faster than `STEP_LIMIT` x its
-    raw steps is corrected again, its carried correction blended toward the key's as corrected
-    (`Solver.carried_start`'s `toward`), so the key is approached over the segment, not snapped to."""
+    """Frame by frame, a segment (the frames after a key up to the next) at a time. A segment that
+    steps anywhere faster than `STEP_LIMIT` x its largest raw step (issue 8: a carried correction
+    that drifts from the raw path, then snaps to the key) is corrected again:
+
+    - a run that carries more than the correction from frame to frame (contact's last sheet, so
+      its frames must be reached in order) may meet a key away from the written one: the segment
+      is run again from the same state, its carried correction blended toward the key's as
+      corrected (`Solver.carried_start`'s `toward`), so the key is approached over the segment;
+    - otherwise the segment is also carried backward, from its key toward the previous one (each
+      frame from the one after it, the correction shrinking to nothing at the previous key), and
+      whichever way steps least is kept: both meet both keys as written."""
     out = solver.new_output(raw)
     iterations = np.zeros(len(weights), dtype=int)
     correction = solver.no_correction(raw)
@@ -153,10 +160,19 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
         mark = solver.carry_mark()
         before = correction
         correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before)
-        if mark is not None and _pops(solver, pattern, raw, out, frames):
+        ratio = _step_ratio(solver, pattern, raw, out, frames)
+        if ratio <= STEP_LIMIT:
+            continue
+        if mark is not None:
             solver.carry_rewind(mark)
             toward = solver.correction_of(raw, frames.stop - 1, out)
             correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before, toward)
+        else:
+            trial, trial_iterations = _copy(out), iterations.copy()
+            _carry_backward(solver, pattern, raw, weights, loop, frames, trial, trial_iterations)
+            if _step_ratio(solver, pattern, raw, trial, frames) < ratio:
+                _copy(trial, into=out, frames=frames)
+                iterations[frames] = trial_iterations[frames]
     corners, poses = solver.carried_result(pattern, out)
     return corners, poses, iterations
 
@@ -164,12 +180,29 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
 def _carry_segment(solver, pattern, raw, weights, loop, frames: slice, out, iterations, correction, toward=None):
     """Frames `frames` corrected in turn, each from the one before (stored in `out`); the last one's correction."""
     for j in range(frames.start, frames.stop):
-        start = solver.carried_start(raw, j, correction, weights[j], toward)
-        state, its = iterate(solver, pattern, start, loop, slice(j, j + 1))
-        solver.store(out, j, state)
-        iterations[j] = its[0]
+        _correct_frame(solver, pattern, raw, loop, j, solver.carried_start(raw, j, correction, weights[j], toward),
+                       out, iterations)
         correction = solver.correction_of(raw, j, out)
     return correction
+
+
+def _carry_backward(solver, pattern, raw, weights, loop, frames: slice, out, iterations) -> None:
+    """The segment's frames corrected from its key back toward the previous key, each from the one
+    after it: frame j keeps t_j / t_(j+1) of its correction (t the share of the way from the
+    previous key, 1 - the product of the carry weights since it), nothing at the previous key."""
+    progress = 1.0 - np.cumprod(weights[frames])  # t of each frame of the segment; 1 at its key
+    correction = solver.no_correction(raw)
+    for i in range(frames.stop - frames.start - 1, -1, -1):
+        j = frames.start + i
+        keep = 0.0 if i == len(progress) - 1 else progress[i] / progress[i + 1]
+        _correct_frame(solver, pattern, raw, loop, j, solver.carried_start(raw, j, correction, keep), out, iterations)
+        correction = solver.correction_of(raw, j, out)
+
+
+def _correct_frame(solver, pattern, raw, loop, j: int, start, out, iterations) -> None:
+    state, its = iterate(solver, pattern, start, loop, slice(j, j + 1))
+    solver.store(out, j, state)
+    iterations[j] = its[0]
 
 
 def _segments(weights: np.ndarray) -> list[slice]:
@@ -179,17 +212,28 @@ def _segments(weights: np.ndarray) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
-def _pops(solver: Solver, pattern, raw, out, frames: slice) -> bool:
-    """Whether the segment's corrected frames (from the frame before it) step faster than
-    `STEP_LIMIT` x its largest raw step anywhere (`metrics.smoothness`)."""
-    from origami_anim.metrics.smoothness import STEP_LIMIT, corner_steps
+def _step_ratio(solver: Solver, pattern, raw, out, frames: slice) -> float:
+    """The segment's worst corrected corner step (from the frame before it on) over its largest raw
+    step (`metrics.smoothness`); 0 for a key alone or held (nothing to blend over)."""
+    from origami_anim.metrics.smoothness import corner_steps
 
     if frames.start == 0 or frames.stop - frames.start < 2:
-        return False  # a key alone (or held): nothing to blend over
+        return 0.0
     span = slice(frames.start - 1, frames.stop)
-    corrected = solver.carried_corners(pattern, out, span)
-    raw_corners = raw[span].corners(pattern) if isinstance(raw, Poses) else raw[span]
-    return bool(corner_steps(corrected).max() > STEP_LIMIT * corner_steps(raw_corners).max())
+    raw_step = corner_steps(raw[span].corners(pattern) if isinstance(raw, Poses) else raw[span]).max()
+    step = corner_steps(solver.carried_corners(pattern, out, span)).max()
+    return float(step / raw_step) if raw_step > 0 else (np.inf if step > 0 else 0.0)
+
+
+def _copy(out, into=None, frames: slice = slice(None)):
+    """A carried run's output copied (`into` None), or its frames `frames` copied into `into`."""
+    parts = out if isinstance(out, tuple) else (out,)
+    if into is None:
+        copies = tuple(p.copy() for p in parts)
+        return copies if isinstance(out, tuple) else copies[0]
+    for source, target in zip(parts, into if isinstance(into, tuple) else (into,)):
+        target[frames] = source[frames]
+    return into
 
 
 def _check_finite(state, where: str) -> None:

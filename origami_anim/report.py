@@ -17,7 +17,7 @@ import numpy as np
 
 from origami_anim import __version__
 from origami_anim.io.atomic import atomic_path, check_outputs
-from origami_anim.io.key_checks import key_report
+from origami_anim.io.key_checks import key_moves, key_report
 from origami_anim.io.scene_file import scene_inputs
 from origami_anim.metrics.measure import Metrics
 from origami_anim.plotting import new_figure, save_figure
@@ -178,6 +178,9 @@ def summary_table(run: Run) -> str:
             ("crossings added over raw", "", f"{int(contact['crossings_added'].sum())}"),
             ("worst corner step / raw", "", f"{contact['corner_step_ratio'].max():.2f}"),
         ]
+        degrees, distances = key_moves(run)
+        rows += [("keys moved: worst crease (degrees)", "", " ".join(f"{d:.1f}" for d in degrees)),
+                 ("keys moved: worst corner / thickness", "", " ".join(f"{d / t:.1f}" for d in distances))]
     if run.correction.poses is None:  # a model whose faces deform: say how much
         rows += [("worst face flatness error", _deformation(raw, "face_flatness_worst"), _deformation(cor, "face_flatness_worst")),
                  ("worst edge length error", _deformation(raw, "edge_length_error_worst"),

@@ -14,19 +14,9 @@ SLOW = {"bird_base_driven", "petal_fold_driven", "petal_fold_paper", "petal_fold
 """Scenes whose run takes more than a few seconds here."""
 
 
-POPS = {"petal_fold_contact": (
-    "contact closed exactly (effects/contact_barrier.py) steps 2.49x into the last key (frame 93): its "
-    "stack of layers, closed with every two of them T apart, sits about 14 degrees off the written key, "
-    "and the frames before it close nearer the raw path; unclosed (gap 1e-3, 936 crossings at shared "
-    "vertices) it stepped 1.10x. A fix needs the closing blended over the segment, not a local edit")}
-"""Shipped scenes known to break the rule, with the measured cause (strict: a fix shows here)."""
-
-
 def scenes():
-    def marks(p):
-        return ([pytest.mark.slow] if p.stem in SLOW else []) + (
-            [pytest.mark.xfail(strict=True, reason=POPS[p.stem])] if p.stem in POPS else [])
-    return [pytest.param(p, id=p.stem, marks=marks(p)) for p in shipped_scenes()]
+    return [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])
+            for p in shipped_scenes()]
 
 
 @pytest.mark.parametrize("path", scenes())
@@ -52,12 +42,6 @@ def test_a_jump_to_a_key_is_caught():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "kinematic solver on linearly interpolated keys pops before a key (frame 121: a corner steps 0.97 "
-    "where the raw frames step 0.011): the carried correction accumulates a lag in the back petal's fold "
-    "angle (hinge 10-11 at 41 degrees against 133 raw at frame 90, -1 against 177 at frame 120, a corner "
-    "0.99 of the sheet off raw) that the carry weight only removes in the last frames; a fix needs the "
-    "carry in fold-angle space or a blend over the segment, not a local edit"))
 def test_held_out_bird_base_back_petal_alone_does_not_pop_under_the_kinematic_solver():
     from dataclasses import replace
 

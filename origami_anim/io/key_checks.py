@@ -8,7 +8,9 @@
   positive, valley angle on an M crease, a negative one on a V crease). F, U, B and C creases take
   any angle.
 - moved keys (`report`): creases whose corrected angle at a key frame differs from the written one
-  by more than `KEY_ANGLE_TOLERANCE` degrees.
+  by more than `KEY_ANGLE_TOLERANCE` degrees, and per key how far it moved (`key_moves`: the worst
+  crease's turn in degrees, the worst corner's distance once the sheet is aligned rigidly): keys
+  are the animator's, met to 1e-9 unless an effect such as contact's thickness must move them.
 Warnings are lines like the errors' (`path:line:column: field: warning: ...`); they never change
 the exit code.
 """
@@ -83,16 +85,44 @@ def moved_keys(run) -> list[dict]:
     return out
 
 
+def key_moves(run) -> tuple[np.ndarray, np.ndarray]:
+    """How far the corrected pose of each key frame lies from the key as written (the raw frame,
+    which passes through the key as resolved): the largest change of any crease's angle (degrees)
+    and the largest distance of any corner once the whole sheet is aligned rigidly (sheet units,
+    so a correction that only turns or shifts the sheet as a whole moves no key), (keys,) each."""
+    frames = run.key_frames
+    pattern = run.scene.pattern
+    written, corrected = run.raw[frames].corners(pattern), run.corrected_corners()[frames]
+    from origami_anim.model.kinematics import assignment_signs, fold_angles_from_corners
+
+    hint = np.sign(fold_angles_from_corners(pattern, written, assignment_signs(pattern)))
+    turn = fold_angles_from_corners(pattern, corrected, np.where(hint == 0, 1.0, hint)) - \
+        fold_angles_from_corners(pattern, written, np.where(hint == 0, 1.0, hint))
+    degrees = np.degrees(np.abs(np.angle(np.exp(1j * turn)))).max(axis=1, initial=0.0)
+    return degrees, np.array([_aligned_distance(a, b) for a, b in zip(written, corrected)])
+
+
+def _aligned_distance(written: np.ndarray, corrected: np.ndarray) -> float:
+    """The largest corner distance (C, 3 each) after the best rigid alignment of `corrected` onto `written`."""
+    from scipy.spatial.transform import Rotation
+
+    a, b = written - written.mean(axis=0), corrected - corrected.mean(axis=0)
+    turn = Rotation.align_vectors(a, b)[0]
+    return float(np.linalg.norm(a - turn.apply(b), axis=1).max())
+
+
 def key_report(run) -> list[dict]:
-    """The report's `keys`: each key's frame, closure gap, assignment conflicts and moved creases."""
+    """The report's `keys`: each key's frame, closure gap, assignment conflicts and moved creases,
+    and how far the correction moved it (`key_moves`: degrees, and the sheet's units)."""
     gaps = run.raw_metrics.gap_max[run.key_frames]  # the raw sequence passes through the keys as resolved
     conflicts = assignment_conflicts(run.scene)
+    degrees, distances = key_moves(run)
     out = []
-    for entry, gap in zip(moved_keys(run), gaps):
+    for entry, gap, turned, moved in zip(moved_keys(run), gaps, degrees, distances):
         i = entry["key"]
         out.append({"key": i, "name": entry["name"], "frame": entry["frame"], "closure_gap": float(gap),
                     "assignment_conflicts": [n for k, n, _, _ in conflicts if k == i],
-                    "moved_creases": entry["creases"]})
+                    "moved_creases": entry["creases"], "moved_degrees": float(turned), "moved_distance": moved})
     return out
 
 
