@@ -6,6 +6,7 @@ import pytest
 
 from conftest import shipped_scenes
 from origami_anim.interpolation import frame_schedule
+from origami_anim.io.key_checks import key_moves
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.smoothness import STEP_LIMIT, corner_steps, step_ratio
 from origami_anim.pipeline import run
@@ -14,13 +15,18 @@ SLOW = {"bird_base_driven", "petal_fold_driven", "petal_fold_paper", "petal_fold
 """Scenes whose run takes more than a few seconds here."""
 
 
+KEY_MOVING = {"contact", "gravity"}
+"""Effects that move keys, by design: contact's thickness (layers T apart), gravity's sag (README:
+the default leaves keys met to 1e-4; valley_gravity.yaml's sag 0.05 moves its folded key 0.006)."""
+
+
 def scenes():
     return [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])
             for p in shipped_scenes()]
 
 
 @pytest.mark.parametrize("path", scenes())
-def test_no_corrected_frame_pops_and_held_keys_stand_still(path):
+def test_no_corrected_frame_pops_held_keys_stand_still_and_keys_are_met(path):
     result = run(load_scene(path))
     raw, corrected = result.raw_corners(), result.corrected_corners()
     ratio = step_ratio(raw, corrected, result.key_frames)
@@ -28,6 +34,41 @@ def test_no_corrected_frame_pops_and_held_keys_stand_still(path):
     at_key = frame_schedule(result.scene).at_key[:len(raw)]
     held = at_key[1:] & at_key[:-1]  # a frame that repeats the key before it
     assert (corner_steps(corrected)[1:][held] == 0).all()
+    degrees, distances = key_moves(result)
+    effects = set(result.correction.effects)
+    if not effects & KEY_MOVING:  # keys are the animator's: met as written
+        assert distances.max() <= 1e-9 * result.scene.pattern.sheet_size and degrees.max() <= 1e-6
+    elif "contact" in effects:  # thickness moves the folded keys (reported), never the first (the sequence starts from it)
+        assert distances[0] <= 1e-9 * result.scene.pattern.sheet_size and (distances[1:] > 0).all()
+
+
+def test_segments_end_at_each_key_and_a_held_key_is_a_segment_of_its_own():
+    from origami_anim.correction import _segments
+
+    weights = np.array([0.0, 0.5, 0.2, 0.0, 0.0, 0.7, 0.0, 0.4])
+    assert [(s.start, s.stop) for s in _segments(weights)] == [(0, 1), (1, 4), (4, 5), (5, 7), (7, 8)]
+
+
+def test_a_contact_run_rewinds_to_its_mark_and_its_clock_keeps_running():
+    """What a segment corrected again starts from: the last corrected sheet as it was at the mark."""
+    from origami_anim.effects.contact import Contact, ContactRun
+    from origami_anim.effects.contact_barrier import ClosedContactRun
+    from origami_anim.model import generators
+
+    pattern = generators.miura_ori(2, 2)
+    flat = generators.folded_poses(pattern, generators.miura_fold_angles(pattern, np.radians([0.0, 20.0, 40.0])))
+    frames = flat.corners(pattern)
+    for run_ in (ContactRun(Contact(pattern, 0.01)), ClosedContactRun(Contact(pattern, 0.01), 5)):
+        run_.finish(run_.begin(frames[0]))
+        mark = run_.mark()
+        kept = run_.previous
+        run_.finish(run_.begin(frames[1]))
+        assert not np.array_equal(run_.previous, kept)
+        seconds = run_.seconds
+        run_.rewind(mark)
+        assert run_.previous is kept and run_.seconds == seconds
+        if isinstance(run_, ClosedContactRun):
+            assert run_.closing.previous is mark["closing"]["previous"]
 
 
 def test_a_jump_to_a_key_is_caught():
