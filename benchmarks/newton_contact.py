@@ -3,15 +3,20 @@
 Per solver, keyframes/petal_fold_contact.yaml (or `--scene FILE`) run with its contact effect and
 without it (`effects: []`): crossing pair-frames between faces sharing no vertex and at a shared
 vertex, those added over the raw frames, the smallest distance between layers (over the
-thickness), the worst gap, how far each key moved (worst fold angle, degrees), the worst corner
+thickness), the worst gap, how far each key moved (worst fold angle, degrees; worst corner once
+the sheet is aligned rigidly, in thicknesses), the worst corner
 step over its segment's largest raw step, and the correction's time per frame. The machine is
 shared: read the ratios of one run, not the absolute times.
 
     PYTHONPATH=$PWD python benchmarks/newton_contact.py [--solvers projection newton kinematic]
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --hessian diagonal --solvers newton
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --miura 50 50 --frames 12
+    PYTHONPATH=$PWD python benchmarks/newton_contact.py --solvers projection --thicknesses 0.0005 0.001 0.0025 0.005
 
-`--hessian diagonal` runs the barrier with only each vertex's own 3 x 3 Hessian block (the vertex
+`--once` corrects every segment once (correction.py corrects a segment that pops again: its cost
+and its effect, compared). `--thicknesses` runs the scene with contact at each thickness and prints how far each key moves:
+on the Petal fold the last key's worst crease turns like sqrt(T) (see correction.py's note on keys
+with contact). `--hessian diagonal` runs the barrier with only each vertex's own 3 x 3 Hessian block (the vertex
 system's fixed pattern) instead of the full one, to compare. `--miura NX NY` instead folds a
 Miura-ori of NX x NY parallelograms from flat toward flat (`--rho` the last frame's zigzag angle,
 degrees) on its rigid motion, every frame reached by the Newton solver with the barrier from the
@@ -32,6 +37,7 @@ from origami_anim.effects import contact_barrier
 from origami_anim.effects.contact import Contact
 from origami_anim.errors import CorrectionError, NumericalError
 from origami_anim.interpolation import key_frame_indices
+from origami_anim.io.key_checks import aligned_distance
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.metrics.measure import continuous_fold_angles
@@ -55,6 +61,7 @@ def measure(scene, t: float) -> dict:
             "distance / T": float(thickness(pattern, out, t).min_distance.min() / t),
             "worst gap": float(gap_stats(pattern, out)[0].max()),
             "keys moved (deg)": " ".join(f"{m:.1f}" for m in moved.max(axis=1)),
+            "keys moved (T)": " ".join(f"{aligned_distance(raw[k], out[k]) / t:.1f}" for k in keys),
             "step / raw": float(step_ratio(raw, out, keys).max()),
             "ms / frame": run.correction.ms_per_frame}
 
@@ -73,6 +80,19 @@ def scenes(path: Path, solvers) -> None:
                 print(f"{label}: refused: {error}")
     if rows:
         table(rows)
+
+
+def thickness_scan(path: Path, solver: str, thicknesses) -> None:
+    """How far each key moves with the thickness: the scene with contact at each T, one run each."""
+    from origami_anim.model.scene import Effect
+
+    base = load_scene(path).with_correction(solver=solver)
+    print(f"{path.name}, {solver} + contact: keys moved (worst fold angle, degrees; worst corner / T) by thickness")
+    for t in thicknesses:
+        scene = dataclasses.replace(base, effects=(Effect("contact", {"thickness": t}),))
+        row = measure(scene, t)
+        print(f"  T {t:<8g} degrees {row['keys moved (deg)']:>22s}   corner / T {row['keys moved (T)']:>18s}   "
+              f"step / raw {row['step / raw']:.2f}")
 
 
 def table(rows) -> None:
@@ -117,11 +137,21 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=12)
     parser.add_argument("--rho", type=float, default=170.0)
     parser.add_argument("--thickness", type=float, default=0.01)
+    parser.add_argument("--once", action="store_true",
+                        help="correct every segment once (no second pass where a segment pops), to compare")
+    parser.add_argument("--thicknesses", type=float, nargs="+", metavar="T",
+                        help="instead: run the scene's first solver with contact at each thickness T")
     args = parser.parse_args()
     ipctk.set_logger_level(ipctk.LoggerLevel.error)
     contact_barrier.HESSIAN = args.hessian
+    if args.once:
+        from origami_anim import correction
+
+        correction.RECORRECT_ABOVE = float("inf")
     if args.miura:
         miura(*args.miura, args.frames, args.rho, args.thickness)
+    elif args.thicknesses:
+        thickness_scan(args.scene, args.solvers[0], args.thicknesses)
     else:
         scenes(args.scene, args.solvers)
 

@@ -15,6 +15,25 @@ key itself at the key's frame for every method. For a rigid model the correction
 face's rigid motion (raw -> corrected); for a model whose faces deform (spring-mesh) it is each
 corner's offset (corrected corners - raw corners): the solver's frames mixin says which.
 
+Smooth in time (issue 8): carried frame by frame, a segment (the frames after a key up to the
+next) whose corrected corners step anywhere faster than `STEP_LIMIT` x its largest raw step is
+corrected again (`_carried_by_frame`). Without contact the carried correction can drift onto
+another branch of the mechanism and snap back at the key (a held-out bird base, kinematic solver:
+69x); carried backward from the key, the segment follows the raw path (1.18x), and the smoother
+way is kept. With contact a key is met as closely as thickness allows, not as written, and the
+frames before it did not know where: the segment is run again from the same contact state with its
+carried correction blended toward the key's as corrected (Petal fold with contact: 2.49x -> 1.02x,
+the key where it was). Segments that do not pop are corrected once, as before.
+
+Keys with contact: the Petal fold's last key (a stack of up to six layers, every hinge closed to
+1e-10, layers T apart) moves 14 degrees at T = 0.005. Not a local minimum of the closing: from that
+pose, thickness lowered and raised again (0.0005 ... 0.005) and a pull toward the key held for 150
+steps both settle within 0.6 degrees of it, and the turn goes like sqrt(T) (4.1, 5.9, 9.6, 14.4
+degrees at T = 0.0005, 0.001, 0.0025, 0.005: `benchmarks/newton_contact.py --thicknesses ...`):
+the flat-folded state is rigid to first order (a flex keeps the layers coplanar), so opening them
+T apart takes angles of order sqrt(T / size). Left unclosed (gaps 1e-3) it moved 3.8 degrees, with
+faces crossing at shared vertices.
+
 `CorrectionResult.poses` is None for spring-mesh: its corners are the output.
 """
 from __future__ import annotations
@@ -31,6 +50,10 @@ from origami_anim.metrics.smoothness import STEP_LIMIT
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Correction, Scene
 from origami_anim.solvers import MAX_SUBSTEPS, SOLVERS, Solver  # noqa: F401  (MAX_SUBSTEPS, SOLVERS: re-exported)
+
+RECORRECT_ABOVE = STEP_LIMIT
+"""A carried segment whose corrected corners step faster than this x its largest raw step is
+corrected again (`_carried_by_frame`); infinity corrects every segment once (benchmarks compare)."""
 
 GROWTH_LIMIT = 1e6
 """A dynamics run whose gap energy grows by this factor has blown up, finite or not."""
@@ -150,9 +173,11 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
       its frames must be reached in order) may meet a key away from the written one: the segment
       is run again from the same state, its carried correction blended toward the key's as
       corrected (`Solver.carried_start`'s `toward`), so the key is approached over the segment;
-    - otherwise the segment is also carried backward, from its key toward the previous one (each
-      frame from the one after it, the correction shrinking to nothing at the previous key), and
-      whichever way steps least is kept: both meet both keys as written."""
+    - otherwise, for a solver that is not a simulation in time (dynamics solvers integrate
+      forward: what trails behind the keys is theirs), the segment is also carried backward, from
+      its key toward the previous one (each frame from the one after it, the correction shrinking
+      to nothing at the previous key), and whichever way steps least is kept: both meet both keys
+      as written."""
     out = solver.new_output(raw)
     iterations = np.zeros(len(weights), dtype=int)
     correction = solver.no_correction(raw)
@@ -161,13 +186,13 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
         before = correction
         correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before)
         ratio = _step_ratio(solver, pattern, raw, out, frames)
-        if ratio <= STEP_LIMIT:
+        if ratio <= RECORRECT_ABOVE:
             continue
         if mark is not None:
             solver.carry_rewind(mark)
             toward = solver.correction_of(raw, frames.stop - 1, out)
             correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before, toward)
-        else:
+        elif not solver.dynamic:  # a simulation runs forward in time: its trail behind the keys is its own
             trial, trial_iterations = _copy(out), iterations.copy()
             _carry_backward(solver, pattern, raw, weights, loop, frames, trial, trial_iterations)
             if _step_ratio(solver, pattern, raw, trial, frames) < ratio:

@@ -99,10 +99,10 @@ def key_moves(run) -> tuple[np.ndarray, np.ndarray]:
     turn = fold_angles_from_corners(pattern, corrected, np.where(hint == 0, 1.0, hint)) - \
         fold_angles_from_corners(pattern, written, np.where(hint == 0, 1.0, hint))
     degrees = np.degrees(np.abs(np.angle(np.exp(1j * turn)))).max(axis=1, initial=0.0)
-    return degrees, np.array([_aligned_distance(a, b) for a, b in zip(written, corrected)])
+    return degrees, np.array([aligned_distance(a, b) for a, b in zip(written, corrected)])
 
 
-def _aligned_distance(written: np.ndarray, corrected: np.ndarray) -> float:
+def aligned_distance(written: np.ndarray, corrected: np.ndarray) -> float:
     """The largest corner distance (C, 3 each) after the best rigid alignment of `corrected` onto `written`."""
     from scipy.spatial.transform import Rotation
 
