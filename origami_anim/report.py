@@ -24,6 +24,8 @@ from origami_anim.plotting import new_figure, save_figure
 from origami_anim.pipeline import Run
 
 SEQUENCES = ("raw", "corrected")
+KEY_MET = 1e-9
+"""A key whose corners all lie within this share of the sheet's size of the written key is met."""
 GAP_FLOOR = 1e-16
 """Gaps are drawn on a log scale; an exact zero is drawn at this floor (rounding's size)."""
 
@@ -178,9 +180,7 @@ def summary_table(run: Run) -> str:
             ("crossings added over raw", "", f"{int(contact['crossings_added'].sum())}"),
             ("worst corner step / raw", "", f"{contact['corner_step_ratio'].max():.2f}"),
         ]
-        degrees, distances = key_moves(run)
-        rows += [("keys moved: worst crease (degrees)", "", " ".join(f"{d:.1f}" for d in degrees)),
-                 ("keys moved: worst corner / thickness", "", " ".join(f"{d / t:.1f}" for d in distances))]
+    rows += _key_rows(run, None if contact is None else t)
     if run.correction.poses is None:  # a model whose faces deform: say how much
         rows += [("worst face flatness error", _deformation(raw, "face_flatness_worst"), _deformation(cor, "face_flatness_worst")),
                  ("worst edge length error", _deformation(raw, "edge_length_error_worst"),
@@ -196,6 +196,18 @@ def summary_table(run: Run) -> str:
     lines = [head] + ["  ".join(r[i].ljust(width[i]) if i == 0 else r[i].rjust(width[i]) for i in range(3)) for r in rows]
     lines.append(run.correction.stability)
     return "\n".join(lines)
+
+
+def _key_rows(run: Run, thickness: float | None) -> list[tuple[str, str, str]]:
+    """How far the correction moved each key (`key_moves`), one figure per key in order: with
+    contact always (its thickness moves folded keys; corners in thicknesses), otherwise only where
+    some key moved (keys are met as written, to 1e-9, unless an effect such as gravity moves them)."""
+    degrees, distances = key_moves(run)
+    if thickness is None and distances.max(initial=0.0) <= KEY_MET * run.scene.pattern.sheet_size:
+        return []
+    scale, unit = (thickness, " / thickness") if thickness is not None else (1.0, "")
+    return [("keys moved: worst crease (degrees)", "", " ".join(f"{d:.1f}" for d in degrees)),
+            (f"keys moved: worst corner{unit}", "", " ".join(f"{d / scale:.2g}" for d in distances))]
 
 
 def describe_iterations(s) -> str:

@@ -96,3 +96,21 @@ def test_held_out_bird_base_back_petal_alone_does_not_pop_under_the_kinematic_so
     result = run(scene)
     ratio = step_ratio(result.raw_corners(), result.corrected_corners(), result.key_frames)
     assert ratio.max() <= STEP_LIMIT
+
+
+def test_the_report_says_how_far_each_key_moved_where_an_effect_moved_it():
+    from conftest import KEYFRAMES
+    from origami_anim.report import report_dict, summary_table
+
+    moved = run(load_scene(KEYFRAMES / "valley_gravity.yaml"))  # gravity's sag moves the keys (by design)
+    degrees, distances = key_moves(moved)
+    assert distances.min() > 1e-3
+    table = summary_table(moved)
+    assert "keys moved: worst crease (degrees)" in table
+    assert "keys moved: worst corner " + " ".join(f"{d:.2g}" for d in distances) in " ".join(table.split())
+    keys = report_dict(moved)["keys"]
+    assert [k["moved_distance"] for k in keys] == pytest.approx(distances)
+    assert [k["moved_degrees"] for k in keys] == pytest.approx(degrees)
+    met = run(load_scene(KEYFRAMES / "valley_90.yaml"))
+    assert "keys moved" not in summary_table(met)
+    assert max(k["moved_distance"] for k in report_dict(met)["keys"]) <= 1e-9
