@@ -12,7 +12,10 @@ shared: read the ratios of one run, not the absolute times.
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --hessian diagonal --solvers newton
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --miura 50 50 --frames 12
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --solvers projection --thicknesses 0.0005 0.001 0.0025 0.005
+    PYTHONPATH=$PWD python benchmarks/newton_contact.py --solvers projection --reclose 0.0005 0.001 0.0025 0.005
 
+`--reclose` runs the scene once, then closes each key's corrected pose again at each thickness in
+turn (from the last one, pulled toward the written key): how much of a key's move thickness needs.
 `--once` corrects every segment once (correction.py corrects a segment that pops again: its cost
 and its effect, compared). `--thicknesses` runs the scene with contact at each thickness and prints how far each key moves:
 on the Petal fold the last key's worst crease turns like sqrt(T) (see correction.py's note on keys
@@ -33,10 +36,10 @@ import ipctk
 import numpy as np
 
 from origami_anim import pipeline
-from origami_anim.effects import contact_barrier
+from origami_anim.effects import contact, contact_barrier
 from origami_anim.effects.contact import Contact
 from origami_anim.errors import CorrectionError, NumericalError
-from origami_anim.interpolation import key_frame_indices
+from origami_anim.interpolation import key_frame_indices, schedule
 from origami_anim.io.key_checks import aligned_distance
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.gaps import gap_stats
@@ -95,6 +98,45 @@ def thickness_scan(path: Path, solver: str, thicknesses) -> None:
               f"step / raw {row['step / raw']:.2f}")
 
 
+def reclose(path: Path, solver: str, thicknesses) -> None:
+    """Whether the keys' moves are thickness's: the scene run once at its own thickness, then each
+    key's corrected pose closed again at each thickness in turn (from the last, with a pull toward
+    the written key that fades slowly: PULL_DECAY 0.9 over 250 barrier steps), printing the worst
+    crease's turn from the written key. Moves that shrink with T are what thickness needs there."""
+    from origami_anim.metrics.measure import continuous_fold_angles
+    from origami_anim.model.poses import Poses
+    from origami_anim.model.rotations import matrix_to_quat
+    from origami_anim.solvers import newton
+
+    scene = load_scene(path).with_correction(solver=solver)
+    run = pipeline.run(scene, with_metrics=False)
+    pattern, raw, out = scene.pattern, run.raw_corners(), run.corrected_corners()
+    keys = key_frame_indices(scene)[1:]
+    root = schedule(scene, run.keys).root
+    contact_barrier.PULL_DECAY = 0.9
+    print(f"{path.name}, {solver} + contact: each key's pose closed again at thickness T, worst crease turn (degrees)")
+    print(f"  {'T':>8s}" + "".join(f"{'key at frame ' + str(k):>18s}" for k in keys))
+    current = {k: out[k] for k in keys}
+    for t in thicknesses:
+        cells = []
+        for k in keys:
+            closing = contact_barrier.NewtonContact(Contact(pattern, t))
+            rot, pos = contact.rigid_motions(pattern, current[k])
+            sides = np.sign(continuous_fold_angles(pattern, out[k - 1:k + 1])[-1:])
+            state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), root, sides)
+            closing.begin(state, here=True)
+            closing.target, closing.mu = closing.contact.points(raw[k]), contact_barrier.PULL
+            for _ in range(250):
+                contact_barrier.barrier_step(state, closing)
+            contact_barrier.settle(state, closing, 100)
+            current[k] = state.corners()[0]
+            turn = continuous_fold_angles(pattern, np.stack([out[k], current[k]]))[-1] - \
+                continuous_fold_angles(pattern, np.stack([out[k], raw[k]]))[-1]
+            closed = closing.settled(state)
+            cells.append(f"{np.degrees(np.abs(turn)).max():.2f}{'' if closed else ' (open)'}")
+        print(f"  {t:8g}" + "".join(f"{c:>18s}" for c in cells))
+
+
 def table(rows) -> None:
     columns = list(rows[0][1])
     print(f"{'':24s}" + "".join(f"{c:>18s}" for c in columns))
@@ -137,6 +179,8 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=12)
     parser.add_argument("--rho", type=float, default=170.0)
     parser.add_argument("--thickness", type=float, default=0.01)
+    parser.add_argument("--reclose", type=float, nargs="+", metavar="T",
+                        help="instead: each key's corrected pose closed again at each thickness T in turn")
     parser.add_argument("--once", action="store_true",
                         help="correct every segment once (no second pass where a segment pops), to compare")
     parser.add_argument("--thicknesses", type=float, nargs="+", metavar="T",
@@ -150,6 +194,8 @@ def main() -> None:
         correction.RECORRECT_ABOVE = float("inf")
     if args.miura:
         miura(*args.miura, args.frames, args.rho, args.thickness)
+    elif args.reclose:
+        reclose(args.scene, args.solvers[0], args.reclose)
     elif args.thicknesses:
         thickness_scan(args.scene, args.solvers[0], args.thicknesses)
     else:
