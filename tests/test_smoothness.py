@@ -114,3 +114,25 @@ def test_the_report_says_how_far_each_key_moved_where_an_effect_moved_it():
     met = run(load_scene(KEYFRAMES / "valley_90.yaml"))
     assert "keys moved" not in summary_table(met)
     assert max(k["moved_distance"] for k in report_dict(met)["keys"]) <= 1e-9
+
+
+def test_a_segment_carried_backward_meets_its_key_as_written():
+    """The second way a popping segment is carried (without contact): from its key back toward the
+    previous one; on a scene that does not pop it lands where the forward carry does."""
+    from conftest import KEYFRAMES
+    from origami_anim.correction import _carry_backward, _segments, prepared_solver
+    from origami_anim.interpolation import schedule
+
+    scene = load_scene(KEYFRAMES / "valley_90.yaml").with_correction(solver="kinematic")
+    forward = run(scene)
+    pattern, raw = scene.pattern, forward.raw
+    plan = schedule(scene, forward.keys)
+    solver = prepared_solver(pattern, raw, plan, scene.correction)
+    out, iterations = solver.new_output(raw), np.zeros(raw.n_frames, dtype=int)
+    segment = _segments(plan.carry_weights)[1]
+    _carry_backward(solver, pattern, raw, plan.carry_weights, scene.correction, segment, out, iterations)
+    backward = solver.carried_corners(pattern, out, segment)
+    raw_corners = raw.corners(pattern)
+    assert np.abs(backward[-1] - raw_corners[segment.stop - 1]).max() <= 1e-9  # the key it starts from
+    assert (iterations[segment] == scene.correction.iterations).all()
+    assert np.abs(backward - forward.corrected_corners()[segment]).max() <= 1e-6
