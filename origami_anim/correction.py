@@ -25,14 +25,14 @@ frames before it did not know where: the segment is run again from the same cont
 carried correction blended toward the key's as corrected (Petal fold with contact: 2.49x -> 1.02x,
 the key where it was). Segments that do not pop are corrected once, as before.
 
-Keys with contact: the Petal fold's last key (a stack of up to six layers, every hinge closed to
-1e-10, layers T apart) moves 14 degrees at T = 0.005. Not a local minimum of the closing: from that
-pose, thickness lowered and raised again (0.0005 ... 0.005) and a pull toward the key held for 150
-steps both settle within 0.6 degrees of it, and the turn goes like sqrt(T) (4.1, 5.9, 9.6, 14.4
-degrees at T = 0.0005, 0.001, 0.0025, 0.005: `benchmarks/newton_contact.py --thicknesses ...`):
-the flat-folded state is rigid to first order (a flex keeps the layers coplanar), so opening them
-T apart takes angles of order sqrt(T / size). Left unclosed (gaps 1e-3) it moved 3.8 degrees, with
-faces crossing at shared vertices.
+Keys with contact (`benchmarks/newton_contact.py --reclose`): the Petal fold's last key (a stack of
+up to six layers, every hinge closed to 1e-10, layers T apart) turns 14 degrees at T = 0.005. Not a
+local minimum of the closing: its pose closed again at T = 0.0005, 0.001, 0.0025, 0.005 in turn,
+pulled toward the key, turns 4.1, 5.9, 9.6, 13.8 degrees, like sqrt(T): the flat-folded stack is
+rigid to first order (a flex keeps the layers coplanar), so opening them T apart takes angles of
+order sqrt(T / size). The preliminary base's 3.2 degrees go linearly with T (0.5 at 0.0005); the
+half-lifted flap's stay 2.2 down to T = 0.0001, held by two edge pairs the fold stacked in an
+order the written key cannot take with rigid faces.
 
 `CorrectionResult.poses` is None for spring-mesh: its corners are the output.
 """
