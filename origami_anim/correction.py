@@ -176,8 +176,10 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
     - otherwise, for a solver that is not a simulation in time (dynamics solvers integrate
       forward: what trails behind the keys is theirs), the segment is also carried backward, from
       its key toward the previous one (each frame from the one after it, the correction shrinking
-      to nothing at the previous key), and whichever way steps least is kept: both meet both keys
-      as written."""
+      to nothing at the previous key): both ways meet both keys as written.
+
+    The second way is kept only where it steps less than the first; else the first way's frames
+    stand (and, with contact, the run's state at their end)."""
     out = solver.new_output(raw)
     iterations = np.zeros(len(weights), dtype=int)
     correction = solver.no_correction(raw)
@@ -188,16 +190,21 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
         ratio = _step_ratio(solver, pattern, raw, out, frames)
         if ratio <= RECORRECT_ABOVE:
             continue
+        if mark is None and solver.dynamic:
+            continue  # a simulation runs forward in time: its trail behind the keys is its own
+        first, first_iterations, first_correction = _frames_of(out, frames), iterations[frames].copy(), correction
         if mark is not None:
+            first_mark = solver.carry_mark()
             solver.carry_rewind(mark)
             toward = solver.correction_of(raw, frames.stop - 1, out)
             correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before, toward)
-        elif not solver.dynamic:  # a simulation runs forward in time: its trail behind the keys is its own
-            trial, trial_iterations = _copy(out), iterations.copy()
-            _carry_backward(solver, pattern, raw, weights, loop, frames, trial, trial_iterations)
-            if _step_ratio(solver, pattern, raw, trial, frames) < ratio:
-                _copy(trial, into=out, frames=frames)
-                iterations[frames] = trial_iterations[frames]
+        else:
+            _carry_backward(solver, pattern, raw, weights, loop, frames, out, iterations)
+        if _step_ratio(solver, pattern, raw, out, frames) >= ratio:  # no better: the first way stands
+            _put_frames(out, first, frames)
+            iterations[frames], correction = first_iterations, first_correction
+            if mark is not None:
+                solver.carry_rewind(first_mark)
     corners, poses = solver.carried_result(pattern, out)
     return corners, poses, iterations
 
@@ -250,15 +257,14 @@ def _step_ratio(solver: Solver, pattern, raw, out, frames: slice) -> float:
     return float(step / raw_step) if raw_step > 0 else (np.inf if step > 0 else 0.0)
 
 
-def _copy(out, into=None, frames: slice = slice(None)):
-    """A carried run's output copied (`into` None), or its frames `frames` copied into `into`."""
-    parts = out if isinstance(out, tuple) else (out,)
-    if into is None:
-        copies = tuple(p.copy() for p in parts)
-        return copies if isinstance(out, tuple) else copies[0]
-    for source, target in zip(parts, into if isinstance(into, tuple) else (into,)):
-        target[frames] = source[frames]
-    return into
+def _frames_of(out, frames: slice):
+    """Copies of the frames `frames` of a carried run's output (a tuple of arrays, or one array)."""
+    return tuple(p[frames].copy() for p in out) if isinstance(out, tuple) else out[frames].copy()
+
+
+def _put_frames(out, part, frames: slice) -> None:
+    for target, source in (zip(out, part) if isinstance(out, tuple) else [(out, part)]):
+        target[frames] = source
 
 
 def _check_finite(state, where: str) -> None:
