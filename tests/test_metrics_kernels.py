@@ -72,3 +72,27 @@ def test_non_finite_corners_give_non_finite_gaps_and_degenerate_faces_nan_normal
     flat[0, pattern.corner_offsets[0]:pattern.corner_offsets[1]] = 0.0  # face 0 collapsed to a point
     with np.errstate(invalid="ignore"):
         assert np.isnan(kinematics.face_normals(pattern, flat)[0, 0]).all()
+
+
+@pytest.mark.parametrize("frames", [1, 2, 9])
+def test_followed_angles_are_sided_unwrapped_and_folded_through_as_the_numpy_forms(frames):
+    # angles near +-pi (flat: sides from the hint, else the nearest frame), crossing +-pi between
+    # frames (unwrapped past 180: folded through), hints of either sign and none, a NaN
+    from origami_anim.metrics.measure import folded_through, followed_angles
+
+    pattern = gen.miura_ori(8, 8)
+    rng = np.random.default_rng(11)
+    k = pattern.n_creases
+    rho = rng.uniform(-np.pi, np.pi, size=(frames, k))
+    near_pi = rng.random((frames, k)) < 0.4
+    rho[near_pi] = np.sign(rho[near_pi]) * (np.pi - rng.uniform(0, 3e-4, near_pi.sum()))
+    rho[:, :20] = np.where(np.arange(frames)[:, None] % 2, -1, 1) * (np.pi - 1e-3)  # across +-pi every frame
+    if frames > 2:
+        rho[1, 25] = np.nan
+    hint = rng.choice([-1.0, 0.0, 1.0], size=k)
+    degrees, through, depth = followed_angles(pattern, rho, hint)
+    radians = np.unwrap(kinematics.sided_angles(rho, hint), axis=0)
+    expected_through, expected_depth = folded_through(pattern, radians)
+    assert np.array_equal(degrees, np.degrees(radians), equal_nan=True)
+    assert np.array_equal(through, expected_through) and np.array_equal(depth, expected_depth)
+    assert frames == 1 or expected_through.sum() > 0

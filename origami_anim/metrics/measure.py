@@ -16,6 +16,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from origami_anim.model import kinematics
 from origami_anim.metrics.deformation import edge_length_error, face_flatness_error
@@ -76,10 +77,6 @@ def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarra
     return combine(pattern, [measure_part(pattern, corners, deforming)], start_angles)
 
 
-CREASES_PER_STEP = 1024
-"""Flat folds' sides and angles followed along the frames are worked out for this many creases at a time."""
-
-
 @dataclass(frozen=True, eq=False)
 class PartMetrics:
     """What one chunk of frames measures on its own; `combine` joins chunks in frame order and
@@ -122,14 +119,98 @@ def join_parts(parts) -> PartMetrics:
 def combine(pattern: CreasePattern, parts, start_angles: np.ndarray | None = None) -> Metrics:
     """Metrics of consecutive chunks of one sequence (`measure_part`), as `measure` of them all."""
     whole = join_parts(parts)
-    hint = kinematics.assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
-    angles = np.empty_like(whole.crease_angles)
-    for k in range(0, angles.shape[1], CREASES_PER_STEP):  # creases are independent: a few at a time bounds memory
-        block = slice(k, k + CREASES_PER_STEP)
-        angles[:, block] = np.unwrap(kinematics.sided_angles(whole.crease_angles[:, block], hint[block]), axis=0)
-    through, depth = folded_through(pattern, angles)
+    hint = _assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
+    degrees, through, depth = followed_angles(pattern, whole.crease_angles, hint)
     return Metrics(whole.gap_max, whole.gap_rms, whole.crossing_pairs, np.maximum(whole.crossing_depth, depth),
-                   np.degrees(angles), through, whole.face_flatness, whole.edge_length_error, whole.deforming)
+                   degrees, through, whole.face_flatness, whole.edge_length_error, whole.deforming)
+
+
+def followed_angles(pattern: CreasePattern, crease_angles: np.ndarray, hint: np.ndarray):
+    """The crease angles (N, K) in [-pi, pi] of consecutive frames, flat folds given their sides
+    (`kinematics.sided_angles` with `hint`) and followed along the frames (`np.unwrap`): in degrees
+    (N, K); the creases folded through per frame (N,) and how deep (N,) (`folded_through`). One
+    compiled pass a crease, the same arithmetic as those whole-array forms (tests hold them equal)."""
+    rho = np.ascontiguousarray(crease_angles, dtype=float)
+    degrees = np.empty_like(rho)
+    through = np.zeros(len(rho), dtype=np.int64)
+    where, radians = _sided_unwrapped(rho, np.ascontiguousarray(np.sign(hint), dtype=float), kinematics.FLAT_TOLERANCE,
+                                      FOLD_THROUGH_TOLERANCE, degrees, through)
+    depth = np.zeros(len(rho))
+    if len(where):  # rare: numpy's sine on the few creases folded through, as `folded_through` takes it
+        frame, crease = where.T
+        reach = np.sin(np.clip(np.abs(radians) - np.pi, 0, np.pi / 2)) * _crease_reach(pattern)[crease]
+        np.maximum.at(depth, frame, reach)
+    return degrees, through, depth
+
+
+@njit(cache=True)
+def _sided_unwrapped(rho, hint, flat_tolerance, through_tolerance, degrees, through):
+    """Per crease: each frame's side (its sign unless within `flat_tolerance` of +-pi, else the
+    hint's sign, else the nearest frame before, else after, that has one, else valley), the sided
+    angle followed along the frames as `np.unwrap` does, into `degrees`; counts the folds past +-pi
+    by more than `through_tolerance` per frame into `through`, and returns their (frame, crease)
+    and angles (radians)."""
+    n, n_creases = rho.shape
+    side = np.empty(n)
+    found, found_angle = np.empty((16, 2), dtype=np.int64), np.empty(16)
+    count = 0
+    for k in range(n_creases):
+        first_known, last = -1, 0.0
+        for t in range(n):
+            a = rho[t, k]
+            s = (-1.0 if a < 0 else 1.0) if np.pi - abs(a) >= flat_tolerance else hint[k]
+            if s != 0:
+                last = s
+                if first_known < 0:
+                    first_known = t
+            side[t] = last
+        if first_known < 0:
+            side[:] = 1.0
+        else:
+            side[:first_known] = side[first_known]
+        correction, previous = 0.0, 0.0
+        for t in range(n):
+            p = side[t] * abs(rho[t, k])
+            if t:  # np.unwrap: a step of pi or more is taken modulo 2 pi
+                dd = p - previous
+                ddmod = _python_mod(dd + np.pi, 2 * np.pi) - np.pi
+                if ddmod == -np.pi and dd > 0:
+                    ddmod = np.pi
+                correction += 0.0 if abs(dd) < np.pi else ddmod - dd
+                previous, p = p, p + correction
+            else:
+                previous = p
+            degrees[t, k] = p * (180.0 / np.pi)
+            if abs(p) - np.pi > through_tolerance:
+                through[t] += 1
+                if count == len(found):
+                    found, found_angle = _grown(found), _grown(found_angle)
+                found[count, 0], found[count, 1], found_angle[count] = t, k, p
+                count += 1
+    return found[:count].copy(), found_angle[:count].copy()
+
+
+@njit(cache=True)
+def _grown(rows):
+    bigger = np.empty((2 * len(rows),) + rows.shape[1:], dtype=rows.dtype)
+    bigger[:len(rows)] = rows
+    return bigger
+
+
+@njit(cache=True)
+def _python_mod(a, b):
+    """a mod b with the divisor's sign, as numpy's and Python's % on floats."""
+    m = np.fmod(a, b)
+    if m != 0:
+        if (b < 0) != (m < 0):
+            m += b
+    else:
+        m = np.copysign(0.0, b)
+    return m
+
+
+def _assignment_signs(pattern: CreasePattern) -> np.ndarray:
+    return pattern.cached(("metrics", "assignment signs"), kinematics.assignment_signs)
 
 
 def continuous_fold_angles(pattern: CreasePattern, corners: np.ndarray, start_angles=None) -> np.ndarray:
