@@ -272,9 +272,10 @@ def test_random_triangles_agree_with_edge_piercing_reference():
     assert (result.pairs == expected).all()
 
 
-@pytest.mark.parametrize("cells_per_face", [4, 0])  # 0: the fewest, largest cells the grid allows
-def test_grid_broad_phase_matches_all_pairs(monkeypatch, cells_per_face):
+@pytest.mark.parametrize("leaf_faces", [4, 1, 64])  # 64: every face in one leaf
+def test_hierarchy_broad_phase_matches_all_pairs(monkeypatch, leaf_faces):
     import origami_anim.metrics.penetration as module
+    from origami_anim.metrics import broad_phase
     pattern = petal_pattern()
     start, end = (np.array([angles.get(name, 0.0) for name in pattern.crease_names]) * D
                   for angles in (opened(PETAL_STATES["base"]), opened(dict(PETAL_STATES["petal"], **{"9-12": -170}))))
@@ -282,10 +283,10 @@ def test_grid_broad_phase_matches_all_pairs(monkeypatch, cells_per_face):
     all_pairs = penetration(pattern, corners)
     assert all_pairs.pairs.sum() > 20
     monkeypatch.setattr(module, "ALL_PAIRS_MAX_FACES", 0)
-    monkeypatch.setattr(module, "CELLS_PER_FACE", cells_per_face)
-    grid = penetration(pattern, corners)
-    assert grid.offending.tolist() == all_pairs.offending.tolist()
-    assert grid.depth.tolist() == all_pairs.depth.tolist()
+    monkeypatch.setattr(broad_phase, "LEAF_FACES", leaf_faces)
+    tree = penetration(pattern, corners)
+    assert tree.offending.tolist() == all_pairs.offending.tolist()
+    assert tree.depth.tolist() == all_pairs.depth.tolist()
 
 
 # ----------------------------------------------------------------------------------- input

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import origami_anim.metrics.penetration as module
+from origami_anim.metrics import broad_phase
 from origami_anim import correct
 from origami_anim.interpolation import interpolate
 from origami_anim.io.scene_file import load_scene
@@ -69,10 +70,11 @@ def test_randomly_moved_faces_of_a_folded_sheet(family):
     assert np.allclose(result.pair_depth, depth_reference(pattern, corners, result.offending), rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("cells_per_face", [module.CELLS_PER_FACE, 0])
-def test_mid_fold_inbetweens_raw_and_corrected(monkeypatch, cells_per_face):
-    # benchmarks/measure.py's frames, smaller: Miura-ori in-betweens off its rigid motion
-    monkeypatch.setattr(module, "CELLS_PER_FACE", cells_per_face)
+@pytest.mark.parametrize("leaf_faces", [broad_phase.LEAF_FACES, 1, 64])
+def test_mid_fold_inbetweens_raw_and_corrected(monkeypatch, leaf_faces):
+    # benchmarks/measure.py's frames, smaller: Miura-ori in-betweens off its rigid motion; leaves of
+    # the face hierarchy of one face, of a few, and the whole sheet in one leaf
+    monkeypatch.setattr(broad_phase, "LEAF_FACES", leaf_faces)
     pattern = gen.miura_ori(10, 10)
     keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
     scene = gen.fold_scene(pattern, keys, inbetweens=4, correction=PROJECTION)

@@ -147,16 +147,42 @@ def overlapping_pairs(left, first, last, order, boxes, face_boxes):
     pairs = np.empty((max(4 * len(order), 16), 2), dtype=np.int64)
     if len(order) == 0:
         return pairs[:0]
-    stack = np.empty((64, 2), dtype=np.int64)
+    stack = np.empty((_stack_rows(left), 2), dtype=np.int64)
     stack[0, 0], stack[0, 1] = 0, 0
     top, k = 1, 0
+    while True:  # the walk stops when `pairs` may not hold another leaf pair's; grown here, not inside it
+        top, k = _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k)
+        if not top:
+            return pairs[:k]
+        bigger = np.empty((2 * len(pairs), 2), dtype=np.int64)
+        bigger[:k] = pairs[:k]
+        pairs = bigger
+
+
+@njit(cache=True)
+def _stack_rows(left):
+    """Enough room for the walk's stack: each step opens one node of a pair one level down and
+    leaves at most two pairs waiting, so it holds at most 2 pairs a level of either node, and 3."""
+    depth = np.zeros(len(left), dtype=np.int64)
+    for node in range(len(left)):  # a parent comes before its children
+        if left[node] >= 0:
+            depth[left[node]] = depth[left[node] + 1] = depth[node] + 1
+    return 4 * (depth.max() + 1) + 3
+
+
+@njit(cache=True)
+def _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k):
+    """Pop node pairs off `stack` and push the pairs of their children whose boxes meet, writing the
+    face pairs of leaves into `pairs` from row k; stop when done (top = 0) or when `pairs` may not
+    hold the next leaf pair's. Returns (top, k). No array is made or replaced here: a loop that
+    replaces one pays numba's reference counting at every step."""
     while top:
-        top -= 1
-        a, b = stack[top, 0], stack[top, 1]
+        a, b = stack[top - 1, 0], stack[top - 1, 1]
         leaf_a, leaf_b = left[a] < 0, left[b] < 0
         if leaf_a and leaf_b:  # two leaves, or one against itself: face by face
             if len(pairs) - k < (last[a] - first[a]) * (last[b] - first[b]):
-                pairs = _grown(pairs, (last[a] - first[a]) * (last[b] - first[b]))
+                return top, k
+            top -= 1
             for i in range(first[a], last[a]):
                 fa = order[i]
                 for j in range(first[b] if a != b else i + 1, last[b]):
@@ -164,8 +190,7 @@ def overlapping_pairs(left, first, last, order, boxes, face_boxes):
                     pairs[k, 0], pairs[k, 1] = min(fa, fb), max(fa, fb)
                     k += _boxes_meet_branch_free(face_boxes, i, j)  # kept where they meet
             continue
-        if top + 3 > len(stack):
-            stack = _grown(stack, 3)
+        top -= 1
         if a == b:  # an inner node against itself: each half against itself and the two against each other
             c = left[a]
             stack[top, 0], stack[top, 1] = c, c
@@ -179,11 +204,13 @@ def overlapping_pairs(left, first, last, order, boxes, face_boxes):
             c, other = left[a], b
         else:
             c, other = left[b], a
-        for child in (c, c + 1):
-            if _nodes_meet(boxes, child, other):
-                stack[top, 0], stack[top, 1] = child, other
-                top += 1
-    return pairs[:k]
+        if _nodes_meet(boxes, c, other):
+            stack[top, 0], stack[top, 1] = c, other
+            top += 1
+        if _nodes_meet(boxes, c + 1, other):
+            stack[top, 0], stack[top, 1] = c + 1, other
+            top += 1
+    return top, k
 
 
 @njit(cache=True)
@@ -198,13 +225,6 @@ def all_box_pairs(lo, hi):
                 pairs[k, 0], pairs[k, 1] = a, b
                 k += 1
     return pairs[:k]
-
-
-@njit(cache=True)
-def _grown(rows, room):
-    bigger = np.empty((2 * len(rows) + room,) + rows.shape[1:], dtype=rows.dtype)
-    bigger[:len(rows)] = rows
-    return bigger
 
 
 def box_pairs(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, leaf_faces: int | None = None) -> np.ndarray:

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from origami_anim.metrics.broad_phase import all_box_pairs, face_tree, overlapping_pairs, refit
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 
@@ -51,13 +52,9 @@ REL_TOLERANCE = 1e-9
 """Default tolerance as a fraction of the sheet size (the diagonal of the crease pattern)."""
 
 ALL_PAIRS_MAX_FACES = 32
-"""Up to this many faces the broad phase tests all face pairs; above it the grid."""
+"""Up to this many faces the broad phase tests all face pairs; above it the face hierarchy."""
 
 _TINY = float(np.finfo(float).tiny)
-
-CELLS_PER_FACE = 4
-"""The grid has at most this many cells a face (and 64 more): its cells grow where the frame's
-extent would need more, so the grid's memory and the time to clear it stay linear in the faces."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -88,14 +85,17 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
 
     `tolerance` is a length in sheet units, `REL_TOLERANCE * pattern.sheet_size` by default.
     """
-    corners = checked_corners(pattern, corners, "penetration")
+    corners = np.ascontiguousarray(checked_corners(pattern, corners, "penetration"))
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
-    n_frames = corners.shape[0]
-    t = _tables(pattern)
-    found, pair_depth = _crossing_pairs(np.ascontiguousarray(corners), pattern.triangles, t.offsets, t.tri_start,
-                                        t.tri_count, t.tri_internal, t.neighbour_offsets, t.neighbours, tol,
-                                        pattern.n_faces <= ALL_PAIRS_MAX_FACES, CELLS_PER_FACE)
-    order = _sorted(found, pattern.n_faces)
+    t, tree = _tables(pattern), face_tree(pattern)
+    found, pair_depth = _crossing_pairs(corners, pattern.triangles, t.offsets, t.tri_start, t.tri_count,
+                                        t.tri_internal, t.neighbour_offsets, t.neighbours, *tree.tables(), tol,
+                                        pattern.n_faces <= ALL_PAIRS_MAX_FACES)
+    return _result(found, pair_depth, len(corners), pattern.n_faces)
+
+
+def _result(found: np.ndarray, pair_depth: np.ndarray, n_frames: int, n_faces: int) -> PenetrationResult:
+    order = _sorted(found, n_faces)
     offending, pair_depth = np.ascontiguousarray(found[order]), pair_depth[order]
     pairs = np.bincount(offending[:, 0], minlength=n_frames)
     depth = np.zeros(n_frames)
@@ -142,205 +142,150 @@ def _internal_edges(pattern: CreasePattern) -> np.ndarray:
 
 
 # ------------------------------------------------------------ the kernel
-@njit(cache=True)
+# The loops over pairs call only functions of numbers: numba counts references to every array
+# passed to a function it does not inline (two atomic operations each, per call), which cost
+# more than the tests themselves when they ran once per triangle pair.
+@njit(cache=True, error_model="numpy")
 def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets, neighbours,
-                    tol, all_pairs, cells_per_face):
-    """(M, 3) rows (frame, face_a, face_b), face_a < face_b, of every crossing pair, frame by frame, in
-    no order, and their depths (M,)."""
+                    tree_left, tree_first, tree_last, tree_order, tol, all_pairs):
+    """(M, 3) rows (frame, face_a, face_b), face_a < face_b, of every crossing pair in corners
+    (N, C, 3), frame by frame, in no order, and their depths (M,)."""
     n_faces = len(offsets) - 1
-    points = np.empty((len(triangles), 3, 3))
-    normals, offset = np.empty((len(triangles), 3)), np.empty(len(triangles))
+    planes, face_planes = np.empty((len(triangles), 4)), np.empty((n_faces, 6))
     lo, hi = np.empty((n_faces, 3)), np.empty((n_faces, 3))
+    boxes, face_boxes = np.empty((len(tree_left), 6)), np.empty((n_faces, 6))
     out, depth = np.empty((64, 3), dtype=np.int64), np.empty(64)
-    plane, planed = np.empty((n_faces, 6)), np.full(n_faces, -1, dtype=np.int64)
     count = 0
     for frame in range(corners.shape[0]):
-        _triangle_planes(corners[frame], triangles, points, normals, offset)
-        _face_boxes(corners[frame], offsets, tol, lo, hi)
+        _triangle_planes(corners, frame, triangles, planes)
+        _face_boxes(corners, frame, offsets, tol, lo, hi)
         if all_pairs:
-            pairs = _all_box_pairs(lo, hi)
+            pairs = all_box_pairs(lo, hi)
         else:
-            pairs = _grid_box_pairs(lo, hi, cells_per_face)
-        for p in range(len(pairs)):
-            a, b = pairs[p, 0], pairs[p, 1]
-            if _share_crease(a, b, neighbour_offsets, neighbours):
-                continue
-            if _faces_cross(points, normals, offset, internal, tri_start[a], tri_count[a], tri_start[b], tri_count[b],
-                            tol):
-                if count == len(out):
-                    out, depth = _grown(out), _grown(depth)
-                out[count, 0], out[count, 1], out[count, 2] = frame, a, b
-                depth[count] = _pair_depth(corners[frame], offsets, a, b, frame, plane, planed)
-                count += 1
+            refit(tree_left, tree_first, tree_last, tree_order, lo, hi, boxes, face_boxes)
+            pairs = overlapping_pairs(tree_left, tree_first, tree_last, tree_order, boxes, face_boxes)
+        if count + len(pairs) > len(out):  # room for every pair of this frame to cross
+            out, depth = _grown(out, count + len(pairs)), _grown(depth, count + len(pairs))
+        count = _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal,
+                              neighbour_offsets, neighbours, tol, planes, face_planes, out, depth, count)
     return out[:count].copy(), depth[:count].copy()
 
 
+@njit(cache=True, error_model="numpy")
+def _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets,
+                  neighbours, tol, planes, face_planes, out, depth, count):
+    """The candidate pairs of one frame tested, crossings written from row `count` of `out` and
+    `depth` (which have room for all); returns the new count. The faces' planes (for the depths)
+    are made on the frame's first crossing."""
+    planes_made = False
+    for p in range(len(pairs)):
+        a, b = pairs[p, 0], pairs[p, 1]
+        shared = False
+        for k in range(neighbour_offsets[a], neighbour_offsets[a + 1]):
+            shared |= neighbours[k] == b
+        if shared:  # faces that share a crease meet along it: never tested
+            continue
+        hit = False
+        for ta in range(tri_start[a], tri_start[a] + tri_count[a]):
+            i0, i1, i2 = triangles[ta, 0], triangles[ta, 1], triangles[ta, 2]
+            for tb in range(tri_start[b], tri_start[b] + tri_count[b]):
+                j0, j1, j2 = triangles[tb, 0], triangles[tb, 1], triangles[tb, 2]
+                hit = _triangles_cross(
+                    corners[frame, i0, 0], corners[frame, i0, 1], corners[frame, i0, 2],
+                    corners[frame, i1, 0], corners[frame, i1, 1], corners[frame, i1, 2],
+                    corners[frame, i2, 0], corners[frame, i2, 1], corners[frame, i2, 2],
+                    planes[ta, 0], planes[ta, 1], planes[ta, 2], planes[ta, 3], internal[ta, 0], internal[ta, 1],
+                    internal[ta, 2],
+                    corners[frame, j0, 0], corners[frame, j0, 1], corners[frame, j0, 2],
+                    corners[frame, j1, 0], corners[frame, j1, 1], corners[frame, j1, 2],
+                    corners[frame, j2, 0], corners[frame, j2, 1], corners[frame, j2, 2],
+                    planes[tb, 0], planes[tb, 1], planes[tb, 2], planes[tb, 3], internal[tb, 0], internal[tb, 1],
+                    internal[tb, 2], tol)
+                if hit:
+                    break
+            if hit:
+                break
+        if not hit:
+            continue
+        if not planes_made:
+            _face_planes(corners, frame, offsets, face_planes)
+            planes_made = True
+        out[count, 0], out[count, 1], out[count, 2] = frame, a, b
+        shallower = np.inf
+        for side in range(2):  # d_a through b's plane, then d_b through a's: depth = the smaller
+            f, other = (a, b) if side == 0 else (b, a)
+            above = below = 0.0
+            for c in range(offsets[f], offsets[f + 1]):
+                d = ((corners[frame, c, 0] - face_planes[other, 3]) * face_planes[other, 0]
+                     + (corners[frame, c, 1] - face_planes[other, 4]) * face_planes[other, 1]
+                     + (corners[frame, c, 2] - face_planes[other, 5]) * face_planes[other, 2])
+                above, below = max(above, d), max(below, -d)
+            shallower = min(shallower, min(above, below))
+        depth[count] = shallower
+        count += 1
+    return count
+
+
 @njit(cache=True)
-def _grown(rows):
-    bigger = np.empty((2 * len(rows),) + rows.shape[1:], dtype=rows.dtype)
+def _grown(rows, size):
+    bigger = np.empty((max(size, 2 * len(rows)),) + rows.shape[1:], dtype=rows.dtype)
     bigger[:len(rows)] = rows
     return bigger
 
 
-@njit(cache=True)
-def _triangle_planes(corners, triangles, points, normals, offset):
-    """Each fan triangle's corners, unit normal (0 for a degenerate triangle: every point on its plane)
-    and offset normal . first corner."""
+@njit(cache=True, error_model="numpy")
+def _triangle_planes(corners, frame, triangles, planes):
+    """Each fan triangle's unit normal (0 for a degenerate triangle: every point on its plane) and
+    offset normal . first corner, into planes (T, 4)."""
     for t in range(len(triangles)):
-        for k in range(3):
-            for i in range(3):
-                points[t, k, i] = corners[triangles[t, k], i]
-        ux, uy, uz = points[t, 1, 0] - points[t, 0, 0], points[t, 1, 1] - points[t, 0, 1], points[t, 1, 2] - points[t, 0, 2]
-        vx, vy, vz = points[t, 2, 0] - points[t, 0, 0], points[t, 2, 1] - points[t, 0, 1], points[t, 2, 2] - points[t, 0, 2]
+        p, q, r = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        px, py, pz = corners[frame, p, 0], corners[frame, p, 1], corners[frame, p, 2]
+        ux, uy, uz = corners[frame, q, 0] - px, corners[frame, q, 1] - py, corners[frame, q, 2] - pz
+        vx, vy, vz = corners[frame, r, 0] - px, corners[frame, r, 1] - py, corners[frame, r, 2] - pz
         nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
         norm = np.sqrt(nx * nx + ny * ny + nz * nz)
         if norm > 0:
             nx, ny, nz = nx / norm, ny / norm, nz / norm
-        normals[t, 0], normals[t, 1], normals[t, 2] = nx, ny, nz
-        offset[t] = nx * points[t, 0, 0] + ny * points[t, 0, 1] + nz * points[t, 0, 2]
+        planes[t, 0], planes[t, 1], planes[t, 2] = nx, ny, nz
+        planes[t, 3] = nx * px + ny * py + nz * pz
 
 
 @njit(cache=True)
-def _face_boxes(corners, offsets, tol, lo, hi):
+def _face_boxes(corners, frame, offsets, tol, lo, hi):
     """Each face's box, its upper corner raised by `tol`: boxes a and b overlap within the tolerance
     (lo_a <= hi_b + tol and lo_b <= hi_a + tol on every axis) exactly when these intersect."""
     for f in range(len(offsets) - 1):
         for i in range(3):
-            low = high = corners[offsets[f], i]
+            low = high = corners[frame, offsets[f], i]
             for c in range(offsets[f] + 1, offsets[f + 1]):
-                low, high = min(low, corners[c, i]), max(high, corners[c, i])
+                low, high = min(low, corners[frame, c, i]), max(high, corners[frame, c, i])
             lo[f, i], hi[f, i] = low, high + tol
 
 
-@njit(cache=True)
-def _boxes_meet(lo, hi, a, b):
-    for i in range(3):
-        if lo[a, i] > hi[b, i] or lo[b, i] > hi[a, i]:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _all_box_pairs(lo, hi):
-    n = len(lo)
-    pairs = np.empty((max(n * (n - 1) // 2, 1), 2), dtype=np.int64)
-    k = 0
-    for a in range(n):
-        for b in range(a + 1, n):
-            if _boxes_meet(lo, hi, a, b):
-                pairs[k, 0], pairs[k, 1] = a, b
-                k += 1
-    return pairs[:k]
-
-
-@njit(cache=True)
-def _grid_box_pairs(lo, hi, cells_per_face):
-    """Pairs (a < b) of intersecting boxes, each once, by a uniform grid: cells about the mean box's
-    longest side, every box in the cells it covers, a pair reported in the first cell both cover."""
-    n = len(lo)
-    origin, top = np.empty(3), np.empty(3)
-    size = 0.0
-    for i in range(3):
-        origin[i], top[i] = lo[:, i].min(), hi[:, i].max()
-    for f in range(n):
-        size += max(hi[f, 0] - lo[f, 0], hi[f, 1] - lo[f, 1], hi[f, 2] - lo[f, 2])
-    span = max(top[0] - origin[0], top[1] - origin[1], top[2] - origin[2])
-    cell = max(size / n, span * 1e-6, 1e-300)
-    dims = np.empty(3, dtype=np.int64)
-    while True:
-        total = 1
-        for i in range(3):
-            dims[i] = int((top[i] - origin[i]) / cell) + 1
-            total *= dims[i]
-        if total <= cells_per_face * n + 64:
-            break
-        cell *= 1.25
-    first, last = np.empty((n, 3), dtype=np.int64), np.empty((n, 3), dtype=np.int64)
-    starts = np.zeros(total + 1, dtype=np.int64)
-    for f in range(n):
-        for i in range(3):
-            first[f, i] = min(int((lo[f, i] - origin[i]) / cell), dims[i] - 1)
-            last[f, i] = min(int((hi[f, i] - origin[i]) / cell), dims[i] - 1)
-        for x in range(first[f, 0], last[f, 0] + 1):
-            for y in range(first[f, 1], last[f, 1] + 1):
-                for z in range(first[f, 2], last[f, 2] + 1):
-                    starts[(x * dims[1] + y) * dims[2] + z + 1] += 1
-    for c in range(total):
-        starts[c + 1] += starts[c]
-    filled = starts[:-1].copy()
-    members = np.empty(starts[total], dtype=np.int64)
-    for f in range(n):
-        for x in range(first[f, 0], last[f, 0] + 1):
-            for y in range(first[f, 1], last[f, 1] + 1):
-                for z in range(first[f, 2], last[f, 2] + 1):
-                    c = (x * dims[1] + y) * dims[2] + z
-                    members[filled[c]] = f
-                    filled[c] += 1
-    pairs = np.empty((max(4 * n, 16), 2), dtype=np.int64)
-    k = 0
-    for x in range(dims[0]):
-        for y in range(dims[1]):
-            for z in range(dims[2]):
-                c = (x * dims[1] + y) * dims[2] + z
-                for i in range(starts[c], starts[c + 1]):
-                    a = members[i]
-                    for j in range(i + 1, starts[c + 1]):
-                        b = members[j]
-                        if (max(first[a, 0], first[b, 0]) != x or max(first[a, 1], first[b, 1]) != y
-                                or max(first[a, 2], first[b, 2]) != z or not _boxes_meet(lo, hi, a, b)):
-                            continue  # reported in an earlier cell, or boxes apart
-                        if k == len(pairs):
-                            pairs = _grown(pairs)
-                        pairs[k, 0], pairs[k, 1] = min(a, b), max(a, b)
-                        k += 1
-    return pairs[:k]
-
-
-@njit(cache=True)
-def _share_crease(a, b, neighbour_offsets, neighbours):
-    for k in range(neighbour_offsets[a], neighbour_offsets[a + 1]):
-        if neighbours[k] == b:
-            return True
-    return False
-
-
-@njit(cache=True)
-def _faces_cross(points, normals, offset, internal, start_a, count_a, start_b, count_b, tol):
-    for ta in range(start_a, start_a + count_a):
-        for tb in range(start_b, start_b + count_b):
-            if _triangles_cross(points, normals, offset, internal, ta, tb, tol):
-                return True
-    return False
-
-
-@njit(cache=True)
-def _triangles_cross(points, normals, offset, internal, ta, tb, tol):
-    """Whether the interiors of triangles ta and tb cross (Möller's interval test). Most pairs
-    (coplanar contact, apart) stop at the first stage, whether ta crosses tb's plane."""
-    dp0, dp1, dp2 = _to_plane(points, normals, offset, ta, tb)
+@njit(cache=True, error_model="numpy")
+def _triangles_cross(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z, pnx, pny, pnz, po, pi0, pi1, pi2,
+                     q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, qnx, qny, qnz, qo, qi0, qi1, qi2, tol):
+    """Whether the interiors of triangles p and q cross (Möller's interval test), from their
+    corners, unit normals and offsets, and which of their edges are fan diagonals. Most pairs
+    (coplanar contact, apart) stop at the first stage, whether p crosses q's plane."""
+    dp0, dp1, dp2 = (p0x * qnx + p0y * qny + p0z * qnz) - qo, (p1x * qnx + p1y * qny + p1z * qnz) - qo, \
+        (p2x * qnx + p2y * qny + p2z * qnz) - qo
     sp0, sp1, sp2 = _side(dp0, tol), _side(dp1, tol), _side(dp2, tol)
-    if not _crosses_plane(sp0, sp1, sp2, internal[ta, 0], internal[ta, 1], internal[ta, 2]):
+    if not _crosses_plane(sp0, sp1, sp2, pi0, pi1, pi2):
         return False
-    dq0, dq1, dq2 = _to_plane(points, normals, offset, tb, ta)
+    dq0, dq1, dq2 = (q0x * pnx + q0y * pny + q0z * pnz) - po, (q1x * pnx + q1y * pny + q1z * pnz) - po, \
+        (q2x * pnx + q2y * pny + q2z * pnz) - po
     sq0, sq1, sq2 = _side(dq0, tol), _side(dq1, tol), _side(dq2, tol)
-    if not _crosses_plane(sq0, sq1, sq2, internal[tb, 0], internal[tb, 1], internal[tb, 2]):
+    if not _crosses_plane(sq0, sq1, sq2, qi0, qi1, qi2):
         return False
-    ax, ay, az, bx, by, bz = normals[ta, 0], normals[ta, 1], normals[ta, 2], normals[tb, 0], normals[tb, 1], normals[tb, 2]
-    lx, ly, lz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    lx, ly, lz = pny * qnz - pnz * qny, pnz * qnx - pnx * qnz, pnx * qny - pny * qnx
     norm = max(np.sqrt(lx * lx + ly * ly + lz * lz), _TINY)
     lx, ly, lz = lx / norm, ly / norm, lz / norm
-    lo_p, hi_p = _interval(points, ta, lx, ly, lz, dp0, dp1, dp2, sp0, sp1, sp2)
-    lo_q, hi_q = _interval(points, tb, lx, ly, lz, dq0, dq1, dq2, sq0, sq1, sq2)
+    lo_p, hi_p = _interval(p0x * lx + p0y * ly + p0z * lz, p1x * lx + p1y * ly + p1z * lz,
+                           p2x * lx + p2y * ly + p2z * lz, dp0, dp1, dp2, sp0, sp1, sp2)
+    lo_q, hi_q = _interval(q0x * lx + q0y * ly + q0z * lz, q1x * lx + q1y * ly + q1z * lz,
+                           q2x * lx + q2y * ly + q2z * lz, dq0, dq1, dq2, sq0, sq1, sq2)
     return min(hi_p, hi_q) - max(lo_p, lo_q) > tol
-
-
-@njit(cache=True)
-def _to_plane(points, normals, offset, t, other):
-    """Signed distances of triangle t's corners to triangle other's plane."""
-    nx, ny, nz, o = normals[other, 0], normals[other, 1], normals[other, 2], offset[other]
-    return ((points[t, 0, 0] * nx + points[t, 0, 1] * ny + points[t, 0, 2] * nz) - o,
-            (points[t, 1, 0] * nx + points[t, 1, 1] * ny + points[t, 1, 2] * nz) - o,
-            (points[t, 2, 0] * nx + points[t, 2, 1] * ny + points[t, 2, 2] * nz) - o)
 
 
 @njit(cache=True)
@@ -361,13 +306,11 @@ def _crosses_plane(s0, s1, s2, internal0, internal1, internal2):
             or (s2 == 0 and s0 == 0 and s1 != 0 and internal2))
 
 
-@njit(cache=True)
-def _interval(points, t, lx, ly, lz, d0, d1, d2, s0, s1, s2):
-    """The extent along the common line of where triangle t meets the other plane: its corners on
-    the plane and its edges' sign changes (the caller has checked there are some)."""
-    t0 = points[t, 0, 0] * lx + points[t, 0, 1] * ly + points[t, 0, 2] * lz
-    t1 = points[t, 1, 0] * lx + points[t, 1, 1] * ly + points[t, 1, 2] * lz
-    t2 = points[t, 2, 0] * lx + points[t, 2, 1] * ly + points[t, 2, 2] * lz
+@njit(cache=True, error_model="numpy")
+def _interval(t0, t1, t2, d0, d1, d2, s0, s1, s2):
+    """The extent along the common line (corners at t0, t1, t2 on it) of where a triangle meets the
+    other plane: its corners on the plane and its edges' sign changes (the caller has checked
+    there are some)."""
     lo, hi = np.inf, -np.inf
     if s0 == 0:
         lo, hi = min(lo, t0), max(hi, t0)
@@ -388,44 +331,25 @@ def _interval(points, t, lx, ly, lz, d0, d1, d2, s0, s1, s2):
 
 
 # ------------------------------------------------------------- the depths
-@njit(cache=True)
-def _face_plane(corners, offsets, f, plane):
-    """Face f's unit normal (Newell's, about its first corner, so a far-off fold loses no digits;
-    robust for any polygon) and the mean of its corners, into plane[f] (6 numbers)."""
-    c0 = offsets[f]
-    nx = ny = nz = 0.0
-    for c in range(c0 + 1, offsets[f + 1] - 1):
-        ax, ay, az = corners[c, 0] - corners[c0, 0], corners[c, 1] - corners[c0, 1], corners[c, 2] - corners[c0, 2]
-        bx, by, bz = (corners[c + 1, 0] - corners[c0, 0], corners[c + 1, 1] - corners[c0, 1],
-                      corners[c + 1, 2] - corners[c0, 2])
-        nx, ny, nz = nx + (ay * bz - az * by), ny + (az * bx - ax * bz), nz + (ax * by - ay * bx)
-    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-    if norm > 0:
-        nx, ny, nz = nx / norm, ny / norm, nz / norm
-    plane[f, 0], plane[f, 1], plane[f, 2] = nx, ny, nz
-    for i in range(3):
-        total = 0.0
-        for c in range(c0, offsets[f + 1]):
-            total += corners[c, i]
-        plane[f, 3 + i] = total / (offsets[f + 1] - c0)
-
-
-@njit(cache=True)
-def _reach_through(corners, offsets, f, plane, other):
-    """d_f: how far face f reaches through face other's plane on its shallower side."""
-    above = below = 0.0
-    for c in range(offsets[f], offsets[f + 1]):
-        s = ((corners[c, 0] - plane[other, 3]) * plane[other, 0] + (corners[c, 1] - plane[other, 4]) * plane[other, 1]
-             + (corners[c, 2] - plane[other, 5]) * plane[other, 2])
-        above, below = max(above, s), max(below, -s)
-    return min(above, below)
-
-
-@njit(cache=True)
-def _pair_depth(corners, offsets, a, b, frame, plane, planed):
-    """depth = min(d_a, d_b) of a crossing pair (module docstring); the two faces' planes made once a frame."""
-    for f in (a, b):
-        if planed[f] != frame:
-            _face_plane(corners, offsets, f, plane)
-            planed[f] = frame
-    return min(_reach_through(corners, offsets, a, plane, b), _reach_through(corners, offsets, b, plane, a))
+@njit(cache=True, error_model="numpy")
+def _face_planes(corners, frame, offsets, face_planes):
+    """Every face's unit normal (Newell's, about its first corner, so a far-off fold loses no
+    digits; robust for any polygon) and the mean of its corners, into face_planes (F, 6)."""
+    for f in range(len(offsets) - 1):
+        c0 = offsets[f]
+        nx = ny = nz = 0.0
+        for c in range(c0 + 1, offsets[f + 1] - 1):
+            ax, ay, az = (corners[frame, c, 0] - corners[frame, c0, 0], corners[frame, c, 1]
+                          - corners[frame, c0, 1], corners[frame, c, 2] - corners[frame, c0, 2])
+            bx, by, bz = (corners[frame, c + 1, 0] - corners[frame, c0, 0], corners[frame, c + 1, 1]
+                          - corners[frame, c0, 1], corners[frame, c + 1, 2] - corners[frame, c0, 2])
+            nx, ny, nz = nx + (ay * bz - az * by), ny + (az * bx - ax * bz), nz + (ax * by - ay * bx)
+        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if norm > 0:
+            nx, ny, nz = nx / norm, ny / norm, nz / norm
+        face_planes[f, 0], face_planes[f, 1], face_planes[f, 2] = nx, ny, nz
+        for i in range(3):
+            total = 0.0
+            for c in range(c0, offsets[f + 1]):
+                total += corners[frame, c, i]
+            face_planes[f, 3 + i] = total / (offsets[f + 1] - c0)
