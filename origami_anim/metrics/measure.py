@@ -133,26 +133,33 @@ def followed_angles(pattern: CreasePattern, crease_angles: np.ndarray, hint: np.
     rho = np.ascontiguousarray(crease_angles, dtype=float)
     degrees = np.empty_like(rho)
     through = np.zeros(len(rho), dtype=np.int64)
-    where, radians = _sided_unwrapped(rho, np.ascontiguousarray(np.sign(hint), dtype=float), kinematics.FLAT_TOLERANCE,
-                                      FOLD_THROUGH_TOLERANCE, degrees, through)
+    capacity = 16
+    while True:  # the creases folded through are listed in a buffer of `capacity`, made larger if they overflow it
+        found, found_angle = np.empty((capacity, 2), dtype=np.int64), np.empty(capacity)
+        through[:] = 0
+        count = _sided_unwrapped(rho, np.ascontiguousarray(np.sign(hint), dtype=float), kinematics.FLAT_TOLERANCE,
+                                 FOLD_THROUGH_TOLERANCE, degrees, through, found, found_angle)
+        if count <= capacity:
+            break
+        capacity = count
     depth = np.zeros(len(rho))
-    if len(where):  # rare: numpy's sine on the few creases folded through, as `folded_through` takes it
-        frame, crease = where.T
-        reach = np.sin(np.clip(np.abs(radians) - np.pi, 0, np.pi / 2)) * _crease_reach(pattern)[crease]
+    if count:  # rare: numpy's sine on the few creases folded through, as `folded_through` takes it
+        frame, crease = found[:count].T
+        reach = np.sin(np.clip(np.abs(found_angle[:count]) - np.pi, 0, np.pi / 2)) * _crease_reach(pattern)[crease]
         np.maximum.at(depth, frame, reach)
     return degrees, through, depth
 
 
 @njit(cache=True)
-def _sided_unwrapped(rho, hint, flat_tolerance, through_tolerance, degrees, through):
+def _sided_unwrapped(rho, hint, flat_tolerance, through_tolerance, degrees, through, found, found_angle):
     """Per crease: each frame's side (its sign unless within `flat_tolerance` of +-pi, else the
     hint's sign, else the nearest frame before, else after, that has one, else valley), the sided
     angle followed along the frames as `np.unwrap` does, into `degrees`; counts the folds past +-pi
-    by more than `through_tolerance` per frame into `through`, and returns their (frame, crease)
-    and angles (radians)."""
+    by more than `through_tolerance` per frame into `through`, lists their (frame, crease) and
+    angle (radians) in `found`, `found_angle` as far as they hold, and returns how many there are.
+    (No array is made or replaced in the loop: numba would count references at every step.)"""
     n, n_creases = rho.shape
     side = np.empty(n)
-    found, found_angle = np.empty((16, 2), dtype=np.int64), np.empty(16)
     count = 0
     for k in range(n_creases):
         first_known, last = -1, 0.0
@@ -164,10 +171,9 @@ def _sided_unwrapped(rho, hint, flat_tolerance, through_tolerance, degrees, thro
                 if first_known < 0:
                     first_known = t
             side[t] = last
-        if first_known < 0:
-            side[:] = 1.0
-        else:
-            side[:first_known] = side[first_known]
+        lead = 1.0 if first_known < 0 else side[first_known]
+        for t in range(n if first_known < 0 else first_known):
+            side[t] = lead
         correction, previous = 0.0, 0.0
         for t in range(n):
             p = side[t] * abs(rho[t, k])
@@ -183,18 +189,10 @@ def _sided_unwrapped(rho, hint, flat_tolerance, through_tolerance, degrees, thro
             degrees[t, k] = p * (180.0 / np.pi)
             if abs(p) - np.pi > through_tolerance:
                 through[t] += 1
-                if count == len(found):
-                    found, found_angle = _grown(found), _grown(found_angle)
-                found[count, 0], found[count, 1], found_angle[count] = t, k, p
+                if count < len(found):
+                    found[count, 0], found[count, 1], found_angle[count] = t, k, p
                 count += 1
-    return found[:count].copy(), found_angle[:count].copy()
-
-
-@njit(cache=True)
-def _grown(rows):
-    bigger = np.empty((2 * len(rows),) + rows.shape[1:], dtype=rows.dtype)
-    bigger[:len(rows)] = rows
-    return bigger
+    return count
 
 
 @njit(cache=True)

@@ -117,16 +117,22 @@ def face_normals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
 def _newell_normals(corners, offsets, out):
     """out[n, f] = the unit sum over face f's corners of corner x next corner (one pass, no temporaries)."""
     for n in range(corners.shape[0]):
-        for f in range(len(offsets) - 1):
-            x = y = z = 0.0
-            last = offsets[f + 1] - 1
-            for c in range(offsets[f], last + 1):
-                d = c + 1 if c < last else offsets[f]
-                px, py, pz, qx, qy, qz = corners[n, c, 0], corners[n, c, 1], corners[n, c, 2], corners[n, d, 0], \
-                    corners[n, d, 1], corners[n, d, 2]
-                x, y, z = x + (py * qz - pz * qy), y + (pz * qx - px * qz), z + (px * qy - py * qx)
-            norm = np.sqrt(x * x + y * y + z * z)
-            out[n, f, 0], out[n, f, 1], out[n, f, 2] = x / norm, y / norm, z / norm
+        _frame_normals(corners, n, offsets, out[n])
+
+
+@njit(cache=True, error_model="numpy")
+def _frame_normals(corners, n, offsets, out):
+    """Frame n's face normals into out (F, 3)."""
+    for f in range(len(offsets) - 1):
+        x = y = z = 0.0
+        last = offsets[f + 1] - 1
+        for c in range(offsets[f], last + 1):
+            d = c + 1 if c < last else offsets[f]
+            px, py, pz, qx, qy, qz = corners[n, c, 0], corners[n, c, 1], corners[n, c, 2], corners[n, d, 0], \
+                corners[n, d, 1], corners[n, d, 2]
+            x, y, z = x + (py * qz - pz * qy), y + (pz * qx - px * qz), z + (px * qy - py * qx)
+        norm = np.sqrt(x * x + y * y + z * z)
+        out[f, 0], out[f, 1], out[f, 2] = x / norm, y / norm, z / norm
 
 
 def fold_angles_from_corners(pattern: CreasePattern, corners: np.ndarray, hint=None, normals=None) -> np.ndarray:
@@ -140,25 +146,43 @@ def crease_angles(pattern: CreasePattern, corners: np.ndarray, normals=None) -> 
     fold is given its side: rho = atan2(n_R . (n_L x e), n_R . n_L), e the crease's unit direction
     on the left face's copies of its ends (one compiled pass over the creases)."""
     corners = np.ascontiguousarray(corners, dtype=float)
-    normals = face_normals(pattern, corners) if normals is None else np.ascontiguousarray(normals, dtype=float)
     out = np.empty((len(corners), pattern.n_creases))
-    _crease_angles(corners, normals, np.ascontiguousarray(pattern.crease_faces),
-                   np.ascontiguousarray(pattern.crease_corners[:, 0]), out)
+    faces, ends = np.ascontiguousarray(pattern.crease_faces), np.ascontiguousarray(pattern.crease_corners[:, 0])
+    if normals is None:  # each frame's normals made in one (F, 3) array, not all frames' at once
+        _crease_angles_of_corners(corners, pattern.corner_offsets, faces, ends, out)
+    else:
+        _crease_angles(corners, np.ascontiguousarray(normals, dtype=float), faces, ends, out)
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _crease_angles_of_corners(corners, offsets, faces, ends, out):
+    normals = np.empty((len(offsets) - 1, 3))
+    for n in range(corners.shape[0]):
+        _frame_normals(corners, n, offsets, normals)
+        _frame_crease_angles(corners, n, normals, faces, ends, out)
 
 
 @njit(cache=True, error_model="numpy")  # a degenerate face or crease: NaN, as numpy gives
 def _crease_angles(corners, normals, faces, ends, out):
     for n in range(corners.shape[0]):
-        for k in range(len(faces)):
-            a, b = normals[n, faces[k, 0]], normals[n, faces[k, 1]]
-            i, j = ends[k, 0], ends[k, 1]
-            ex, ey, ez = corners[n, j, 0] - corners[n, i, 0], corners[n, j, 1] - corners[n, i, 1], \
-                corners[n, j, 2] - corners[n, i, 2]
-            length = np.sqrt(ex * ex + ey * ey + ez * ez)
-            ex, ey, ez = ex / length, ey / length, ez / length
-            sin = b[0] * (a[1] * ez - a[2] * ey) + b[1] * (a[2] * ex - a[0] * ez) + b[2] * (a[0] * ey - a[1] * ex)
-            out[n, k] = np.arctan2(sin, b[0] * a[0] + b[1] * a[1] + b[2] * a[2])
+        _frame_crease_angles(corners, n, normals[n], faces, ends, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _frame_crease_angles(corners, n, normals, faces, ends, out):
+    """Frame n's crease angles into out[n], from its face normals (F, 3)."""
+    for k in range(len(faces)):  # numbers, not row views: a view a crease costs numba's reference counting
+        left, right = faces[k, 0], faces[k, 1]
+        a0, a1, a2 = normals[left, 0], normals[left, 1], normals[left, 2]
+        b0, b1, b2 = normals[right, 0], normals[right, 1], normals[right, 2]
+        i, j = ends[k, 0], ends[k, 1]
+        ex, ey, ez = corners[n, j, 0] - corners[n, i, 0], corners[n, j, 1] - corners[n, i, 1], \
+            corners[n, j, 2] - corners[n, i, 2]
+        length = np.sqrt(ex * ex + ey * ey + ez * ez)
+        ex, ey, ez = ex / length, ey / length, ez / length
+        sin = b0 * (a1 * ez - a2 * ey) + b1 * (a2 * ex - a0 * ez) + b2 * (a0 * ey - a1 * ex)
+        out[n, k] = np.arctan2(sin, b0 * a0 + b1 * a1 + b2 * a2)
 
 
 def _signed_angle(n_left: np.ndarray, n_right: np.ndarray, e: np.ndarray, hint) -> np.ndarray:
