@@ -137,6 +137,7 @@ class ChunkShared:
     start_angles: np.ndarray
     deforming: bool
     with_metrics: bool
+    keep_crossings: bool = False  # contact on: the crossing pairs are kept for its report (`contact_measures`)
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,12 +176,13 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
     if shared.with_metrics:  # a few frames at a time: a carried chunk may be long
         step = frames_in_memory(pattern.n_corners)
         parts = [slice(s, s + step) for s in range(0, job.raw.n_frames, step)]
-        raw_part = join_parts([measure_part(pattern, job.raw[p].corners(pattern), deforming=False) for p in parts])
+        keep = shared.keep_crossings
+        raw_part = join_parts([measure_part(pattern, job.raw[p].corners(pattern), False, keep) for p in parts])
         if solver is None:
             corrected_part = raw_part
         else:
             corrected_part = join_parts([measure_part(pattern, corners[p] if corners is not None else
-                                                      poses[p].corners(pattern), deforming=shared.deforming)
+                                                      poses[p].corners(pattern), shared.deforming, keep)
                                          for p in parts])
     return ChunkResult(job.frames, poses if corners is None else None, corners, iterations, seconds,
                        time.perf_counter() - start - seconds, raw_part, corrected_part, effect_seconds)
@@ -205,8 +207,9 @@ class ChunkedRun:
         solver = None if method is None else prepared_solver(scene.pattern, raw, self.plan, scene.correction)
         self.prepare_seconds = time.perf_counter() - self.start
         self.weights = self.plan.carry_weights[:raw.n_frames]
+        contact = solver is not None and any(e.kind == "contact" for e in scene.effects)
         self.shared = ChunkShared(scene.pattern, scene.correction, solver, keys[0].angles, deforms(scene.correction),
-                                  with_metrics)
+                                  with_metrics, contact)
         self.chunks = frame_chunks(raw.n_frames, self.weights, scene.correction.carry and solver is not None,
                                    scene.pattern.n_corners, solver is None or solver.splittable)
 

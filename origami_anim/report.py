@@ -39,8 +39,9 @@ def contact_measures(run: Run) -> dict | None:
     if run not in _CONTACT:
         from origami_anim.metrics.thickness import contact_measures as measures
 
+        kept = [m.crossings if m is not None else None for m in (run.raw_metrics, run.corrected_metrics)]
         _CONTACT[run] = measures(run.scene.pattern, run.raw_corners(), run.corrected_corners(), run.key_frames,
-                                 float(effect.params["thickness"]))
+                                 float(effect.params["thickness"]), *kept)  # the run's crossings, not found again
     return _CONTACT[run]
 
 

@@ -94,6 +94,11 @@ def test_contact_starts_at_a_flat_folded_key_stacked_by_its_order(tmp_path):
 
     measures = contact_measures(scene.pattern, run.raw_corners(), run.corrected_corners(), run.key_frames, 0.01)
     assert int(measures["crossings_apart"].sum()) == 0
+    # the run kept both sequences' crossing pairs (contact on): the report's figures from them are the same
+    kept = contact_measures(scene.pattern, run.raw_corners(), run.corrected_corners(), run.key_frames, 0.01,
+                            run.raw_metrics.crossings, run.corrected_metrics.crossings)
+    assert run.raw_metrics.crossings is not None and run.corrected_metrics.crossings is not None
+    assert all(np.array_equal(kept[k], measures[k]) for k in measures)
     unordered = replace(scene, keyframes=(replace(scene.keyframes[0], face_orders=()),) + scene.keyframes[1:])
     with pytest.raises(ContactError, match="face_orders"):
         oa.run(unordered)

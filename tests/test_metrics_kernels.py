@@ -96,3 +96,21 @@ def test_followed_angles_are_sided_unwrapped_and_folded_through_as_the_numpy_for
     assert np.array_equal(degrees, np.degrees(radians), equal_nan=True)
     assert np.array_equal(through, expected_through) and np.array_equal(depth, expected_depth)
     assert frames == 1 or expected_through.sum() > 0
+
+
+def test_crossings_kept_by_chunks_are_the_whole_sequence_s():
+    # measured in parts and joined (as the pipeline's chunks are), the kept crossing pairs are those
+    # of the whole sequence, frames renumbered
+    from origami_anim.metrics.measure import combine, measure, measure_part
+    from origami_anim.metrics.penetration import penetration
+
+    pattern = gen.miura_ori(6, 6)
+    angles = np.linspace(0.4, 2.6, 7)[:, None] * np.sign(gen.miura_fold_angles(pattern, 1.0))[None]
+    corners = gen.perturbed(gen.folded_poses(pattern, angles), distance=0.3, angle=0.3, seed=4).corners(pattern)
+    whole = penetration(pattern, corners)
+    assert whole.pairs.sum() > 5
+    parts = [measure_part(pattern, corners[s], False, keep_crossings=True) for s in (slice(0, 3), slice(3, 7))]
+    joined = combine(pattern, parts).crossings
+    assert joined.offending.tolist() == whole.offending.tolist()
+    assert np.array_equal(joined.pair_depth, whole.pair_depth) and np.array_equal(joined.pairs, whole.pairs)
+    assert measure(pattern, corners).crossings is None  # kept only where asked for

@@ -22,7 +22,7 @@ from origami_anim.model import kinematics
 from origami_anim.metrics.deformation import edge_length_error, face_flatness_error
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.metrics.penetration import penetration
+from origami_anim.metrics.penetration import PenetrationResult, penetration
 
 FOLD_THROUGH_TOLERANCE = np.radians(0.01)
 """A crease counts as folded through once its angle passes +-180 degrees by more than this."""
@@ -39,6 +39,7 @@ class Metrics:
     face_flatness: np.ndarray  # (N,) largest distance of a corner from its face's best-fit plane (0: not measured)
     edge_length_error: np.ndarray  # (N,) largest relative change of a face's edge or diagonal length (0: not measured)
     deformation_measured: bool = True  # False: rigid faces, face_flatness and edge_length_error not measured
+    crossings: PenetrationResult | None = None  # the crossing pairs themselves, where asked for (`keep_crossings`)
 
     @property
     def n_frames(self) -> int:
@@ -70,11 +71,13 @@ class Metrics:
 
 
 def measure(pattern: CreasePattern, corners: np.ndarray, start_angles: np.ndarray | None = None,
-            deforming: bool = True) -> Metrics:
+            deforming: bool = True, keep_crossings: bool = False) -> Metrics:
     """Metrics of a sequence of corner positions (N, C, 3); `start_angles` (K,) radians gives the
     first frame's flat-fold sides. `deforming=False` (rigid faces) skips face flatness and edge
-    length error, which are rounding for rigid faces: they come back as zeros, not measured."""
-    return combine(pattern, [measure_part(pattern, corners, deforming)], start_angles)
+    length error, which are rounding for rigid faces: they come back as zeros, not measured.
+    `keep_crossings`: also keep the crossing pairs (`Metrics.crossings`), for measures that compare
+    two sequences' pairs (`thickness.contact_measures`) without finding them again."""
+    return combine(pattern, [measure_part(pattern, corners, deforming, keep_crossings)], start_angles)
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,9 +93,11 @@ class PartMetrics:
     face_flatness: np.ndarray
     edge_length_error: np.ndarray
     deforming: bool
+    crossings: PenetrationResult | None = None
 
 
-def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = True) -> PartMetrics:
+def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = True,
+                 keep_crossings: bool = False) -> PartMetrics:
     """The frame-by-frame metrics of the frames `corners` (N, C, 3), for `combine`."""
     if not np.isfinite(corners).all():
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
@@ -103,7 +108,7 @@ def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = 
     else:
         flatness = stretch = np.zeros(len(corners))
     return PartMetrics(gap_max, gap_rms, faces.pairs, faces.depth, kinematics.crease_angles(pattern, corners),
-                       flatness, stretch, deforming)
+                       flatness, stretch, deforming, faces if keep_crossings else None)
 
 
 def join_parts(parts) -> PartMetrics:
@@ -113,7 +118,18 @@ def join_parts(parts) -> PartMetrics:
         return parts[0]
     fields = ("gap_max", "gap_rms", "crossing_pairs", "crossing_depth", "crease_angles", "face_flatness",
               "edge_length_error")
-    return PartMetrics(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields), all(p.deforming for p in parts))
+    return PartMetrics(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields), all(p.deforming for p in parts),
+                       _joined_crossings([p.crossings for p in parts]))
+
+
+def _joined_crossings(parts) -> PenetrationResult | None:
+    """Consecutive parts' crossing pairs as one sequence's (frames renumbered), None unless every part kept them."""
+    if any(p is None for p in parts):
+        return None
+    starts = np.cumsum([0] + [p.n_frames for p in parts[:-1]])
+    rows = np.concatenate([p.offending + [start, 0, 0] for p, start in zip(parts, starts)])
+    return PenetrationResult(np.concatenate([p.pairs for p in parts]), np.concatenate([p.depth for p in parts]),
+                             rows.reshape(-1, 3), np.concatenate([p.pair_depth for p in parts]))
 
 
 def combine(pattern: CreasePattern, parts, start_angles: np.ndarray | None = None) -> Metrics:
@@ -122,7 +138,7 @@ def combine(pattern: CreasePattern, parts, start_angles: np.ndarray | None = Non
     hint = _assignment_signs(pattern) if start_angles is None else np.sign(start_angles)
     degrees, through, depth = followed_angles(pattern, whole.crease_angles, hint)
     return Metrics(whole.gap_max, whole.gap_rms, whole.crossing_pairs, np.maximum(whole.crossing_depth, depth),
-                   degrees, through, whole.face_flatness, whole.edge_length_error, whole.deforming)
+                   degrees, through, whole.face_flatness, whole.edge_length_error, whole.deforming, whole.crossings)
 
 
 def followed_angles(pattern: CreasePattern, crease_angles: np.ndarray, hint: np.ndarray):

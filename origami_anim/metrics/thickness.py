@@ -76,16 +76,19 @@ def crossings_at_shared_vertex(pattern: CreasePattern, result: PenetrationResult
 
 
 def contact_measures(pattern: CreasePattern, raw: np.ndarray, corrected: np.ndarray, key_frames: np.ndarray,
-                     thickness_: float) -> dict[str, np.ndarray]:
+                     thickness_: float, raw_crossings: PenetrationResult | None = None,
+                     crossings: PenetrationResult | None = None) -> dict[str, np.ndarray]:
     """The per-frame figures a run with contact reports (N,) each: pairs closer than the thickness
     (raw and corrected), the smallest distance, crossings between faces sharing no vertex and at a
     shared vertex, crossings correction added over the raw frame, and the worst corner step over
-    its segment's largest raw step."""
+    its segment's largest raw step. `raw_crossings`, `crossings`: the two sequences' crossing pairs
+    where the run has measured them already (`Metrics.crossings`), else found here."""
     from origami_anim.metrics.penetration import penetration
     from origami_anim.metrics.smoothness import step_ratio
 
     raw_thick, thick = thickness(pattern, raw, thickness_), thickness(pattern, corrected, thickness_)
-    raw_cross, cross = penetration(pattern, raw), penetration(pattern, corrected)
+    raw_cross = penetration(pattern, raw) if raw_crossings is None else raw_crossings
+    cross = penetration(pattern, corrected) if crossings is None else crossings
     at_vertex, apart = crossings_at_shared_vertex(pattern, cross)
     return {
         "raw_thickness_violations": raw_thick.violations,
