@@ -47,10 +47,12 @@ def random_folded(pattern, angles, frames: int, distance: float, angle: float, s
     return gen.perturbed(poses, distance, angle, seed).corners(pattern)
 
 
-@pytest.mark.parametrize("all_pairs_max", [module.ALL_PAIRS_MAX_FACES, 0])
-def test_random_soup_of_triangles(monkeypatch, all_pairs_max):
+@pytest.mark.parametrize("all_pairs_max, sorted_rows", [(module.ALL_PAIRS_MAX_FACES, 4), (0, 4), (0, 0)])
+def test_random_soup_of_triangles(monkeypatch, all_pairs_max, sorted_rows):
     # every corner anywhere in a small box: faces of a triangulated grid crossing each other every way
+    # (sorted_rows 0: each frame's crossings put in order by the sort, not by buckets)
     monkeypatch.setattr(module, "ALL_PAIRS_MAX_FACES", all_pairs_max)
+    monkeypatch.setattr(module, "SORTED_ROWS_PER_FACE", sorted_rows)
     pattern = gen.square_grid(3, 3, diagonals=True)
     corners = np.random.default_rng(3).uniform(0, 1, size=(6, pattern.n_corners, 3))
     result = assert_matches_reference(pattern, corners, min_pairs=100)

@@ -56,6 +56,9 @@ ALL_PAIRS_MAX_FACES = 32
 
 _TINY = float(np.finfo(float).tiny)
 
+SORTED_ROWS_PER_FACE = 4
+"""A frame's crossings are put in order by bucket (linear) up to this many a face; beyond, by a sort."""
+
 
 @dataclass(frozen=True, eq=False)
 class PenetrationResult:
@@ -90,24 +93,18 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
     t, tree = _tables(pattern), face_tree(pattern)
     found, pair_depth = _crossing_pairs(corners, pattern.triangles, t.offsets, t.tri_start, t.tri_count,
                                         t.tri_internal, t.neighbour_offsets, t.neighbours, *tree.tables(), tol,
-                                        pattern.n_faces <= ALL_PAIRS_MAX_FACES)
-    return _result(found, pair_depth, len(corners), pattern.n_faces)
+                                        pattern.n_faces <= ALL_PAIRS_MAX_FACES, SORTED_ROWS_PER_FACE * pattern.n_faces)
+    return _result(found, pair_depth, len(corners))
 
 
-def _result(found: np.ndarray, pair_depth: np.ndarray, n_frames: int, n_faces: int) -> PenetrationResult:
-    order = _sorted(found, n_faces)
-    offending, pair_depth = np.ascontiguousarray(found[order]), pair_depth[order]
-    pairs = np.bincount(offending[:, 0], minlength=n_frames)
+def _result(found: np.ndarray, pair_depth: np.ndarray, n_frames: int) -> PenetrationResult:
+    """The kernel's rows (in (frame, face_a, face_b) order) counted and their depths' largest per frame."""
+    pairs = np.bincount(found[:, 0], minlength=n_frames)
     depth = np.zeros(n_frames)
-    if len(offending):
-        hit_frames, starts = np.unique(offending[:, 0], return_index=True)
+    if len(found):
+        hit_frames, starts = np.unique(found[:, 0], return_index=True)
         depth[hit_frames] = np.maximum.reduceat(pair_depth, starts)
-    return PenetrationResult(pairs, depth, offending, pair_depth)
-
-
-def _sorted(found: np.ndarray, n_faces: int) -> np.ndarray:
-    """The order that sorts the kernel's (frame, face_a, face_b) rows (each pair once, in no order)."""
-    return np.argsort((found[:, 0] * n_faces + found[:, 1]) * n_faces + found[:, 2], kind="stable")
+    return PenetrationResult(pairs, depth, found, pair_depth)
 
 
 # ------------------------------------------------------ per-pattern tables
@@ -147,14 +144,16 @@ def _internal_edges(pattern: CreasePattern) -> np.ndarray:
 # more than the tests themselves when they ran once per triangle pair.
 @njit(cache=True, error_model="numpy")
 def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets, neighbours,
-                    tree_left, tree_first, tree_last, tree_order, tol, all_pairs):
+                    tree_left, tree_first, tree_last, tree_order, tol, all_pairs, sort_rows):
     """(M, 3) rows (frame, face_a, face_b), face_a < face_b, of every crossing pair in corners
-    (N, C, 3), frame by frame, in no order, and their depths (M,)."""
+    (N, C, 3), in that order, and their depths (M,)."""
     n_faces = len(offsets) - 1
     planes, face_planes = np.empty((len(triangles), 4)), np.empty((n_faces, 6))
     lo, hi = np.empty((n_faces, 3)), np.empty((n_faces, 3))
     boxes, face_boxes = np.empty((len(tree_left), 6)), np.empty((n_faces, 6))
     out, depth = np.empty((64, 3), dtype=np.int64), np.empty(64)
+    by_face = np.zeros(2 * (n_faces + 1), dtype=np.int64)
+    sorted_rows, sorted_depth = np.empty((sort_rows, 3), dtype=np.int64), np.empty(sort_rows)
     count = 0
     for frame in range(corners.shape[0]):
         _triangle_planes(corners, frame, triangles, planes)
@@ -166,9 +165,50 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
             pairs = overlapping_pairs(tree_left, tree_first, tree_last, tree_order, boxes, face_boxes)
         if count + len(pairs) > len(out):  # room for every pair of this frame to cross
             out, depth = _grown(out, count + len(pairs)), _grown(depth, count + len(pairs))
+        start = count
         count = _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal,
                               neighbour_offsets, neighbours, tol, planes, face_planes, out, depth, count)
+        _sort_rows(out, depth, start, count, by_face, sorted_rows, sorted_depth)
     return out[:count].copy(), depth[:count].copy()
+
+
+@njit(cache=True)
+def _sort_rows(out, depth, start, end, by_face, sorted_rows, sorted_depth):
+    """Rows start:end of one frame put in (face_a, face_b) order: counted into buckets by face_a
+    (a face has a few crossings at most), each bucket sorted by face_b by insertion."""
+    if end - start > len(sorted_rows):
+        return _sort_rows_by_argsort(out, depth, start, end)
+    n = len(by_face) // 2  # by_face: each face's next slot, then where its bucket starts
+    by_face[:] = 0
+    for r in range(start, end):
+        by_face[out[r, 1] + 1] += 1
+    for f in range(1, n):
+        by_face[f] += by_face[f - 1]
+    by_face[n:] = by_face[:n]
+    for r in range(start, end):
+        a = out[r, 1]
+        slot = by_face[a]
+        by_face[a] += 1
+        for i in range(3):
+            sorted_rows[slot, i] = out[r, i]
+        sorted_depth[slot] = depth[r]
+        while slot > by_face[n + a] and sorted_rows[slot - 1, 2] > sorted_rows[slot, 2]:
+            for i in range(3):
+                sorted_rows[slot - 1, i], sorted_rows[slot, i] = sorted_rows[slot, i], sorted_rows[slot - 1, i]
+            sorted_depth[slot - 1], sorted_depth[slot] = sorted_depth[slot], sorted_depth[slot - 1]
+            slot -= 1
+    for r in range(end - start):
+        for i in range(3):
+            out[start + r, i] = sorted_rows[r, i]
+        depth[start + r] = sorted_depth[r]
+
+
+@njit(cache=True)
+def _sort_rows_by_argsort(out, depth, start, end):
+    keys = out[start:end, 1] * (out[start:end, 2].max() + 1) + out[start:end, 2]
+    order = np.argsort(keys, kind="mergesort")
+    rows, d = out[start:end][order], depth[start:end][order]
+    out[start:end], depth[start:end] = rows, d
 
 
 @njit(cache=True, error_model="numpy")
