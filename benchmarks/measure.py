@@ -15,7 +15,9 @@ iterations, carry false). Prints, per frame, medians over the repeats:
 - the ratio of the two measure calls together to the correction: target 5 is `measure <= correct`
   (judged on CPU time against the pipeline's correction; the ratio to the scene form beside it).
 CPU time (time.process_time: what one core spends, which the machine's other load inflates less)
-and wall time (time.perf_counter) of each. Targets are reported, not asserted.
+and wall time (time.perf_counter) of each; within each repeat the five are run in turn, so a load
+that comes and goes falls on the correction and the measuring alike. Targets are reported, not
+asserted.
 """
 import os
 
@@ -58,15 +60,17 @@ def mid_fold(family: str, n: int):
     return scene, interpolate(scene, key_states)[1:-1], key_states[0].angles, schedule(scene, key_states)
 
 
-def timed(work, n_frames: int, repeats: int) -> tuple[dict, object]:
-    """Median CPU and wall ms per frame of `work()` over `repeats` runs, and its last result."""
-    cpu, wall, result = [], [], None
+def interleaved(works: dict, n_frames: int, repeats: int) -> tuple[dict, dict]:
+    """Median CPU and wall ms per frame of each of `works` (name -> callable), run in turn within
+    each repeat (so the machine's other load falls on all of them alike), and their last results."""
+    cpu, wall, results = {k: [] for k in works}, {k: [] for k in works}, {}
     for _ in range(repeats):
-        c, w = time.process_time(), time.perf_counter()
-        result = work()
-        cpu.append(1000.0 * (time.process_time() - c) / n_frames)
-        wall.append(1000.0 * (time.perf_counter() - w) / n_frames)
-    return {"cpu": float(np.median(cpu)), "wall": float(np.median(wall))}, result
+        for name, work in works.items():
+            c, w = time.process_time(), time.perf_counter()
+            results[name] = work()
+            cpu[name].append(1000.0 * (time.process_time() - c) / n_frames)
+            wall[name].append(1000.0 * (time.perf_counter() - w) / n_frames)
+    return {k: {"cpu": float(np.median(cpu[k])), "wall": float(np.median(wall[k]))} for k in works}, results
 
 
 def case(family: str, n: int, repeats: int) -> dict:
@@ -74,19 +78,23 @@ def case(family: str, n: int, repeats: int) -> dict:
     p, frames = scene.pattern, raw.n_frames
     correct(scene, raw[:1], PROJECTION)  # warm the pattern's caches (operators, tables) and compile
     measure(p, raw.corners(p)[:1], first, deforming=False)
-    correct_ms, result = timed(lambda: correction.correct(p, raw, plan, scene.correction), frames, repeats)
-    scene_ms, _ = timed(lambda: correct(scene, raw, PROJECTION), frames, repeats)
-    raw_corners, deforming = raw.corners(p), deforms(PROJECTION)
-    raw_ms, _ = timed(lambda: measure(p, raw_corners, first, deforming=False), frames, repeats)
-    corrected_ms, m = timed(lambda: measure(p, result.corners, first, deforming=deforming), frames, repeats)
-    penetration_ms, _ = timed(lambda: penetration(p, result.corners), frames, repeats)
+    result = correction.correct(p, raw, plan, scene.correction)
+    raw_corners, corrected, deforming = raw.corners(p), result.corners, deforms(PROJECTION)
+    ms, out = interleaved({
+        "correct": lambda: correction.correct(p, raw, plan, scene.correction),
+        "scene form": lambda: correct(scene, raw, PROJECTION),
+        "measure raw": lambda: measure(p, raw_corners, first, deforming=False),
+        "measure corrected": lambda: measure(p, corrected, first, deforming=deforming),
+        "penetration": lambda: penetration(p, corrected),
+    }, frames, repeats)
+    correct_ms, raw_ms, corrected_ms = ms["correct"], ms["measure raw"], ms["measure corrected"]
     both = {k: raw_ms[k] + corrected_ms[k] for k in ("cpu", "wall")}
     return {"pattern": family, "faces": p.n_faces, "frames": frames, "correct_ms": correct_ms,
-            "correct_scene_form_ms": scene_ms, "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms,
-            "penetration_corrected_ms": penetration_ms, "measure_both_ms": both,
+            "correct_scene_form_ms": ms["scene form"], "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms,
+            "penetration_corrected_ms": ms["penetration"], "measure_both_ms": both,
             "ratio_cpu": both["cpu"] / correct_ms["cpu"], "ratio_wall": both["wall"] / correct_ms["wall"],
-            "ratio_scene_form_cpu": both["cpu"] / scene_ms["cpu"],
-            "corrected_penetrations": int(m.penetrations.sum())}
+            "ratio_scene_form_cpu": both["cpu"] / ms["scene form"]["cpu"],
+            "corrected_penetrations": int(out["measure corrected"].penetrations.sum())}
 
 
 def line(r: dict) -> str:

@@ -74,8 +74,10 @@ def test_non_finite_corners_give_non_finite_gaps_and_degenerate_faces_nan_normal
         assert np.isnan(kinematics.face_normals(pattern, flat)[0, 0]).all()
 
 
-@pytest.mark.parametrize("frames", [1, 2, 9])
-def test_followed_angles_are_sided_unwrapped_and_folded_through_as_the_numpy_forms(frames):
+@pytest.mark.parametrize("frames, across", [(1, 20), (2, 20), (9, 20), (9, 150)])
+def test_followed_angles_are_sided_unwrapped_and_folded_through_as_the_numpy_forms(frames, across):
+    # across: creases that cross +-pi every frame (150: all 112, more folded through than the
+    # kernel's first list holds, so it is made larger and run again)
     # angles near +-pi (flat: sides from the hint, else the nearest frame), crossing +-pi between
     # frames (unwrapped past 180: folded through), hints of either sign and none, a NaN
     from origami_anim.metrics.measure import folded_through, followed_angles
@@ -86,7 +88,7 @@ def test_followed_angles_are_sided_unwrapped_and_folded_through_as_the_numpy_for
     rho = rng.uniform(-np.pi, np.pi, size=(frames, k))
     near_pi = rng.random((frames, k)) < 0.4
     rho[near_pi] = np.sign(rho[near_pi]) * (np.pi - rng.uniform(0, 3e-4, near_pi.sum()))
-    rho[:, :20] = np.where(np.arange(frames)[:, None] % 2, -1, 1) * (np.pi - 1e-3)  # across +-pi every frame
+    rho[:, :across] = np.where(np.arange(frames)[:, None] % 2, -1, 1) * (np.pi - 1e-3)  # across +-pi every frame
     if frames > 2:
         rho[1, 25] = np.nan
     hint = rng.choice([-1.0, 0.0, 1.0], size=k)

@@ -149,7 +149,7 @@ def followed_angles(pattern: CreasePattern, crease_angles: np.ndarray, hint: np.
     rho = np.ascontiguousarray(crease_angles, dtype=float)
     degrees = np.empty_like(rho)
     through = np.zeros(len(rho), dtype=np.int64)
-    capacity = 16
+    capacity = max(16, rho.shape[1])  # a frame's worth of creases: one pass, unless more than that fold through
     while True:  # the creases folded through are listed in a buffer of `capacity`, made larger if they overflow it
         found, found_angle = np.empty((capacity, 2), dtype=np.int64), np.empty(capacity)
         through[:] = 0
