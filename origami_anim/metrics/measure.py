@@ -22,7 +22,8 @@ from origami_anim.model import kinematics
 from origami_anim.metrics.deformation import edge_length_error, face_flatness_error
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.metrics.penetration import PenetrationResult, penetration
+from origami_anim.model.poses import checked_corners
+from origami_anim.metrics.penetration import PenetrationResult, crossings_of
 
 FOLD_THROUGH_TOLERANCE = np.radians(0.01)
 """A crease counts as folded through once its angle passes +-180 degrees by more than this."""
@@ -99,16 +100,29 @@ class PartMetrics:
 def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = True,
                  keep_crossings: bool = False) -> PartMetrics:
     """The frame-by-frame metrics of the frames `corners` (N, C, 3), for `combine`."""
-    if not np.isfinite(corners).all():
+    corners = np.asarray(corners, dtype=float)
+    if corners.ndim != 3 or corners.shape[1:] != (pattern.n_corners, 3) or not len(corners):
+        checked_corners(pattern, corners, "metrics")  # says what the shape should be
+    corners = np.ascontiguousarray(corners)
+    if not _all_finite(corners):
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
     gap_max, gap_rms = gap_stats(pattern, corners)
-    faces = penetration(pattern, corners)
+    faces = crossings_of(pattern, corners)
     if deforming:  # a deforming model (spring-mesh) shows its bend and stretch here
         flatness, stretch = face_flatness_error(pattern, corners), edge_length_error(pattern, corners)
     else:
         flatness = stretch = np.zeros(len(corners))
     return PartMetrics(gap_max, gap_rms, faces.pairs, faces.depth, kinematics.crease_angles(pattern, corners),
                        flatness, stretch, deforming, faces if keep_crossings else None)
+
+
+@njit(cache=True)
+def _all_finite(values):
+    """Whether every number of an array is finite, in one pass without a temporary array."""
+    for x in values.ravel():
+        if not np.isfinite(x):
+            return False
+    return True
 
 
 def join_parts(parts) -> PartMetrics:

@@ -88,7 +88,11 @@ def penetration(pattern: CreasePattern, corners: np.ndarray, tolerance: float | 
 
     `tolerance` is a length in sheet units, `REL_TOLERANCE * pattern.sheet_size` by default.
     """
-    corners = np.ascontiguousarray(checked_corners(pattern, corners, "penetration"))
+    return crossings_of(pattern, np.ascontiguousarray(checked_corners(pattern, corners, "penetration")), tolerance)
+
+
+def crossings_of(pattern: CreasePattern, corners: np.ndarray, tolerance: float | None = None) -> PenetrationResult:
+    """`penetration` of corners the caller has checked already: finite, C-contiguous (N, C, 3) floats."""
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
     t, tree = _tables(pattern), face_tree(pattern)
     found, pair_depth = _crossing_pairs(corners, pattern.triangles, t.offsets, t.tri_start, t.tri_count,
