@@ -2,16 +2,19 @@
 
 The faces of one crease pattern keep their neighbours whatever the fold does, and frames of one
 sequence move little, so the hierarchy is built once, on the flat sheet (`face_tree`: faces split
-at the median of their flat centroids along the longer side, down to one face a leaf, cached on
-the pattern), and every frame only refits its boxes bottom-up from the faces' boxes (`refit`,
+at the median of their flat centroids along the longer side, down to `LEAF_FACES` a leaf, cached
+on the pattern), and every frame only refits its boxes bottom-up from the faces' boxes (`refit`,
 linear) and walks it against itself (`overlapping_pairs`): two nodes are opened only where their
 boxes meet, so the cost grows with the faces and the pairs found, never with all pairs.
+`box_pairs` is the whole of it for one frame from Python.
 
 A parent's box is the exact union (min, max) of its children's, so a pair of leaf boxes that meet
 is always found: the pairs are exactly those of `all_box_pairs` (every pair, tested), in another
 order. Boxes are (F, 3) `lo` and `hi` arrays; two meet when lo_a <= hi_b and lo_b <= hi_a on every
-axis (raise `hi` by a tolerance to find boxes within it). Compiled (numba); the functions taking
-arrays can be called from other compiled code (`penetration` does).
+axis (raise `hi` by a tolerance to find boxes within it). Compiled (numba); `refit` and
+`overlapping_pairs` can be called from other compiled code (`penetration` does), once a frame:
+numba counts references to the arrays passed to a call it does not inline and to an array a
+loop replaces, so the loops here replace none and call only tests small enough to be inlined.
 """
 from __future__ import annotations
 

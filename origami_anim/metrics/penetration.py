@@ -21,13 +21,14 @@ vertex that close to a plane lies on it and a shared segment no longer than that
 counts do not change when the whole fold is scaled or moved rigidly, and depth scales with it.
 
 Method: one compiled pass per frame (numba). Broad phase: face pairs whose bounding boxes overlap
-within the tolerance, found on a uniform grid of cells about a face's size (every face listed in
-the cells its box covers, each pair reported once, in the first cell the two boxes share); all
-pairs at once for small patterns. Narrow phase, pair by pair as the broad phase finds them: the
-fan triangles of the two faces by Möller's interval test ("A fast triangle-triangle
-intersection test", 1997): where each triangle crosses the other's plane is a segment on the
-line common to both planes, and the interiors cross where the two segments overlap by more than
-the tolerance; a face pair stops at its first crossing triangle pair. A fan diagonal lies inside
+within the tolerance, found by the face hierarchy of `broad_phase` (built once per pattern on the
+flat sheet, refit to each frame's boxes, walked against itself); all pairs at once for small
+patterns. Narrow phase, pair by pair as the broad phase finds them: the fan triangles of the
+two faces by Möller's interval test ("A fast triangle-triangle intersection test", 1997): where
+each triangle crosses the other's plane is a segment on the line common to both planes, and the
+interiors cross where the two segments overlap by more than the tolerance; a face pair stops at
+its first crossing triangle pair; each frame's crossings are put in (face_a, face_b) order as
+the frame ends. A fan diagonal lies inside
 its face, so a triangle that meets the other plane along a diagonal crosses it (its neighbour
 across the diagonal is on the plane's other side). tests/penetration_reference.py is the same
 test over every face pair in whole-array numpy; tests hold the two equal.
