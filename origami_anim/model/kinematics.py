@@ -147,12 +147,17 @@ def crease_angles(pattern: CreasePattern, corners: np.ndarray, normals=None) -> 
     on the left face's copies of its ends (one compiled pass over the creases)."""
     corners = np.ascontiguousarray(corners, dtype=float)
     out = np.empty((len(corners), pattern.n_creases))
-    faces, ends = np.ascontiguousarray(pattern.crease_faces), np.ascontiguousarray(pattern.crease_corners[:, 0])
+    faces, ends = pattern.cached(("kinematics", "crease faces and ends"), _crease_faces_and_ends)
     if normals is None:  # each frame's normals made in one (F, 3) array, not all frames' at once
         _crease_angles_of_corners(corners, pattern.corner_offsets, faces, ends, out)
     else:
         _crease_angles(corners, np.ascontiguousarray(normals, dtype=float), faces, ends, out)
     return out
+
+
+def _crease_faces_and_ends(pattern: CreasePattern) -> tuple[np.ndarray, np.ndarray]:
+    """Each crease's two faces and its ends on the left face's corners, contiguous (made once)."""
+    return np.ascontiguousarray(pattern.crease_faces), np.ascontiguousarray(pattern.crease_corners[:, 0])
 
 
 @njit(cache=True, error_model="numpy")
