@@ -103,7 +103,7 @@ def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = 
     corners = np.asarray(corners, dtype=float)
     if corners.ndim != 3 or corners.shape[1:] != (pattern.n_corners, 3) or not len(corners):
         checked_corners(pattern, corners, "metrics")  # says what the shape should be
-    corners = np.ascontiguousarray(corners)
+    corners = corners if corners.flags.c_contiguous else _in_frame_order(corners)
     if not _all_finite(corners):
         raise FloatingPointError("metrics: a pose contains NaN or infinity; the frames cannot be measured")
     gap_max, gap_rms = gap_stats(pattern, corners)
@@ -114,6 +114,22 @@ def measure_part(pattern: CreasePattern, corners: np.ndarray, deforming: bool = 
         flatness = stretch = np.zeros(len(corners))
     return PartMetrics(gap_max, gap_rms, faces.pairs, faces.depth, kinematics.crease_angles(pattern, corners),
                        flatness, stretch, deforming, faces if keep_crossings else None)
+
+
+def _in_frame_order(corners: np.ndarray) -> np.ndarray:
+    """A C-ordered copy of corners (N, C, 3) that are not: poses make them with the frames
+    innermost, and numpy's copy reads them frame by frame across the whole array (3x slower)."""
+    out = np.empty(corners.shape)
+    _copy_corner_by_corner(corners, out)
+    return out
+
+
+@njit(cache=True)
+def _copy_corner_by_corner(corners, out):
+    for c in range(corners.shape[1]):
+        for n in range(corners.shape[0]):
+            for i in range(3):
+                out[n, c, i] = corners[n, c, i]
 
 
 @njit(cache=True)
