@@ -172,10 +172,15 @@ def test_still_counts_from_the_end_as_the_api_does(still, frame):
 def test_a_non_finite_metric_is_exit_3_and_writes_nothing(tmp_path, capsys, monkeypatch):
     import numpy as np
 
-    from origami_anim.model import kinematics
+    from origami_anim.metrics import measure
 
-    real = kinematics.sided_angles  # what measuring gives flat folds their sides with
-    monkeypatch.setattr(kinematics, "sided_angles", lambda *a, **k: real(*a, **k) * np.nan)
+    real = measure.followed_angles  # what measuring follows the fold angles along the frames with
+
+    def nan_angles(*args):
+        degrees, through, depth = real(*args)
+        return degrees * np.nan, through, depth
+
+    monkeypatch.setattr(measure, "followed_angles", nan_angles)
     code = main(["report", str(KEYFRAMES / "valley_90.yaml"), "-o", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == 3 and "numerical trouble" in err and "fold angles is NaN" in err and "Traceback" not in err, err
