@@ -72,3 +72,47 @@ def test_non_finite_corners_give_non_finite_gaps_and_degenerate_faces_nan_normal
     flat[0, pattern.corner_offsets[0]:pattern.corner_offsets[1]] = 0.0  # face 0 collapsed to a point
     with np.errstate(invalid="ignore"):
         assert np.isnan(kinematics.face_normals(pattern, flat)[0, 0]).all()
+
+
+@pytest.mark.parametrize("frames, across", [(1, 20), (2, 20), (9, 20), (9, 150)])
+def test_followed_angles_are_sided_unwrapped_and_folded_through_as_the_numpy_forms(frames, across):
+    # across: creases that cross +-pi every frame (150: all 112, more folded through than the
+    # kernel's first list holds, so it is made larger and run again)
+    # angles near +-pi (flat: sides from the hint, else the nearest frame), crossing +-pi between
+    # frames (unwrapped past 180: folded through), hints of either sign and none, a NaN
+    from origami_anim.metrics.measure import folded_through, followed_angles
+
+    pattern = gen.miura_ori(8, 8)
+    rng = np.random.default_rng(11)
+    k = pattern.n_creases
+    rho = rng.uniform(-np.pi, np.pi, size=(frames, k))
+    near_pi = rng.random((frames, k)) < 0.4
+    rho[near_pi] = np.sign(rho[near_pi]) * (np.pi - rng.uniform(0, 3e-4, near_pi.sum()))
+    rho[:, :across] = np.where(np.arange(frames)[:, None] % 2, -1, 1) * (np.pi - 1e-3)  # across +-pi every frame
+    if frames > 2:
+        rho[1, 25] = np.nan
+    hint = rng.choice([-1.0, 0.0, 1.0], size=k)
+    degrees, through, depth = followed_angles(pattern, rho, hint)
+    radians = np.unwrap(kinematics.sided_angles(rho, hint), axis=0)
+    expected_through, expected_depth = folded_through(pattern, radians)
+    assert np.array_equal(degrees, np.degrees(radians), equal_nan=True)
+    assert np.array_equal(through, expected_through) and np.array_equal(depth, expected_depth)
+    assert frames == 1 or expected_through.sum() > 0
+
+
+def test_crossings_kept_by_chunks_are_the_whole_sequence_s():
+    # measured in parts and joined (as the pipeline's chunks are), the kept crossing pairs are those
+    # of the whole sequence, frames renumbered
+    from origami_anim.metrics.measure import combine, measure, measure_part
+    from origami_anim.metrics.penetration import penetration
+
+    pattern = gen.miura_ori(6, 6)
+    angles = np.linspace(0.4, 2.6, 7)[:, None] * np.sign(gen.miura_fold_angles(pattern, 1.0))[None]
+    corners = gen.perturbed(gen.folded_poses(pattern, angles), distance=0.3, angle=0.3, seed=4).corners(pattern)
+    whole = penetration(pattern, corners)
+    assert whole.pairs.sum() > 5
+    parts = [measure_part(pattern, corners[s], False, keep_crossings=True) for s in (slice(0, 3), slice(3, 7))]
+    joined = combine(pattern, parts).crossings
+    assert joined.offending.tolist() == whole.offending.tolist()
+    assert np.array_equal(joined.pair_depth, whole.pair_depth) and np.array_equal(joined.pairs, whole.pairs)
+    assert measure(pattern, corners).crossings is None  # kept only where asked for
