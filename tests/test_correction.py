@@ -94,14 +94,15 @@ def test_substep_policy_says_what_it_did(paper_scene):
 
 
 def test_gravity_only_when_the_scene_lists_it():
-    scene = valley_scene(90, inbetweens=0, solver="explicit", carry=False, iterations=20)
+    scene = valley_scene(90, inbetweens=1, interpolation="fold-angles", solver="explicit", carry=False, iterations=20)
     raw = raw_frames(scene)
     still = correct(scene, raw)
     from dataclasses import replace
 
     falling = correct(replace(scene, effects=(Effect("gravity", {"acceleration": 9.81}),)), raw)
     assert np.allclose(still.corners, raw.corners(scene.pattern), atol=1e-12)  # closed fold: nothing moves
-    assert (falling.corners[..., 2] < raw.corners(scene.pattern)[..., 2] - 1e-4).all()
+    assert (falling.corners[1, :, 2] < raw.corners(scene.pattern)[1, :, 2] - 1e-4).all()  # the in-between falls
+    assert np.abs(falling.corners[[0, 2]] - raw.corners(scene.pattern)[[0, 2]]).max() <= 1e-9  # keys as written
     assert falling.effects == ("gravity",)
 
 
@@ -116,10 +117,10 @@ def test_gravity_is_refused_by_the_projection_solver():
 def test_gravity_pulls_along_the_scene_files_direction():
     from dataclasses import replace
 
-    scene = valley_scene(90, inbetweens=0, solver="explicit", carry=False, iterations=20)
+    scene = valley_scene(90, inbetweens=1, interpolation="fold-angles", solver="explicit", carry=False, iterations=20)
     raw = raw_frames(scene)
     sideways = Effect("gravity", {"acceleration": 9.81, "direction": (1.0, 0.0, 0.0), "vector": (9.81, 0.0, 0.0)})
-    moved = correct(replace(scene, effects=(sideways,)), raw).corners - raw.corners(scene.pattern)
+    moved = correct(replace(scene, effects=(sideways,)), raw).corners[1] - raw.corners(scene.pattern)[1]
     assert (moved[..., 0] > 1e-4).all() and np.abs(moved[..., 2]).max() < 1e-9
 
 

@@ -15,9 +15,9 @@ SLOW = {"bird_base_driven", "petal_fold_driven", "petal_fold_paper", "petal_fold
 """Scenes whose run takes more than a few seconds here."""
 
 
-KEY_MOVING = {"contact", "gravity"}
-"""Effects that move keys, by design: contact's thickness (layers T apart), gravity's sag (README:
-the default leaves keys met to 1e-4; valley_gravity.yaml's sag 0.05 moves its folded key 0.006)."""
+KEY_MOVING = {"contact"}
+"""Effects that move keys, by design: contact's thickness (layers T apart). Gravity does not: its
+pull fades out toward each key as the carried correction does, a key frame feels none."""
 
 
 def scenes():
@@ -99,21 +99,26 @@ def test_held_out_bird_base_back_petal_alone_does_not_pop_under_the_kinematic_so
 
 
 def test_the_report_says_how_far_each_key_moved_where_an_effect_moved_it():
-    from conftest import KEYFRAMES
+    from dataclasses import replace
+
+    from conftest import KEYFRAMES, valley_scene
+    from origami_anim.model.scene import Effect
     from origami_anim.report import report_dict, summary_table
 
-    moved = run(load_scene(KEYFRAMES / "valley_gravity.yaml"))  # gravity's sag moves the keys (by design)
+    thickness = 0.01  # the valley folded flat: its two layers held T apart move the folded key
+    scene = valley_scene(180, inbetweens=4, interpolation="fold-angles", solver="projection", carry=True)
+    moved = run(replace(scene, effects=(Effect("contact", {"thickness": thickness}),)))
     degrees, distances = key_moves(moved)
-    assert distances.min() > 1e-3
-    table = summary_table(moved)
-    assert "keys moved: worst crease (degrees)" in table
-    assert "keys moved: worst corner " + " ".join(f"{d:.2g}" for d in distances) in " ".join(table.split())
+    assert distances[0] <= 1e-9 and distances[1] > thickness
+    table = " ".join(summary_table(moved).split())
+    assert "keys moved: worst crease (degrees) " + " ".join(f"{d:.1f}" for d in degrees) in table
+    assert "keys moved: worst corner / thickness " + " ".join(f"{d / thickness:.2g}" for d in distances) in table
     keys = report_dict(moved)["keys"]
     assert [k["moved_distance"] for k in keys] == pytest.approx(distances)
     assert [k["moved_degrees"] for k in keys] == pytest.approx(degrees)
-    met = run(load_scene(KEYFRAMES / "valley_90.yaml"))
-    assert "keys moved" not in summary_table(met)
-    assert max(k["moved_distance"] for k in report_dict(met)["keys"]) <= 1e-9
+    for met in (run(load_scene(KEYFRAMES / "valley_90.yaml")), run(load_scene(KEYFRAMES / "valley_gravity.yaml"))):
+        assert "keys moved" not in summary_table(met)  # gravity too leaves its keys as written
+        assert max(k["moved_distance"] for k in report_dict(met)["keys"]) <= 1e-9
 
 
 def test_a_segment_carried_backward_meets_its_key_as_written():

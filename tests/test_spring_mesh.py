@@ -114,12 +114,14 @@ def test_pipeline_runs_the_mesh_and_measures_its_corners(petal_scene):
 
 
 def test_gravity_pulls_the_mesh_down():
-    scene = valley_scene(90, inbetweens=0, model="spring-mesh", solver="explicit", carry=False, iterations=20)
+    scene = valley_scene(90, inbetweens=1, interpolation="fold-angles", model="spring-mesh", solver="explicit",
+                         carry=False, iterations=20)
     raw = interpolate(scene, resolve_keyframes(scene))
     still = correct(scene, raw)
     falling = correct(replace(scene, effects=(Effect("gravity", {"acceleration": 9.81}),)), raw)
     assert np.allclose(still.corners, raw.corners(scene.pattern), atol=1e-12)
-    assert (falling.corners[..., 2] < raw.corners(scene.pattern)[..., 2] - 1e-4).all()
+    assert (falling.corners[1, :, 2] < raw.corners(scene.pattern)[1, :, 2] - 1e-4).all()  # the in-between falls
+    assert np.abs(falling.corners[[0, 2]] - raw.corners(scene.pattern)[[0, 2]]).max() <= 1e-9  # keys as written
 
 
 # ------------------------------------------------------------------ stability

@@ -153,7 +153,8 @@ class PinHooks:
 
 
 def _pinned(state, frames: slice):
-    """A state that remembers which raw frames it holds (the pin effect puts them back there)."""
+    """A state that remembers which raw frames it holds (the pin effect puts them back there; gravity
+    scales its pull on each, `DynamicsSolver.frame_gravity`)."""
     state.pin_frames = frames
     return state
 
@@ -221,7 +222,7 @@ class HingeExplicit(_HingeDynamics):
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_hinge
 
-        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity, active)
+        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.frame_gravity(state), active)
 
 
 @dataclass(frozen=True)
@@ -233,7 +234,7 @@ class HingeSemiImplicit(_HingeDynamics):
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_hinge
 
-        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.gravity,
+        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.frame_gravity(state),
                                         active)
 
 
@@ -468,7 +469,7 @@ class MeshExplicit(PinHooks, DeformingFrames, DynamicsSolver):
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_mesh
 
-        spring_mesh.explicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
+        spring_mesh.explicit_step(state, self.stiffness, self.damping, h, self.frame_gravity(state), active)
         if self.held is not None:
             self.held.hold_mesh(state, state.pin_frames)
 
@@ -491,7 +492,7 @@ class MeshSemiImplicit(PinHooks, DeformingFrames, DynamicsSolver):
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_mesh
 
-        spring_mesh.semi_implicit_step(state, self.stiffness, self.damping, h, self.gravity, active)
+        spring_mesh.semi_implicit_step(state, self.stiffness, self.damping, h, self.frame_gravity(state), active)
         if self.held is not None:
             self.held.hold_mesh(state, state.pin_frames)
 

@@ -244,6 +244,7 @@ class DynamicsSolver(Solver):
     substeps: int = run_field(1)
     stability_note: str = run_field("")
     gravity: Any = run_field(None)  # the acceleration (3,), None without gravity; a `sag` is turned into one by prepare
+    gravity_scale: Any = run_field(None)  # (N,) share of `gravity` each frame of the run feels (the carry weights), None: all
 
     def __post_init__(self):
         if self.gravity is None:
@@ -288,18 +289,35 @@ class DynamicsSolver(Solver):
         return []
 
     def prepare(self, pattern, raw, schedule) -> "Solver":
-        solver = self.with_gravity(pattern)
+        solver = self.with_gravity(pattern, schedule, None if raw is None else raw.n_frames)
         if not self.explicit:
             return solver
         check = solver.stability_check(pattern)
         return replace(solver, substeps=check.substeps, stability_note=check.describe())
 
-    def with_gravity(self, pattern) -> "Solver":
-        """This solver with its gravity term's acceleration for `pattern` (a `sag` needs the pattern)."""
+    def with_gravity(self, pattern, schedule=None, n_frames=None) -> "Solver":
+        """This solver with its gravity term's acceleration for `pattern` (a `sag` needs the pattern)
+        and, given the run's `schedule`, the share of it each of its `n_frames` frames feels: its
+        carry weight, so gravity fades out toward each key as the carried correction does and a key
+        (and its held copies, weight 0) feels none: keys are the animator's, met as written."""
         term = next((t for t in self.effects if t.kind == "gravity"), None)
-        if term is None or term.vector is not None:
+        if term is None:
             return self
-        return replace(self, gravity=term.acceleration_vector(pattern, self.stiffness))
+        scale = None if schedule is None else np.asarray(schedule.carry_weights[:n_frames], dtype=float)
+        return replace(self, gravity=term.acceleration_vector(pattern, self.stiffness), gravity_scale=scale)
+
+    def restricted(self, frames: slice) -> "Solver":
+        solver = super().restricted(frames)
+        if self.gravity_scale is None:
+            return solver
+        return replace(solver, gravity_scale=self.gravity_scale[frames])
+
+    def frame_gravity(self, state):
+        """The acceleration on each frame of `state` (the run's frames `state.pin_frames`): (3,), or
+        (n, 1, 3) scaled per frame; None without gravity (the bare step is untouched)."""
+        if self.gravity is None or self.gravity_scale is None:
+            return self.gravity
+        return self.gravity * self.gravity_scale[state.pin_frames][:, None, None]
 
     def step(self, state, active=None) -> None:
         h = self.dt / self.substeps
