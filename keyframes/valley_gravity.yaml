@@ -2,9 +2,11 @@
 # hand (pin) while the right half folds up to 90 degrees. `sag: 0.05` is the gap gravity would open,
 # at rest, at the hinge of the face its springs hold least well (a share of the sheet's size: 0.05
 # of the 1.41 diagonal); here the flap also swings down about its hinge as it rises, by what each
-# frame's 20 semi-implicit steps of 0.03 s integrate: it trails up to 0.14 below its written path,
-# with the hinge open by up to 0.043. The raw frames are closed (interpolated by fold angle), so the
-# report says in one line that the effect left the gap worse than raw: that is gravity's work.
+# frame's 20 semi-implicit steps of 0.03 s integrate: it trails up to 0.13 below its written path,
+# with the hinge open by up to 0.039. Gravity's pull fades out toward each key as the carried
+# correction does (a frame feels its carry weight of it, a key none), so both keys are met as
+# written. The raw frames are closed (interpolated by fold angle), so the report says in one line
+# that the effect left the gap worse than raw on the 30 frames between the keys: gravity's work.
 origami-anim: 1
 name: Valley fold under gravity, left half held
 pattern:

@@ -202,7 +202,8 @@ def summary_table(run: Run) -> str:
 def _key_rows(run: Run, thickness: float | None) -> list[tuple[str, str, str]]:
     """How far the correction moved each key (`key_moves`), one figure per key in order: with
     contact always (its thickness moves folded keys; corners in thicknesses), otherwise only where
-    some key moved (keys are met as written, to 1e-9, unless an effect such as gravity moves them)."""
+    some key moved (keys are met as written, to 1e-9: gravity fades out toward them; a correction
+    still moves a key the springs must close)."""
     degrees, distances = key_moves(run)
     if thickness is None and distances.max(initial=0.0) <= KEY_MET * run.scene.pattern.sheet_size:
         return []

@@ -8,8 +8,14 @@ off them at rest: a corner spring k (mean - r) shared by two faces holds m g = k
 No hinge opens more than about `sag` of the sheet under it; where a hinge can turn, a flap
 swings down about it instead (the spring-hinge model has no bending stiffness), by what the
 frame's iterations integrate. A uniform field moves a free sheet as one body (it falls, nothing
-bends): gravity shows where something holds the paper, e.g. the pin effect. The older form,
-`acceleration` (sheet units per s^2, 9.81 tore the default hinge: k = 1), still runs as written.
+bends): gravity shows where something holds the paper, e.g. the pin effect.
+
+Keys are the animator's: a frame feels its carry weight of the pull (`DynamicsSolver.frame_gravity`,
+the share of the previous frame's correction it keeps: 0 on a key and its held copies, shrinking
+toward the next key), so a key frame is met as written and the trail behind the path blends into
+it (valley_gravity.yaml: up to 0.13 below the path, keys moved 0, worst step 1.63x raw).
+The older form, `acceleration` (sheet units per s^2, 9.81 tore the default hinge: k = 1), still
+runs as written.
 """
 from __future__ import annotations
 

@@ -222,7 +222,8 @@ class HingeExplicit(_HingeDynamics):
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_hinge
 
-        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.frame_gravity(state), active)
+        spring_hinge.explicit_step(state, self.stiffness, self.damping, h, self.rotation_share,
+                                   self.frame_gravity(state), active)
 
 
 @dataclass(frozen=True)
@@ -234,8 +235,8 @@ class HingeSemiImplicit(_HingeDynamics):
     def substep(self, state, h: float, active) -> None:
         from origami_anim.solvers import spring_hinge
 
-        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share, self.frame_gravity(state),
-                                        active)
+        spring_hinge.semi_implicit_step(state, self.stiffness, self.damping, h, self.rotation_share,
+                                        self.frame_gravity(state), active)
 
 
 @dataclass(frozen=True)
