@@ -1,7 +1,7 @@
 """Exact at scale (issue 12, target 3): the newton solver at 100, 1,000, 2,500 and 10,000 faces.
 
     .venv/bin/python benchmarks/exact.py [--repeats 3] [--sizes 10 32 50 100] [--families miura-ori "square grid"]
-                                         [--cases perturbed mid-fold] [--baseline 0cca614] [--json renders/exact.json]
+                                         [--cases perturbed mid-fold] [--baseline main] [--json renders/exact.json]
 
 For a Miura-ori and a square grid of n x n cells (n = 10, 32, 50, 100: 100, 1,024, 2,500 and
 10,000 faces), the two starts benchmarks/scale.py uses:
@@ -13,11 +13,12 @@ each corrected by `solver: newton` until the worst gap is <= 1e-9 (`iterations: 
 max: 30}`; a frame left above 1e-9 shows as such, where a scene run would be refused). Printed per frame:
 the wall time `correction.correct()` reports and the CPU time of the call (time.process_time: the
 machine is shared, so CPU time is the figure to judge; the scene's keys are resolved once, outside
-the timing, as a run of many frames does), the iterations, the vertex-system factorisations and
-refused steps (all frames together), the worst gap before and after, the creases folded through
+the timing, as a run of many frames does), the iterations, the vertex-system factorisations (one
+frame's matrix each: a kernel that factorises all frames' block-diagonal system at once counts
+the frames) and refused steps (all frames together), the worst gap before and after, the creases folded through
 (`measure`'s count, which must be 0) and the worst rotation orthonormality error. Beside it, in
 the same run and interleaved repeat by repeat: the baseline, `origami_anim/solvers/newton.py` of
-git revision `--baseline` (default 0cca614, main before this work) read with `git show` into a
+git revision `--baseline` (default main: the branch this work is merged into) read with `git show` into a
 temporary module of its own, on the same inputs; and the kinematic solver at the sizes it takes
 (<= 400 faces). Medians over the repeats (a solver whose run takes over 5 s is timed once), one
 thread. The target (<= 100 ms per frame at 10,000 faces, gap <= 1e-9, nothing folded through) is
@@ -135,7 +136,9 @@ def counting(method, kernel):
             kernel.check_converged(state, self.tolerance, first_frame)
 
         def finish(self, pattern, state):
-            COUNTS[-1]["factorisations"] += getattr(state, "factorisations", 0)
+            # per frame: this tree factorises each open frame's matrix; older kernels all frames' at once
+            per_solve = 1 if hasattr(state, "factors") else len(state.rot)
+            COUNTS[-1]["factorisations"] += getattr(state, "factorisations", 0) * per_solve
             COUNTS[-1]["refused"] += getattr(state, "refused", 0)
             COUNTS[-1]["held"] += state.held_count
             return super().finish(pattern, state)
@@ -189,7 +192,7 @@ def measure_case(scene, frames, baseline, repeats: int) -> list[dict]:
         rows.append({"solver": name, "faces": pattern.n_faces, "frames": frames.n_frames,
                      "ms_per_frame": float(np.median(wall[name])), "cpu_ms_per_frame": float(np.median(cpu[name])),
                      "runs": len(cpu[name]), "iterations": int(result.iterations.max()),
-                     **(counts[name] if name == "newton" else {}),
+                     **(counts[name] if name in ("newton", "baseline") else {}),
                      "gap_before": float(before.max()), "gap_after": float(after.max()),
                      "folded_through": int(through.max()), "orthonormality": float(orthonormality_error(result.poses.rot))})
     return rows
@@ -213,7 +216,7 @@ def run(sizes, repeats: int, families=FAMILIES, cases=CASES, baseline=None) -> l
                     ratio = ""
                     if row["solver"] != "newton":
                         ratio = f" ({row['cpu_ms_per_frame'] / ours['cpu_ms_per_frame']:5.1f}x newton's)"
-                    counts = (f"  {row['factorisations']:2d} factorisations {row['refused']:2d} refused {row['held']:3d} held"
+                    counts = (f"  {row['factorisations']:3d} frame factorisations {row['refused']:2d} refused {row['held']:3d} held"
                               if "factorisations" in row else "")
                     print(f"  {family:12s} {case:10s} {row['faces']:6d} faces  {row['solver']:9s} "
                           f"{row['cpu_ms_per_frame']:9.2f} ms/frame cpu ({row['ms_per_frame']:9.2f} wall){ratio}  "
@@ -247,7 +250,7 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="n of the n x n patterns")
     parser.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
-    parser.add_argument("--baseline", default="0cca614", help="git revision whose newton.py is the baseline "
+    parser.add_argument("--baseline", default="main", help="git revision whose newton.py is the baseline "
                                                                "('none': no baseline)")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = parser.parse_args(argv)

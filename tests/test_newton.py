@@ -156,15 +156,37 @@ def test_every_installed_backend_gives_the_same_fold(backend):
 
 
 def test_the_symbolic_analysis_is_made_once_per_pattern():
+    """One frame's layout serves every frame and state of the pattern: one analysis, numeric factors per frame."""
     scene, start = folded_case("grid", n=4, frames=2)
     state = newton.NewtonState(scene.pattern, start, root=0)
     newton.newton_step(state)
     again = newton.NewtonState(scene.pattern, start[::-1], root=0)
-    assert again.system is state.system and again.factor is state.factor  # layout and analysis shared
+    assert again.system is state.system and again.system.frames == 1
+    shared = {f.shared for f in state.factors + again.factors}
+    assert len(shared) == 1  # one analysis for both states' frames
+    assert len({id(f) for f in state.factors}) == 2  # each frame its own numeric factor
     if state.backend == "cholmod":
-        analysis = state.factor._symbolic
+        analysis = state.factor.shared._symbolic
         newton.newton_step(again)
-        assert again.factor._symbolic is analysis
+        assert again.factor.shared._symbolic is analysis
+
+
+def test_only_the_open_frames_are_factorised():
+    """A frame already closed (or not active) costs no factorisation; the others close as alone."""
+    scene, start = folded_case("miura", n=4, frames=3)
+    state = newton.NewtonState(scene.pattern, start, root=0)
+    closed = state.corners()[0].copy()
+    newton.newton_step(state, active=np.array([False, True, True]))
+    assert state.factorisations == 2
+    assert np.array_equal(state.corners()[0], closed)  # the inactive frame untouched
+    alone = newton.NewtonState(scene.pattern, start[1:2], root=0)
+    newton.newton_step(alone)
+    assert np.abs(alone.corners()[0] - state.corners()[1]).max() < 1e-12 * scene.pattern.sheet_size
+    for _ in range(8):
+        newton.newton_step(state)
+    count = state.factorisations
+    newton.newton_step(state)  # all closed to rounding: nothing factorised
+    assert state.factorisations == count and (newton.worst_gaps(state) <= 1e-12 * scene.pattern.sheet_size).all()
 
 
 # ------------------------------------------------------------------ refused and reported
@@ -239,7 +261,7 @@ def test_a_step_that_overshoots_is_halved_not_refused(monkeypatch):
     before = newton.energy(scene.pattern, state.corners())
     damping = state.damping.copy()
     newton.newton_step(state)
-    assert state.halved == 2 and state.refused == 0 and state.factorisations == 1
+    assert state.halved == 2 and state.refused == 0 and state.factorisations == 2  # one a frame
     assert (newton.energy(scene.pattern, state.corners()) < 0.5 * before).all()
     assert (state.damping > damping).all()
 

@@ -27,6 +27,8 @@ states, the step goes to one near where it starts.
 """
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from numba import njit
 from scipy import sparse
@@ -35,8 +37,8 @@ from origami_anim.errors import ConvergenceError
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
-from origami_anim.model.poses import Poses, quat_from_rotvec, quat_multiply, quat_normalize, quat_rotate
-from origami_anim.model.rotations import cross
+from origami_anim.model.poses import Poses, quat_normalize, quat_rotate
+from origami_anim.model.rotations import SMALL_ROTATION, cross
 from origami_anim.solvers.projection import FAST
 
 INITIAL_DAMPING = 1e-6
@@ -77,8 +79,19 @@ factorisation at ten times the damping): most such steps overshot along a soft m
 
 
 
+GAIN_LOW = 0.75
+"""A kept step that removed less than this share of the energy its linear model promised raises
+the damping for the next (x10), as a halved one does; otherwise the damping falls (/10). Near
+closure on the 10,000-face grid the model promised ~1e-9 of the energy left and the step left
+40-70 % (rounding, amplified by 1 / damping along the mechanism's free directions): at the floor
+(1e-12) a frame crept from 3e-8 to 1e-9 over 6 steps; one step at 1e-10 or 1e-11 closes it
+(benchmarks/exact.py, grid perturbed: 9 -> 5 iterations). A fixed floor of 1e-11 instead cost the
+Miura-ori an iteration (3 -> 4) and the Petal fold its closure."""
+
+
 def initial_damping(pattern: CreasePattern) -> float:
     return float(np.clip(INITIAL_DAMPING / pattern.n_faces, MIN_DAMPING, 1e-8))
+
 
 
 def available_backends() -> tuple[str, ...]:
@@ -193,24 +206,47 @@ def holdable_creases(angles: np.ndarray) -> np.ndarray:
 
 
 class Factorisation:
-    """A sparse Cholesky of matrices of one fixed pattern: analysed once, refactored per solve."""
+    """A vertex-system layout's sparse Cholesky analysis for one backend, made once (cholmod: the
+    fill-reducing ordering and the factor's pattern) and shared by every frame's `FrameFactor`."""
 
     def __init__(self, backend: str):
         if backend not in BACKENDS:
             raise ValueError(f"newton: backend {backend!r} is not one of {', '.join(BACKENDS)}")
         self.backend = backend
         self._symbolic = None  # cholmod: the analysis, kept for every later matrix of the pattern
+
+    def analysis(self, matrix: sparse.csc_matrix):
+        """cholmod's symbolic factor of this layout (made at the first matrix), else None."""
+        if self.backend == "cholmod" and self._symbolic is None:
+            from sksparse.cholmod import analyze
+
+            self._symbolic = analyze(matrix, mode="supernodal", ordering_method="nesdis")
+        return self._symbolic
+
+
+class FrameFactor:
+    """One frame's numeric factor of a layout's matrices: refactored (values only, where the backend
+    allows) for each solve, on a copy of the layout's shared analysis (`Factorisation`)."""
+
+    def __init__(self, shared: Factorisation):
+        self.shared = shared
+        self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled)
         self._solve = None
 
+    @property
+    def backend(self) -> str:
+        return self.shared.backend
+
     def factorise(self, matrix: sparse.csc_matrix) -> None:
-        """Factorise `matrix` (of this layout) for the next solves: values only where the backend allows."""
+        """Factorise `matrix` (of this layout) for the next solves."""
         if self.backend == "cholmod":
             self._solve = self._cholmod(matrix)
         elif self.backend == "cholespy":
             import cholespy
 
-            solver = cholespy.CholeskySolverD(matrix.shape[0], matrix.indptr, matrix.indices, matrix.data,
-                                              cholespy.MatrixType.CSC)
+            # its own copies: cholespy aborts on arrays that view a larger one (a frame's slice)
+            solver = cholespy.CholeskySolverD(matrix.shape[0], matrix.indptr.copy(), matrix.indices.copy(),
+                                              matrix.data.copy(), cholespy.MatrixType.CSC)
 
             def solve(rhs):
                 out = np.zeros_like(rhs)
@@ -228,15 +264,15 @@ class Factorisation:
         return self._solve(rhs)
 
     def _cholmod(self, matrix):
-        from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError
 
-        if self._symbolic is None:  # the fill-reducing ordering and the factor's pattern, once
-            self._symbolic = analyze(matrix, mode="supernodal", ordering_method="nesdis")
+        if self._numeric is None:
+            self._numeric = self.shared.analysis(matrix).copy()
         try:
-            self._symbolic.cholesky_inplace(matrix)
+            self._numeric.cholesky_inplace(matrix)
         except CholmodNotPositiveDefiniteError as error:
             raise ConvergenceError(f"newton: the damped system is not positive definite ({error})") from error
-        return self._symbolic
+        return self._numeric
 
 
 def factorisation(system: VertexSystem, backend: str) -> Factorisation:
@@ -263,19 +299,66 @@ class NewtonState:
         self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
-        self.system = vertex_system(pattern, n, holdable)  # with room for the holds: a step that holds creases
-        self.factor = factorisation(self.system, self.backend)
+        # one frame's layouts: each frame factorises its own matrix, on the layout's one analysis,
+        # so a step factorises only the frames still open
+        self.system = vertex_system(pattern, 1, holdable)  # with room for the holds: a step that holds creases
         # a step that holds none (most) solves the sparser layout without the holds' attachments
-        self.free_system = vertex_system(pattern, n, np.zeros_like(holdable)) if holdable.any() else self.system
-        self.free_factor = factorisation(self.free_system, self.backend)
+        self.free_system = vertex_system(pattern, 1, np.zeros_like(holdable)) if holdable.any() else self.system
+        self.factors = [FrameFactor(factorisation(self.system, self.backend)) for _ in range(n)]
+        self.free_factors = ([FrameFactor(factorisation(self.free_system, self.backend)) for _ in range(n)]
+                             if self.free_system is not self.system else list(self.factors))
         self.linear = None  # the last factorised system
         self.held_count = 0  # crease-frames held flat so far
         self.shortened = 0  # steps shortened so no crease folds through
-        self.factorisations = 0  # numeric factorisations of the vertex system (all frames at once)
+        self.factorisations = 0  # numeric factorisations of the vertex system, one a frame
         self.halved = 0  # frame steps that raised the energy and were halved until they did not
         self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
         self._corners = None
         self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
+
+    COUNTERS = ("held_count", "shortened", "factorisations", "halved", "refused")
+    PER_FRAME = ("rot", "pos", "angles", "damping")
+
+    @property
+    def factor(self):
+        """The first frame's factor (a one-frame state's: effects/contact_barrier.py wraps it)."""
+        return self.factors[0]
+
+    @factor.setter
+    def factor(self, value):
+        self.factors[0] = value
+
+    @property
+    def free_factor(self):
+        return self.free_factors[0]
+
+    @free_factor.setter
+    def free_factor(self, value):
+        self.free_factors[0] = value
+
+    def subset(self, frames: np.ndarray) -> "NewtonState":
+        """The state of these frames only (their factors shared), for `absorb` to take back."""
+        part = copy.copy(self)
+        for name in self.PER_FRAME:
+            setattr(part, name, getattr(self, name)[frames])
+        part._corners = self.corners()[frames]
+        part.factors = [self.factors[k] for k in frames]
+        part.free_factors = [self.free_factors[k] for k in frames]
+        for name in self.COUNTERS:
+            setattr(part, name, 0)
+        return part
+
+    def absorb(self, part: "NewtonState", frames: np.ndarray) -> None:
+        for name in self.PER_FRAME:
+            values = getattr(self, name).copy()
+            values[frames] = getattr(part, name)
+            setattr(self, name, values)
+        corners = self.corners().copy()
+        corners[frames] = part.corners()
+        self._corners = corners
+        for name in self.COUNTERS:
+            setattr(self, name, getattr(self, name) + getattr(part, name))
+        self.linear = part.linear
 
     def poses(self) -> Poses:
         return Poses(self.rot.copy(), self.pos.copy())
@@ -326,21 +409,36 @@ def newton_step(state: NewtonState, active=None) -> None:
         pending = _try_step(state, pending)
 
 
+def _on_frames(state: NewtonState, frames: np.ndarray, step) -> np.ndarray:
+    """`step` (a state -> refused (n,) function) run on a subset of the frames, the rest untouched."""
+    part = state.subset(frames)
+    refused = step(part)
+    state.absorb(part, frames)
+    out = np.zeros(len(state.rot), dtype=bool)
+    out[frames] = refused
+    return out
+
+
 def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     """One Levenberg-Marquardt step of the `active` frames; returns those whose step was refused.
+    Only those frames are assembled and factorised (a state of them alone, `NewtonState.subset`).
 
     Every step factorises its system anew (values only: the symbolic analysis is the pattern's).
     Reusing a factor for the next step (a chord step) was tried: a mechanism's near-null directions
     turn with the step, and the stale factor's tiny damping there makes the chord step useless."""
+    if not active.all():
+        return _on_frames(state, np.flatnonzero(active), lambda part: _try_step(part, np.ones(len(part.rot), bool)))
     pattern = state.pattern
     corners = state.corners()
     arms = corners - state.pos[:, pattern.face_of_corner]  # (N, C, 3): R_f l_c
     rho = residuals(pattern, corners)
     before = np.einsum("nci,nci->n", rho, rho)
     floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding
-    active = active & (before > floor)  # a closed frame stays put: its step would be rounding over damping
-    if not active.any():
-        return active
+    open_ = before > floor  # a closed frame stays put: its step would be rounding over damping
+    if not open_.any():
+        return open_
+    if not open_.all():
+        return _try_step(state, open_)
     grad = _face_gradient(pattern, arms, rho)
     state.slack = _slack(state)
     held = np.zeros(state.angles.shape, dtype=bool)
@@ -368,10 +466,19 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     grow = ~keep & active
     state.refused += int(grow.sum())
-    shrink = np.where(overshot, 0.1, 10.0)  # a step that had to be shortened: more damping next time
+    poor = _gain(state, corners, arms, delta, before, after) < GAIN_LOW
+    shrink = np.where(overshot | poor, 0.1, 10.0)  # a step that had to be shortened, or fell short: more damping next
     state.damping = np.clip(np.where(keep, state.damping / shrink, np.where(grow, state.damping * 10.0, state.damping)),
                             MIN_DAMPING, MAX_DAMPING)
     return grow & (state.damping < MAX_DAMPING)
+
+
+def _gain(state: NewtonState, corners, arms, delta, before, after) -> np.ndarray:
+    """(N,) the energy a step removed over what its linear model (corners moved by dp_f + w_f x a_c,
+    vertices to their means) said it would: near 1 where the model holds."""
+    f = state.pattern.face_of_corner
+    predicted = energy(state.pattern, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms))
+    return (before - after) / np.maximum(before - predicted, np.finfo(float).tiny)
 
 
 def _backtrack(state, delta, trial, before, after, floor, active):
@@ -403,7 +510,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     plus w^2 n n^T at each hold's wing."""
     holds = _holds(state, held)
     pattern = state.pattern
-    system, factor = (state.system, state.factor) if holds is not None else (state.free_system, state.free_factor)
+    system, factors = (state.system, state.factors) if holds is not None else (state.free_system, state.free_factors)
     n, f = len(arms), pattern.n_faces
     table, real = pattern.padded_face_corners
     maps = np.zeros((n, f, system.attached.shape[1], 3, 6))  # the kernel writes the corners' B_c
@@ -432,9 +539,10 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         raise ConvergenceError("newton: a face's damped block is singular or not finite")
     linear = Linearisation(inverse, maps, projected)
     linear.hold = holds
-    factor.factorise(system.matrix(data))
-    linear.system, linear.factor = system, factor
-    state.factorisations += 1
+    for k, factor in enumerate(factors):
+        factor.factorise(system.matrix(data[k * system.nnz:(k + 1) * system.nnz]))
+    linear.system, linear.factors, linear.factor = system, factors, factors[0]
+    state.factorisations += n
     state.linear = linear
 
 
@@ -571,7 +679,7 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
     # rhs_a = -g_a - A_a K_f g_f, summed over the attachments of each vertex
     slot_rhs -= (linear.projected @ grad[..., None])[..., 0].reshape(n, f, -1, 3)
     rhs = _attachment_sums(system, slot_rhs)
-    dx = linear.factor.solve(rhs.reshape(-1)).reshape(n, -1, 3)
+    dx = np.stack([factor.solve(frame.reshape(-1)) for factor, frame in zip(linear.factors, rhs)]).reshape(n, -1, 3)
     # delta_f = K_f (-g_f + sum_a A_a^T dx_a)
     dx_slots = dx[:, system.attached_vertex].reshape(n, f, -1)
     push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_slots[..., None])[..., 0] - grad
@@ -599,14 +707,72 @@ def _face_gradient(pattern, arms, rho) -> np.ndarray:
 
 
 def _trial(state: NewtonState, delta: np.ndarray, scale=None):
-    """Poses, continuous fold angles and corners after `delta` (times `scale` (N,) per frame)."""
-    if scale is not None:
-        delta = delta * scale[:, None, None]
-    rot = quat_normalize(quat_multiply(quat_from_rotvec(delta[..., 3:]), state.rot))
-    pos = state.pos + delta[..., :3]
-    raw = _raw_fold_angles(state.pattern, rot)
+    """Poses, continuous fold angles and corners after `delta` (times `scale` (N,) per frame):
+    one compiled pass (`_moved`) over faces, corners and creases."""
+    pattern = state.pattern
+    n = len(delta)
+    scale = np.ones(n) if scale is None else np.asarray(scale, dtype=float)
+    rot, pos = np.empty_like(state.rot), np.empty_like(state.pos)
+    raw = np.empty(state.angles.shape)
+    corners = np.empty((n, pattern.n_corners, 3))
+    left, right = pattern.crease_faces.T
+    direction, _ = kinematics.crease_axes(pattern)
+    _moved(state.rot, state.pos, np.ascontiguousarray(delta), scale, pattern.corner_local, pattern.face_of_corner,
+           left, right, direction, rot, pos, raw, corners)
     angles = state.angles + _wrap(raw - state.angles)
-    return rot, pos, angles, corners_of(state.pattern, rot, pos)
+    return rot, pos, angles, corners
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _moved(rot, pos, delta, scale, corner_local, face_of_corner, left, right, direction, rot_out, pos_out, raw,
+           corners):
+    """For each frame k and face: the pose turned by the rotation vector scale_k * delta[3:] (on
+    the left: q' = normalise(exp(w) q)) and moved by scale_k * delta[:3]; then every corner
+    (pos + R l_c) and every crease's atan2 fold angle of the two faces' normals about the left
+    face's copy of its direction (no flat-side rule: the caller's continuity does that). As
+    quat_from_rotvec (its Taylor form below SMALL_ROTATION), quat_multiply, quat_rotate."""
+    n, f = rot.shape[0], rot.shape[1]
+    for k in range(n):
+        s = scale[k]
+        for face in range(f):
+            vx, vy, vz = s * delta[k, face, 3], s * delta[k, face, 4], s * delta[k, face, 5]
+            angle = np.sqrt(vx * vx + vy * vy + vz * vz)
+            if angle < SMALL_ROTATION:
+                sc = 0.5 - angle * angle / 48.0
+            else:
+                sc = np.sin(0.5 * angle) / angle
+            ax, ay, az, aw = vx * sc, vy * sc, vz * sc, np.cos(0.5 * angle)
+            bx, by, bz, bw = rot[k, face, 0], rot[k, face, 1], rot[k, face, 2], rot[k, face, 3]
+            qx = aw * bx + ax * bw + ay * bz - az * by
+            qy = aw * by - ax * bz + ay * bw + az * bx
+            qz = aw * bz + ax * by - ay * bx + az * bw
+            qw = aw * bw - ax * bx - ay * by - az * bz
+            norm = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+            rot_out[k, face, 0], rot_out[k, face, 1] = qx / norm, qy / norm
+            rot_out[k, face, 2], rot_out[k, face, 3] = qz / norm, qw / norm
+            for i in range(3):
+                pos_out[k, face, i] = pos[k, face, i] + s * delta[k, face, i]
+        for c in range(face_of_corner.shape[0]):
+            face = face_of_corner[c]
+            r = _rotated(rot_out[k, face], corner_local[c, 0], corner_local[c, 1], corner_local[c, 2])
+            for i in range(3):
+                corners[k, c, i] = pos_out[k, face, i] + r[i]
+        for e in range(left.shape[0]):
+            nl = _rotated(rot_out[k, left[e]], 0.0, 0.0, 1.0)
+            nr = _rotated(rot_out[k, right[e]], 0.0, 0.0, 1.0)
+            d = _rotated(rot_out[k, left[e]], direction[e, 0], direction[e, 1], direction[e, 2])
+            cx = nl[1] * d[2] - nl[2] * d[1]
+            cy = nl[2] * d[0] - nl[0] * d[2]
+            cz = nl[0] * d[1] - nl[1] * d[0]
+            raw[k, e] = np.arctan2(nr[0] * cx + nr[1] * cy + nr[2] * cz, nr[0] * nl[0] + nr[1] * nl[1] + nr[2] * nl[2])
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=FAST)
+def _rotated(q, x, y, z):
+    """(x, y, z) turned by the unit quaternion q: v + 2w (u x v) + 2u x (u x v), as quat_rotate."""
+    ux, uy, uz, w = q[0], q[1], q[2], q[3]
+    tx, ty, tz = 2.0 * (uy * z - uz * y), 2.0 * (uz * x - ux * z), 2.0 * (ux * y - uy * x)
+    return (x + w * tx + (uy * tz - uz * ty), y + w * ty + (uz * tx - ux * tz), z + w * tz + (ux * ty - uy * tx))
 
 
 def _crossed(state: NewtonState, trial) -> np.ndarray:
@@ -635,19 +801,6 @@ def _shorten(state: NewtonState, delta, trial):
         scale = np.where(bad, scale * 0.5, scale)
         trial = _trial(state, delta, scale)
     return delta * scale[:, None, None], trial
-
-
-def _raw_fold_angles(pattern: CreasePattern, rot: np.ndarray) -> np.ndarray:
-    """atan2 fold angles (N, K) of the faces' rotations, no flat-side rule (the continuity does that)."""
-    left, right = pattern.crease_faces.T
-    direction, _ = kinematics.crease_axes(pattern)
-    z = np.array([0.0, 0.0, 1.0])
-    n_left = quat_rotate(rot[:, left], z)
-    n_right = quat_rotate(rot[:, right], z)
-    e = quat_rotate(rot[:, left], direction)
-    sin = np.einsum("nki,nki->nk", n_right, cross(n_left, e))
-    cos = np.einsum("nki,nki->nk", n_right, n_left)
-    return np.arctan2(sin, cos)
 
 
 def _wrap(angle: np.ndarray) -> np.ndarray:
