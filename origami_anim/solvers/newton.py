@@ -34,7 +34,7 @@ from numba import njit
 from scipy import sparse
 
 from origami_anim.errors import ConvergenceError
-from origami_anim.metrics.gaps import gap_stats
+from origami_anim.metrics.gaps import gap_stats, to_vertex_mean
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_normalize, quat_rotate
@@ -313,10 +313,11 @@ class NewtonState:
         self.factorisations = 0  # numeric factorisations of the vertex system, one a frame
         self.halved = 0  # frame steps that raised the energy and were halved until they did not
         self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
+        self.accelerated = 0  # frame steps taken with their geodesic acceleration
         self._corners = None
         self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
 
-    COUNTERS = ("held_count", "shortened", "factorisations", "halved", "refused")
+    COUNTERS = ("held_count", "shortened", "factorisations", "halved", "refused", "accelerated")
     PER_FRAME = ("rot", "pos", "angles", "damping")
 
     @property
@@ -453,6 +454,8 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
             break
         held |= more  # solve again with those creases held flat too
         state.held_count += int(more.sum())
+    if GEODESIC and state.linear.hold is None:
+        delta, trial = _accelerated(state, arms, delta, trial)
     delta, trial = _shorten(state, delta, trial)
     after = energy(pattern, trial[3])
     delta, trial, after, overshot = _backtrack(state, delta, trial, before, after, floor, active)
@@ -466,19 +469,54 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     grow = ~keep & active
     state.refused += int(grow.sum())
-    poor = _gain(state, corners, arms, delta, before, after) < GAIN_LOW
+    removed, promised = _gain(state, corners, arms, delta, before, after)
+    poor = removed < GAIN_LOW * promised
     shrink = np.where(overshot | poor, 0.1, 10.0)  # a step that had to be shortened, or fell short: more damping next
     state.damping = np.clip(np.where(keep, state.damping / shrink, np.where(grow, state.damping * 10.0, state.damping)),
                             MIN_DAMPING, MAX_DAMPING)
     return grow & (state.damping < MAX_DAMPING)
 
 
+GEODESIC = True
+"""Steps that hold no crease add their geodesic acceleration (`_accelerated`): one more solve with
+the same factor. On the 10,000-face cases (benchmarks/exact.py) the grid's mid-fold in-betweens
+closed in 7 iterations instead of 13, the perturbed grid in 4 instead of 5, the mid-fold Miura-ori
+in 4 instead of 5; the perturbed Miura-ori kept its 3."""
+ACCELERATION_RATIO = 0.75
+"""The acceleration is kept where 2 |d2| / |d| is at most this (Transtrum and Sethna's alpha): a
+larger correction means the step's quadratic model does not hold there."""
+
+
+def _accelerated(state: NewtonState, arms, delta, trial):
+    """The step plus its geodesic acceleration (Transtrum and Sethna 2012): the second-order term
+    of the corners along the step, c'' = w x (w x a_c) (a face turned on the left by exp(t w)),
+    solved with the same factor, d2 = -1/2 H^-1 J^T c''; kept per frame where
+    2 |d2| / |d| <= ACCELERATION_RATIO and it folds no crease through that the plain step did not."""
+    pattern = state.pattern
+    f = pattern.face_of_corner
+    turn = np.broadcast_to(delta[:, f, 3:], arms.shape)
+    curve = cross(turn, cross(turn, arms))
+    curve = -to_vertex_mean(pattern, curve)  # its part the vertices cannot take up (c'' - mean_v)
+    second = 0.5 * _step(state, _face_gradient(pattern, arms, curve))
+    ratio = 2.0 * np.linalg.norm(second.reshape(len(delta), -1), axis=1) / np.maximum(
+        np.linalg.norm(delta.reshape(len(delta), -1), axis=1), np.finfo(float).tiny)
+    use = ratio <= ACCELERATION_RATIO
+    if not use.any():
+        return delta, trial
+    faster = delta + np.where(use[:, None, None], second, 0.0)
+    faster_trial = _trial(state, faster)
+    use &= ~(_crossed(state, faster_trial) & ~_crossed(state, trial)).any(axis=1)
+    pick = lambda a, b: np.where(use.reshape((-1,) + (1,) * (a.ndim - 1)), b, a)  # noqa: E731
+    state.accelerated += int(use.sum())
+    return pick(delta, faster), tuple(pick(a, b) for a, b in zip(trial, faster_trial))
+
+
 def _gain(state: NewtonState, corners, arms, delta, before, after) -> np.ndarray:
-    """(N,) the energy a step removed over what its linear model (corners moved by dp_f + w_f x a_c,
-    vertices to their means) said it would: near 1 where the model holds."""
+    """(N,) the energy a step removed, and what its linear model (corners moved by dp_f + w_f x a_c,
+    vertices to their means) said it would: near each other where the model holds."""
     f = state.pattern.face_of_corner
     predicted = energy(state.pattern, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms))
-    return (before - after) / np.maximum(before - predicted, np.finfo(float).tiny)
+    return before - after, before - predicted
 
 
 def _backtrack(state, delta, trial, before, after, floor, active):
