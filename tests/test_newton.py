@@ -291,3 +291,85 @@ def test_the_first_damping_falls_with_the_pattern_size():
     small, large = gen.square_grid(4, 4), gen.square_grid(100, 100)
     assert newton.initial_damping(small) == 1e-8
     assert newton.initial_damping(large) == pytest.approx(1e-10)
+
+
+# ------------------------------------------------------------------ geodesic acceleration and the gain test
+def mid_fold_grid(n: int = 10, frames: int = 4):
+    """A square grid's in-betweens between a pleat along x and one along y (benchmarks/exact.py's mid-fold)."""
+    pattern = gen.square_grid(n, n)
+    keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    scene = gen.fold_scene(pattern, keys, inbetweens=frames, correction=newton_settings())
+    return scene, interpolate(scene, resolve_keyframes(scene))[1:-1]
+
+
+def until_closed(**flat) -> Correction:
+    return newton_settings(until_gap=1e-9, max_iterations=30, **flat)
+
+
+def test_the_geodesic_acceleration_closes_in_fewer_iterations(monkeypatch):
+    """The steps' second-order term (one more solve, same factor) closes the grid's mid-fold
+    in-betweens exactly in fewer iterations than the plain steps."""
+    scene, raw = mid_fold_grid()
+    accelerated = correct_scene(scene, raw, until_closed())
+    check_exact(scene, accelerated, resolve_keyframes(scene)[0].angles)
+    monkeypatch.setattr(newton, "GEODESIC", False)
+    plain = correct_scene(scene, raw, until_closed())
+    check_exact(scene, plain, resolve_keyframes(scene)[0].angles)
+    assert accelerated.iterations.sum() < plain.iterations.sum()
+
+
+def test_an_acceleration_too_large_or_not_finite_is_dropped(monkeypatch):
+    """Where the second-order term is not small against the step (the quadratic model fails), or
+    its solve gives NaN, the plain step is taken: the frames still close, none accelerated."""
+    scene, start = folded_case("grid", frames=2)
+    for patch in ("ratio", "nan"):
+        state = newton.NewtonState(scene.pattern, start, root=0)
+        if patch == "ratio":
+            monkeypatch.setattr(newton, "ACCELERATION_RATIO", 0.0)
+        else:
+            monkeypatch.undo()
+            exact_step = newton._step
+            calls = iter(range(1000))
+            monkeypatch.setattr(newton, "_step", lambda s, g: exact_step(s, g) * (np.nan if next(calls) % 2 else 1.0))
+        for _ in range(6):
+            newton.newton_step(state)
+        assert state.accelerated == 0
+        assert (newton.worst_gaps(state) <= 1e-9 * scene.pattern.sheet_size).all()
+        assert np.isfinite(state.rot).all() and np.isfinite(state.pos).all()
+
+
+def test_a_step_that_falls_short_of_its_model_raises_the_damping(monkeypatch):
+    """The linear model's promise is what a small step removes (to 1 %); a kept step that removed
+    less than GAIN_LOW of it raises the damping instead of lowering it."""
+    scene, start = folded_case("grid", frames=2)
+    state = newton.NewtonState(scene.pattern, start, root=0)
+    measured = []
+    gain = newton._gain
+
+    def recorded(*args):
+        removed, promised = gain(*args)
+        measured.append(removed / promised)
+        return removed, promised
+
+    monkeypatch.setattr(newton, "_gain", recorded)
+    damping = state.damping.copy()
+    newton.newton_step(state)
+    assert np.all(np.abs(measured[0] - 1.0) < 0.01) and (state.damping < damping).all()
+    monkeypatch.setattr(newton, "_gain", lambda *args: (0.5 * gain(*args)[1], gain(*args)[1]))
+    damping = state.damping.copy()
+    before = newton.energy(scene.pattern, state.corners())
+    newton.newton_step(state)
+    assert (newton.energy(scene.pattern, state.corners()) < before).all()  # kept
+    assert (state.damping > damping).all()
+
+
+def test_a_pose_that_is_not_finite_is_reported():
+    """NaN in a start frame is refused by the run (exit 3), not closed over or passed on."""
+    scene, start = folded_case("miura", n=4, frames=2)
+    start.pos[1, 3, 0] = np.nan
+    with pytest.raises(errors.ConvergenceError, match="newton: frame 1 has a face pose that is not finite") as caught:
+        correct_scene(scene, start, newton_settings(iterations=3))
+    assert caught.value.exit_code == 3
+    with pytest.raises(errors.DivergenceError, match=r"NaN/Inf in pos \(frames \[1\]") as caught:
+        correct_scene(scene, start, until_closed())  # never active (its gap is NaN): the run's own check
+    assert caught.value.exit_code == 3

@@ -434,6 +434,9 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     arms = corners - state.pos[:, pattern.face_of_corner]  # (N, C, 3): R_f l_c
     rho = residuals(pattern, corners)
     before = np.einsum("nci,nci->n", rho, rho)
+    if not np.isfinite(before).all():
+        raise ConvergenceError(f"newton: frame {', '.join(map(str, np.flatnonzero(~np.isfinite(before))[:5]))} has a "
+                               "face pose that is not finite (NaN/Inf): nothing to close from")
     floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding
     open_ = before > floor  # a closed frame stays put: its step would be rounding over damping
     if not open_.any():
