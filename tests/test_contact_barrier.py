@@ -56,11 +56,15 @@ def test_every_rigid_solver_with_contact_leaves_no_crossing_of_any_kind_on_the_p
 
 
 def test_without_the_barrier_the_same_frames_do_cross():
+    """Which closed state bare newton reaches is its path's (since its geodesic acceleration its
+    frames no longer cross, the way between them does); the projection solver's frames cross."""
     scene = petal_contact("newton")
     bare = pipeline.run(dataclasses.replace(scene, effects=()), with_metrics=False).corrected_corners()
-    assert penetration(scene.pattern, bare).pairs.sum() > 0  # what the test above would catch
     contact = Contact(scene.pattern, T)
-    assert not free_between_frames(contact, bare[1:])  # ... and the check between frames too
+    assert not free_between_frames(contact, bare[1:])  # what the check between frames above would catch
+    projected = petal_contact("projection")
+    bare = pipeline.run(dataclasses.replace(projected, effects=()), with_metrics=False).corrected_corners()
+    assert penetration(projected.pattern, bare).pairs.sum() > 0  # ... and the crossing check too
 
 
 def test_two_layers_driven_through_each_other_stay_apart_through_the_newton_barrier():

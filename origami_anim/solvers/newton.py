@@ -155,10 +155,6 @@ class VertexSystem:
         self.block_slots = np.full(self.pairs.shape + (3, 3), -1, dtype=np.int64)
         self.block_slots[self.pairs] = inverse[:len(va) * 9].reshape(-1, 3, 3)
         self.diagonal_slots = inverse[len(va) * 9:]
-        # attachment slot -> vertex, to sum per-slot vectors over vertices: (V, F (S + E))
-        f_slots = self.attached.size
-        self.gather = sparse.csr_matrix((np.ones(int(self.attached.sum())), (vertex[self.attached],
-                                        np.flatnonzero(self.attached.ravel()))), shape=(pattern.n_vertices, f_slots))
 
     def matrix(self, data: np.ndarray) -> sparse.csc_matrix:
         """The block-diagonal matrix of all frames from its (N nnz,) values in this layout."""
@@ -639,8 +635,8 @@ def _eliminate_faces(arms, real, hold_hess, damping, still, block_slots, diagona
                     for t in range(6):
                         acc += maps[k, face, r, t] * inv[t, c]
                     projected[k, face, r, c] = acc
-            for a in range(slots):
-                for b in range(slots):
+            for a in range(slots):  # the pair (a, b), b >= a, and its transpose (b, a): S is symmetric
+                for b in range(a, slots):
                     if block_slots[face, a, b, 0, 0] < 0:
                         continue
                     for i in range(3):
@@ -649,6 +645,8 @@ def _eliminate_faces(arms, real, hold_hess, damping, still, block_slots, diagona
                             for t in range(6):
                                 acc += projected[k, face, 3 * a + i, t] * maps[k, face, 3 * b + j, t]
                             data[base + block_slots[face, a, b, i, j]] -= acc
+                            if b != a:
+                                data[base + block_slots[face, b, a, j, i]] -= acc
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -717,14 +715,54 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
         frame, face, slot = holds["frame"], holds["face"], holds["slot"]
         np.add.at(grad, (frame, face), (holds["w2"] * holds["h0"])[:, None] * holds["j"])
         slot_rhs[frame, face, slot] = -(holds["w2"] * holds["h0"])[:, None] * holds["n"]
-    # rhs_a = -g_a - A_a K_f g_f, summed over the attachments of each vertex
-    slot_rhs -= (linear.projected @ grad[..., None])[..., 0].reshape(n, f, -1, 3)
-    rhs = _attachment_sums(system, slot_rhs)
+    rhs = np.zeros((n, pattern.n_vertices, 3))
+    _vertex_rhs(linear.projected, grad, system.attached, system.attached_vertex, slot_rhs, rhs)
     dx = np.stack([factor.solve(frame.reshape(-1)) for factor, frame in zip(linear.factors, rhs)]).reshape(n, -1, 3)
-    # delta_f = K_f (-g_f + sum_a A_a^T dx_a)
-    dx_slots = dx[:, system.attached_vertex].reshape(n, f, -1)
-    push = (np.swapaxes(linear.corner_maps, -1, -2) @ dx_slots[..., None])[..., 0] - grad
-    return (linear.inverse @ push[..., None])[..., 0]
+    delta = np.empty((n, f, 6))
+    _face_steps(linear.corner_maps, linear.inverse, dx, system.attached, system.attached_vertex, grad, delta)
+    return delta
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _vertex_rhs(projected, grad, attached, attached_vertex, slot_rhs, out):
+    """The vertex system's right-hand side (N, V, 3): over each face's attachments a (to vertex v),
+    rhs_v += slot_rhs_a - (A_a K_f g_f), A K being `projected` (N, F, 3A, 6)."""
+    n, f, slots = projected.shape[0], projected.shape[1], attached.shape[1]
+    for k in range(n):
+        for face in range(f):
+            for a in range(slots):
+                if not attached[face, a]:
+                    continue
+                v = attached_vertex[face, a]
+                for i in range(3):
+                    acc = slot_rhs[k, face, a, i]
+                    for t in range(6):
+                        acc -= projected[k, face, 3 * a + i, t] * grad[k, face, t]
+                    out[k, v, i] += acc
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _face_steps(maps, inverse, dx, attached, attached_vertex, grad, out):
+    """Each face's step from the vertices': delta_f = K_f (sum_a A_a^T dx_a - g_f), (N, F, 6)."""
+    n, f, slots = maps.shape[0], maps.shape[1], attached.shape[1]
+    push = np.empty(6)
+    for k in range(n):
+        for face in range(f):
+            for t in range(6):
+                push[t] = -grad[k, face, t]
+            for a in range(slots):
+                if not attached[face, a]:
+                    continue
+                v = attached_vertex[face, a]
+                for i in range(3):
+                    x = dx[k, v, i]
+                    for t in range(6):
+                        push[t] += maps[k, face, 3 * a + i, t] * x
+            for r in range(6):
+                acc = 0.0
+                for t in range(6):
+                    acc += inverse[k, face, r, t] * push[t]
+                out[k, face, r] = acc
 
 
 def _vertex_means(state: NewtonState) -> np.ndarray:
@@ -732,14 +770,6 @@ def _vertex_means(state: NewtonState) -> np.ndarray:
 
     held = getattr(state, "vertices", None)  # with contact x is held, not the mean (effects/contact_barrier.py)
     return vertex_means(state.pattern, state.corners()) if held is None else held
-
-
-def _attachment_sums(system: VertexSystem, per_slot: np.ndarray) -> np.ndarray:
-    """Sum (N, F, A, 3) per attachment slot over each vertex -> (N, V, 3)."""
-    from origami_anim.metrics.gaps import apply_sparse
-
-    n = per_slot.shape[0]
-    return apply_sparse(system.gather, per_slot.reshape(n, -1, 3))
 
 
 def _face_gradient(pattern, arms, rho) -> np.ndarray:
