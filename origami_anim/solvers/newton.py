@@ -6,9 +6,11 @@ Marquardt (Gauss-Newton with damping) over the poses of all faces and the vertex
 once: a corner's residual r_c - x_v depends on one face and one vertex, so the faces' 6 x 6 blocks
 are eliminated face by face (a batched 6 x 6 inverse) and what is left is one sparse symmetric
 system in the vertex positions, 3 unknowns a vertex, coupled only within a face. Its pattern is
-the pattern's, so its symbolic Cholesky factorisation is made once per pattern (and number of
-frames solved together) and reused by every iteration and frame; only the values are recomputed
-(vectorised, a fixed scatter into the factor's CSC layout).
+the pattern's, so its symbolic Cholesky factorisation is made once per pattern and reused by every
+iteration and frame; each frame still open factorises its own values (a compiled scatter into the
+layout's CSC values), a closed frame nothing. A step that holds no crease adds its geodesic
+acceleration (the corners' second-order term along it, solved with the same factor), and a kept
+step that removed much less energy than its linear model promised raises the damping.
 
 Guarantees, as the kinematic solver's: faces exactly rigid (unit quaternions, turned by exact
 rotations), the root face where the frame has it (the gauge), and no crease folded through: each
