@@ -1,7 +1,7 @@
 """Exact at scale (issue 12, target 3): the newton solver at 100, 1,000, 2,500 and 10,000 faces.
 
     .venv/bin/python benchmarks/exact.py [--repeats 3] [--sizes 10 32 50 100] [--families miura-ori "square grid"]
-                                         [--cases perturbed mid-fold] [--baseline main] [--json renders/exact.json]
+                                         [--cases perturbed mid-fold carried] [--baseline main] [--json renders/exact.json]
 
 For a Miura-ori and a square grid of n x n cells (n = 10, 32, 50, 100: 100, 1,024, 2,500 and
 10,000 faces), the two starts benchmarks/scale.py uses:
@@ -9,7 +9,9 @@ For a Miura-ori and a square grid of n x n cells (n = 10, 32, 50, 100: 100, 1,02
   0.01 rad about a random axis (4 frames corrected at once, carry: false);
 - `mid-fold`: 4 in-betweens of two keys interpolated by fold angles (Miura-ori: two states of its
   rigid motion; grid: pleated along x, then along y);
-each corrected by `solver: newton` until the worst gap is <= 1e-9 (`iterations: {until: 1e-9,
+(and, with `--cases carried`, the mid-fold keys with 8 in-betweens corrected frame by frame,
+carry: true: each frame starts from the one before, corrected, a warm start); each corrected by
+`solver: newton` until the worst gap is <= 1e-9 (`iterations: {until: 1e-9,
 max: 30}`; a frame left above 1e-9 shows as such, where a scene run would be refused). Printed per frame:
 the wall time `correction.correct()` reports and the CPU time of the call (time.process_time: the
 machine is shared, so CPU time is the figure to judge; the scene's keys are resolved once, outside
@@ -62,11 +64,11 @@ MAX_ITERATIONS = 30
 TIMED_ONCE_S = 5.0
 
 
-def settings(solver: str) -> Correction:
+def settings(solver: str, carry: bool = False) -> Correction:
     """Until the worst gap is <= GAP, at most 30 iterations; newton's own refusal of a frame left
     open is turned off here (tolerance 1) so the figure shows how far such a frame got."""
     extra = {"tolerance": 1.0} if solver == "newton" else {}
-    return Correction.from_flat(solver=solver, until_gap=GAP, max_iterations=MAX_ITERATIONS, carry=False, **extra)
+    return Correction.from_flat(solver=solver, until_gap=GAP, max_iterations=MAX_ITERATIONS, carry=carry, **extra)
 
 
 def angles_of(family: str, pattern):
@@ -94,6 +96,19 @@ def mid_fold_case(family: str, n: int):
     scene = gen.fold_scene(pattern, keys, inbetweens=FRAMES, correction=settings("newton"))
     raw = interpolate(scene, resolve_keyframes(scene))
     return scene, raw[1:-1]  # the in-betweens only: the keys are closed already
+
+
+CARRIED_INBETWEENS = 8
+
+
+def carried_case(family: str, n: int):
+    """The mid-fold keys with 8 in-betweens, corrected frame by frame (carry: true): each frame starts
+    from the one before corrected plus the raw frames' change, a warm start."""
+    pattern = pattern_of(family, n)
+    angles = angles_of(family, pattern)
+    keys = [angles(0.3), angles(2.4)] if family == "miura-ori" else [angles(1.5, 0), angles(1.5, 1)]
+    scene = gen.fold_scene(pattern, keys, inbetweens=CARRIED_INBETWEENS, correction=settings("newton", carry=True))
+    return scene, interpolate(scene, resolve_keyframes(scene))
 
 
 # ------------------------------------------------------------------ the baseline solver
@@ -136,12 +151,12 @@ def counting(method, kernel):
             kernel.check_converged(state, self.tolerance, first_frame)
 
         def finish(self, pattern, state):
-            # per frame: this tree factorises each open frame's matrix; older kernels all frames' at once
-            per_solve = 1 if hasattr(state, "factors") else len(state.rot)
-            COUNTS[-1]["factorisations"] += getattr(state, "factorisations", 0) * per_solve
-            COUNTS[-1]["refused"] += getattr(state, "refused", 0)
-            COUNTS[-1]["held"] += state.held_count
+            _count(state)
             return super().finish(pattern, state)
+
+        def store(self, out, j, state):  # a carried run's frame (finish is not called there)
+            _count(state)
+            return super().store(out, j, state)
 
     fields = {f.name: getattr(method, f.name) for f in dataclasses.fields(method) if f.init}
     return Counting(**fields)
@@ -150,15 +165,23 @@ def counting(method, kernel):
 COUNTS = [{"factorisations": 0, "refused": 0, "held": 0}]
 
 
+def _count(state) -> None:
+    # per frame: this tree factorises each open frame's matrix; older kernels all frames' at once
+    per_solve = 1 if hasattr(state, "factors") else len(state.rot)
+    COUNTS[-1]["factorisations"] += getattr(state, "factorisations", 0) * per_solve
+    COUNTS[-1]["refused"] += getattr(state, "refused", 0)
+    COUNTS[-1]["held"] += state.held_count
+
+
 # ------------------------------------------------------------------ measuring
 def solvers_for(scene, baseline) -> dict:
     """name -> Correction for this scene: newton (this tree), newton at the baseline, kinematic."""
-    current = settings("newton")
+    current = settings("newton", carry=scene.correction.carry)
     out = {"newton": dataclasses.replace(current, method=counting(current.method, newton))}
     if baseline is not None:
         out["baseline"] = dataclasses.replace(current, method=counting(current.method, baseline))
     if scene.pattern.n_faces <= KINEMATIC_MAX_FACES:
-        out["kinematic"] = settings("kinematic")
+        out["kinematic"] = settings("kinematic", carry=scene.correction.carry)
     return out
 
 
@@ -200,11 +223,12 @@ def measure_case(scene, frames, baseline, repeats: int) -> list[dict]:
 
 FAMILIES = ("miura-ori", "square grid")
 CASES = ("perturbed", "mid-fold")
+EXTRA_CASES = ("carried",)  # only when asked (--cases carried)
 
 
 def run(sizes, repeats: int, families=FAMILIES, cases=CASES, baseline=None) -> list[dict]:
     rows = []
-    makers = {"perturbed": perturbed_case, "mid-fold": mid_fold_case}
+    makers = {"perturbed": perturbed_case, "mid-fold": mid_fold_case, "carried": carried_case}
     for family in families:
         for case in cases:
             for n in sizes:
@@ -249,7 +273,7 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per case; the median is reported")
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="n of the n x n patterns")
     parser.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
-    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES)
+    parser.add_argument("--cases", nargs="+", default=list(CASES), choices=CASES + EXTRA_CASES)
     parser.add_argument("--baseline", default="main", help="git revision whose newton.py is the baseline "
                                                                "('none': no baseline)")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
@@ -257,7 +281,7 @@ def main(argv=None) -> int:
     baseline = None if args.baseline == "none" else load_baseline(args.baseline)
     load = os.getloadavg()
     print(f"newton solver (sparse Cholesky: {newton.best_backend()}), until the worst gap <= {GAP:g}; "
-          f"{FRAMES} frames at once, one thread, median of {args.repeats} runs; baseline: newton.py of "
+          f"{FRAMES} frames at once (carried: {CARRIED_INBETWEENS + 2} frames one by one), one thread, median of {args.repeats} runs; baseline: newton.py of "
           f"{args.baseline}; load average {load[0]:.1f} on {os.cpu_count()} cores")
     rows = run(args.sizes, args.repeats, args.families, args.cases, baseline)
     print("targets:")
