@@ -6,6 +6,7 @@ import pytest
 
 from conftest import shipped_scenes
 from origami_anim.interpolation import frame_schedule
+from origami_anim.io.key_checks import key_moves
 from origami_anim.io.scene_file import load_scene
 from origami_anim.metrics.smoothness import STEP_LIMIT, corner_steps, step_ratio
 from origami_anim.pipeline import run
@@ -14,23 +15,18 @@ SLOW = {"bird_base_driven", "petal_fold_driven", "petal_fold_paper", "petal_fold
 """Scenes whose run takes more than a few seconds here."""
 
 
-POPS = {"petal_fold_contact": (
-    "contact closed exactly (effects/contact_barrier.py) steps 2.49x into the last key (frame 93): its "
-    "stack of layers, closed with every two of them T apart, sits about 14 degrees off the written key, "
-    "and the frames before it close nearer the raw path; unclosed (gap 1e-3, 936 crossings at shared "
-    "vertices) it stepped 1.10x. A fix needs the closing blended over the segment, not a local edit")}
-"""Shipped scenes known to break the rule, with the measured cause (strict: a fix shows here)."""
+KEY_MOVING = {"contact", "gravity"}
+"""Effects that move keys, by design: contact's thickness (layers T apart), gravity's sag (README:
+the default leaves keys met to 1e-4; valley_gravity.yaml's sag 0.05 moves its folded key 0.006)."""
 
 
 def scenes():
-    def marks(p):
-        return ([pytest.mark.slow] if p.stem in SLOW else []) + (
-            [pytest.mark.xfail(strict=True, reason=POPS[p.stem])] if p.stem in POPS else [])
-    return [pytest.param(p, id=p.stem, marks=marks(p)) for p in shipped_scenes()]
+    return [pytest.param(p, id=p.stem, marks=[pytest.mark.slow] if p.stem in SLOW else [])
+            for p in shipped_scenes()]
 
 
 @pytest.mark.parametrize("path", scenes())
-def test_no_corrected_frame_pops_and_held_keys_stand_still(path):
+def test_no_corrected_frame_pops_held_keys_stand_still_and_keys_are_met(path):
     result = run(load_scene(path))
     raw, corrected = result.raw_corners(), result.corrected_corners()
     ratio = step_ratio(raw, corrected, result.key_frames)
@@ -38,6 +34,41 @@ def test_no_corrected_frame_pops_and_held_keys_stand_still(path):
     at_key = frame_schedule(result.scene).at_key[:len(raw)]
     held = at_key[1:] & at_key[:-1]  # a frame that repeats the key before it
     assert (corner_steps(corrected)[1:][held] == 0).all()
+    degrees, distances = key_moves(result)
+    effects = set(result.correction.effects)
+    if not effects & KEY_MOVING:  # keys are the animator's: met as written
+        assert distances.max() <= 1e-9 * result.scene.pattern.sheet_size and degrees.max() <= 1e-6
+    elif "contact" in effects:  # thickness moves the folded keys (reported), never the first (the sequence starts from it)
+        assert distances[0] <= 1e-9 * result.scene.pattern.sheet_size and (distances[1:] > 0).all()
+
+
+def test_segments_end_at_each_key_and_a_held_key_is_a_segment_of_its_own():
+    from origami_anim.correction import _segments
+
+    weights = np.array([0.0, 0.5, 0.2, 0.0, 0.0, 0.7, 0.0, 0.4])
+    assert [(s.start, s.stop) for s in _segments(weights)] == [(0, 1), (1, 4), (4, 5), (5, 7), (7, 8)]
+
+
+def test_a_contact_run_rewinds_to_its_mark_and_its_clock_keeps_running():
+    """What a segment corrected again starts from: the last corrected sheet as it was at the mark."""
+    from origami_anim.effects.contact import Contact, ContactRun
+    from origami_anim.effects.contact_barrier import ClosedContactRun
+    from origami_anim.model import generators
+
+    pattern = generators.miura_ori(2, 2)
+    flat = generators.folded_poses(pattern, generators.miura_fold_angles(pattern, np.radians([0.0, 20.0, 40.0])))
+    frames = flat.corners(pattern)
+    for run_ in (ContactRun(Contact(pattern, 0.01)), ClosedContactRun(Contact(pattern, 0.01), 5)):
+        run_.finish(run_.begin(frames[0]))
+        mark = run_.mark()
+        kept = run_.previous
+        run_.finish(run_.begin(frames[1]))
+        assert not np.array_equal(run_.previous, kept)
+        seconds = run_.seconds
+        run_.rewind(mark)
+        assert run_.previous is kept and run_.seconds == seconds
+        if isinstance(run_, ClosedContactRun):
+            assert run_.closing.previous is mark["closing"]["previous"]
 
 
 def test_a_jump_to_a_key_is_caught():
@@ -52,12 +83,6 @@ def test_a_jump_to_a_key_is_caught():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "kinematic solver on linearly interpolated keys pops before a key (frame 121: a corner steps 0.97 "
-    "where the raw frames step 0.011): the carried correction accumulates a lag in the back petal's fold "
-    "angle (hinge 10-11 at 41 degrees against 133 raw at frame 90, -1 against 177 at frame 120, a corner "
-    "0.99 of the sheet off raw) that the carry weight only removes in the last frames; a fix needs the "
-    "carry in fold-angle space or a blend over the segment, not a local edit"))
 def test_held_out_bird_base_back_petal_alone_does_not_pop_under_the_kinematic_solver():
     from dataclasses import replace
 
@@ -71,3 +96,43 @@ def test_held_out_bird_base_back_petal_alone_does_not_pop_under_the_kinematic_so
     result = run(scene)
     ratio = step_ratio(result.raw_corners(), result.corrected_corners(), result.key_frames)
     assert ratio.max() <= STEP_LIMIT
+
+
+def test_the_report_says_how_far_each_key_moved_where_an_effect_moved_it():
+    from conftest import KEYFRAMES
+    from origami_anim.report import report_dict, summary_table
+
+    moved = run(load_scene(KEYFRAMES / "valley_gravity.yaml"))  # gravity's sag moves the keys (by design)
+    degrees, distances = key_moves(moved)
+    assert distances.min() > 1e-3
+    table = summary_table(moved)
+    assert "keys moved: worst crease (degrees)" in table
+    assert "keys moved: worst corner " + " ".join(f"{d:.2g}" for d in distances) in " ".join(table.split())
+    keys = report_dict(moved)["keys"]
+    assert [k["moved_distance"] for k in keys] == pytest.approx(distances)
+    assert [k["moved_degrees"] for k in keys] == pytest.approx(degrees)
+    met = run(load_scene(KEYFRAMES / "valley_90.yaml"))
+    assert "keys moved" not in summary_table(met)
+    assert max(k["moved_distance"] for k in report_dict(met)["keys"]) <= 1e-9
+
+
+def test_a_segment_carried_backward_meets_its_key_as_written():
+    """The second way a popping segment is carried (without contact): from its key back toward the
+    previous one; on a scene that does not pop it lands where the forward carry does."""
+    from conftest import KEYFRAMES
+    from origami_anim.correction import _carry_backward, _segments, prepared_solver
+    from origami_anim.interpolation import schedule
+
+    scene = load_scene(KEYFRAMES / "valley_90.yaml").with_correction(solver="kinematic")
+    forward = run(scene)
+    pattern, raw = scene.pattern, forward.raw
+    plan = schedule(scene, forward.keys)
+    solver = prepared_solver(pattern, raw, plan, scene.correction)
+    out, iterations = solver.new_output(raw), np.zeros(raw.n_frames, dtype=int)
+    segment = _segments(plan.carry_weights)[1]
+    _carry_backward(solver, pattern, raw, plan.carry_weights, scene.correction, segment, out, iterations)
+    backward = solver.carried_corners(pattern, out, segment)
+    raw_corners = raw.corners(pattern)
+    assert np.abs(backward[-1] - raw_corners[segment.stop - 1]).max() <= 1e-9  # the key it starts from
+    assert (iterations[segment] == scene.correction.iterations).all()
+    assert np.abs(backward - forward.corrected_corners()[segment]).max() <= 1e-6
