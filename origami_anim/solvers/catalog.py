@@ -237,10 +237,16 @@ class HingeSemiImplicit(_HingeDynamics):
                                         active)
 
 
+GLOBAL_STEPS = ("means", "laplacian")
+"""projection's `global_step`: each vertex's target the mean of its copies (diagonal), or all targets
+solved together from the faces' rotations (`solvers.projection.LaplacianSystem`)."""
+
+
 @dataclass(frozen=True)
 class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     """Alternating projection onto rigid faces, heavy-ball accelerated (Anderson with `anderson: h`):
-    no step size, and the energy never rises."""
+    no step size, and the energy never rises. `global_step: laplacian` solves the vertex targets
+    together (a Laplacian factorised once per pattern) instead of averaging each vertex's copies."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
@@ -250,13 +256,14 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
     momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0
     anderson: int = setting(0, "a whole number with 0 <= h <= 20", ge=0, le=20)  # past steps mixed
+    global_step: str = setting("means", " | ".join(GLOBAL_STEPS), choices=GLOBAL_STEPS)  # targets: means or solved
     contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
     held: Any = run_field(None)  # with the pin effect: the pinned faces' raw poses (`effects.pin.Held`)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import projection
 
-        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames)), frames)
+        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames), self.global_step), frames)
         return self.contact_begin(state)
 
     def step(self, state, active=None) -> None:
@@ -270,12 +277,12 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     def carried(self, pattern, raw, weights, iterations: int):
         """The carried (frame-by-frame) correction in one compiled loop: (None, poses, iterations) (the
         corners are the poses' own, `correct` makes them), or None where it does not apply
-        (over-relaxation, contact and pin run frame by frame through `step`)."""
+        (over-relaxation, the coupled global step, contact and pin run frame by frame through `step`)."""
         from origami_anim.errors import DivergenceError
         from origami_anim.model.poses import Poses
         from origami_anim.solvers import projection
 
-        if self.relaxation != 1.0 or self.contact is not None or self.held is not None:
+        if self.relaxation != 1.0 or self.global_step != "means" or self.contact is not None or self.held is not None:
             return None
         arrays = projection.ProjectionArrays.of(pattern)
         poses = Poses(*projection.carried(arrays, pattern.n_vertices, raw, weights, iterations, self.anderson,

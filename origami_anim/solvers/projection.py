@@ -34,6 +34,19 @@ the gap's size, so nothing cancels).
 benchmarks/projection.py measures it against the machine's memory bandwidth and the previous
 kernel.
 
+The coupled global step (`global_step: laplacian`, a local-global / projective-dynamics form).
+The vertex means move information one face per iteration, so long-wavelength errors close
+slowly. E is also the minimum over the targets m and the faces' translations t of
+E(R, t, m) = sum_c |R_f p_c + t_f - m_v|^2 (p centred in its face); with the rotations R held,
+the best t_f is the mean of its corners' targets and the best m solves the Laplacian system
+(L + mu K) m = sum_c R_f p_c + mu K g, L = sum_f S_f^T (I - 11^T / n_f) S_f over each face's
+vertices, K the copy counts, g the current means (the small proximal weight mu fixes the
+sheet's free translation and keeps a closed frame where it is). L is the same for every frame of
+a pattern: it is factorised once (cholespy) and each iteration solves it for all frames' 3 N
+right-hand sides. The targets so solved replace the means; the fit and the acceleration are
+the same. E cannot rise on the plain step: the solve lowers E(R, t, m) from the current poses
+and means (a feasible point), the fit lowers it again, and the new poses' own E is at most that.
+
 The compiled loops' vertex means and gap energy are `metrics.gaps.vertex_means` and `gap_energy`
 on this layout, and their rotation math is `model.rotations`' scalar forms; tests/test_rotations.py
 holds each to its whole-array form.
@@ -45,6 +58,7 @@ from numba import njit
 
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses
+from origami_anim.solvers.catalog import GLOBAL_STEPS
 from origami_anim.model.rotations import (
     compiled,
     first_columns_one,
@@ -67,6 +81,10 @@ no-Inf assumptions, so a blow-up still shows as NaN and the guard's comparisons 
 
 REGULARISATION = 1e-12
 """Share of the current rotation added to A, so a face whose targets are collinear keeps its turn."""
+
+PROXIMAL = 1e-6
+"""mu of the coupled step, per copy: the weight pulling the targets toward the current means (fixes
+the free translation of the sheet; small beside L's smallest other eigenvalue, ~1e-3 at 10,000 faces)."""
 
 ANDERSON_REGULARISATION = 1e-10
 """Share of the residual-difference Gram matrix's trace added to its diagonal (Tikhonov): a history
@@ -101,13 +119,49 @@ class ProjectionArrays:
         return pattern.cached(("projection", "arrays"), ProjectionArrays)
 
 
+class LaplacianSystem:
+    """The coupled global step's matrix L + mu K of a pattern, factorised once (cached on the pattern):
+    `solve_targets(x, g, out)` gives every frame's targets from its poses x and means g."""
+
+    def __init__(self, pattern: CreasePattern):
+        import cholespy
+        from scipy import sparse
+
+        c, v = pattern.n_corners, pattern.n_vertices
+        to_vertex = sparse.csr_matrix((np.ones(c), (np.arange(c), pattern.vertex_of_corner)), shape=(c, v))
+        face_vertex = pattern.corner_to_face @ to_vertex  # (F, V): a face's corners at each vertex
+        copies = np.asarray(to_vertex.sum(axis=0)).ravel()
+        self.mu_copies = PROXIMAL * copies
+        matrix = (sparse.diags(copies + self.mu_copies) - face_vertex.T @ sparse.diags(1.0 / pattern.face_sizes)
+                  @ face_vertex).tocsr()
+        matrix.sort_indices()
+        self.matrix = matrix
+        self._solver = cholespy.CholeskySolverD(v, matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
+                                                matrix.data.astype(float), cholespy.MatrixType.CSR)
+
+    @staticmethod
+    def of(pattern: CreasePattern) -> "LaplacianSystem":
+        return pattern.cached(("projection", "laplacian"), LaplacianSystem)
+
+    def solve_targets(self, arrays: "ProjectionArrays", x: np.ndarray, g: np.ndarray, rhs: np.ndarray,
+                      out: np.ndarray) -> None:
+        """out (V, 3, N): the targets minimising E(R, t, m) + mu |m - g|^2_K for the rotations of x."""
+        a = arrays.kernel_args
+        _coupled_rhs(x, g, rhs, a[0], a[1], a[4], a[5], self.mu_copies)
+        v = rhs.shape[0]
+        self._solver.solve(rhs.reshape(v, -1), out.reshape(v, -1))
+
+
 class ProjectionState:
     """Face poses of N frames, `x` (F, 9, N): centroid, rotation column 1, column 2, frames innermost;
     with each frame's vertex means `g` (V, 3, N), gap energy, and its acceleration's history."""
 
-    def __init__(self, pattern: CreasePattern, poses: Poses):
+    def __init__(self, pattern: CreasePattern, poses: Poses, global_step: str = "means"):
+        if global_step not in GLOBAL_STEPS:
+            raise ValueError(f"global_step: {' | '.join(GLOBAL_STEPS)}, got {global_step!r}")
         self.pattern = pattern
         self.arrays = ProjectionArrays.of(pattern)
+        self.coupled = LaplacianSystem.of(pattern) if global_step == "laplacian" else None
         n, f = poses.pos.shape[:2]
         self.x = np.empty((f, 9, n))
         _x_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.x)
@@ -115,6 +169,7 @@ class ProjectionState:
         self.g, self.g_next = np.empty((v, 3, n)), np.empty((v, 3, n))
         self.m, self.f_previous, self.g_previous = np.empty((v, 3, n)), np.empty((v, 3, n)), np.empty((v, 3, n))
         self._energy = np.empty(n)
+        self.rhs, self.solved = (np.empty((v, 3, n)), np.empty((v, 3, n))) if self.coupled else (None, None)
         self.stage = np.full(n, FRESH, dtype=np.int64)
         self.depth, self.iteration = 0, 0
         self._history(0)
@@ -134,10 +189,22 @@ class ProjectionState:
         comes with the first iteration's pass (inf until then): a first step is plain, unguarded."""
         a = self.arrays
         _means_energy(self.x, None, self.g, self._energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+        self.solve_targets()
         self.g_previous[:] = self.g  # a first step mixes 0 times (g - g_previous): finite, not garbage
         self.m[:] = self.g
         self.stage[:] = FRESH
         self.valid[:] = False
+
+    def solve_targets(self, frames=None) -> None:
+        """With the coupled global step: `g`, the means of the current poses, becomes the solved
+        targets (of every frame, or of the `frames` mask); else nothing (the targets are the means)."""
+        if self.coupled is None:
+            return
+        self.coupled.solve_targets(self.arrays, self.x, self.g, self.rhs, self.solved)
+        if frames is None:
+            self.g[:] = self.solved
+        else:
+            _take(self.g, self.solved, frames)
 
     @property
     def energy(self) -> np.ndarray:
@@ -233,6 +300,7 @@ def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: f
         state.g_previous, state.g, state.g_next = state.g, state.g_next, state.g_previous
     else:
         state.g, state.g_next = state.g_next, state.g
+    state.solve_targets(run)  # the inactive frames' targets were kept: theirs stay
     state.iteration += 1
 
 
@@ -538,6 +606,23 @@ def _energy_about_targets(g, a, b, beta, e, energy, copies):
         energy[n] = max(e[n], 0.0)
 
 
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _coupled_rhs(x, g, rhs, offsets, vertex, px, py, mu_copies):
+    """The coupled step's right-hand side (V, 3, N): sum over a vertex's corners of R_f p_c (p about
+    its face's centre), plus mu k_v g_v."""
+    n_frames = x.shape[2]
+    for v in range(rhs.shape[0]):
+        for k in range(3):
+            for n in range(n_frames):
+                rhs[v, k, n] = mu_copies[v] * g[v, k, n]
+    for f in range(x.shape[0]):
+        for c in range(offsets[f], offsets[f + 1]):
+            v, cx, cy = vertex[c], px[c], py[c]
+            for k in range(3):
+                for n in range(n_frames):
+                    rhs[v, k, n] += cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
+
+
 @njit(cache=True)
 def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, iterations, depth, momentum, eps,
                   offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx, pby):
@@ -636,3 +721,4 @@ def hold_faces(state: ProjectionState, faces: np.ndarray, rot: np.ndarray, pos: 
     a = state.arrays
     _means_energy(state.x, None, state.g, state._energy, *a.kernel_args[:4], *a.kernel_args[7:9])
     _means_energy(state.x, state.g.copy(), state.g, state._energy, *a.kernel_args[:4], *a.kernel_args[7:9])
+    state.solve_targets()
