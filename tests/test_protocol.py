@@ -281,3 +281,17 @@ def test_a_new_setting_is_one_dataclass_field(monkeypatch):
     monkeypatch.setitem(SOLVERS, Tuned.key(), Tuned)
     c = Correction().with_(solver="tuned", sweeps=4)
     assert c.sweeps == 4 and c.as_dict()["sweeps"] == 4 and c.momentum == 0.7
+
+
+def test_projections_global_step_is_read_and_checked_where_it_is_written(tmp_path, capsys):
+    path = scene_file(tmp_path, "correction:\n  solver: projection\n  global_step: Laplacian\n  anderson: 5\n")
+    assert main(["validate", str(path)]) == 0
+    capsys.readouterr()
+    from origami_anim.io.scene_file import load_scene
+
+    assert load_scene(path).correction.global_step == "laplacian"
+    path = scene_file(tmp_path, "correction:\n  solver: projection\n  global_step: cholesky\n")
+    err = refused(path, capsys)
+    assert f"{path}:9:16: correction.global_step:" in err and "means | laplacian" in err
+    path = scene_file(tmp_path, "correction:\n  solver: newton\n  global_step: laplacian\n")
+    assert "global_step is a setting of spring-hinge/projection" in refused(path, capsys)

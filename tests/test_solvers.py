@@ -224,3 +224,99 @@ def test_explicit_threshold_on_the_petal_fold_is_just_above_the_bound(petal_scen
     assert bound < 0.0073
     assert gap_growth(p, start, explicit_step, 0.95 * bound, 1500) < 0.1
     assert gap_growth(p, start, explicit_step, 0.0080, 1500) > 10
+
+
+# ------------------------------------------------------------------ projection, coupled global step
+def mid_fold_inbetweens(family: str, n: int, frames: int = 4):
+    """In-betweens of two keys by fold angles (benchmarks/scale.py's `mid-fold` frames): the Miura-ori
+    between two states of its rigid motion, the grid pleated along x then along y."""
+    if family == "miura":
+        pattern = gen.miura_ori(n, n)
+        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
+    else:
+        pattern = gen.square_grid(n, n)
+        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    scene = gen.fold_scene(pattern, keys, inbetweens=frames)
+    return pattern, interpolate(scene, resolve_keyframes(scene))[1:-1]
+
+
+def share_left(pattern, start, iterations=10, global_step="means", **acceleration):
+    """Worst gap after `iterations` as a share of the worst before (worst frame)."""
+    state = ProjectionState(pattern, start, global_step)
+    for _ in range(iterations):
+        projection_step(state, **acceleration)
+    before = gap_stats(pattern, start.corners(pattern))[0]
+    return float(np.max(gap_stats(pattern, state.corners())[0] / before))
+
+
+@pytest.mark.parametrize("case", ["petal", "grid"])
+@pytest.mark.parametrize("acceleration", [{"momentum": 0.0}, {"anderson": 5}, {"momentum": 0.7}])
+def test_the_coupled_step_never_raises_the_energy_and_beats_the_means(case, acceleration, petal_scene, petal_raw):
+    pattern, start = perturbed_case(case, petal_scene, petal_raw)
+    state = ProjectionState(pattern, start, "laplacian")
+    e = [gap_energy(pattern, state.corners())]
+    for _ in range(30):
+        projection_step(state, **acceleration)
+        e.append(gap_energy(pattern, state.corners()))
+        assert np.allclose(state.energy, e[-1], rtol=1e-9, atol=1e-30)  # what the guard compares
+    e = np.array(e)
+    assert (np.diff(e, axis=0) <= 1e-12 * e[:-1] + 1e-15).all()
+    assert e[-1].sum() < accelerated_energies(pattern, start, 30, **acceleration)[-1].sum()
+
+
+@pytest.mark.parametrize("family", ["miura", "grid"])
+def test_the_coupled_step_leaves_under_1_percent_of_a_mid_fold_gap_at_1024_faces(family):
+    """Issue 12 target 2 on real in-betweens: 10 iterations, anderson 5 (the means leave ~10 %)."""
+    pattern, start = mid_fold_inbetweens(family, 32)
+    coupled = share_left(pattern, start, global_step="laplacian", anderson=5)
+    assert coupled <= 0.01
+    assert share_left(pattern, start, momentum=0.7) > 5 * coupled
+
+
+def test_the_coupled_step_leaves_a_third_of_what_the_means_leave_of_a_perturbed_fold():
+    """Perturbed faces (0.01 of a cell, 0.01 rad): 1.3-1.9 % left, not the 1 % of target 2, but
+    well under the means' 3.6-4.5 %."""
+    pattern = gen.miura_ori(32, 32)
+    start = gen.perturbed(gen.folded_poses(pattern, gen.miura_fold_angles(pattern, np.full(4, 1.5))), 0.01, 0.01,
+                          seed=32)
+    coupled = share_left(pattern, start, global_step="laplacian", anderson=5)
+    assert coupled < 0.02 and 2.5 * coupled < share_left(pattern, start, momentum=0.7)
+
+
+def test_the_coupled_step_keeps_a_closed_fold_where_it_is(petal_scene, petal_raw):
+    """Keys met: a closed frame does not drift (the free translation, which the solve's rounding
+    would move by 1e-8, is held)."""
+    grid = gen.square_grid(32, 32)
+    exact = gen.folded_poses(grid, gen.grid_pleat_angles(grid, np.full(2, 1.5)))
+    state = ProjectionState(grid, exact, "laplacian")
+    for _ in range(10):
+        projection_step(state, anderson=5)
+    assert np.abs(state.corners() - exact.corners(grid)).max() < 1e-10
+    from origami_anim.interpolation import schedule
+
+    keys = schedule(petal_scene, resolve_keyframes(petal_scene)).key_frames
+    for carry in (False, True):
+        scene = petal_scene.with_correction(solver="projection", global_step="laplacian", anderson=5, carry=carry)
+        result = correct(scene, petal_raw)
+        assert np.abs(result.corners[keys] - petal_raw.corners(scene.pattern)[keys]).max() < 1e-12
+        bare = correct(scene.with_correction(global_step="means", anderson=0), petal_raw)
+        assert gap_stats(scene.pattern, result.corners)[0].max() < 0.5 * gap_stats(scene.pattern, bare.corners)[0].max()
+
+
+def test_the_coupled_step_keeps_inactive_frames_and_their_targets(petal_scene, petal_raw):
+    pattern, start = perturbed_case("petal", petal_scene, petal_raw)
+    state = ProjectionState(pattern, start, "laplacian")
+    projection_step(state, anderson=3)
+    active = np.arange(state.n_frames) % 2 == 0
+    before, targets = state.rows, state.g.copy()
+    projection_step(state, anderson=3, active=active)
+    assert np.array_equal(state.rows[~active], before[~active]) and np.array_equal(state.g[..., ~active], targets[..., ~active])
+    assert not np.allclose(state.rows[active], before[active])
+
+
+def test_the_coupled_step_is_factorised_once_per_pattern(petal_scene, petal_raw):
+    pattern, start = perturbed_case("grid", petal_scene, petal_raw)
+    assert ProjectionState(pattern, start, "laplacian").coupled is ProjectionState(pattern, start[:1], "laplacian").coupled
+    assert ProjectionState(pattern, start).coupled is None
+    with pytest.raises(ValueError, match="means | laplacian"):
+        ProjectionState(pattern, start, "cholesky")

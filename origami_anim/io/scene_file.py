@@ -22,7 +22,11 @@ correction:                        # optional, defaults shown; checked by the sc
   iterations: 10                   # 0..100000 per frame, or {until: <gap > 0>, max: <0..100000>}
   carry: true
   # and the solver's own settings, nothing else (`momentum` under `solver: explicit` is an unknown key):
-  # projection:     relaxation: 1.0 (0 < w < 2), momentum: 0.7 (0 <= b < 1, heavy-ball acceleration)
+  # projection:     relaxation: 1.0 (0 < w < 2), momentum: 0.7 (0 <= b < 1, heavy-ball acceleration),
+  #                 anderson: 0 (0..20 past steps mixed instead of the heavy ball), global_step: means |
+  #                 laplacian (vertex targets: each vertex's copies averaged, or all solved together
+  #                 from the faces' rotations, a Laplacian factorised once per pattern: slow long-
+  #                 wavelength errors close, at ~4x the time per iteration at 10,000 faces; use with anderson: 5)
   # kinematic:      none
   # explicit:       stiffness: 1.0 (> 0), damping: 1.0 (>= 0), dt: 0.01 (> 0; `1e-3` is a number, as in
   #                 YAML 1.2), rotation_share: 0.7 (0 < s <= 1; spring-hinge only), stability: substep | refuse

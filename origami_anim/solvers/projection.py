@@ -131,7 +131,7 @@ class LaplacianSystem:
         to_vertex = sparse.csr_matrix((np.ones(c), (np.arange(c), pattern.vertex_of_corner)), shape=(c, v))
         face_vertex = pattern.corner_to_face @ to_vertex  # (F, V): a face's corners at each vertex
         copies = np.asarray(to_vertex.sum(axis=0)).ravel()
-        self.mu_copies = PROXIMAL * copies
+        self.copies, self.mu_copies = copies, PROXIMAL * copies
         matrix = (sparse.diags(copies + self.mu_copies) - face_vertex.T @ sparse.diags(1.0 / pattern.face_sizes)
                   @ face_vertex).tocsr()
         matrix.sort_indices()
@@ -150,6 +150,7 @@ class LaplacianSystem:
         _coupled_rhs(x, g, rhs, a[0], a[1], a[4], a[5], self.mu_copies)
         v = rhs.shape[0]
         self._solver.solve(rhs.reshape(v, -1), out.reshape(v, -1))
+        _keep_centre(out, g, self.copies)
 
 
 class ProjectionState:
@@ -621,6 +622,25 @@ def _coupled_rhs(x, g, rhs, offsets, vertex, px, py, mu_copies):
             for k in range(3):
                 for n in range(n_frames):
                     rhs[v, k, n] += cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _keep_centre(m, g, copies):
+    """Shift every frame's targets m so their copy-weighted centre is the means g's. The exact solve
+    keeps it (L's rows sum to 0 and sum_c R_f p_c = 0), but its rounding along the free translation
+    is 1 / mu times larger than elsewhere: 1e-8 of drift on a closed frame, without this."""
+    n_frames = m.shape[2]
+    shift = np.zeros((3, n_frames))
+    total = 0.0
+    for v in range(m.shape[0]):
+        total += copies[v]
+        for k in range(3):
+            for n in range(n_frames):
+                shift[k, n] += copies[v] * (g[v, k, n] - m[v, k, n])
+    for v in range(m.shape[0]):
+        for k in range(3):
+            for n in range(n_frames):
+                m[v, k, n] += shift[k, n] / total
 
 
 @njit(cache=True)
