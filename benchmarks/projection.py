@@ -18,6 +18,13 @@ kernel repeat by repeat (a noisy machine slows both alike).
 2. Convergence: the worst gap after 10 iterations as a share of the worst before (worst frame),
    at the defaults (heavy-ball momentum 0.7), with Anderson acceleration (`anderson: 5`), and the
    baseline's.
+2b. The coupled global step (`global_step: laplacian`: vertex targets solved together from the
+   faces' rotations, a Laplacian factorised once per pattern) beside the means (the default), each
+   with heavy-ball momentum 0.7 and with `anderson: 5`: CPU ms per frame for 10 iterations (the
+   four settings and both cases interleaved repeat by repeat), the gap left, the guard's
+   rejections and whether the energy rose at any iteration (it must not), at 1,024 and 10,000
+   faces, and on the Petal fold (`correct()`, carry false and true: the worst gap of the
+   sequence after over before, ms per frame). `--coupled-only` runs this part alone.
 3. Carried correction of the Petal fold (`carry: true`, 10 iterations, the demo's frames):
    `correct()`'s time per frame, which runs the solver's compiled frame loop, against the Python
    frame loop driving the baseline kernel (what `correct()` did before); the paper's 4-7 ms per
@@ -211,6 +218,101 @@ def carried_rows(old, repeats: int) -> dict:
     return {"frames": raw.n_frames, **out, "worst_gap": gaps}
 
 
+# ------------------------------------------------------------------ the coupled global step
+COUPLED = {"means, heavy ball": ("means", {"momentum": DEFAULTS.momentum}),
+           "means, anderson 5": ("means", {"anderson": ANDERSON}),
+           "laplacian, heavy ball": ("laplacian", {"momentum": DEFAULTS.momentum}),
+           "laplacian, anderson 5": ("laplacian", {"anderson": ANDERSON})}
+COUPLED_SIZES = (32, 100)  # 1,024 and 10,000 faces
+
+
+def run_setting(pattern, frames, global_step: str, acceleration: dict, record=None):
+    """10 iterations at one setting; `record` (a dict) gets the guard's rejections and whether the
+    energy rose at any iteration."""
+    state = projection.ProjectionState(pattern, frames, global_step)
+    rejected, rose, energy = 0, False, None
+    for _ in range(ITERATIONS):
+        projection.projection_step(state, **acceleration)
+        if record is not None:
+            rejected += int(state.work[0][3].sum())
+            rose |= energy is not None and bool((state.energy > energy * (1 + 1e-12) + 1e-300).any())
+            energy = state.energy.copy()
+    if record is not None:
+        record.update(guard_rejections=rejected, energy_rose=rose)
+    return state.poses()
+
+
+def coupled_rows(family: str, n: int, repeats: int) -> list[dict]:
+    cases = {"perturbed": scale.perturbed_scene_and_frames(family, n), "mid-fold": scale.mid_fold_scene_and_frames(family, n)}
+    runs = {}
+    for case, (scene, frames) in cases.items():
+        for name, (step, acceleration) in COUPLED.items():
+            fn = (lambda p=scene.pattern, f=frames, s=step, a=acceleration: run_setting(p, f, s, a))
+            run_setting(scene.pattern, frames[:1], step, acceleration)  # compile, factorise, warm the caches
+            runs[(case, name)] = fn
+    times = {key: [] for key in runs}
+    for _ in range(repeats):
+        for key, fn in runs.items():
+            times[key].append(timed(fn, cases[key[0]][1].n_frames)[0])
+    pattern = cases["perturbed"][0].pattern
+    start = time.process_time()
+    projection.LaplacianSystem(pattern)
+    factorise_ms = 1000.0 * (time.process_time() - start)
+    rows = []
+    for (case, name), t in times.items():
+        scene, frames = cases[case]
+        step, acceleration = COUPLED[name]
+        record = {}
+        poses = run_setting(scene.pattern, frames, step, acceleration, record)
+        rows.append({"pattern": family, "case": case, "faces": scene.pattern.n_faces, "setting": name,
+                     "cpu_ms": float(np.median(t)), "residual": residual(scene.pattern, frames, poses),
+                     "factorise_ms": factorise_ms, **record})
+    return rows
+
+
+def coupled_petal_rows(repeats: int) -> list[dict]:
+    """The Petal fold through `correct()`: worst gap of the sequence after over before, ms per frame."""
+    from origami_anim.io.scene_file import load_scene
+
+    scene = load_scene(ROOT / "keyframes" / "petal_fold.yaml")
+    keys = resolve_keyframes(scene)
+    raw, plan = interpolate(scene, keys), schedule(scene, keys)
+    before = float(gap_stats(scene.pattern, raw.corners(scene.pattern))[0].max())
+    settings = {(name, carry): scene.with_correction(solver="projection", carry=carry, iterations=ITERATIONS,
+                                                     global_step=step, momentum=a.get("momentum", 0.0),
+                                                     anderson=a.get("anderson", 0)).correction
+                for carry in (False, True) for name, (step, a) in COUPLED.items()}
+    for c in settings.values():
+        correction.correct(scene.pattern, raw, plan, c)
+    times = {key: [] for key in settings}
+    for _ in range(repeats):
+        for key, c in settings.items():
+            times[key].append(timed(lambda c=c: correction.correct(scene.pattern, raw, plan, c), raw.n_frames)[0])
+    rows = []
+    for (name, carry), c in settings.items():
+        after = float(gap_stats(scene.pattern, correction.correct(scene.pattern, raw, plan, c).corners)[0].max())
+        rows.append({"setting": name, "carry": carry, "cpu_ms": float(np.median(times[(name, carry)])),
+                     "worst_gap": after, "residual": after / before, "frames": raw.n_frames})
+    return rows
+
+
+def print_coupled(rows: list[dict], petal: list[dict]) -> None:
+    print(f"coupled global step, {ITERATIONS} iterations (gap left: worst after over worst before, worst frame):")
+    for r in rows:
+        print(f"  {r['pattern']:12s} {r['case']:10s} {r['faces']:6d} faces  {r['setting']:22s} {r['cpu_ms']:7.2f} "
+              f"ms/frame cpu  left {100 * r['residual']:6.2f} %  guard rejections {r['guard_rejections']:2d}  energy "
+              f"rose: {'YES' if r['energy_rose'] else 'no'}  (factorisation once per pattern: {r['factorise_ms']:.1f} ms)",
+              flush=True)
+    for r in petal:
+        print(f"  petal fold  carry {str(r['carry']).lower():5s} {r['frames']} frames  {r['setting']:22s} "
+              f"{r['cpu_ms']:7.4f} ms/frame cpu  worst gap {r['worst_gap']:.3g} ({100 * r['residual']:.2f} % of the raw's)")
+    for r in rows:
+        if r["setting"] == "laplacian, anderson 5":
+            print(target(f"2. {r['pattern']} {r['case']} {r['faces']} faces, global_step laplacian, anderson 5: "
+                         f"{100 * r['residual']:.2f} % left, {r['cpu_ms']:.2f} ms/frame", r["residual"] <= TARGET_RESIDUAL,
+                         "<= 1 %"))
+
+
 # ------------------------------------------------------------------ report
 def target(text: str, met: bool, goal: str) -> str:
     return f"  [{'met' if met else 'NOT met'}] {text} (target {goal})"
@@ -221,9 +323,19 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=7, help="timed runs per case; the median is reported")
     parser.add_argument("--baseline", default="f3e77d9", help="git revision whose projection kernel is the baseline")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    parser.add_argument("--coupled-only", action="store_true", help="only the coupled global step's comparison (2b)")
     args = parser.parse_args(argv)
-    old = load_baseline(args.baseline)
     load = os.getloadavg()
+    if args.coupled_only:
+        print(f"load average {load[0]:.1f} on {os.cpu_count()} cores, median of {args.repeats} interleaved runs")
+        rows = [r for family in scale.SIZES for n in COUPLED_SIZES for r in coupled_rows(family, n, args.repeats)]
+        petal = coupled_petal_rows(args.repeats)
+        print_coupled(rows, petal)
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"load": load, "coupled": rows, "coupled_petal": petal}, indent=2) + "\n")
+        return 0
+    old = load_baseline(args.baseline)
     bandwidth = bandwidth_gb_per_s(args.repeats)
     print(f"projection solver, {ITERATIONS} iterations, one thread, median of {args.repeats} interleaved runs; "
           f"baseline: the kernel of {args.baseline}; load average {load[0]:.1f} on {os.cpu_count()} cores; "
@@ -244,6 +356,9 @@ def main(argv=None) -> int:
             series = [r for r in rows if r["pattern"] == family and r["case"] == case]
             exponents[f"{family}, {case}"] = {"all sizes": growth(series, "cpu_ms"),
                                               "1,000 to 10,000": growth(series[1:], "cpu_ms")}
+    coupled = [r for family in scale.SIZES for n in COUPLED_SIZES for r in coupled_rows(family, n, args.repeats)]
+    coupled_petal = coupled_petal_rows(args.repeats)
+    print_coupled(coupled, coupled_petal)
     carried = carried_rows(old, args.repeats)
     c = carried
     print(f"petal fold, carry: true, {c['frames']} frames x {ITERATIONS} iterations: {c['current']['cpu_ms']:.4f} "
@@ -276,7 +391,8 @@ def main(argv=None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"load": load, "bandwidth_gb_per_s": bandwidth, "baseline": args.baseline,
-                                         "speed": rows, "growth": exponents, "carried": carried}, indent=2) + "\n")
+                                         "speed": rows, "growth": exponents, "carried": carried,
+                                         "coupled": coupled, "coupled_petal": coupled_petal}, indent=2) + "\n")
     return 0
 
 
