@@ -1,7 +1,9 @@
 """What accuracy costs in time: every model/solver x iteration count on one scene, in one run.
 
 `bench(scene)` interpolates the scene's raw frames once, then corrects them with every solver
-registered in `solvers.SOLVERS` (so new solvers appear by themselves) at every iteration count,
+registered in `solvers.SOLVERS` (so new solvers appear by themselves), and with each of the
+settings a solver class lists in `bench_variants` (rows named e.g. `projection {global_step:
+laplacian, anderson: 5}`), at every iteration count,
 plus one `until` run per solver (iterate each frame until its worst gap is below a threshold, with
 a cap). Each repeat runs all settings once, interleaved, so that a noisy machine slows them alike
 and their ratios hold; a setting's time is the median over repeats of the correction alone
@@ -85,10 +87,16 @@ class Setting:
     until_gap: float | None = None
     cap: int = UNTIL_CAP
     carry: bool = False
+    variant: tuple = ()  # (name, value) pairs of solver settings from the class's `bench_variants`
 
     @property
     def mode(self) -> str:
         return "fixed" if self.until_gap is None else "until"
+
+    @property
+    def label(self) -> str:
+        """The row's solver name: the solver's, with the variant's settings as a scene file writes them."""
+        return self.solver if not self.variant else f"{self.solver} {{{', '.join(f'{k}: {v}' for k, v in self.variant)}}}"
 
 
 def bench(scene: Scene, iterations: Sequence[int] = ITERATIONS, until: float | None = UNTIL_GAP,
@@ -165,9 +173,11 @@ def _settings(names, iterations, until, cap, carries) -> list[Setting]:
     out = []
     for c in carries:
         for model, solver in names:
-            out += [Setting(model, solver, n, carry=c) for n in iterations]
-            if until is not None:
-                out.append(Setting(model, solver, cap, float(until), int(cap), c))
+            cls = SOLVERS.get((model, solver))
+            for variant in [()] + [tuple(v.items()) for v in (cls.bench_variants if cls else ())]:
+                out += [Setting(model, solver, n, carry=c, variant=variant) for n in iterations]
+                if until is not None:
+                    out.append(Setting(model, solver, cap, float(until), int(cap), c, variant))
     return out
 
 
@@ -175,7 +185,7 @@ def _warm_up(scene: Scene, raw: Poses, timing: Schedule, settings: list[Setting]
     """Run every solver once on two frames, untimed: numba compiles on a function's first call
     (tens of milliseconds), which would otherwise land in the first timed rows."""
     frames = raw[: min(2, raw.n_frames)]
-    for s in {(s.model, s.solver, s.carry, s.mode): s for s in settings}.values():
+    for s in {(s.model, s.solver, s.carry, s.mode, s.variant): s for s in settings}.values():
         run = _Run(replace(s, iterations=min(s.iterations, 2), cap=2))
         run.once(scene, frames, timing, np.zeros(scene.pattern.n_creases))
 
@@ -223,7 +233,7 @@ class _Run:
         s = self.setting
         try:
             settings = scene.correction.with_(model=s.model, solver=s.solver, carry=s.carry, iterations=s.iterations,
-                                              until_gap=s.until_gap, max_iterations=s.cap)
+                                              until_gap=s.until_gap, max_iterations=s.cap, **dict(s.variant))
             with warnings.catch_warnings(), np.errstate(all="ignore"):
                 warnings.simplefilter("ignore", RuntimeWarning)
                 result = correct(scene.pattern, raw, timing, settings)
@@ -248,7 +258,7 @@ class _Run:
 
     def row(self, n_frames: int) -> dict:
         s = self.setting
-        row = _blank_row(s.model, s.solver, s.mode, s.carry, s.iterations, s.until_gap, n_frames)
+        row = _blank_row(s.model, s.label, s.mode, s.carry, s.iterations, s.until_gap, n_frames)
         if self.failure is not None:
             row["status"], row["note"] = self.failure
             return row

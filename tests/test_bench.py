@@ -106,7 +106,7 @@ def test_refusing_unknown_and_diverging_solvers_are_rows(tiny_scene, monkeypatch
 def test_carry_column(tiny_scene):
     rows = bench.bench(tiny_scene, iterations=(2,), until=None, repeats=1, solvers=["spring-hinge/projection"],
                        carry=(False, True), peers=False)
-    assert [r["carry"] for r in rows] == [False, True]
+    assert [r["carry"] for r in rows if r["solver"] == "projection"] == [False, True]  # and its variant's rows
     assert "carry" in bench.format_table(rows).splitlines()[0]
 
 
@@ -164,3 +164,20 @@ def test_a_contact_scene_has_a_contact_share_column_in_the_table_csv_json_and_pl
 def test_a_scene_without_effects_has_no_effect_column(rows):
     assert all(r[f] is None for r in rows for f in bench.SHARE_FIELDS)
     assert "%" not in bench.format_table(rows).splitlines()[0]
+
+
+def test_a_solvers_bench_variants_have_their_own_rows(rows):
+    """projection's `bench_variants` (the coupled global step with Anderson) run beside its defaults,
+    named by their settings, each at every iteration count and once `until`."""
+    from origami_anim.solvers.catalog import HingeProjection
+
+    (variant,) = HingeProjection.bench_variants
+    name = "projection {" + ", ".join(f"{k}: {v}" for k, v in variant.items()) + "}"
+    mine = by_solver(rows, "spring-hinge", name)
+    assert [r["iterations"] for r in mine if r["mode"] == "fixed"] == list(ITERATIONS)
+    assert [r["mode"] for r in mine].count("until") == 1 and all(r["status"] == "ok" for r in mine)
+    gaps = [r["gap_max"] for r in mine if r["mode"] == "fixed"]
+    assert all(b <= a * (1 + 1e-12) for a, b in zip(gaps, gaps[1:])) and gaps[-1] < 0.2 * gaps[0]
+    plain = [r for r in by_solver(rows, "spring-hinge", "projection") if r["mode"] == "fixed"]
+    assert gaps != [r["gap_max"] for r in plain]  # the variant's settings reached the solver
+    assert name in bench.format_table(rows)

@@ -252,6 +252,7 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     name: ClassVar[str] = "projection"
 
     accepts: ClassVar[frozenset[str]] = frozenset({"contact", "pin"})
+    bench_variants: ClassVar[tuple[dict, ...]] = ({"global_step": "laplacian", "anderson": 5},)
 
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
     momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0

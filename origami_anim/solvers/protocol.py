@@ -49,6 +49,7 @@ class Solver:
     rigid: ClassVar[bool] = True  # faces stay rigid: the state has poses
     dynamic: ClassVar[bool] = False  # integrates forces over a time step
     accepts: ClassVar[frozenset[str]] = frozenset()  # the effect kinds it can be assembled with
+    bench_variants: ClassVar[tuple[dict, ...]] = ()  # settings `bench` also runs, each its own rows
 
     effects: tuple = run_field(())
 
