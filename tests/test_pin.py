@@ -51,6 +51,24 @@ def test_pinned_faces_do_not_move_at_all_and_the_others_close_gaps(petal_scene, 
     assert (gap[opened] < raw_gap[opened]).all()
 
 
+@pytest.mark.parametrize("carry", [True, False])
+def test_the_coupled_global_step_holds_pinned_faces_too(petal_scene, carry):
+    """projection with `global_step: laplacian`: the targets are solved again after each hold. The
+    solve does not know the held faces (they are put back after it), so it gains on the means only
+    where the frames are carried (0.0059 against 0.024 on the Petal fold) and matches them else."""
+    scene = pinned(petal_scene, [0], solver="projection", global_step="laplacian", anderson=5, carry=carry)
+    raw = interpolate(scene, resolve_keyframes(scene))
+    result = correct(scene.pattern, raw, *_schedule_and_correction(scene))
+    held = held_corners(scene.pattern, [0])
+    assert np.array_equal(result.corners[:, held], raw.corners(scene.pattern)[:, held])
+    raw_gap, gap = gap_stats(scene.pattern, raw.corners(scene.pattern))[0], gap_stats(scene.pattern, result.corners)[0]
+    opened = raw_gap > 1e-3
+    assert (gap[opened] < 0.5 * raw_gap[opened]).all()
+    means = pinned(petal_scene, [0], solver="projection", carry=carry)
+    means_gap = gap_stats(scene.pattern, correct(scene.pattern, raw, *_schedule_and_correction(means)).corners)[0]
+    assert gap.max() < (0.5 if carry else 1.05) * means_gap.max()
+
+
 def _schedule_and_correction(scene):
     from origami_anim.interpolation import schedule
 
