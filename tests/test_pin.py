@@ -53,9 +53,9 @@ def test_pinned_faces_do_not_move_at_all_and_the_others_close_gaps(petal_scene, 
 
 @pytest.mark.parametrize("carry", [True, False])
 def test_the_coupled_global_step_holds_pinned_faces_too(petal_scene, carry):
-    """projection with `global_step: laplacian`: the targets are solved again after each hold. The
-    solve does not know the held faces (they are put back after it), so it gains on the means only
-    where the frames are carried (0.0059 against 0.024 on the Petal fold) and matches them else."""
+    """projection with `global_step: laplacian`: the solve holds the pinned faces' corners as fixed
+    targets, and the targets are solved again after each hold. Worst gap on the Petal fold: 0.0060
+    against the means' 0.024 carried, 0.028 against 0.066 all at once."""
     scene = pinned(petal_scene, [0], solver="projection", global_step="laplacian", anderson=5, carry=carry)
     raw = interpolate(scene, resolve_keyframes(scene))
     result = correct(scene.pattern, raw, *_schedule_and_correction(scene))
@@ -66,7 +66,7 @@ def test_the_coupled_global_step_holds_pinned_faces_too(petal_scene, carry):
     assert (gap[opened] < 0.5 * raw_gap[opened]).all()
     means = pinned(petal_scene, [0], solver="projection", carry=carry)
     means_gap = gap_stats(scene.pattern, correct(scene.pattern, raw, *_schedule_and_correction(means)).corners)[0]
-    assert gap.max() < (0.5 if carry else 1.05) * means_gap.max()
+    assert gap.max() < 0.5 * means_gap.max()
 
 
 def _schedule_and_correction(scene):

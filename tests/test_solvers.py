@@ -318,5 +318,7 @@ def test_the_coupled_step_is_factorised_once_per_pattern(petal_scene, petal_raw)
     pattern, start = perturbed_case("grid", petal_scene, petal_raw)
     assert ProjectionState(pattern, start, "laplacian").coupled is ProjectionState(pattern, start[:1], "laplacian").coupled
     assert ProjectionState(pattern, start).coupled is None
+    held = ProjectionState(pattern, start, "laplacian", held=[2, 0]).coupled
+    assert held is ProjectionState(pattern, start, "laplacian", held=(0, 2)).coupled and held.held.sum() == 2
     with pytest.raises(ValueError, match="means | laplacian"):
         ProjectionState(pattern, start, "cholesky")

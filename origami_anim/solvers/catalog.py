@@ -264,7 +264,9 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import projection
 
-        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames), self.global_step), frames)
+        held = () if self.held is None else self.held.faces
+        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames), self.global_step, held),
+                        frames)
         return self.contact_begin(state)
 
     def step(self, state, active=None) -> None:

@@ -120,49 +120,56 @@ class ProjectionArrays:
 
 
 class LaplacianSystem:
-    """The coupled global step's matrix L + mu K of a pattern, factorised once (cached on the pattern):
-    `solve_targets(x, g, out)` gives every frame's targets from its poses x and means g."""
+    """The coupled global step's matrix L + mu K of a pattern, factorised once (cached on the pattern,
+    one per set of held faces): `solve_targets(x, g, out)` gives every frame's targets from its
+    poses x and means g. A held face (the pin effect) keeps its translation too: its corners are
+    fixed targets in the solve (no centring in L, its corners' places on the right-hand side)."""
 
-    def __init__(self, pattern: CreasePattern):
+    def __init__(self, pattern: CreasePattern, held: tuple = ()):
         import cholespy
         from scipy import sparse
 
         c, v = pattern.n_corners, pattern.n_vertices
         to_vertex = sparse.csr_matrix((np.ones(c), (np.arange(c), pattern.vertex_of_corner)), shape=(c, v))
+        self.held = np.zeros(pattern.n_faces, dtype=np.bool_)
+        self.held[list(held)] = True
+        centring = np.where(self.held, 0.0, 1.0 / pattern.face_sizes)
         face_vertex = pattern.corner_to_face @ to_vertex  # (F, V): a face's corners at each vertex
         copies = np.asarray(to_vertex.sum(axis=0)).ravel()
         self.copies, self.mu_copies = copies, PROXIMAL * copies
-        matrix = (sparse.diags(copies + self.mu_copies) - face_vertex.T @ sparse.diags(1.0 / pattern.face_sizes)
-                  @ face_vertex).tocsr()
+        matrix = (sparse.diags(copies + self.mu_copies) - face_vertex.T @ sparse.diags(centring) @ face_vertex).tocsr()
         matrix.sort_indices()
         self.matrix = matrix
         self._solver = cholespy.CholeskySolverD(v, matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
                                                 matrix.data.astype(float), cholespy.MatrixType.CSR)
 
     @staticmethod
-    def of(pattern: CreasePattern) -> "LaplacianSystem":
-        return pattern.cached(("projection", "laplacian"), LaplacianSystem)
+    def of(pattern: CreasePattern, held=()) -> "LaplacianSystem":
+        held = tuple(sorted(int(f) for f in held))
+        return pattern.cached(("projection", "laplacian", held), lambda p: LaplacianSystem(p, held))
 
     def solve_targets(self, arrays: "ProjectionArrays", x: np.ndarray, g: np.ndarray, rhs: np.ndarray,
                       out: np.ndarray) -> None:
         """out (V, 3, N): the targets minimising E(R, t, m) + mu |m - g|^2_K for the rotations of x."""
         a = arrays.kernel_args
-        _coupled_rhs(x, g, rhs, a[0], a[1], a[4], a[5], self.mu_copies)
+        _coupled_rhs(x, g, rhs, a[0], a[1], a[2], a[3], a[4], a[5], self.mu_copies, self.held)
         v = rhs.shape[0]
         self._solver.solve(rhs.reshape(v, -1), out.reshape(v, -1))
-        _keep_centre(out, g, self.copies)
+        if not self.held.any():  # held faces fix the translation themselves
+            _keep_centre(out, g, self.copies)
 
 
 class ProjectionState:
     """Face poses of N frames, `x` (F, 9, N): centroid, rotation column 1, column 2, frames innermost;
     with each frame's vertex means `g` (V, 3, N), gap energy, and its acceleration's history."""
 
-    def __init__(self, pattern: CreasePattern, poses: Poses, global_step: str = "means"):
+    def __init__(self, pattern: CreasePattern, poses: Poses, global_step: str = "means", held=()):
+        """`held`: the faces the pin effect puts back after every step (the coupled solve fixes them)."""
         if global_step not in GLOBAL_STEPS:
             raise ValueError(f"global_step: {' | '.join(GLOBAL_STEPS)}, got {global_step!r}")
         self.pattern = pattern
         self.arrays = ProjectionArrays.of(pattern)
-        self.coupled = LaplacianSystem.of(pattern) if global_step == "laplacian" else None
+        self.coupled = LaplacianSystem.of(pattern, held) if global_step == "laplacian" else None
         n, f = poses.pos.shape[:2]
         self.x = np.empty((f, 9, n))
         _x_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.x)
@@ -608,20 +615,22 @@ def _energy_about_targets(g, a, b, beta, e, energy, copies):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _coupled_rhs(x, g, rhs, offsets, vertex, px, py, mu_copies):
+def _coupled_rhs(x, g, rhs, offsets, vertex, lx, ly, px, py, mu_copies, held):
     """The coupled step's right-hand side (V, 3, N): sum over a vertex's corners of R_f p_c (p about
-    its face's centre), plus mu k_v g_v."""
+    its face's centre; a held face's corner: its place), plus mu k_v g_v."""
     n_frames = x.shape[2]
     for v in range(rhs.shape[0]):
         for k in range(3):
             for n in range(n_frames):
                 rhs[v, k, n] = mu_copies[v] * g[v, k, n]
     for f in range(x.shape[0]):
+        fixed = 1.0 if held[f] else 0.0
         for c in range(offsets[f], offsets[f + 1]):
-            v, cx, cy = vertex[c], px[c], py[c]
+            v = vertex[c]
+            cx, cy = (lx[c], ly[c]) if held[f] else (px[c], py[c])
             for k in range(3):
                 for n in range(n_frames):
-                    rhs[v, k, n] += cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
+                    rhs[v, k, n] += fixed * x[f, k, n] + cx * x[f, 3 + k, n] + cy * x[f, 6 + k, n]
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
