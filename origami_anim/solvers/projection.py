@@ -136,10 +136,9 @@ class LaplacianSystem:
         centring = np.where(self.held, 0.0, 1.0 / pattern.face_sizes)
         face_vertex = pattern.corner_to_face @ to_vertex  # (F, V): a face's corners at each vertex
         copies = np.asarray(to_vertex.sum(axis=0)).ravel()
-        self.copies, self.mu_copies = copies, PROXIMAL * copies
+        self.copies, self.mu_copies = copies, PROXIMAL * np.maximum(copies, 1)  # a vertex of no face stays put
         matrix = (sparse.diags(copies + self.mu_copies) - face_vertex.T @ sparse.diags(centring) @ face_vertex).tocsr()
         matrix.sort_indices()
-        self.matrix = matrix
         self._solver = cholespy.CholeskySolverD(v, matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
                                                 matrix.data.astype(float), cholespy.MatrixType.CSR)
 
