@@ -23,7 +23,10 @@ def test_every_solver_runs_untimed_before_the_timed_repeats(monkeypatch):
     warm = [c for c in calls if c[1] == 2]
     timed = [c for c in calls if c[1] == scene.n_frames]
     assert {c[0] for c in warm} == solvers and calls.index(warm[-1]) < calls.index(timed[0])
-    assert len(timed) == len(rows) == 2 * 3  # two counts and one `until` per solver, each timed once
+    from origami_anim.solvers.catalog import HingeProjection
+
+    settings = 2 + len(HingeProjection.bench_variants)  # projection, its variants, kinematic
+    assert len(timed) == len(rows) == settings * 3  # two counts and one `until` per setting, each timed once
 
 
 def test_a_time_the_clock_or_the_repeats_cannot_resolve_is_marked():
