@@ -47,9 +47,10 @@ Newton steps, from the projection's free sheet or from the last closed frame tow
 one, so every frame they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and
 `HingeKinematic.store`). A frame that does not close within `CLOSING_STEPS` keeps its free sheet.
 
-Candidates (ipctk's broad phase) are built once per frame, inflated by the thickness plus a
-margin, and reused by every iteration whose start and end stay within the margin of where they
-were built; a step that goes farther builds them again, over its own sweep.
+Broad phases (ipctk's): each sheet's pairs within the thickness from a broad phase of its own, each
+step's CCD over the step's own swept boxes (inflated by half the floor). Measured in flat stacks
+(benchmarks/contact.py): reusing one set of candidates over a ball of 2 thicknesses around the
+frame's start held ~100x the pairs actually within T, and reading them cost more than building.
 """
 from __future__ import annotations
 
@@ -70,9 +71,6 @@ PULL_DECAY = 0.3
 PULL_END = 1e-9
 """A continuation toward the frame's start (before contact stopped it): mu / 2 |x - target|^2 with
 mu from PULL, times PULL_DECAY each kept step, 0 below PULL_END (the frame then closes exactly)."""
-
-MARGIN = 2.0
-"""Candidates are reused while every point stays within this many thicknesses of where they were built."""
 
 HESSIAN = "full"
 """How the barrier's Hessian enters the vertex system: "full" (contact pairs coupled, a new symbolic
@@ -106,10 +104,7 @@ class NewtonContact:
         self.x: np.ndarray | None = None  # this frame's x (V, 3), free of crossings
         self.target: np.ndarray | None = None  # this frame's start's x, before contact stopped it
         self.mu = 0.0
-        self.candidates = None
-        self._found = {}
-        self.built_at = None
-        self.reach = 0.0
+        self._found = {}  # pairs within reach per sheet array (`collisions`)
         self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
         self.clipped = 0  # steps the collision-free line search shortened
@@ -156,35 +151,34 @@ class NewtonContact:
 
     # ------------------------------------------------------------ the potential
     def _build(self, start: np.ndarray, end: np.ndarray) -> None:
-        """Candidates for the motion start -> end: a ball (every point within MARGIN thicknesses of
-        `start`, reused by later steps that stay in it) when the move is that small, else the move's
-        own sweep (ipctk's per-primitive swept boxes: far tighter than one radius for all)."""
-        t, mesh = self.contact.thickness, self.contact.mesh
-        self.candidates = ipctk.Candidates()
+        """Forget the pairs found so far (a new frame: its sheet is new)."""
         self._found = {}
-        if float(np.abs(end - start).max(initial=0.0)) <= MARGIN * t:
-            self.reach = MARGIN * t
-            self.candidates.build(mesh, np.asfortranarray(start), t + 2.0 * self.reach)
-            self.built_at = start
-        else:
-            self.candidates.build(mesh, np.asfortranarray(start), np.asfortranarray(end), t)
-            self.built_at = None
-
-    def _covers(self, *points: np.ndarray) -> bool:
-        return self.built_at is not None and all(np.abs(p - self.built_at).max(initial=0.0) <= self.reach
-                                                 for p in points)
 
     def collisions(self, x: np.ndarray, reach: float | None = None) -> ipctk.NormalCollisions:
-        """Pairs closer than `reach` (the thickness) at x, which lies on the candidates' motion; kept
-        per array for the candidates' life (a step's trial becomes the next step's start)."""
+        """Pairs closer than `reach` (the thickness) at x, by a broad phase of x's own (boxes inflated
+        by reach / 2: ipctk pairs two primitives when their inflated boxes overlap); kept for the last
+        few arrays (a step's trial becomes the next step's start).
+
+        One broad phase per sheet, not one reused over a ball around the frame's start: the pairs
+        within a ball of MARGIN thicknesses were ~100x those within T in flat stacks (55,000 against
+        ~470 at 968 faces), and reading them cost more than building again (~2 ms)."""
         reach = self.contact.thickness if reach is None else reach
         cached = self._found.get((id(x), reach))
         if cached is not None and cached[0] is x:
             return cached[1]
         found = ipctk.NormalCollisions()
-        found.build(self.candidates, self.contact.mesh, np.asfortranarray(x), reach)
+        found.build(self.contact.mesh, np.asfortranarray(x), reach)
+        if len(self._found) >= 4:
+            self._found.pop(next(iter(self._found)))
         self._found[(id(x), reach)] = (x, found)
         return found
+
+    def closest(self, x: np.ndarray) -> float:
+        """The smallest distance between primitives sharing no vertex at x, up to the thickness."""
+        found = self.collisions(x)
+        if len(found) == 0:
+            return self.contact.thickness
+        return float(np.sqrt(found.compute_minimum_distance(self.contact.mesh, np.asfortranarray(x))))
 
     def settled(self, state) -> bool:
         """Closed (worst gap below CLOSED) with no two layers closer than APART thicknesses."""
@@ -192,7 +186,7 @@ class NewtonContact:
 
         pattern = state.pattern
         return bool(newton.worst_gaps(state)[0] <= CLOSED * pattern.sheet_size
-                    and len(self.collisions(self.x, APART * self.contact.thickness)) == 0)
+                    and self.closest(self.x) >= APART * self.contact.thickness)
 
     def pull(self, x: np.ndarray, mu: float) -> float:
         """mu / 2 |x - target|^2: toward the frame's own place, where nothing is in the way."""
@@ -213,15 +207,15 @@ class NewtonContact:
         return gradient, self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP)
 
     def step_size(self, x: np.ndarray, end: np.ndarray) -> float:
-        """The share of the linear motion x -> end that stays free of crossings and above the floor."""
-        if not self._covers(x, end):
-            self._build(x, end)
+        """The share of the linear motion x -> end that stays free of crossings and above the floor:
+        AdditiveCCD over the motion's own candidates (ipctk's swept boxes inflated by half the floor,
+        as `ipctk.compute_collision_free_stepsize` builds them: 5,000-8,000 at 968 faces in a flat
+        stack, where a ball reused across steps held 55,000 and its CCD took 10x longer)."""
         mesh, start, stop = self.contact.mesh, np.asfortranarray(x), np.asfortranarray(end)
-        floor = MIN_SHARE * self.contact.thickness
-        near = self.collisions(x, 2.0 * floor)
-        if len(near):  # below twice its floor AdditiveCCD can miss an impact (see effects.contact)
-            floor = min(floor, 0.5 * float(np.sqrt(near.compute_minimum_distance(mesh, start))))
-        share = float(self.candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
+        floor = min(MIN_SHARE * self.contact.thickness, 0.5 * self.closest(x))  # below twice its floor AdditiveCCD can miss an impact (see effects.contact)
+        candidates = ipctk.Candidates()
+        candidates.build(mesh, start, stop, 0.5 * floor)
+        share = float(candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
         return 1.0 if share >= 1.0 else LINE_SHARE * share
 
 
@@ -271,8 +265,7 @@ class BarrierFactor:
         """Factorise matrix + H_B over the layout's pattern and the contact pairs' blocks."""
         from scipy import sparse
 
-        a, b = h.row // 3, h.col // 3
-        pairs = np.unique(np.stack([a[a != b], b[a != b]], axis=1), axis=0)
+        pairs = _coupled_pairs(h)
         k = np.arange(3)
         pr = (3 * pairs[:, 0, None, None] + k[None, :, None] + 0 * k[None, None, :]).ravel()
         pc = (3 * pairs[:, 1, None, None] + 0 * k[None, :, None] + k[None, None, :]).ravel()
@@ -299,6 +292,21 @@ class BarrierFactor:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         self.solution = self._solve(rhs - self.gradient.ravel())
         return self.solution
+
+
+def _coupled_pairs(h) -> np.ndarray:
+    """The vertex pairs (a, b), a != b, whose 3 x 3 block of `h` (coo, 3V x 3V) holds an entry, (P, 2)
+    sorted by a then b: by a sparse matrix of the blocks (its conversion sums the repeats in linear
+    time; numpy's unique over rows sorted every entry: 0.13 s a step at 2,450 faces in flat stacks)."""
+    from scipy import sparse
+
+    a, b = h.row // 3, h.col // 3
+    off = a != b
+    n = h.shape[0] // 3
+    blocks = sparse.csr_matrix((np.ones(int(off.sum()), dtype=np.float32), (a[off], b[off])), shape=(n, n))
+    blocks.sort_indices()
+    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(blocks.indptr))
+    return np.stack([rows, blocks.indices.astype(np.int64)], axis=1)
 
 
 def _factors(state):
