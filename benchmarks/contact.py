@@ -58,10 +58,13 @@ from origami_anim.model.scene import Correction, Effect
 ROOT = Path(__file__).resolve().parent.parent
 THICKNESS = 0.02  # of a cell
 TARGET = 4.0  # contact / bare at 10,000 faces: contact adds at most 3x the bare solver's time
-BASELINE = "0cca614"  # main before this work
+BASELINE = "8126499"  # main before this work (branch contact-cost)
 GRID_CELLS = {10: 7, 32: 22, 50: 35, 100: 71}  # a grid of n x n cells with diagonals has 2 n^2 faces
 PARTS = (("CCD (narrow phase)", ("compute_collision_free_stepsize",)), ("broad phases", ("build",)),
-         ("safe distances", ("compute_per_vertex_safe_distances",)), ("rigid fits", ("_fit_faces", "svd")))
+         ("safe distances", ("compute_per_vertex_safe_distances",)), ("rigid fits", ("_fit_faces", "svd")),
+         ("barrier Hessian", ("hessian", "_normal_hessian_triplets")),
+         ("closing factorisation", ("cum:factorise",)))  # "cum:": the call's cumulative time (its own and its callees')
+MODULES = ("contact", "contact_barrier")  # origami_anim/effects/*.py swapped for `--baseline`'s
 
 
 def scene_of(family: str, n: int, frames: int, start: float, end: float = 1.0):
@@ -79,31 +82,40 @@ def scene_of(family: str, n: int, frames: int, start: float, end: float = 1.0):
     return generators.fold_scene(pattern, keys, inbetweens=frames, correction=correction), THICKNESS * cell
 
 
-def load_baseline(revision: str):
-    """origami_anim/effects/contact.py of `revision`, as a module of its own."""
-    source = subprocess.run(["git", "show", f"{revision}:origami_anim/effects/contact.py"], cwd=ROOT, check=True,
-                            capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp(prefix="contact_baseline_")) / "contact_baseline.py"
-    path.write_text(source)
-    spec = importlib.util.spec_from_file_location("contact_baseline", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look their module up while it loads
-    spec.loader.exec_module(module)
-    if not hasattr(module.ContactRun, "seconds"):
-        module.ContactRun.seconds = 0.0  # the solvers now ask a contact run for its own clock; the old one kept none
-    return module
+def load_baseline(revision: str) -> dict:
+    """origami_anim/effects/{contact,contact_barrier}.py of `revision`, as modules of their own (the
+    barrier's module imports the contact module of the same revision)."""
+    directory = Path(tempfile.mkdtemp(prefix="contact_baseline_"))
+    modules = {}
+    with contact_module(modules):
+        for name in MODULES:
+            source = subprocess.run(["git", "show", f"{revision}:origami_anim/effects/{name}.py"], cwd=ROOT, check=True,
+                                    capture_output=True, text=True).stdout
+            path = directory / f"{name}_baseline.py"
+            path.write_text(source)
+            spec = importlib.util.spec_from_file_location(f"{name}_baseline", path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[spec.name] = module  # its dataclasses look their module up while it loads
+            modules[name] = sys.modules[f"origami_anim.effects.{name}"] = module
+            spec.loader.exec_module(module)
+    if not hasattr(modules["contact"].ContactRun, "seconds"):
+        modules["contact"].ContactRun.seconds = 0.0  # the solvers ask a contact run for its own clock; old ones kept none
+    return modules
 
 
 @contextmanager
-def contact_module(module):
-    """The solvers' contact hooks import `origami_anim.effects.contact` when a run starts: `module` in its place."""
-    name = "origami_anim.effects.contact"
-    current = sys.modules[name]
-    sys.modules[name] = module or current
+def contact_module(modules: dict | None):
+    """The solvers' contact hooks import `origami_anim.effects.contact` (and `.contact_barrier`) when a
+    run starts: `modules` in their place (those given; the others as they are)."""
+    names = [f"origami_anim.effects.{name}" for name in MODULES]
+    current = {name: sys.modules[name] for name in names}
+    for name in MODULES:
+        if modules and name in modules:
+            sys.modules[f"origami_anim.effects.{name}"] = modules[name]
     try:
         yield
     finally:
-        sys.modules[name] = current
+        sys.modules.update(current)
 
 
 def profile_shares(run) -> dict:
@@ -116,9 +128,11 @@ def profile_shares(run) -> dict:
     total = sum(v[2] for v in stats.values())
     shares = {}
     for label, names in PARTS:
-        shares[label] = sum(v[2] for k, v in stats.items() if k[2] in names or any(k[2].endswith(f"method {n}}}")
-                                                                                 or k[2] == f"<built-in method ipctk.{n}>"
-                                                                                 for n in names)) / total
+        own = [n for n in names if not n.startswith("cum:")]
+        whole = [n[4:] for n in names if n.startswith("cum:")]
+        shares[label] = (sum(v[2] for k, v in stats.items() if k[2] in own or any(
+            k[2].endswith((f".{n}>", f" {n}>")) or f"'{n}'" in k[2] for n in own))
+            + sum(v[3] for k, v in stats.items() if k[2] in whole)) / total
     shares["rest"] = 1.0 - sum(shares.values())
     return shares
 
