@@ -62,7 +62,7 @@ BASELINE = "8126499"  # main before this work (branch contact-cost)
 GRID_CELLS = {10: 7, 32: 22, 50: 35, 100: 71}  # a grid of n x n cells with diagonals has 2 n^2 faces
 PARTS = (("CCD (narrow phase)", ("compute_collision_free_stepsize",)), ("broad phases", ("build",)),
          ("safe distances", ("compute_per_vertex_safe_distances",)), ("rigid fits", ("_fit_faces", "svd")),
-         ("barrier Hessian", ("hessian", "_normal_hessian_triplets")),
+         ("barrier Hessian", ("hessian",)),
          ("closing factorisation", ("cum:factorise",)))  # "cum:": the call's cumulative time (its own and its callees')
 MODULES = ("contact", "contact_barrier")  # origami_anim/effects/*.py swapped for `--baseline`'s
 

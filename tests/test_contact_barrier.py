@@ -130,60 +130,25 @@ def test_keys_are_met_as_closely_as_thickness_allows():
     assert moved.max() < 20.0  # the petal folded: its stack of layers T apart (23 and 38 without the pull)
 
 
-def test_the_normal_hessian_is_ipctks_along_a_contacts_normal_and_psd():
-    """A point over a triangle's inside: its own block of the barrier Hessian is f''(d) n n^T in
-    both (the distance's own curvature acts between the point and the triangle only); on a flat
-    stack's pairs the normal form is PSD and couples the same vertices as ipctk's."""
-    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, 0.3]], dtype=float)
-    faces = np.array([[0, 1, 2]])
-    mesh = ipctk.CollisionMesh(points, ipctk.edges(faces), faces)
-    barrier = ipctk.BarrierPotential(0.5, 7.0)
-    found = ipctk.NormalCollisions()
-    found.build(mesh, points, 0.5)
-    from origami_anim.effects.contact import closest_point_weights
-
-    contact = object.__new__(Contact)  # the stencils of this mesh as it is
-    object.__setattr__(contact, "mesh", mesh)
-    ids, kind = contact.collision_ids(found)
-    weights = closest_point_weights(points, ids, kind)
-    ids[ids < 0] = 0
-    mine = contact_barrier.normal_hessian(ids, weights, kind == contact_barrier.EE, points, points, 0.5, 7.0).toarray()
-    theirs = barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.NONE).toarray()
-    assert np.allclose(mine[9:, 9:], theirs[9:, 9:]) and mine[11, 11] > 0
-
-    pattern = two_squares()
-    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
-    x = run.contact.points(layers_at(pattern, [0.004])[0])
-    found = run.collisions(x)
-    ids, kind = run.contact.collision_ids(found)
-    weights = closest_point_weights(x, ids, kind)
-    ids[ids < 0] = 0
-    h = contact_barrier.normal_hessian(ids, weights, kind == contact_barrier.EE, x, run.contact.mesh.rest_positions, 0.01, run.kappa)
-    assert np.linalg.eigvalsh(h.toarray()).min() > -1e-9 * np.abs(h.data).max()
-    exact = run.barrier.hessian(found, run.contact.mesh, np.asfortranarray(x), ipctk.PSDProjectionMethod.CLAMP).tocoo()
-    coupled = lambda m: {(a, b) for a, b in zip(m.row // 3, m.col // 3) if a != b}
-    assert coupled(h) <= coupled(exact) and coupled(h)
-
-
-def test_the_parallel_edges_mollifier_is_ipctks():
-    """Two crossing edges at 90 degrees: weight 1; parallel: 0 (ipctk's mollifier, q = |e0 x e1|^2 / eps)."""
-    rest = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1]], dtype=float)
-    ids = np.array([0, 1, 2, 3])
-    assert contact_barrier._edge_edge_mollifier(rest, rest, ids) == 0.0
-    turned = rest.copy()
-    turned[3] = [0, 1, 1]
-    assert contact_barrier._edge_edge_mollifier(turned, rest, ids) == 1.0
-    slightly = rest.copy()
-    slightly[3] = [1, 0.01, 1]  # |e0 x e1|^2 = 1e-4 < eps = 1e-3: q = 0.1
-    assert np.isclose(contact_barrier._edge_edge_mollifier(slightly, rest, ids), (2 - 0.1) * 0.1)
-
-
-def test_coupled_pairs_are_the_hessians_distinct_off_diagonal_blocks():
+def test_the_contact_factor_solves_the_sum_and_analyses_again_only_for_a_new_pattern():
+    pytest.importorskip("sksparse.cholmod")
     from scipy import sparse
+    from scipy.sparse.linalg import spsolve
 
-    rng = np.random.default_rng(1)
-    rows, cols = rng.integers(0, 300, 5000), rng.integers(0, 300, 5000)
-    h = sparse.coo_matrix((rng.random(5000), (rows, cols)), shape=(300, 300))
-    a, b = rows // 3, cols // 3
-    expected = np.unique(np.stack([a[a != b], b[a != b]], axis=1), axis=0)
-    assert np.array_equal(contact_barrier._coupled_pairs(h), expected)
+    rng = np.random.default_rng(2)
+    n = 30
+    layout = sparse.diags([np.full(n - 1, -1.0), np.full(n, 4.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csc")
+
+    def coupling(a: int, b: int):  # a PSD block coupling unknowns a and b
+        return sparse.coo_matrix(([1.0, -1.0, -1.0, 1.0], ([a, a, b, b], [a, b, a, b])), shape=(n, n)).tocsc()
+
+    factor = object.__new__(contact_barrier.BarrierFactor)
+    factor._key = factor._symbolic = None
+    rhs = rng.random(n)
+    solve = factor._coupled(layout, coupling(0, 20))
+    assert np.allclose(solve(rhs), spsolve((layout + coupling(0, 20)).tocsc(), rhs))
+    first = factor._symbolic
+    solve = factor._coupled(layout, 3.0 * coupling(0, 20))  # the same pairs: the analysis is kept
+    assert factor._symbolic is first and np.allclose(solve(rhs), spsolve((layout + 3.0 * coupling(0, 20)).tocsc(), rhs))
+    solve = factor._coupled(layout, coupling(3, 25))  # new pairs: analysed again
+    assert factor._symbolic is not first and np.allclose(solve(rhs), spsolve((layout + coupling(3, 25)).tocsc(), rhs))

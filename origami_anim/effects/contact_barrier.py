@@ -56,10 +56,9 @@ from __future__ import annotations
 
 import ipctk
 import numpy as np
-from numba import njit
 from scipy import sparse
 
-from origami_anim.effects.contact import EE, MIN_SHARE, Contact, ContactRun, closest_point_weights, rigid_motions
+from origami_anim.effects.contact import MIN_SHARE, Contact, ContactRun, rigid_motions
 from origami_anim.errors import ConvergenceError, CorrectionError
 from origami_anim.model.rotations import matrix_to_quat
 
@@ -76,15 +75,6 @@ mu from PULL, times PULL_DECAY each kept step, 0 below PULL_END (the frame then 
 HESSIAN = "full"
 """How the barrier's Hessian enters the vertex system: "full" (contact pairs coupled, a new symbolic
 analysis when the pairs change) or "diagonal" (each vertex's own 3 x 3 block, the layout's pattern)."""
-
-HESSIAN_FORM = "normal"
-"""The barrier Hessian's form (`NewtonContact.derivatives`): "normal" (`normal_hessian`, compiled) until
-a step falls short of NORMAL_PROGRESS, ipctk's own from then on in that frame; or "ipctk" throughout."""
-
-NORMAL_PROGRESS = 0.1
-"""With the normal Hessian, each step must bring Psi below this share of the last one's (Newton's
-pace); a slower or refused step switches the frame to ipctk's whole Hessian (its curvature of the
-distances is what the last steps of a frame need: the normal form alone left frames unclosed)."""
 
 CLOSING_STEPS = 60
 """Barrier Newton steps at most that close a frame another solver corrected (`close`)."""
@@ -115,7 +105,6 @@ class NewtonContact:
         self.target: np.ndarray | None = None  # this frame's start's x, before contact stopped it
         self.mu = 0.0
         self._found = {}  # pairs within reach per sheet array (`collisions`)
-        self.exact, self.last_psi = False, None
         self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
         self.clipped = 0  # steps the collision-free line search shortened
@@ -140,7 +129,6 @@ class NewtonContact:
         self.x = contact.points(placed)
         self.target = contact.points(start)  # where the frame would go with nothing in the way
         self.mu = PULL
-        self.exact, self.last_psi = False, None  # the Hessian's form this frame (NORMAL_PROGRESS)
         rot, pos = rigid_motions(pattern, placed)
         state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
         state._corners = None
@@ -208,20 +196,13 @@ class NewtonContact:
         return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
 
     def derivatives(self, x: np.ndarray):
-        """kappa B's gradient (V, 3) (ipctk's, exact) and a PSD Hessian (3V, 3V), sparse coo: HESSIAN_FORM
-        "normal" (`normal_hessian`) or "ipctk" (ipctk's own, PSD-projected)."""
+        """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse."""
         found, mesh, points = self.collisions(x), self.contact.mesh, np.asfortranarray(x)
         n = self.contact.pattern.n_vertices
         if len(found) == 0:
-            return np.zeros((n, 3)), sparse.coo_matrix((3 * n, 3 * n))
+            return np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
         gradient = self.barrier.gradient(found, mesh, points).reshape(-1, 3)
-        if HESSIAN_FORM == "ipctk" or self.exact:
-            return gradient, self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP).tocoo()
-        ids, kind = self.contact.collision_ids(found)
-        coefficients = closest_point_weights(points, ids, kind)
-        ids[ids < 0] = 0
-        return gradient, normal_hessian(ids, coefficients, kind == EE, points, self.contact.mesh.rest_positions,
-                                        self.contact.thickness, self.kappa)
+        return gradient, self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP)
 
     def step_size(self, x: np.ndarray, end: np.ndarray) -> float:
         """The share of the linear motion x -> end that stays free of crossings and above the floor:
@@ -234,91 +215,6 @@ class NewtonContact:
         candidates.build(mesh, start, stop, 0.5 * floor)
         share = float(candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
         return 1.0 if share >= 1.0 else LINE_SHARE * share
-
-
-def normal_hessian(ids: np.ndarray, coefficients: np.ndarray, edge_edge: np.ndarray, points: np.ndarray,
-                   rest: np.ndarray, dhat: float, kappa: float):
-    """The barrier's Hessian along each pair's normal, (3V, 3V) sparse coo: for a pair at distance d
-    with closest-point weights c (`effects.contact.closest_point_weights`) and unit normal n between
-    its closest points, f''(d) (c c^T) x (n n^T), f(d) = kappa b(d^2) ipctk's barrier in squared
-    distance (b(s) = -(s - dhat^2)^2 ln(s / dhat^2)), f'' > 0 below dhat: PSD; edge-edge pairs (`edge_edge`)
-    times ipctk's mollifier of nearly parallel edges (from the `rest` positions). It leaves out the
-    curvature of d itself (b' times d's Hessian, tangential to the contact), which ipctk's projected
-    Hessian keeps at ~16 us a pair (0.3 s a step for the 10,000 pairs of a 968-face flat stack); this
-    one is compiled, one pass over the pairs."""
-    n = 3 * len(points)
-    rows, cols, values = _normal_hessian_triplets(np.ascontiguousarray(ids, dtype=np.int64),
-                                                  np.ascontiguousarray(coefficients, dtype=float),
-                                                  np.ascontiguousarray(edge_edge, dtype=np.bool_),
-                                                  np.ascontiguousarray(points, dtype=float),
-                                                  np.ascontiguousarray(rest, dtype=float), float(dhat), float(kappa))
-    return sparse.coo_matrix((values, (rows, cols)), shape=(n, n))
-
-
-@njit(cache=True)
-def _normal_hessian_triplets(ids, coefficients, edge_edge, points, rest, dhat, kappa):
-    size = 0
-    for p in range(len(ids)):
-        used = 0
-        for i in range(4):
-            if coefficients[p, i] != 0.0:
-                used += 1
-        size += 9 * used * used
-    rows = np.empty(size, dtype=np.int64)
-    cols = np.empty(size, dtype=np.int64)
-    values = np.empty(size)
-    k = 0
-    v, normal = np.empty(3), np.empty(3)
-    s_hat = dhat * dhat
-    for p in range(len(ids)):
-        v[:] = 0.0
-        for i in range(4):
-            for a in range(3):
-                v[a] += coefficients[p, i] * points[ids[p, i], a]
-        s = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-        if not (0.0 < s < s_hat):
-            continue
-        d = np.sqrt(s)
-        for a in range(3):
-            normal[a] = v[a] / d
-        r, log = s - s_hat, np.log(s / s_hat)
-        b1 = -2.0 * r * log - r * r / s
-        b2 = -2.0 * log - 4.0 * r / s + r * r / (s * s)
-        weight = kappa * (4.0 * s * b2 + 2.0 * b1)  # d^2/dd^2 of b(d^2)
-        if edge_edge[p]:
-            weight *= _edge_edge_mollifier(points, rest, ids[p])
-        if not weight > 0.0:
-            continue
-        for i in range(4):
-            ci = coefficients[p, i]
-            if ci == 0.0:
-                continue
-            for j in range(4):
-                cj = coefficients[p, j]
-                if cj == 0.0:
-                    continue
-                for a in range(3):
-                    for b in range(3):
-                        rows[k] = 3 * ids[p, i] + a
-                        cols[k] = 3 * ids[p, j] + b
-                        values[k] = weight * ci * cj * normal[a] * normal[b]
-                        k += 1
-    return rows[:k], cols[:k], values[:k]
-
-
-@njit(cache=True)
-def _edge_edge_mollifier(points, rest, ids) -> float:
-    """ipctk's mollifier of an edge-edge pair: (2 - q) q with q = |e0 x e1|^2 / eps, 1 from q >= 1,
-    eps = 1e-3 |e0|^2 |e1|^2 at rest."""
-    cross = np.empty(3)
-    a, b = points[ids[1]] - points[ids[0]], points[ids[3]] - points[ids[2]]
-    cross[0] = a[1] * b[2] - a[2] * b[1]
-    cross[1] = a[2] * b[0] - a[0] * b[2]
-    cross[2] = a[0] * b[1] - a[1] * b[0]
-    ra, rb = rest[ids[1]] - rest[ids[0]], rest[ids[3]] - rest[ids[2]]
-    eps = 1e-3 * (ra[0] ** 2 + ra[1] ** 2 + ra[2] ** 2) * (rb[0] ** 2 + rb[1] ** 2 + rb[2] ** 2)
-    q = (cross[0] ** 2 + cross[1] ** 2 + cross[2] ** 2) / eps
-    return 1.0 if q >= 1.0 else (2.0 - q) * q
 
 
 class BarrierFactor:
@@ -351,8 +247,8 @@ class BarrierFactor:
         self.hessian, self.gradient = hessian, gradient
 
     def factorise(self, matrix) -> None:
-        h = self.hessian.tocoo()
         if HESSIAN == "diagonal":
+            h = self.hessian.tocoo()
             same = h.row // 3 == h.col // 3
             values = np.zeros(len(self._slots))
             index = (h.row[same] // 3) * 9 + (h.row[same] % 3) * 3 + h.col[same] % 3
@@ -361,21 +257,15 @@ class BarrierFactor:
             self.inner.factorise(matrix)
             self._solve = self.inner.solve
             return
-        self._solve = self._coupled(matrix, h)
+        self._solve = self._coupled(matrix, self.hessian)
 
-    def _coupled(self, matrix, h):
-        """Factorise matrix + H_B over the layout's pattern and the contact pairs' blocks."""
-        from scipy import sparse
-
-        pairs = _coupled_pairs(h)
-        k = np.arange(3)
-        pr = (3 * pairs[:, 0, None, None] + k[None, :, None] + 0 * k[None, None, :]).ravel()
-        pc = (3 * pairs[:, 1, None, None] + 0 * k[None, :, None] + k[None, None, :]).ravel()
-        m = matrix.tocoo()
-        total = sparse.coo_matrix((np.concatenate([m.data, h.data, np.zeros(len(pr))]),
-                                   (np.concatenate([m.row, h.row, pr]), np.concatenate([m.col, h.col, pc]))),
-                                  shape=matrix.shape).tocsc()
-        key = pairs.tobytes()
+    def _coupled(self, matrix, hessian):
+        """Factorise matrix + H_B (their sum in CSC, which merges the two patterns column by column in
+        linear time), the symbolic analysis made again only when the sum's pattern changes (when the
+        contact pairs do): at 10,000 faces in a flat stack the sum through coordinate lists with a
+        zero block per coupled pair took 0.25 s a step."""
+        total = (matrix.tocsc() + hessian.tocsc()).tocsc()
+        total.sort_indices()
         try:
             from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
         except ImportError:
@@ -383,8 +273,9 @@ class BarrierFactor:
 
             return splu(total, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                         options={"SymmetricMode": True}).solve
-        if key != self._key:
-            self._symbolic, self._key = analyze(total), key
+        if self._key is None or not (np.array_equal(self._key[0], total.indptr)
+                                     and np.array_equal(self._key[1], total.indices)):
+            self._symbolic, self._key = analyze(total), (total.indptr.copy(), total.indices.copy())
         try:
             self._symbolic.cholesky_inplace(total)
         except CholmodNotPositiveDefiniteError as error:
@@ -394,21 +285,6 @@ class BarrierFactor:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         self.solution = self._solve(rhs - self.gradient.ravel())
         return self.solution
-
-
-def _coupled_pairs(h) -> np.ndarray:
-    """The vertex pairs (a, b), a != b, whose 3 x 3 block of `h` (coo, 3V x 3V) holds an entry, (P, 2)
-    sorted by a then b: by a sparse matrix of the blocks (its conversion sums the repeats in linear
-    time; numpy's unique over rows sorted every entry: 0.13 s a step at 2,450 faces in flat stacks)."""
-    from scipy import sparse
-
-    a, b = h.row // 3, h.col // 3
-    off = a != b
-    n = h.shape[0] // 3
-    blocks = sparse.csr_matrix((np.ones(int(off.sum()), dtype=np.float32), (a[off], b[off])), shape=(n, n))
-    blocks.sort_indices()
-    rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(blocks.indptr))
-    return np.stack([rows, blocks.indices.astype(np.int64)], axis=1)
 
 
 def _factors(state):
@@ -443,10 +319,6 @@ def _try_step(state, run: NewtonContact) -> bool:
     floor = 0.5 * pattern.n_corners * (newton.ROUNDING * pattern.sheet_size) ** 2
     if gap_energy <= floor and barrier == 0.0:
         return False  # closed and apart: nothing to do
-    psi = gap_energy + barrier
-    if run.last_psi is not None and psi > NORMAL_PROGRESS * run.last_psi:
-        run.exact = True
-    run.last_psi = psi
     grad = newton._face_gradient(pattern, arms, rho)
     barrier_gradient, hessian = run.derivatives(run.x)
     x_gradient = -(pattern.corner_to_vertex @ rho[0]) + barrier_gradient + mu * (run.x - run.target)
