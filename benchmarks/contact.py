@@ -47,6 +47,7 @@ import ipctk
 import numpy as np
 
 from origami_anim.correction import correct
+from origami_anim.effects import contact_barrier  # noqa: F401  (loaded, so `--baseline` can swap it)
 from origami_anim.effects.contact import Contact
 from origami_anim.interpolation import interpolate, schedule
 from origami_anim.metrics.penetration import penetration

@@ -205,7 +205,9 @@ class Contact:
         share = np.ones(pattern.n_faces)
         start, end = self.points(previous), self.points(proposed)
         candidates = ipctk.Candidates()
-        candidates.build(self.mesh, start, end, 2.0 * MIN_SHARE * self.thickness)  # every path below lies in this sweep
+        # every path below lies in this sweep; ipctk pairs primitives whose boxes inflated by the radius
+        # overlap (pairs within twice it): the floor's 2 x, the stops' CONTACT_SHARE x and CCD's 1 x the floor
+        candidates.build(self.mesh, start, end, MIN_SHARE * self.thickness)
         floor = self._floor(candidates, start)
         for _ in range(MAX_ROUNDS):
             stop = self._step(candidates, start, self.points(_toward(pattern, previous, proposed, share)), floor)
