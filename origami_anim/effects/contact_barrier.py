@@ -105,6 +105,7 @@ class NewtonContact:
         self.target: np.ndarray | None = None  # this frame's start's x, before contact stopped it
         self.mu = 0.0
         self._found = {}  # pairs within reach per sheet array (`collisions`)
+        self._derivatives = None  # (x, the barrier's gradient and Hessian there)
         self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
         self.clipped = 0  # steps the collision-free line search shortened
@@ -152,7 +153,7 @@ class NewtonContact:
     # ------------------------------------------------------------ the potential
     def _build(self, start: np.ndarray, end: np.ndarray) -> None:
         """Forget the pairs found so far (a new frame: its sheet is new)."""
-        self._found = {}
+        self._found, self._derivatives = {}, None
 
     def collisions(self, x: np.ndarray, reach: float | None = None) -> ipctk.NormalCollisions:
         """Pairs closer than `reach` (the thickness) at x, by a broad phase of x's own (boxes inflated
@@ -196,13 +197,20 @@ class NewtonContact:
         return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
 
     def derivatives(self, x: np.ndarray):
-        """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse."""
+        """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse; kept for the last x
+        (a refused step is tried again from the same x with more damping: ipctk's Hessian is the
+        step's dearest part, ~16 us a pair, and in a flat stack every other step was refused)."""
+        if self._derivatives is not None and self._derivatives[0] is x:
+            return self._derivatives[1]
         found, mesh, points = self.collisions(x), self.contact.mesh, np.asfortranarray(x)
         n = self.contact.pattern.n_vertices
         if len(found) == 0:
-            return np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
-        gradient = self.barrier.gradient(found, mesh, points).reshape(-1, 3)
-        return gradient, self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP)
+            result = np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
+        else:
+            result = (self.barrier.gradient(found, mesh, points).reshape(-1, 3),
+                      self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP))
+        self._derivatives = (x, result)
+        return result
 
     def step_size(self, x: np.ndarray, end: np.ndarray) -> float:
         """The share of the linear motion x -> end that stays free of crossings and above the floor:
