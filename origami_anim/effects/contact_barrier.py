@@ -106,6 +106,7 @@ class NewtonContact:
         self.mu = 0.0
         self._found = {}  # pairs within reach per sheet array (`collisions`)
         self._derivatives = None  # (x, the barrier's gradient and Hessian there)
+        self.refused = False
         self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
         self.clipped = 0  # steps the collision-free line search shortened
@@ -130,6 +131,7 @@ class NewtonContact:
         self.x = contact.points(placed)
         self.target = contact.points(start)  # where the frame would go with nothing in the way
         self.mu = PULL
+        self.refused = False  # the last step was refused (`_try_step`'s damping)
         rot, pos = rigid_motions(pattern, placed)
         state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
         state._corners = None
@@ -368,8 +370,11 @@ def _try_step(state, run: NewtonContact) -> bool:
         run.x = x_after
         run.steps += 1
         run.mu = run.mu * PULL_DECAY if run.mu * PULL_DECAY >= PULL_END else 0.0
-        state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
+        if not run.refused:  # a step kept right after a refusal keeps its damping (else the next is refused again)
+            state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
+        run.refused = False
         return False
+    run.refused = True
     state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
     return bool(state.damping[0] < newton.MAX_DAMPING)
 
@@ -392,7 +397,11 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
 
 
 def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
-    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart."""
+    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart.
+
+    All of them, even at a slow pace: stopping when the last 12 steps' pace could not close a frame
+    in the steps left saved the 60 steps of a 2,450-face flat stack's frame that stays unclosed, but
+    stopped Petal frames (kinematic) that crept at 5-10 % a step for a dozen steps and then closed."""
     for _ in range(steps):
         if run.settled(state):
             return
