@@ -8,14 +8,16 @@ solver's defaults (10 iterations, carry: true), corrected by `correct()` as a sc
 
 - bare: `effects: []`, the projection solver's compiled carried loop;
 - contact: `effects: [contact: {thickness}]`, frame by frame through the solver's contact hooks;
-- before: the same with `origami_anim/effects/contact.py` of git revision `--baseline` (default:
-  main before this work) loaded in its place, so before and after run on the same machine load.
+- before: the same with `origami_anim/effects/contact.py` and `contact_barrier.py` (the closing
+  steps) of git revision `--baseline` (default: main before this work) loaded in their place, so
+  before and after run on the same machine load.
 
 Each repeat runs the three in turn (interleaved), times are the medians of `correct()`'s own wall
 time per frame; the ratio contact / bare is what the issue's target judges (contact adds at most
 3x the bare solver's time at 10,000 faces: contact / bare <= 4). Then, from one profiled contact
 run, where contact's time goes (ipctk's CCD narrow phase, its broad phases, per-vertex safe
-distances, the rigid fits, the rest), which is what bounds it; the crossings of the contact run
+distances, the rigid fits, the closing steps' barrier Hessian and factorisation, the rest), which
+is what bounds it; the crossings of the contact run
 (between faces that share no vertex, and at a shared vertex: `metrics.thickness`), the smallest
 distance over the thickness, and what measuring them costs per frame.
 
@@ -47,7 +49,6 @@ import ipctk
 import numpy as np
 
 from origami_anim.correction import correct
-from origami_anim.effects import contact_barrier  # noqa: F401  (loaded, so `--baseline` can swap it)
 from origami_anim.effects.contact import Contact
 from origami_anim.interpolation import interpolate, schedule
 from origami_anim.metrics.penetration import penetration
@@ -109,7 +110,7 @@ def contact_module(modules: dict | None):
     """The solvers' contact hooks import `origami_anim.effects.contact` (and `.contact_barrier`) when a
     run starts: `modules` in their place (those given; the others as they are)."""
     names = [f"origami_anim.effects.{name}" for name in MODULES]
-    current = {name: sys.modules[name] for name in names}
+    current = {name: importlib.import_module(name) for name in names}
     for name in MODULES:
         if modules and name in modules:
             sys.modules[f"origami_anim.effects.{name}"] = modules[name]
@@ -273,7 +274,7 @@ def main() -> None:
     baseline = None if args.no_baseline else load_baseline(args.baseline)
     print(f"ipctk {ipctk.__version__}, {ipctk.get_num_threads()} threads; thickness {THICKNESS} of a cell; folding from "
           f"{args.start:g} to {args.end:g} x 180 degrees in {args.frames} in-betweens; projection, 10 iterations, carry: true; "
-          f"median of {args.repeat} interleaved repeats; before = contact.py at {args.baseline if baseline else '-'}",
+          f"median of {args.repeat} interleaved repeats; before = effects/contact*.py at {args.baseline if baseline else '-'}",
           flush=True)
     rows = []
     for family in args.families:
