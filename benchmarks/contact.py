@@ -175,8 +175,9 @@ def measure(family: str, n: int, frames: int, start: float, end: float, repeat: 
                min_distance_share=float(measured.min_distance.min() / t), thickness_ms=thickness_ms,
                parts=profile_shares(runs["contact"]))
     if "before" in results:
-        _, before_apart = crossings_at_shared_vertex(pattern, penetration(pattern, results["before"].corners))
+        before_at_vertex, before_apart = crossings_at_shared_vertex(pattern, penetration(pattern, results["before"].corners))
         row["before_crossings_apart"] = int(before_apart.sum())
+        row["before_crossings_at_shared_vertex"] = int(before_at_vertex.sum())
     return row
 
 
@@ -205,6 +206,11 @@ def print_targets(rows: list[dict]) -> None:
         print(f"target: {r['family']} at {r['faces']} faces, contact adds {r['ratio'] - 1:.1f}x the bare solver's time "
               f"(contact / bare {r['ratio']:.1f}, at most {TARGET:g}) {met}; bounded by {worst} "
               f"({100 * r['parts'][worst]:.0f} % of contact's time)")
+    for r in rows:
+        if "before_crossings_apart" in r:
+            print(f"crossings with before's code ({r['faces']} faces): apart {r['before_crossings_apart']}, at a shared "
+                  f"vertex {r['before_crossings_at_shared_vertex']} (this code: {r['crossings_apart']}, "
+                  f"{r['crossings_at_shared_vertex']})")
     apart = sum(r["crossings_apart"] for r in rows)
     print(f"crossings between faces sharing no vertex, all rows: {apart} {'[met]' if apart == 0 else '[NOT met]'}")
     if len(rows) >= 2:

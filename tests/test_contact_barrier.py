@@ -152,3 +152,23 @@ def test_the_contact_factor_solves_the_sum_and_analyses_again_only_for_a_new_pat
     assert factor._symbolic is first and np.allclose(solve(rhs), spsolve((layout + 3.0 * coupling(0, 20)).tocsc(), rhs))
     solve = factor._coupled(layout, coupling(3, 25))  # new pairs: analysed again
     assert factor._symbolic is not first and np.allclose(solve(rhs), spsolve((layout + coupling(3, 25)).tocsc(), rhs))
+
+
+def test_the_closing_finds_its_pairs_and_clips_its_steps_by_their_own_broad_phases():
+    """Pairs within T at each sheet by a broad phase of the sheet's own, a step's CCD over the step's
+    own swept boxes: the top layer driven through the bottom one stops above the floor, a move that
+    stays clear is taken whole, and the pairs found are exactly the pairs within T."""
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    start, through = (run.contact.points(f) for f in layers_at(pattern, [0.006, -0.006]))
+    share = run.step_size(start, through)
+    assert 0.0 < share < 0.5  # stopped before the layers meet (at half the way)
+    stop = start + share * (through - start)
+    assert run.closest(stop) >= 0.5 * contact_barrier.MIN_SHARE * 0.01 and not run.contact.crossing(
+        stop[pattern.vertex_of_corner])
+    lifted = start + np.array([0.0, 0.0, 0.5]) * (np.arange(pattern.n_vertices) >= 4)[:, None] * 0.01
+    assert run.step_size(start, lifted) == 1.0
+    for height, pairs in ((0.006, True), (0.011, False)):  # within T, and just beyond it
+        x = run.contact.points(layers_at(pattern, [height])[0])
+        assert (len(run.collisions(x)) > 0) == pairs
+        assert np.isclose(run.closest(x), min(height, 0.01))

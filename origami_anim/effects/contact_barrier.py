@@ -201,7 +201,7 @@ class NewtonContact:
     def derivatives(self, x: np.ndarray):
         """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse; kept for the last x
         (a refused step is tried again from the same x with more damping: ipctk's Hessian is the
-        step's dearest part, ~16 us a pair, and in a flat stack every other step was refused)."""
+        step's dearest part, ~20-30 us a pair, and in a flat stack every other step was refused)."""
         if self._derivatives is not None and self._derivatives[0] is x:
             return self._derivatives[1]
         found, mesh, points = self.collisions(x), self.contact.mesh, np.asfortranarray(x)
