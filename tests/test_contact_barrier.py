@@ -132,3 +132,47 @@ def test_keys_are_met_as_closely_as_thickness_allows():
     assert moved[0] == 0.0  # the flat sheet, free: untouched
     assert moved[1] < 8.0  # the preliminary base: layers fanned by thickness, not a branch of the mechanism
     assert moved.max() < 20.0  # the petal folded: its stack of layers T apart (23 and 38 without the pull)
+
+
+def test_the_contact_factor_solves_the_sum_and_analyses_again_only_for_a_new_pattern():
+    pytest.importorskip("sksparse.cholmod")
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    rng = np.random.default_rng(2)
+    n = 30
+    layout = sparse.diags([np.full(n - 1, -1.0), np.full(n, 4.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csc")
+
+    def coupling(a: int, b: int):  # a PSD block coupling unknowns a and b
+        return sparse.coo_matrix(([1.0, -1.0, -1.0, 1.0], ([a, a, b, b], [a, b, a, b])), shape=(n, n)).tocsc()
+
+    factor = object.__new__(contact_barrier.BarrierFactor)
+    factor._key = factor._symbolic = None
+    rhs = rng.random(n)
+    solve = factor._coupled(layout, coupling(0, 20))
+    assert np.allclose(solve(rhs), spsolve((layout + coupling(0, 20)).tocsc(), rhs))
+    first = factor._symbolic
+    solve = factor._coupled(layout, 3.0 * coupling(0, 20))  # the same pairs: the analysis is kept
+    assert factor._symbolic is first and np.allclose(solve(rhs), spsolve((layout + 3.0 * coupling(0, 20)).tocsc(), rhs))
+    solve = factor._coupled(layout, coupling(3, 25))  # new pairs: analysed again
+    assert factor._symbolic is not first and np.allclose(solve(rhs), spsolve((layout + coupling(3, 25)).tocsc(), rhs))
+
+
+def test_the_closing_finds_its_pairs_and_clips_its_steps_by_their_own_broad_phases():
+    """Pairs within T at each sheet by a broad phase of the sheet's own, a step's CCD over the step's
+    own swept boxes: the top layer driven through the bottom one stops above the floor, a move that
+    stays clear is taken whole, and the pairs found are exactly the pairs within T."""
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    start, through = (run.contact.points(f) for f in layers_at(pattern, [0.006, -0.006]))
+    share = run.step_size(start, through)
+    assert 0.0 < share < 0.5  # stopped before the layers meet (at half the way)
+    stop = start + share * (through - start)
+    assert run.closest(stop) >= 0.5 * contact_barrier.MIN_SHARE * 0.01 and not run.contact.crossing(
+        stop[pattern.vertex_of_corner])
+    lifted = start + np.array([0.0, 0.0, 0.5]) * (np.arange(pattern.n_vertices) >= 4)[:, None] * 0.01
+    assert run.step_size(start, lifted) == 1.0
+    for height, pairs in ((0.006, True), (0.011, False)):  # within T, and just beyond it
+        x = run.contact.points(layers_at(pattern, [height])[0])
+        assert (len(run.collisions(x)) > 0) == pairs
+        assert np.isclose(run.closest(x), min(height, 0.01))
