@@ -85,7 +85,7 @@ out vec4 f_colour;
 void main() { f_colour = clamp(v_colour, 0.0, 1.0); }
 """)
 
-_DOWNSAMPLE_VERTEX = """#version 330
+_FULL_PANE_VERTEX = """#version 330
 void main() {  // one triangle covering the viewport
     vec2 p = vec2((gl_VertexID << 1) & 2, gl_VertexID & 2);
     gl_Position = vec4(2.0 * p - 1.0, 0.0, 1.0);
@@ -93,20 +93,33 @@ void main() {  // one triangle covering the viewport
 """
 
 
-def _downsample_shader(factor: int) -> str:
-    """The mean of each factor x factor block, rows flipped: row 0 read back is the image's top."""
-    return f"""#version 330
-uniform sampler2D image;
-uniform int height;
-out vec4 f_colour;
-void main() {{
-    ivec2 at = ivec2(gl_FragCoord.xy);
+def _composite_shader(factor: int, shadow: bool, paper: bool = True) -> str:
+    """The pane's final colour: the mean of each factor x factor block of the paper's samples
+    (drawn over transparent black: premultiplied by coverage) over the background, darkened by the
+    shadow texture where one is given; rows flipped, so row 0 read back is the image's top. Alpha
+    is the paper's coverage where `opaque` is 0, else 1. Without `paper`: the background alone."""
+    darkening = ("float dark = strength * texture(shadow, vec2(gl_FragCoord.x / size.x, 1.0 - gl_FragCoord.y / size.y)).r;"
+                 if shadow else "float dark = 0.0;")
+    mean = f"""ivec2 at = ivec2(gl_FragCoord.xy);
     ivec2 block = {factor} * ivec2(at.x, height - 1 - at.y);
     vec4 sum = vec4(0.0);
     for (int i = 0; i < {factor}; ++i)
         for (int j = 0; j < {factor}; ++j)
             sum += texelFetch(image, block + ivec2(i, j), 0);
-    f_colour = sum / {factor * factor}.0;
+    sum /= {factor * factor}.0;""" if paper else "vec4 sum = vec4(0.0);"
+    return f"""#version 330
+uniform sampler2D image;
+uniform sampler2D shadow;
+uniform int height;
+uniform vec2 size;
+uniform vec3 background;
+uniform float strength;
+uniform float opaque;
+out vec4 f_colour;
+void main() {{
+    {mean}
+    {darkening}
+    f_colour = vec4(sum.rgb + (1.0 - sum.a) * (1.0 - dark) * background, max(sum.a, opaque));
 }}
 """
 
@@ -119,8 +132,15 @@ def _projection(yfov: float, aspect: float, znear: float, zfar: float) -> np.nda
 
 
 class _Renderer:
-    """A supersampled offscreen framebuffer in this process's context, and vertex buffers that
-    are rewritten in place every frame (the triangles are uploaded again only if they change)."""
+    """A supersampled offscreen framebuffer for the paper and a pane-sized one for the picture, in
+    this process's context, and vertex buffers that are rewritten in place every frame (the
+    triangles are uploaded again only if they change).
+
+    A frame: the pane gets the background (with the shadow, if given); the paper is drawn
+    supersampled over transparent black only inside its bounding box on screen (scissored: the
+    rest is background, which needs no anti-aliasing, and on a software renderer every pixel
+    cleared, drawn or averaged costs), and one pass over that box averages each block and lays it
+    over the background by its coverage: the mean a supersampled background would give."""
 
     def __init__(self, width: int, height: int, view: _View, style: Style, supersample: int = SUPERSAMPLE):
         import moderngl
@@ -129,16 +149,23 @@ class _Renderer:
         self.ctx = ctx = _context()
         self.size = (width, height)
         self.projection = _projection(view.yfov, width / height, view.znear, view.zfar)
-        self.background = tuple(float(c) for c in _srgb(style.background))
+        background = tuple(float(c) for c in _srgb(style.background))
         try:
             self.paper = ctx.program(**_PAPER_SHADERS)
-            self.downsample = ctx.program(vertex_shader=_DOWNSAMPLE_VERTEX, fragment_shader=_downsample_shader(supersample))
-            self.downsample["height"].value = height
+            self.composites = {}  # (shadow, paper) -> (program, vertex array)
+            for shadow, paper in ((False, True), (True, True), (True, False)):
+                program = ctx.program(vertex_shader=_FULL_PANE_VERTEX,
+                                      fragment_shader=_composite_shader(supersample, shadow, paper))
+                for name, value in (("height", height), ("background", background), ("size", (float(width), float(height))),
+                                    ("strength", SHADOW_STRENGTH), ("shadow", 1)):
+                    if name in program:
+                        program[name].value = value
+                self.composites[shadow, paper] = (program, ctx.vertex_array(program, []))
+            self.factor, self.background = supersample, background
             big = (supersample * width, supersample * height)
             self.samples = ctx.texture(big, 4)
             self.drawn = ctx.framebuffer(color_attachments=[self.samples], depth_attachment=ctx.depth_renderbuffer(big))
             self.pane = ctx.framebuffer(color_attachments=[ctx.renderbuffer((width, height), 4)])
-            self.averaging = ctx.vertex_array(self.downsample, [])
         except Exception as exc:
             raise RenderError(_gl_message(exc, "cannot set up the offscreen framebuffer")) from None
         self._buffers = ()  # (positions, colours, indices, vertex array) once the first frame is drawn
@@ -159,28 +186,58 @@ class _Renderer:
         return array
 
     def render(self, positions: np.ndarray, colours: np.ndarray, indices: np.ndarray, pose: np.ndarray,
-               with_coverage: bool = False):
-        """The colour image (and, if asked, where anything was drawn: the alpha of an RGBA read
-        over a transparent background)."""
+               with_coverage: bool = False, shadow=None):
+        """The colour image (and, if asked, where anything was drawn: the paper's coverage).
+        `shadow`: (texture, box) from `_Shadow.texture`: its red channel (0 to 1) is where the
+        shadow falls, all of it inside box (pane pixels)."""
         gl, ctx = self._gl, self.ctx
+        opaque = 0.0 if with_coverage else 1.0
         try:
-            array = self._upload(np.ascontiguousarray(positions, dtype=np.float32),
-                                 np.ascontiguousarray(colours, dtype=np.float32), indices)
-            self.paper["mvp"].write((self.projection @ np.linalg.inv(pose)).T.astype(np.float32).tobytes())
-            self.drawn.use()
-            ctx.enable(gl.DEPTH_TEST | gl.CULL_FACE)
-            self.drawn.clear(*self.background, 0.0 if with_coverage else 1.0, depth=1.0)
-            array.render(gl.TRIANGLES)
-            ctx.disable(gl.DEPTH_TEST | gl.CULL_FACE)
+            positions = np.ascontiguousarray(positions, dtype=np.float32)
+            mvp = self.projection @ np.linalg.inv(pose)
+            box = _screen_box(mvp, positions, self.size)
+            self.pane.scissor = None
             self.pane.use()
-            self.samples.use(0)
-            self.averaging.render(gl.TRIANGLES, vertices=3)
+            self.pane.clear(*self.background, opaque)
+            if shadow is not None and shadow[1] is not None:
+                shadow[0].use(1)
+                self.pane.scissor = shadow[1]  # the background is drawn again only where the shadow may fall
+                self.pane.use()
+                self._composite(True, False, opaque)
+                self.pane.scissor = None
+            if box is not None:
+                self._paper(positions, colours, indices, mvp, box, shadow, opaque)
             width, height = self.size
             image = np.empty((height, width, 4 if with_coverage else 3), dtype=np.uint8)
             self.pane.read_into(image, components=image.shape[2])
         except gl.Error as exc:  # the GL stack failed, not this code
             raise RenderError(_gl_message(exc, "OpenGL failed while drawing")) from None
         return (image[..., :3], image[..., 3] > 0) if with_coverage else image
+
+    def _composite(self, shadow: bool, paper: bool, opaque: float) -> None:
+        program, array = self.composites[shadow, paper]
+        program["opaque"].value = opaque
+        array.render(self._gl.TRIANGLES, vertices=3)
+
+    def _paper(self, positions, colours, indices, mvp, box, shadow, opaque: float) -> None:
+        """The paper supersampled inside `box` (x, y, w, h in pane pixels, top row 0), laid onto the pane there."""
+        gl, ctx, factor = self._gl, self.ctx, self.factor
+        x, y, w, h = box
+        array = self._upload(positions, np.ascontiguousarray(colours, dtype=np.float32), indices)
+        self.paper["mvp"].write(mvp.T.astype(np.float32).tobytes())
+        self.drawn.scissor = (factor * x, factor * (self.size[1] - y - h), factor * w, factor * h)  # GL rows count up
+        self.drawn.use()
+        ctx.enable(gl.DEPTH_TEST | gl.CULL_FACE)
+        self.drawn.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        array.render(gl.TRIANGLES)
+        ctx.disable(gl.DEPTH_TEST | gl.CULL_FACE)
+        self.pane.scissor = box  # the pane is stored top row first (the averaging flips it)
+        self.pane.use()
+        self.samples.use(0)
+        if shadow is not None:
+            shadow[0].use(1)
+        self._composite(shadow is not None, True, opaque)
+        self.pane.scissor = None
 
     def _release_buffers(self) -> None:
         for resource in reversed(self._buffers):
@@ -189,8 +246,34 @@ class _Renderer:
 
     def close(self) -> None:
         self._release_buffers()
-        for resource in (self.averaging, self.pane, self.drawn, self.samples, self.downsample, self.paper):
+        for program, composite in self.composites.values():
+            composite.release()
+            program.release()
+        for resource in (self.pane, self.drawn, self.samples, self.paper):
             resource.release()
+
+
+def _screen_box(mvp: np.ndarray, positions: np.ndarray, size: tuple[int, int], spare: int = 1):
+    """(x, y, w, h) in pane pixels (top row 0) holding every vertex's image with `spare` pixels to
+    spare, clipped to the pane; the whole pane if a vertex is at or behind the camera's plane;
+    None if nothing is in view."""
+    width, height = size
+    if len(positions) == 0:
+        return None
+    m = mvp.astype(np.float32)
+    clip = positions @ m[[0, 1, 3], :3].T + m[[0, 1, 3], 3]
+    w = clip[:, 2]
+    if w.min() <= 1e-6 * max(1.0, float(np.abs(w).max())):
+        return 0, 0, width, height
+    ndc = clip[:, :2] / w[:, None]
+    lo, hi = ndc.min(axis=0), ndc.max(axis=0)
+    x0 = max(0, math.floor((float(lo[0]) + 1) * 0.5 * width) - spare)
+    x1 = min(width, math.ceil((float(hi[0]) + 1) * 0.5 * width) + spare)
+    top = max(0, math.floor((1 - float(hi[1])) * 0.5 * height) - spare)
+    bottom = min(height, math.ceil((1 - float(lo[1])) * 0.5 * height) + spare)
+    if x1 <= x0 or bottom <= top:
+        return None
+    return x0, top, x1 - x0, bottom - top
 
 
 def check_rendering() -> None:
@@ -234,10 +317,8 @@ class _Painter:
         pose = self.view.poses[frame]
         positions, vertex_normals = self.mesh.vertices(corners[frame], normals[frame])
         colours = _shade(self.mesh.albedo, vertex_normals, pose)
-        if self.shadow is None:
-            return self.renderer.render(positions, colours, self.mesh.indices, pose)
-        image, covered = self.renderer.render(positions, colours, self.mesh.indices, pose, with_coverage=True)
-        return self.shadow.lay(self.sequences[sequence][frame], pose, image, covered)
+        shadow = self.shadow.texture(self.sequences[sequence][frame], pose) if self.shadow is not None else None
+        return self.renderer.render(positions, colours, self.mesh.indices, pose, shadow=shadow)
 
     def leaves_view(self, sequence: int) -> np.ndarray:
         """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
@@ -276,52 +357,80 @@ SHADOW_SCALE = 4
 soft anyway, and this keeps its cost to a fraction of the paper's own pass."""
 
 
+_SHADOW_MASK_SHADERS = dict(
+    vertex_shader="""#version 330
+uniform mat4 mvp;
+in vec3 position;
+void main() { gl_Position = mvp * vec4(position, 1.0); }
+""",
+    fragment_shader="""#version 330
+out vec4 f_colour;
+void main() { f_colour = vec4(1.0); }
+""")
+
+
 class _Shadow:
     """The fold's faces projected straight down onto a ground plane under the lowest point of the
-    framed sequence, drawn black on white at low resolution by a second renderer, blurred."""
+    framed sequence: drawn as a coverage mask at 1/SHADOW_SCALE of the pane's size, read back (a
+    few kB), blurred (PIL's Gaussian), and handed back as a texture that the renderer's pane pass
+    samples bilinearly and lays onto the background under the paper."""
 
     def __init__(self, pattern, framed: np.ndarray, width: int, height: int, view: _View, style: Style):
         size = float(np.ptp(framed.reshape(-1, 3), axis=0).max()) or 1.0
         self.ground = float(framed[..., 2].min()) - 0.02 * size
         starts, sizes = pattern.corner_offsets[:-1], pattern.face_sizes
-        fans = np.array([(a, a + i, a + i + 1) for a, n in zip(starts, sizes) for i in range(1, n - 1)], dtype=np.uint32)
-        self.indices = np.concatenate([fans, fans[:, ::-1]])  # both windings: culling keeps the one facing up
-        self.colours = np.zeros((pattern.n_corners, 4), dtype=np.float32)
-        self.colours[:, 3] = 1.0
+        self.indices = np.array([(a, a + i, a + i + 1) for a, n in zip(starts, sizes) for i in range(1, n - 1)],
+                                dtype=np.uint32).reshape(-1, 3)  # one winding: the mask is drawn without culling
+        self.n_corners = pattern.n_corners
+        self.small = (max(8, width // SHADOW_SCALE), max(8, height // SHADOW_SCALE))
+        self.projection = _projection(view.yfov, width / height, view.znear, view.zfar)
+        self.radius = max(1.0, SHADOW_BLUR * self.small[1])
         self.size = (width, height)
-        small = (max(8, width // SHADOW_SCALE), max(8, height // SHADOW_SCALE))
-        self.small, self.view, self.style = small, view, replace(style, background="#ffffff")
-        self.radius = max(1.0, SHADOW_BLUR * small[1])
-        self._renderer = None
+        self.spread = math.ceil(4 * self.radius * width / self.small[0]) + 2  # pane pixels the blur reaches out
+        self._gl = None  # GL objects, made on first use in the process that draws
 
-    @property
-    def renderer(self) -> _Renderer:
-        if self._renderer is None:
-            self._renderer = _Renderer(*self.small, self.view, self.style, supersample=1)  # blurred: no need
-        return self._renderer
+    def _resources(self):
+        if self._gl is None:
+            import moderngl
 
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+            ctx = _context()
+            try:
+                program = ctx.program(**_SHADOW_MASK_SHADERS)
+                target = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.small, 1)])
+                blurred = ctx.texture(self.small, 1)
+                blurred.repeat_x = blurred.repeat_y = False  # bilinear up to the pane's size, edges clamped
+                positions = ctx.buffer(reserve=12 * max(1, self.n_corners))
+                triangles = ctx.buffer(self.indices.tobytes()) if len(self.indices) else None
+                array = ctx.vertex_array(program, [(positions, "3f", "position")], index_buffer=triangles,
+                                         index_element_size=4)
+            except Exception as exc:
+                raise RenderError(_gl_message(exc, "cannot set up the shadow's framebuffer")) from None
+            self._gl = (moderngl, program, target, blurred, positions, triangles, array)
+        return self._gl
 
-    def lay(self, corners: np.ndarray, pose: np.ndarray, image: np.ndarray, covered: np.ndarray) -> np.ndarray:
-        """`image` with the shadow laid on its background (where `covered` is False), in place."""
+    def texture(self, corners: np.ndarray, pose: np.ndarray):
+        """The shadow of `corners` seen from `pose`: a small texture, 1 (red) where the fold's
+        shadow falls, fading out over the blur; and the box of the pane it falls in (None: none)."""
         from PIL import Image, ImageFilter
 
-        flat = corners.astype(np.float32).copy()
+        gl, program, target, blurred, positions, triangles, array = self._resources()
+        flat = np.ascontiguousarray(corners, dtype=np.float32).copy()
         flat[:, 2] = self.ground
-        mask = self.renderer.render(flat, self.colours, self.indices, pose)[..., 0]
-        soft = Image.fromarray(255 - mask).filter(ImageFilter.GaussianBlur(self.radius)).resize(self.size, Image.BILINEAR)
-        bounds = soft.getbbox()  # only where there is a shadow
-        if bounds is None:
-            return image
-        x0, y0, x1, y1 = bounds
-        box = np.s_[y0:y1, x0:x1]
-        keep = 256 - _SHADOW_DARKENING[np.asarray(soft.crop(bounds))] * ~covered[box]  # x256, uint16
-        image[box] = (image[box] * keep[..., None]) >> 8
-        return image
+        positions.write(flat.tobytes())
+        mvp = self.projection @ np.linalg.inv(pose)
+        program["mvp"].write(mvp.T.astype(np.float32).tobytes())
+        target.use()
+        target.clear(0.0, 0.0, 0.0, 0.0)
+        if len(self.indices):
+            array.render(gl.TRIANGLES)
+        mask = np.empty((self.small[1], self.small[0]), dtype=np.uint8)
+        target.read_into(mask, components=1)
+        blurred.write(Image.fromarray(mask).filter(ImageFilter.GaussianBlur(self.radius)).tobytes())
+        return blurred, _screen_box(mvp, flat, self.size, spare=self.spread)
 
-
-_SHADOW_DARKENING = np.round(SHADOW_STRENGTH * 256 / 255 * np.arange(256)).astype(np.uint16)
-"""How much (x256) a shadow of mask value 0..255 takes off the background's brightness."""
+    def close(self) -> None:
+        if self._gl is not None:
+            for resource in reversed(self._gl[1:]):
+                if resource is not None:
+                    resource.release()
+            self._gl = None

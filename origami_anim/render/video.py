@@ -109,7 +109,7 @@ class _Mp4Writer:
         self._log = tempfile.TemporaryFile()
         command = [self._exe, "-y", "-v", "error", "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{size[0]}x{size[1]}",
                    "-pix_fmt", "rgb24", "-r", f"{fps:.6g}", "-i", "-", "-an", "-vcodec", "libx264", "-pix_fmt", "yuv420p",
-                   "-crf", "18", "-preset", "veryfast", "-movflags", "+faststart", "-f", "mp4", str(self._path)]
+                   "-crf", "18", "-preset", "ultrafast", "-movflags", "+faststart", "-f", "mp4", str(self._path)]
         try:
             self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
                                              process_group=0)
