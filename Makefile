@@ -7,9 +7,12 @@ STAMP  := $(VENV)/.installed
 
 .PHONY: demo test test-slow test-all bench system-libs clean
 
+# Both renders in one command: each scene is one process on its own core (renders/<stem>.mp4 and its
+# report, as `origami-anim render FILE` writes them), so neither waits for the other's start-up.
+DEMO_SCENES := keyframes/petal_fold.yaml keyframes/petal_fold_contact.yaml
+
 demo: $(STAMP) system-libs
-	$(VENV)/bin/origami-anim render keyframes/petal_fold.yaml
-	$(VENV)/bin/origami-anim render keyframes/petal_fold_contact.yaml
+	$(VENV)/bin/origami-anim batch --render $(DEMO_SCENES)
 	@echo
 	@echo "next: .venv/bin/origami-anim render keyframes/petal_fold.yaml --only corrected --title"
 	@echo "      (or '. .venv/bin/activate' once, then plain 'origami-anim --help')"

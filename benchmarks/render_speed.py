@@ -18,9 +18,11 @@ current code repeat by repeat (a busy machine slows both alike). It needs pyrend
 2. Pixel difference: the mean absolute difference (share of full scale, all channels) between the
    current frames and the baseline's (4x MSAA), over the same frames; and the same for the
    current renderer without anti-aliasing (`supersample=1`), to show what the 2x2 supersampling buys.
-3. `make demo`: the two renders it runs (`origami-anim render keyframes/petal_fold.yaml`, then
-   `petal_fold_contact.yaml`), as processes, wall seconds: the current tree and the baseline
-   revision (`git archive` into a temporary directory), each run once untimed first (numba's cache).
+3. `make demo`: the two renders, wall seconds and CPU seconds (this process's children: every
+   process the command starts), as the Makefile runs them (`origami-anim batch --render` of both
+   scenes, one process a scene) and as the baseline revision's Makefile did (`origami-anim render`
+   of one scene, then the other), each tree (`git archive` into a temporary directory for the
+   baseline) run once untimed first (numba's cache).
 """
 import argparse
 import importlib
@@ -136,14 +138,27 @@ def unsupersampled(result, overlay, frames) -> list:
         gl._Renderer.__init__.__defaults__ = original
 
 
-def demo_seconds(tree: Path, out: Path) -> float:
-    """Wall seconds of the demo's two renders, run from `tree` (its package first on the path)."""
+def demo_commands(out: Path, batch: bool) -> list[list[str]]:
+    """The demo's commands: one `batch --render` of both scenes (the Makefile now), or one `render`
+    a scene (the Makefile before)."""
+    if batch:
+        return [["batch", "--render", *DEMO, "-o", str(out)]]
+    return [["render", scene, "-o", str(out / f"{Path(scene).stem}.mp4")] for scene in DEMO]
+
+
+def demo_seconds(tree: Path, out: Path, batch: bool = True) -> tuple[float, float]:
+    """Wall and CPU seconds (every process started) of the demo's renders, run from `tree` (its package first on the path)."""
+    import resource
+
     env = dict(os.environ, PYTHONPATH=str(tree))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    for scene in DEMO:
-        subprocess.run([sys.executable, "-m", "origami_anim", "render", scene, "-o", str(out / f"{Path(scene).stem}.mp4")],
-                       cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    for command in demo_commands(out, batch):
+        subprocess.run([sys.executable, "-m", "origami_anim", *command], cwd=tree, env=env, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    return time.perf_counter() - start, cpu
 
 
 def baseline_tree(revision: str) -> Path:
@@ -226,15 +241,21 @@ def main() -> None:
     if args.no_demo:
         return
     with tempfile.TemporaryDirectory() as out:
-        demo_seconds(ROOT, Path(out))  # numba's cache, GL and ffmpeg warm
-        now = demo_seconds(ROOT, Path(out))
-        line = f"  make demo (two renders, processes): current {now:.1f} s"
+        trees = {"current (batch --render)": (ROOT, True)}
         if old:
-            tree = baseline_tree(args.baseline)
-            demo_seconds(tree, Path(out))
-            then = demo_seconds(tree, Path(out))
-            line += f", baseline {then:.1f} s ({then / now:.1f}x)"
-        print(line + f" {met(now <= TARGET_DEMO_S)} target {TARGET_DEMO_S:g} s")
+            trees[f"baseline {args.baseline} (two renders)"] = (baseline_tree(args.baseline), False)
+        for tree, batch in trees.values():
+            demo_seconds(tree, Path(out) / "warm", batch)  # numba's cache, GL and ffmpeg warm
+        figures = {name: [] for name in trees}
+        for _ in range(max(1, args.repeats - 1)):  # interleaved: a busy machine slows both alike
+            for name, (tree, batch) in trees.items():
+                figures[name].append(demo_seconds(tree, Path(out) / "timed", batch))
+        now = min(w for w, _ in figures["current (batch --render)"])
+        for name, runs in figures.items():
+            wall, cpu = min(w for w, _ in runs), min(c for _, c in runs)
+            print(f"  make demo, {name:32} {wall:6.1f} s wall, {cpu:6.1f} s CPU (best of {len(runs)})"
+                  + (f" {met(wall <= TARGET_DEMO_S)} target {TARGET_DEMO_S:g} s" if name.startswith("current") else
+                     f"  ({wall / now:.1f}x the current wall)"))
 
 
 if __name__ == "__main__":
