@@ -56,17 +56,8 @@ class _Limit(yaml.MarkedYAMLError):
     """A problem this module finds in well-formed YAML (recursive aliases, runaway expansion)."""
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader with the YAML 1.2 core schema's numbers and booleans; `=` and `!` read as plain strings."""
-
-    def compose_node(self, parent, index):
-        # Counted while composing, so a huge file is refused before it is all held as nodes.
-        self._composed = getattr(self, "_composed", 0) + 1
-        if self._composed > MAX_NODES:
-            raise _Limit(problem=f"the file holds more than {MAX_NODES:,} values, more than a scene file may; "
-                         "a pattern this large belongs in a FOLD file (pattern: {fold: file.fold})",
-                         problem_mark=self.peek_event().start_mark)
-        return super().compose_node(parent, index)
+class _Schema12:
+    """The YAML 1.2 core schema's numbers and booleans, for either loader."""
 
     def construct_yaml_int(self, node):
         text = self.construct_scalar(node).replace("_", "")
@@ -89,6 +80,19 @@ class _Loader(yaml.SafeLoader):
         return self.construct_scalar(node).lower() == "true"
 
 
+class _Loader(_Schema12, yaml.SafeLoader):
+    """SafeLoader with the YAML 1.2 core schema's numbers and booleans; `=` and `!` read as plain strings."""
+
+    def compose_node(self, parent, index):
+        # Counted while composing, so a huge file is refused before it is all held as nodes.
+        self._composed = getattr(self, "_composed", 0) + 1
+        if self._composed > MAX_NODES:
+            raise _Limit(problem=f"the file holds more than {MAX_NODES:,} values, more than a scene file may; "
+                         "a pattern this large belongs in a FOLD file (pattern: {fold: file.fold})",
+                         problem_mark=self.peek_event().start_mark)
+        return super().compose_node(parent, index)
+
+
 _Loader.yaml_implicit_resolvers = {
     first: [(tag, rx) for tag, rx in resolvers if tag not in _DROPPED_TAGS]
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
@@ -100,21 +104,81 @@ _Loader.add_constructor(INT_TAG, _Loader.construct_yaml_int)
 _Loader.add_constructor(FLOAT_TAG, _Loader.construct_yaml_float)
 _Loader.add_constructor(BOOL_TAG, _Loader.construct_yaml_bool)
 
+_CLoader = None
+if getattr(yaml, "__with_libyaml__", False):
+    class _CLoader(_Schema12, yaml.CSafeLoader):
+        """The same schema over libyaml's parser and composer (C): a large scene file is read several
+        times faster and never held as Python tokens and events (see `_fast_loader`)."""
+
+    _CLoader.yaml_implicit_resolvers = _Loader.yaml_implicit_resolvers
+    for _tag in (INT_TAG, FLOAT_TAG, BOOL_TAG):
+        _CLoader.add_constructor(_tag, _Loader.yaml_constructors[_tag])
+
+LIBYAML_FROM = 64 * 1024
+"""Texts from this many characters up are read by libyaml where PyYAML has it (the small ones,
+which is where people make typos, keep PyYAML's own wording of syntax errors)."""
+
+
+def _fast_loader(text: str):
+    """libyaml's loader for a large text whose values surely number at most MAX_NODES (libyaml
+    composes in C, where the count cannot be checked as it goes); else None (the Python loader).
+
+    Every node begins at one of , : ? - [ { or a new line (a mapping's key and value both after
+    one colon or comma), so this bound holds."""
+    if _CLoader is None or len(text) < LIBYAML_FROM:
+        return None
+    bound = 2 * (text.count(",") + text.count(":") + text.count("?")) + sum(text.count(c) for c in "-[{\n") + 1
+    return _CLoader if bound <= MAX_NODES else None
+
 
 def _key(loc) -> tuple[str, ...]:
     return tuple(str(part) for part in loc)
 
 
 @dataclass
-class YamlDocument:
-    """Parsed data and where each part of it is written."""
-
-    path: str
-    data: Any
+class _Positions:
     values: dict = field(default_factory=dict)  # location -> (line, column) of the value
     keys: dict = field(default_factory=dict)  # location -> (line, column) of its mapping key
     sequences: set = field(default_factory=set)  # locations of sequences (their items print as [i])
     blocks: set = field(default_factory=set)  # block (not flow) collections: point at their key
+
+
+@dataclass
+class YamlDocument:
+    """Parsed data and where each part of it is written.
+
+    The positions (`values`, `keys`, `sequences`, `blocks`) are found when first asked for, by
+    reading the text again: a valid file never needs them, and for a large pattern they would
+    outweigh the data (a tuple and a position for each of hundreds of thousands of numbers)."""
+
+    path: str
+    data: Any
+    text: str | None = None
+    _positions: _Positions | None = None
+
+    def _located(self) -> _Positions:
+        if self._positions is None:
+            positions = _Positions()
+            if self.text is not None:
+                _compose_and_build(self.text, self.path, positions)
+            self._positions = positions
+        return self._positions
+
+    @property
+    def values(self) -> dict:
+        return self._located().values
+
+    @property
+    def keys(self) -> dict:
+        return self._located().keys
+
+    @property
+    def sequences(self) -> set:
+        return self._located().sequences
+
+    @property
+    def blocks(self) -> set:
+        return self._located().blocks
 
     def locate(self, loc, *, key: bool = False) -> tuple[int | None, int | None]:
         """Line and column of `loc`, or of its nearest written ancestor (e.g. for a missing key)."""
@@ -227,13 +291,9 @@ _EMPTY = "the file is empty; a scene file is a YAML mapping that starts with `or
 def parse_yaml(text: str, path: str = "<string>") -> YamlDocument:
     if not _has_content(text):
         raise SceneError([Problem(path, None, None, "", _EMPTY)])
-    loader = None
     try:
-        loader = _Loader(_spaces_for_inner_tabs(text))
-        node = loader.get_single_node()
-        doc = YamlDocument(path, None)
-        builder = _Builder(loader, doc)
-        doc.data = builder.build(node, ())
+        text = _spaces_for_inner_tabs(text)
+        data, problems = _compose_and_build(text, path)
     except yaml.MarkedYAMLError as e:
         raise SceneError([_syntax_problem(e, text, path)]) from None
     except yaml.reader.ReaderError as e:
@@ -242,14 +302,36 @@ def parse_yaml(text: str, path: str = "<string>") -> YamlDocument:
                                   "(control characters must not appear in a scene file)")]) from None
     except RecursionError:
         raise SceneError([Problem(path, None, None, "", "nesting is too deep to read")]) from None
-    finally:
-        if loader is not None:
-            loader.dispose()
-    if builder.problems:
-        raise SceneError(builder.problems)
-    if doc.data is None:
+    if problems:
+        raise SceneError(problems)
+    if data is None:
         raise SceneError([Problem(path, None, None, "", _EMPTY)])
-    return doc
+    return YamlDocument(path, data, text)
+
+
+class _NeedPositions(Exception):
+    """A problem found while reading without positions: read again with them, to say where."""
+
+
+def _compose_and_build(text: str, path: str, positions: _Positions | None = None):
+    """(data, problems) of a text (tabs already handled), recording where everything is written
+    into `positions` if given."""
+    if positions is None:
+        try:
+            return _compose_and_build_once(text, path, None)
+        except _NeedPositions:
+            positions = _Positions()
+    return _compose_and_build_once(text, path, positions)
+
+
+def _compose_and_build_once(text: str, path: str, positions: _Positions | None):
+    loader = (_fast_loader(text) or _Loader)(text)
+    try:
+        node = loader.get_single_node()
+        builder = _Builder(loader, path, positions)
+        return builder.build(node, ()), builder.problems
+    finally:
+        loader.dispose()
 
 
 def _spaces_for_inner_tabs(text: str) -> str:
@@ -327,9 +409,11 @@ def _is_tab_error(text: str, mark, what: str) -> bool:
 class _Builder:
     """Turns composed nodes into Python data, recording positions and repeated keys."""
 
-    def __init__(self, loader: _Loader, doc: YamlDocument):
+    def __init__(self, loader: _Loader, path: str, positions: _Positions | None = None):
         self.loader = loader
-        self.doc = doc
+        self.path = path
+        self.positions = positions  # None: data only, no positions recorded
+        self.doc = YamlDocument(path, None, None, positions)  # names fields (with the positions) in problems
         self.problems: list[Problem] = []
         self.count = 0
         self.active: set[int] = set()
@@ -341,19 +425,22 @@ class _Builder:
         if self.count > MAX_NODES:
             raise _Limit(problem=f"aliases expand too far: the values they repeat add up to more than {MAX_NODES:,}",
                          problem_mark=node.start_mark)
-        k = _key(loc)
-        self.doc.values[k] = (node.start_mark.line + 1, node.start_mark.column + 1)
+        record = self.positions is not None
+        if record:
+            k = _key(loc)
+            self.positions.values[k] = (node.start_mark.line + 1, node.start_mark.column + 1)
         if isinstance(node, ScalarNode):
             return self.loader.construct_object(node, deep=True)
         if id(node) in self.active:
             raise _Limit(problem="an alias refers to a collection that contains it (recursive alias)",
                                        problem_mark=node.start_mark)
-        if not node.flow_style:
-            self.doc.blocks.add(k)
+        if record and not node.flow_style:
+            self.positions.blocks.add(k)
         self.active.add(id(node))
         try:
             if isinstance(node, SequenceNode) and node.tag == "tag:yaml.org,2002:seq":
-                self.doc.sequences.add(k)
+                if record:
+                    self.positions.sequences.add(k)
                 return [self.build(item, loc + (i,)) for i, item in enumerate(node.value)]
             if isinstance(node, MappingNode) and node.tag == "tag:yaml.org,2002:map":
                 return self._mapping(node, loc)
@@ -368,7 +455,8 @@ class _Builder:
         out = {}
         for key_node, value_node in node.value:
             key = self.build_key(key_node, loc)
-            self.doc.keys[_key(loc + (key,))] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+            if self.positions is not None:
+                self.positions.keys[_key(loc + (key,))] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
             out[key] = self.build(value_node, loc + (key,))
         return out
 
@@ -393,6 +481,8 @@ class _Builder:
             key = self.build_key(key_node, loc)
             mark = key_node.start_mark
             if key in seen:
+                if self.positions is None:
+                    raise _NeedPositions
                 first = seen[key]
                 self.problems.append(Problem(self.doc.path, mark.line + 1, mark.column + 1,
                                              self.doc.field_name(loc + (key,)),
