@@ -456,9 +456,29 @@ def validate_scene(path, adjust=None) -> Scene:
 def scene_inputs(path) -> list[Path]:
     """The files a run of this scene reads: the scene file and, if it names one, its FOLD file."""
     path = Path(path)
-    inputs = [path]
     if str(path).lower().endswith(".fold"):
-        return inputs
+        return [path]
+    try:
+        stat = path.stat()
+        written = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    except OSError:
+        written = None
+    if written is None or written not in _INPUTS:
+        inputs = _read_inputs(path)
+        if written is None:
+            return inputs
+        _INPUTS.clear()  # one file's answer: a command asks about its scene several times
+        _INPUTS[written] = inputs
+    return list(_INPUTS[written])
+
+
+_INPUTS: dict = {}
+"""scene_inputs' last answer, by the file's path, modification time and size: a command checks
+its outputs against its inputs more than once, and a large scene file takes seconds to read."""
+
+
+def _read_inputs(path: Path) -> list[Path]:
+    inputs = [path]
     try:
         data = load_yaml(path).data
     except SceneError:
@@ -474,12 +494,13 @@ def scene_warnings(path, scene: Scene, keys=None) -> list[Problem]:
     """Warnings about keys that cannot be folded as written, located in the scene file."""
     from origami_anim.io.key_checks import key_warnings
 
-    doc = None
-    if not str(path).lower().endswith(".fold"):
-        try:
-            doc = load_yaml(path)
-        except SceneError:
-            doc = None
+    warnings = key_warnings(scene, None, keys)
+    if not warnings or str(path).lower().endswith(".fold"):
+        return warnings  # nothing to locate: the scene file need not be read again
+    try:
+        doc = load_yaml(path)
+    except SceneError:
+        return warnings
     return key_warnings(scene, doc, keys)
 
 
