@@ -453,19 +453,21 @@ def cmd_render(args) -> int:
     render = _render_module()
     result = run(scene)
     check_finite(result)
-    raw, corrected = result.raw_corners(), result.corrected_corners()
     overlay = _overlay(result)
     captions = ("raw interpolation", "not corrected (model: none)" if scene.correction.model == "none" else
                 f"{scene.correction.model} corrected")
-    shown, extras = _shown_frames(args, len(raw)), replace(_extras(args, scene), layers=_layers(result))
+    n = result.n_frames
+    shown, extras = _shown_frames(args, n), replace(_extras(args, scene), layers=_layers(result))
     try:
-        render.render_comparison(scene.pattern, raw[shown], corrected[shown], output, quality=args.quality,
-                                 camera=camera, fps=scene.animation.fps, overlay=[o[shown] for o in overlay],
-                                 format=fmt, captions=captions, extras=_range_of(extras, shown, len(raw)),
-                                 workers=args.workers)
+        # The corners are made from the poses for each call and not kept here: the renderer holds
+        # the one copy it draws from.
+        render.render_comparison(scene.pattern, result.raw_corners()[shown], result.corrected_corners()[shown], output,
+                                 quality=args.quality, camera=camera, fps=scene.animation.fps,
+                                 overlay=[o[shown] for o in overlay], format=fmt, captions=captions,
+                                 extras=_range_of(extras, shown, n), workers=args.workers)
         if still is not None:
-            render.render_still(scene.pattern, raw, corrected, still, frame=frame, quality=args.quality,
-                                camera=camera, overlay=overlay, captions=captions, extras=extras)
+            render.render_still(scene.pattern, result.raw_corners(), result.corrected_corners(), still, frame=frame,
+                                quality=args.quality, camera=camera, overlay=overlay, captions=captions, extras=extras)
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
     except render.CameraError as e:

@@ -195,7 +195,9 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
         overlay = measured_overlay(pattern, raw, corrected)
     picks, out_fps = _frame_schedule(len(raw), fps, q.fps)
     start = time.perf_counter()
-    with _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras) as comparison:
+    comparison = _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras)
+    del raw, corrected, raw_corners, corrected_corners  # the comparison holds what it draws (see _Painter)
+    with comparison:
         card, card_frames = comparison.title_frames(out_fps)
         with _workers.frames_in_order(comparison, picks, workers or _workers.default_workers()) as frames, \
                 atomic_path(out_path) as tmp, _naming(out_path, tmp):

@@ -299,10 +299,11 @@ class _Painter:
                  clear=(0.0, 0.0), shadow: bool = False, layers=None):
         self.view = _view(camera, sequences, width, height, frame_on, clear)
         self.mesh = _PaperMesh.build(pattern, line_px * self.view.units_per_pixel, style)
+        # The drawn corners (flat layers lifted apart by a fraction of a pixel) serve the shadow and
+        # the view checks too: the painter keeps no second copy of every frame's corners.
         self.prepared = _prepare(pattern, sequences, layers)
         self.size, self.style = (width, height), style
         self.aspect = width / height
-        self.sequences = sequences
         self.shadow = _Shadow(pattern, sequences[frame_on or 0], width, height, self.view, style) if shadow else None
         self._renderer = None  # made on the first frame, in the process that draws it (a worker's own context)
 
@@ -317,12 +318,12 @@ class _Painter:
         pose = self.view.poses[frame]
         positions, vertex_normals = self.mesh.vertices(corners[frame], normals[frame])
         colours = _shade(self.mesh.albedo, vertex_normals, pose)
-        shadow = self.shadow.texture(self.sequences[sequence][frame], pose) if self.shadow is not None else None
+        shadow = self.shadow.texture(corners[frame], pose) if self.shadow is not None else None
         return self.renderer.render(positions, colours, self.mesh.indices, pose, shadow=shadow)
 
     def leaves_view(self, sequence: int) -> np.ndarray:
         """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
-        return _leaves_view(self.view, self.sequences[sequence], self.aspect)
+        return _leaves_view(self.view, self.prepared[sequence][0], self.aspect)
 
     def __enter__(self):
         return self
