@@ -1,6 +1,6 @@
 """Memory of 10,000 faces x 123 frames end to end (issue 12, target 6: <= 500 MB, render included).
 
-    .venv/bin/python benchmarks/memory.py [--size 100] [--baseline 0cca614] [--quality l] [--no-render]
+    .venv/bin/python benchmarks/memory.py [--size 100] [--baseline 0cca614|none] [--quality l] [--no-render]
 
 The scene: a Miura-ori of size x size cells (`generators.miura_scene`: keys at zigzag angles 0,
 90 and 162 degrees, 60 in-betweens a segment, 123 frames, projection solver, carried), written
@@ -94,7 +94,8 @@ def figures_of(child) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", type=int, default=100, help="Miura-ori cells per side (100: 10,000 faces)")
-    parser.add_argument("--baseline", default="0cca614", help="git revision of the old path (default: before streaming)")
+    parser.add_argument("--baseline", default="0cca614", help="git revision of the old path (default: before "
+                        "streaming; none: this tree only)")
     parser.add_argument("--quality", default="l", help="render quality preset (default l)")
     parser.add_argument("--no-render", dest="render", action="store_false", help="only the report command")
     parser.add_argument("--tracemalloc", action="store_true", help="also the tracemalloc peak, in runs of its own "
@@ -103,7 +104,9 @@ def main(argv=None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         small, scene = write_scenes(tmp, args.size)
-        sources = {f"old ({args.baseline})": baseline_tree(args.baseline, tmp / "baseline"), "new (this tree)": ROOT}
+        sources = {"new (this tree)": ROOT}
+        if args.baseline != "none":
+            sources = {f"old ({args.baseline})": baseline_tree(args.baseline, tmp / "baseline"), **sources}
         commands = ["report"] + (["render"] if args.render else [])
         print(f"{args.size * args.size:,} faces x 123 frames ({scene.name}), one process per run, target <= "
               f"{TARGET_MB:.0f} MB resident peak")

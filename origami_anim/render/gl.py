@@ -2,11 +2,13 @@
 per process, one framebuffer and one set of vertex buffers per renderer, rewritten in place every
 frame; lighting is computed per vertex here and GL draws unlit.
 
-Anti-aliasing is 2x2 supersampling: the pane is drawn at twice its width and height and a second,
-tiny pass averages each 2x2 block (texelFetch, exact) into the pane, flipping it upright on the way
-so the colour read back is already top row first. On Mesa's software renderer (llvmpipe) this costs
-a fraction of a 4x multisample resolve and draws the same picture (benchmarks/render_speed.py
-prints the difference). Only colour is read back, never depth.
+Anti-aliasing is 2x2 supersampling: the paper is drawn at twice the pane's width and height, and a
+second pass averages each 2x2 block (texelFetch, exact) onto the background by its coverage,
+flipping it upright on the way so the colour read back is already top row first. On Mesa's
+software renderer (llvmpipe) this costs a fraction of a 4x multisample resolve and draws the same
+picture (benchmarks/render_speed.py prints the difference). Every pixel a pass touches costs there,
+so the paper is drawn and averaged only inside its box on screen, and the shadow laid only inside
+its own (the rest of the pane is a plain clear). Only colour is read back, never depth.
 """
 from __future__ import annotations
 
