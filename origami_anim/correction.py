@@ -15,6 +15,25 @@ key itself at the key's frame for every method. For a rigid model the correction
 face's rigid motion (raw -> corrected); for a model whose faces deform (spring-mesh) it is each
 corner's offset (corrected corners - raw corners): the solver's frames mixin says which.
 
+Smooth in time (issue 8): carried frame by frame, a segment (the frames after a key up to the
+next) whose corrected corners step anywhere faster than `STEP_LIMIT` x its largest raw step is
+corrected again (`_carried_by_frame`). Without contact the carried correction can drift onto
+another branch of the mechanism and snap back at the key (a held-out bird base, kinematic solver:
+69x); carried backward from the key, the segment follows the raw path (1.18x), and the smoother
+way is kept. With contact a key is met as closely as thickness allows, not as written, and the
+frames before it did not know where: the segment is run again from the same contact state with its
+carried correction blended toward the key's as corrected (Petal fold with contact: 2.49x -> 1.02x,
+the key where it was). Segments that do not pop are corrected once, as before.
+
+Keys with contact (`benchmarks/newton_contact.py --reclose`): the Petal fold's last key (a stack of
+up to six layers, every hinge closed to 1e-10, layers T apart) turns 14 degrees at T = 0.005. Not a
+local minimum of the closing: its pose closed again at T = 0.0005, 0.001, 0.0025, 0.005 in turn,
+pulled toward the key, turns 4.1, 5.9, 9.6, 13.8 degrees, like sqrt(T): the flat-folded stack is
+rigid to first order (a flex keeps the layers coplanar), so opening them T apart takes angles of
+order sqrt(T / size). The preliminary base's 3.2 degrees go linearly with T (0.5 at 0.0005); the
+half-lifted flap's stay 2.2 down to T = 0.0001, held by two edge pairs the fold stacked in an
+order the written key cannot take with rigid faces.
+
 `CorrectionResult.poses` is None for spring-mesh: its corners are the output.
 """
 from __future__ import annotations
@@ -27,9 +46,14 @@ import numpy as np
 from origami_anim.errors import CorrectionError, DivergenceError
 from origami_anim.interpolation import Schedule, carry_weights as _carry_weights, frame_schedule, schedule as _schedule
 from origami_anim.metrics.gaps import gap_energy, gap_stats
+from origami_anim.metrics.smoothness import STEP_LIMIT
 from origami_anim.model.poses import Poses
 from origami_anim.model.scene import Correction, Scene
 from origami_anim.solvers import MAX_SUBSTEPS, SOLVERS, Solver  # noqa: F401  (MAX_SUBSTEPS, SOLVERS: re-exported)
+
+RECORRECT_ABOVE = STEP_LIMIT
+"""A carried segment whose corrected corners step faster than this x its largest raw step is
+corrected again (`_carried_by_frame`); infinity corrects every segment once (benchmarks compare)."""
 
 GROWTH_LIMIT = 1e6
 """A dynamics run whose gap energy grows by this factor has blown up, finite or not."""
@@ -141,17 +165,106 @@ def _carried(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction
 
 
 def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: Correction):
+    """Frame by frame, a segment (the frames after a key up to the next) at a time. A segment that
+    steps anywhere faster than `STEP_LIMIT` x its largest raw step (issue 8: a carried correction
+    that drifts from the raw path, then snaps to the key) is corrected again:
+
+    - a run that carries more than the correction from frame to frame (contact's last sheet, so
+      its frames must be reached in order) may meet a key away from the written one: the segment
+      is run again from the same state, its carried correction blended toward the key's as
+      corrected (`Solver.carried_start`'s `toward`), so the key is approached over the segment;
+    - otherwise, for a solver that is not a simulation in time (dynamics solvers integrate
+      forward: what trails behind the keys is theirs), the segment is also carried backward, from
+      its key toward the previous one (each frame from the one after it, the correction shrinking
+      to nothing at the previous key): both ways meet both keys as written.
+
+    The second way is kept only where it steps less than the first; else the first way's frames
+    stand (and, with contact, the run's state at their end)."""
     out = solver.new_output(raw)
     iterations = np.zeros(len(weights), dtype=int)
     correction = solver.no_correction(raw)
-    for j in range(len(weights)):
-        start = solver.carried_start(raw, j, correction, weights[j])
-        state, its = iterate(solver, pattern, start, loop, slice(j, j + 1))
-        solver.store(out, j, state)
-        iterations[j] = its[0]
-        correction = solver.correction_of(raw, j, out)
+    for frames in _segments(weights):
+        mark = solver.carry_mark()
+        before = correction
+        correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before)
+        ratio = _step_ratio(solver, pattern, raw, out, frames)
+        if ratio <= RECORRECT_ABOVE:
+            continue
+        if mark is None and solver.dynamic:
+            continue  # a simulation runs forward in time: its trail behind the keys is its own
+        first, first_iterations, first_correction = _frames_of(out, frames), iterations[frames].copy(), correction
+        if mark is not None:
+            first_mark = solver.carry_mark()
+            solver.carry_rewind(mark)
+            toward = solver.correction_of(raw, frames.stop - 1, out)
+            correction = _carry_segment(solver, pattern, raw, weights, loop, frames, out, iterations, before, toward)
+        else:
+            _carry_backward(solver, pattern, raw, weights, loop, frames, out, iterations)
+        if _step_ratio(solver, pattern, raw, out, frames) >= ratio:  # no better: the first way stands
+            _put_frames(out, first, frames)
+            iterations[frames], correction = first_iterations, first_correction
+            if mark is not None:
+                solver.carry_rewind(first_mark)
     corners, poses = solver.carried_result(pattern, out)
     return corners, poses, iterations
+
+
+def _carry_segment(solver, pattern, raw, weights, loop, frames: slice, out, iterations, correction, toward=None):
+    """Frames `frames` corrected in turn, each from the one before (stored in `out`); the last one's correction."""
+    for j in range(frames.start, frames.stop):
+        _correct_frame(solver, pattern, raw, loop, j, solver.carried_start(raw, j, correction, weights[j], toward),
+                       out, iterations)
+        correction = solver.correction_of(raw, j, out)
+    return correction
+
+
+def _carry_backward(solver, pattern, raw, weights, loop, frames: slice, out, iterations) -> None:
+    """The segment's frames corrected from its key back toward the previous key, each from the one
+    after it: frame j keeps t_j / t_(j+1) of its correction (t the share of the way from the
+    previous key, 1 - the product of the carry weights since it), nothing at the previous key."""
+    progress = 1.0 - np.cumprod(weights[frames])  # t of each frame of the segment; 1 at its key
+    correction = solver.no_correction(raw)
+    for i in range(frames.stop - frames.start - 1, -1, -1):
+        j = frames.start + i
+        keep = 0.0 if i == len(progress) - 1 else progress[i] / progress[i + 1]
+        _correct_frame(solver, pattern, raw, loop, j, solver.carried_start(raw, j, correction, keep), out, iterations)
+        correction = solver.correction_of(raw, j, out)
+
+
+def _correct_frame(solver, pattern, raw, loop, j: int, start, out, iterations) -> None:
+    state, its = iterate(solver, pattern, start, loop, slice(j, j + 1))
+    solver.store(out, j, state)
+    iterations[j] = its[0]
+
+
+def _segments(weights: np.ndarray) -> list[slice]:
+    """The frames up to and including each key (weight 0), and any frames after the last key."""
+    ends = np.flatnonzero(np.asarray(weights) == 0) + 1
+    bounds = np.unique(np.concatenate([[0], ends, [len(weights)]]))
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _step_ratio(solver: Solver, pattern, raw, out, frames: slice) -> float:
+    """The segment's worst corrected corner step (from the frame before it on) over its largest raw
+    step (`metrics.smoothness`); 0 for a key alone or held (nothing to blend over)."""
+    from origami_anim.metrics.smoothness import corner_steps
+
+    if frames.start == 0 or frames.stop - frames.start < 2:
+        return 0.0
+    span = slice(frames.start - 1, frames.stop)
+    raw_step = corner_steps(raw[span].corners(pattern) if isinstance(raw, Poses) else raw[span]).max()
+    step = corner_steps(solver.carried_corners(pattern, out, span)).max()
+    return float(step / raw_step) if raw_step > 0 else (np.inf if step > 0 else 0.0)
+
+
+def _frames_of(out, frames: slice):
+    """Copies of the frames `frames` of a carried run's output (a tuple of arrays, or one array)."""
+    return tuple(p[frames].copy() for p in out) if isinstance(out, tuple) else out[frames].copy()
+
+
+def _put_frames(out, part, frames: slice) -> None:
+    for target, source in (zip(out, part) if isinstance(out, tuple) else [(out, part)]):
+        target[frames] = source
 
 
 def _check_finite(state, where: str) -> None:
