@@ -362,7 +362,9 @@ def test_the_dynamics_solvers_take_contact_too(solver):
     bare = pipeline.run(dataclasses.replace(scene, effects=()), with_metrics=False).corrected_corners()
     pattern, contact = scene.pattern, Contact(scene.pattern, 0.005)
     assert not any(contact.crossing(frame) for frame in out)
-    assert crossings_at_shared_vertex(pattern, penetration(pattern, out))[1].sum() == 0
+    at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
+    assert apart.sum() == 0 and at_vertex.sum() == 0  # their frames end closed by the barrier too
+    assert crossings_at_shared_vertex(pattern, penetration(pattern, bare))[0].sum() > 0  # bare, faces cross there
     assert gap_stats(pattern, out)[0].max() <= 2.0 * gap_stats(pattern, bare)[0].max()
 
 

@@ -42,7 +42,7 @@ def free_between_frames(contact: Contact, frames: np.ndarray) -> bool:
     return True
 
 
-@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection"])
+@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection", "semi-implicit", "explicit"])
 def test_every_rigid_solver_with_contact_leaves_no_crossing_of_any_kind_on_the_petal_fold(solver):
     scene = petal_contact(solver)
     out = pipeline.run(scene, with_metrics=False).corrected_corners()

@@ -38,15 +38,13 @@ class ContactHooks:
         term = next((t for t in self.effects if t.kind == "contact"), None)
         if term is None:
             return solver
-        from origami_anim.effects.contact import Contact, ContactRun
+        from origami_anim.effects.contact import Contact
         from origami_anim.effects.contact_barrier import ClosedContactRun
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
-        contact = Contact(pattern, term.thickness)
-        if self.dynamic:  # closing a dynamics frame's wide gaps (0.28 on the Petal fold) does not converge: not yet
-            return replace(solver, contact=ContactRun(contact, RESOLVE_EVERY, term.start_orders))
         root = 0 if schedule is None else schedule.root
-        return replace(solver, contact=ClosedContactRun(contact, RESOLVE_EVERY, root, term.start_orders))
+        return replace(solver, contact=ClosedContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY, root,
+                                                        term.start_orders))
 
     def effect_seconds(self) -> dict[str, float]:
         """Wall time this run spent in each effect that keeps its own clock (contact)."""
