@@ -129,6 +129,75 @@ def test_kinematic_holding_two_faces_is_refused(tmp_path, capsys):
     assert "effects[0].pin: solver kinematic holds 1 face still" in err and "projection or newton" in err
 
 
-def test_pin_with_contact_is_refused(tmp_path, capsys):
-    err = refused(tmp_path, capsys, "effects:\n  - contact: {thickness: 0.01}\n  - pin: {faces: [0]}\n")
-    assert "effects[1].pin: pin and contact together are not supported yet" in err
+# ------------------------------------------------------------------ pin with contact
+RIGID_SOLVERS = ["projection", "explicit", "semi-implicit", "kinematic", "newton"]
+
+
+def pinned_petal_with_contact(solver, faces, inbetweens=4):
+    scene = load_scene(KEYFRAMES / "petal_fold_contact.yaml").with_correction(solver=solver)
+    return replace(scene, animation=replace(scene.animation, inbetweens=inbetweens),
+                   effects=scene.effects + (Effect("pin", {"faces": tuple(faces)}),))
+
+
+@pytest.mark.parametrize("solver", RIGID_SOLVERS)
+def test_pinned_faces_with_contact_stay_at_their_raw_pose_and_nothing_crosses(solver):
+    from origami_anim.metrics.penetration import penetration
+    from origami_anim.metrics.thickness import crossings_at_shared_vertex, thickness
+
+    faces = [0]  # a corner flap: it turns 180 degrees on its raw path, into the preliminary base's stack
+    scene = pinned_petal_with_contact(solver, faces)
+    result = run(scene, with_metrics=False)
+    p, out, raw = scene.pattern, result.corrected_corners(), result.raw_corners()
+    held = held_corners(p, faces)
+    assert np.abs(raw[:, held] - raw[0, held]).max() > 0.5  # the pinned face moves (it is no still root)
+    assert np.array_equal(out[:, held], raw[:, held])  # bit for bit
+    assert not np.allclose(out[:, ~held], raw[:, ~held])  # contact and the closing moved the others
+    at_vertex, apart = crossings_at_shared_vertex(p, penetration(p, out))
+    assert apart.sum() == 0 and at_vertex.sum() == 0
+    assert thickness(p, out, 0.005).min_distance.min() >= 0.5 * 0.005
+    assert gap_stats(p, out)[0].max() <= 1e-9 * p.sheet_size
+
+
+def test_pin_with_contact_runs_from_the_scene_file_and_an_impossible_pin_is_one_line(tmp_path, capsys):
+    text = (KEYFRAMES / "petal_fold_contact.yaml").read_text().replace("inbetweens: 30", "inbetweens: 2")
+    scene = tmp_path / "pinned.yaml"
+    scene.write_text(text.replace("  - contact: {thickness: 0.005}\n", "  - contact: {thickness: 0.005}\n  - pin: {faces: [12]}\n"))
+    assert main(["validate", str(scene)]) == 0
+    loaded = load_scene(scene)
+    result = run(loaded, with_metrics=False)
+    held = held_corners(loaded.pattern, [12])
+    assert np.array_equal(result.corrected_corners()[:, held], result.raw_corners()[:, held])
+    # faces 0 and 3 both held: the raw preliminary base lays them into one plane (zero thickness), so
+    # one of them would have to give way: refused, not passed through
+    both = tmp_path / "both.yaml"
+    both.write_text(text.replace("  - contact: {thickness: 0.005}\n", "  - contact: {thickness: 0.005}\n  - pin: {faces: [0, 3]}\n"))
+    capsys.readouterr()
+    assert main(["report", str(both), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "a pinned face (of faces [0, 3]) would pass through other paper" in err[0]
+    assert not list((tmp_path / "out").glob("both.*"))  # nothing half-written
+
+
+def test_contact_carries_the_sheet_with_the_pinned_faces_and_refuses_one_it_cannot_hold():
+    from origami_anim.effects.contact import ContactError
+    from origami_anim.effects.contact_pin import PinnedContact
+
+    from test_contact import layers_at, two_squares
+
+    pattern, t = two_squares(), 0.01  # face 0 below, face 1 above
+    contact = PinnedContact(pattern, t, pinned=np.array([1]))
+    start = layers_at(pattern, [0.02])[0]
+    turned = start.copy()  # the pinned top layer turned 30 degrees about the vertical and lowered near the other
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    turned[4:] = start[4:] @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T - [0.0, 0.0, 0.016]
+    out = contact.resolve(start, turned)
+    assert np.array_equal(out[4:], turned[4:])  # the pinned face where it was sent
+    assert out[:4, 2].max() < 0.0  # the other one pushed down out of its way (only it moves) ...
+    assert out[4:, 2].min() - out[:4, 2].max() >= 0.5 * t  # ... toward a thickness below it
+    through = layers_at(pattern, [-0.02])[0]  # the pinned top layer driven down through the bottom one
+    down = PinnedContact(pattern, t, pinned=np.array([1]))
+    out = down.resolve(start, through)
+    assert np.array_equal(out[4:], through[4:]) and out[:4, 2].max() < out[4:, 2].min()  # carried: pushed below it
+    both = PinnedContact(pattern, t, pinned=np.array([0, 1]))  # both held, one driven through the other
+    with pytest.raises(ContactError, match="a pinned face"):
+        both.resolve(start, through)

@@ -391,6 +391,9 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
     pattern = run.contact.pattern
     rot, pos = rigid_motions(pattern, corners)
     state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), root, run.sides)
+    pinned = getattr(run.contact, "pinned", None)  # with the pin effect (effects.contact_pin): steps never move them
+    if pinned is not None and len(pinned):
+        state.fixed = pinned
     run.begin(state, here)
     settle(state, run)
     run.finish(state)

@@ -1,6 +1,7 @@
 """Pinning: the hand that holds the paper. `effects: [{pin: {faces: [0, 3]}}]` (or `vertices: [4]`).
 
-Pinned faces stay exactly (bit for bit) at their interpolated pose on every frame; correction
+Pinned faces stay exactly (bit for bit) at their interpolated pose on every frame, with contact too
+(`effects.contact_pin`: a pinned face is an obstacle contact never moves); correction
 moves only the others, which close their gaps toward the held faces. `vertices` pins every face
 that touches one of those vertices (a hand holding the sheet at a point holds the paper around
 it). How each solver holds them (`Held`):

@@ -38,13 +38,15 @@ class ContactHooks:
         term = next((t for t in self.effects if t.kind == "contact"), None)
         if term is None:
             return solver
-        from origami_anim.effects.contact import Contact
         from origami_anim.effects.contact_barrier import ClosedContactRun
+        from origami_anim.effects.contact_pin import contact_for
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
         root = 0 if schedule is None else schedule.root
-        return replace(solver, contact=ClosedContactRun(Contact(pattern, term.thickness), RESOLVE_EVERY, root,
-                                                        term.start_orders))
+        if solver.held is not None:  # the closing's gauge: a pinned face (it never moves), not another one
+            root = int(solver.held.faces[0])
+        return replace(solver, contact=ClosedContactRun(contact_for(pattern, term.thickness, self.effects),
+                                                        RESOLVE_EVERY, root, term.start_orders))
 
     def effect_seconds(self) -> dict[str, float]:
         """Wall time this run spent in each effect that keeps its own clock (contact)."""
@@ -89,9 +91,6 @@ class PinHooks:
         found = term.pattern_problems(pattern, where)
         if found:
             return found
-        if any(t.kind == "contact" for t in effects):
-            return [SettingProblem(where, "pin and contact together are not supported yet: contact may have to move "
-                                   "a pinned face; give one of the two")]
         held = term.pinned_faces(pattern)
         if self.max_pinned is not None and len(held) > self.max_pinned:
             return [SettingProblem(where, (
@@ -338,6 +337,8 @@ class HingeKinematic(PinHooks, RigidFrames, Solver):
             raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
         done = close(self.contact, state.corners()[0], self.root).poses()
         out[0][j], out[1][j] = done.rot[0], done.pos[0]
+        if self.held is not None:  # the pinned face (the root: the closing never moved it) exactly at its raw pose
+            self.held.store_poses(out[0][j], out[1][j], j)
 
 
 NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
@@ -348,10 +349,10 @@ def _newton_contact(pattern, effects):
     term = next((t for t in effects if t.kind == "contact"), None)
     if term is None:
         return None
-    from origami_anim.effects.contact import Contact
     from origami_anim.effects.contact_barrier import NewtonContact
+    from origami_anim.effects.contact_pin import contact_for
 
-    return NewtonContact(Contact(pattern, term.thickness), start_orders=term.start_orders)
+    return NewtonContact(contact_for(pattern, term.thickness, effects), start_orders=term.start_orders)
 
 
 @dataclass(frozen=True)
@@ -403,7 +404,7 @@ class HingeNewton(PinHooks, RigidFrames, Solver):
         state = newton.NewtonState(pattern, self.pin_start(start, frames), self.root, hint, backend, self.holdable)
         if self.held is not None:
             state.fixed = self.held.faces  # the pinned faces: steps leave them where they are, as the root
-        if self.contact is not None:  # (pin and contact together are refused: pin_problems)
+        if self.contact is not None:  # with pin too: its PinnedContact moves only the others
             self.contact.begin(state)
         return _pinned(state, frames)
 
