@@ -128,3 +128,25 @@ def test_keys_are_met_as_closely_as_thickness_allows():
     assert moved[0] == 0.0  # the flat sheet, free: untouched
     assert moved[1] < 8.0  # the preliminary base: layers fanned by thickness, not a branch of the mechanism
     assert moved.max() < 20.0  # the petal folded: its stack of layers T apart (23 and 38 without the pull)
+
+
+def test_a_right_angled_degree_four_vertex_closes_only_with_one_of_its_lines_flat():
+    """Why BoxPleatPyramid (a 51 x 51 square grid, 1,024 vertices with pleats in both directions)
+    cannot be closed: at a degree-4 vertex whose sector angles are all 90 degrees, the fold angles
+    of its two lines obey tan(rho_1 / 2) = p tan(rho_2 / 2) with p = cos((a + b) / 2) / cos((a - b) / 2)
+    = 0, so with rigid faces one line stays flat while the other folds. Folding both at once (the
+    pleat's in-betweens) leaves gaps no rigid solver can close; closing picks one line."""
+    from origami_anim.model import generators
+
+    pattern = generators.square_grid(2, 2)  # one interior vertex, lines x = 1 and y = 1
+    both = generators.grid_pleat_angles(pattern, np.radians(90), 0) + generators.grid_pleat_angles(pattern, np.radians(90), 1)
+    scene = generators.fold_scene(pattern, [np.zeros(pattern.n_creases), both], inbetweens=3)
+    run = pipeline.run(scene.with_correction(solver="newton", carry=True, iterations=40), with_metrics=False)
+    out = run.corrected_corners()
+    lines = generators.grid_pleat_angles(pattern, 1.0, 0) != 0  # the creases of line x = 1
+    angles = np.abs(continuous_fold_angles(pattern, out))
+    raw_gaps = gap_stats(pattern, run.raw_corners())[0]
+    assert (raw_gaps[1:] > 0.1).all()  # both lines folding at once: the raw frames' hinges open wide
+    assert gap_stats(pattern, out)[0].max() <= 1e-9 * pattern.sheet_size  # closed ...
+    assert (np.minimum(angles[:, lines].max(axis=1), angles[:, ~lines].max(axis=1)) < 1e-6).all()  # ... one line flat
+    assert angles[1:].max(axis=1).min() > np.radians(10)  # while the other folds
