@@ -7,7 +7,7 @@ thickness), the worst gap, how far each key moved (worst fold angle, degrees), t
 step over its segment's largest raw step, and the correction's time per frame. The machine is
 shared: read the ratios of one run, not the absolute times.
 
-    PYTHONPATH=$PWD python benchmarks/newton_contact.py [--solvers projection newton kinematic]
+    PYTHONPATH=$PWD python benchmarks/newton_contact.py [--solvers projection newton kinematic semi-implicit explicit]
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --hessian diagonal --solvers newton
     PYTHONPATH=$PWD python benchmarks/newton_contact.py --miura 50 50 --frames 12
 
@@ -111,7 +111,7 @@ def miura(nx: int, ny: int, frames: int, rho_end: float, share: float) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", type=Path, default=ROOT / "keyframes" / "petal_fold_contact.yaml")
-    parser.add_argument("--solvers", nargs="+", default=["projection", "newton", "kinematic"])
+    parser.add_argument("--solvers", nargs="+", default=["projection", "newton", "kinematic", "semi-implicit", "explicit"])
     parser.add_argument("--hessian", choices=["full", "diagonal"], default="full")
     parser.add_argument("--miura", type=int, nargs=2, metavar=("NX", "NY"))
     parser.add_argument("--frames", type=int, default=12)
