@@ -150,3 +150,30 @@ def test_a_right_angled_degree_four_vertex_closes_only_with_one_of_its_lines_fla
     assert gap_stats(pattern, out)[0].max() <= 1e-9 * pattern.sheet_size  # closed ...
     assert (np.minimum(angles[:, lines].max(axis=1), angles[:, ~lines].max(axis=1)) < 1e-6).all()  # ... one line flat
     assert angles[1:].max(axis=1).min() > np.radians(10)  # while the other folds
+
+
+def test_settle_stops_a_frame_whose_acceptable_gap_has_stalled_and_not_one_still_closing(monkeypatch):
+    from origami_anim.solvers import newton
+
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))  # acceptable: below 1e-8 (1e-6 T)
+    gaps = {"now": 4.4e-9}
+    steps = []
+
+    def step(state, run_):
+        steps.append(1)
+        gaps["now"] *= gaps.get("factor", 1.0)
+
+    monkeypatch.setattr(contact_barrier, "barrier_step", step)
+    monkeypatch.setattr(newton, "worst_gaps", lambda state: np.array([gaps["now"]]))
+    monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: gaps["now"] <= 1e-12)
+    contact_barrier.settle(None, run)  # stuck at 4.4e-9 (BoxPleatPyramid's first in-between): stops
+    assert len(steps) == contact_barrier.STALL_STEPS
+    steps.clear()
+    gaps.update(now=4.4e-9, factor=0.7)  # falling 30 % a step: goes on until closed (24 steps)
+    contact_barrier.settle(None, run)
+    assert 4 * contact_barrier.STALL_STEPS < len(steps) < contact_barrier.CLOSING_STEPS
+    steps.clear()
+    gaps.update(now=1e-6, factor=1.0)  # stuck, but far above what a closed frame may keep: all its steps
+    contact_barrier.settle(None, run)
+    assert len(steps) == contact_barrier.CLOSING_STEPS and not run.acceptable(1e-6) and run.acceptable(4.4e-9)

@@ -85,7 +85,19 @@ CLOSED = 1e-10
 """A frame closes when its worst gap is below this times the sheet's size (newton's tolerance is 1e-9)."""
 
 UNCLOSED = 1e-9
-"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet."""
+"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet ..."""
+
+UNCLOSED_SHARE = 1e-6
+"""... and above this share of the thickness: below it the faces lie on their free sheet a million
+times closer than any two layers may. A square grid's frames that fold one line while its crossing
+line is flat sit at a singular point of the mechanism, where the steps creep: BoxPleatPyramid's
+first in-between stops at a worst gap of 4.4e-9 (2.2e-9 of its sheet, T = 0.01), every further
+step kept and refused in turn without changing it."""
+
+STALL_STEPS = 5
+STALL_SHARE = 0.99
+"""`settle` stops a frame whose worst gap is acceptable (`NewtonContact.acceptable`) but fell by less
+than 1 - STALL_SHARE over the last STALL_STEPS steps (it would creep on to CLOSING_STEPS)."""
 
 APART = 0.9
 """... and no two layers closer than this share of the thickness (the barrier's own minimum is at 1)."""
@@ -193,6 +205,10 @@ class NewtonContact:
         pattern = state.pattern
         return bool(newton.worst_gaps(state)[0] <= CLOSED * pattern.sheet_size
                     and len(self.collisions(self.x, APART * self.contact.thickness)) == 0)
+
+    def acceptable(self, gap: float) -> bool:
+        """A frame's worst gap its closed faces may keep (UNCLOSED of the sheet, UNCLOSED_SHARE of T)."""
+        return gap <= max(UNCLOSED * self.contact.pattern.sheet_size, UNCLOSED_SHARE * self.contact.thickness)
 
     def pull(self, x: np.ndarray, mu: float) -> float:
         """mu / 2 |x - target|^2: toward the frame's own place, where nothing is in the way."""
@@ -401,9 +417,16 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
 
 
 def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
-    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart."""
+    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart, or its
+    acceptable gap has stalled (STALL_STEPS)."""
+    from origami_anim.solvers import newton
+
+    gaps = []
     for _ in range(steps):
         if run.settled(state):
+            return
+        gaps.append(float(newton.worst_gaps(state)[0]))
+        if len(gaps) > STALL_STEPS and run.acceptable(gaps[-1]) and gaps[-1] > STALL_SHARE * gaps[-1 - STALL_STEPS]:
             return
         barrier_step(state, run)
 
@@ -425,7 +448,7 @@ class ClosedContactRun(ContactRun):
             state = close(self.closing, free, self.root, here=True)
         from origami_anim.solvers import newton
 
-        if newton.worst_gaps(state)[0] > UNCLOSED * self.contact.pattern.sheet_size:
+        if not self.closing.acceptable(float(newton.worst_gaps(state)[0])):
             self.unclosed += 1  # not closed within CLOSING_STEPS: the free sheet it started from stands
             return free
         self.previous = self.reference = self.closing.sheet_corners()
