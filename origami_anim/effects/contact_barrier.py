@@ -41,11 +41,14 @@ and the barrier then trade back and forth, E stalled near 6e-7 after 40 iteratio
 Hessian closed the same frame to 1e-16 in 25 (a contact pair's relative motion is what the barrier
 resists; its diagonal blocks alone see each point pushed against a wall, not against the other).
 
-Other solvers: the projection solver's frames (free sheet, faces off it by their gaps) and the
-kinematic solver's (exact, but reached without contact) are closed by `close`: the same barrier
-Newton steps, from the projection's free sheet or from the last closed frame toward the kinematic
-one, so every frame they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and
-`HingeKinematic.store`). A frame that does not close within `CLOSING_STEPS` keeps its free sheet.
+Other solvers: the projection and dynamics solvers' frames (free sheet, faces off it by their
+gaps: 0.28 for the dynamics solvers on the Petal fold after 10 iterations) and the kinematic
+solver's (exact, but reached without contact) are closed by `close`: the same barrier Newton
+steps, from the free sheet or from the last closed frame toward the kinematic one, so every frame
+they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and `HingeKinematic.store`).
+The continuation (PULL) is what lets the dynamics solvers' wide-gap frames close: without it the
+Petal fold's last frame stays open (gap 0.059, 27 crossings). A frame that does not close within
+`CLOSING_STEPS` (nor stalls at an acceptable gap, `settle`) keeps its free sheet.
 
 Candidates (ipctk's broad phase) are built once per frame, inflated by the thickness plus a
 margin, and reused by every iteration whose start and end stay within the margin of where they
