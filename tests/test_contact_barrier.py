@@ -177,3 +177,25 @@ def test_settle_stops_a_frame_whose_acceptable_gap_has_stalled_and_not_one_still
     gaps.update(now=1e-6, factor=1.0)  # stuck, but far above what a closed frame may keep: all its steps
     contact_barrier.settle(None, run)
     assert len(steps) == contact_barrier.CLOSING_STEPS and not run.acceptable(1e-6) and run.acceptable(4.4e-9)
+
+
+def test_a_barrier_system_that_loses_definiteness_is_tried_again_at_more_damping(monkeypatch):
+    from origami_anim.errors import ConvergenceError
+
+    pattern = two_squares()
+    raw = layers_at(pattern, np.linspace(0.03, -0.01, 5))  # the top layer pressed onto the bottom one
+    failures = {"left": 3}
+    factorise = contact_barrier.BarrierFactor.factorise
+
+    def flaky(self, matrix):
+        if failures["left"]:
+            failures["left"] -= 1
+            raise ConvergenceError("newton: the damped system with contact is not positive definite (test)")
+        return factorise(self, matrix)
+
+    monkeypatch.setattr(contact_barrier.BarrierFactor, "factorise", flaky)
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    out = np.stack([contact_barrier.close(run, frame).corners()[0] for frame in raw])
+    assert failures["left"] == 0  # the refusals happened ...
+    assert thickness(pattern, out, 0.01).min_distance.min() >= 0.9 * 0.01  # ... and the frames still stand apart
+    assert (out[:, 4:, 2].mean(axis=1) > out[:, :4, 2].mean(axis=1)).all()

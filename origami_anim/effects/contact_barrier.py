@@ -364,15 +364,20 @@ def _try_step(state, run: NewtonContact) -> bool:
     held = np.zeros(state.angles.shape, dtype=bool)
     holdable = np.zeros(state.angles.shape[1], dtype=bool)
     holdable[state.system.hold_creases] = True
-    for _ in range(newton.HOLD_ROUNDS):
-        newton._linearise(state, arms, held)
-        delta = newton._step(state, grad)
-        trial = newton._trial(state, delta)
-        more = newton._crossed(state, trial) & holdable & ~held
-        if not more.any():
-            break
-        held |= more
-        state.held_count += int(more.sum())
+    try:
+        for _ in range(newton.HOLD_ROUNDS):
+            newton._linearise(state, arms, held)
+            delta = newton._step(state, grad)
+            trial = newton._trial(state, delta)
+            more = newton._crossed(state, trial) & holdable & ~held
+            if not more.any():
+                break
+            held |= more
+            state.held_count += int(more.sum())
+    except ConvergenceError:  # rounding against the barrier's stiff blocks lost definiteness (BoxPleatPyramid's
+        # fifth frame): the step is refused and tried again at more damping, as one that does not lower Psi
+        state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
+        return bool(state.damping[0] < newton.MAX_DAMPING)
     dx = getattr(state.linear, "factor", state.factor).solution.reshape(-1, 3)  # the factor the step used
     share = run.step_size(run.x, run.x + dx)
     if share < 1.0:
