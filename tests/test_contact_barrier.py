@@ -42,7 +42,7 @@ def free_between_frames(contact: Contact, frames: np.ndarray) -> bool:
     return True
 
 
-@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection"])
+@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection", "semi-implicit", "explicit"])
 def test_every_rigid_solver_with_contact_leaves_no_crossing_of_any_kind_on_the_petal_fold(solver):
     scene = petal_contact(solver)
     out = pipeline.run(scene, with_metrics=False).corrected_corners()
@@ -176,3 +176,74 @@ def test_the_closing_finds_its_pairs_and_clips_its_steps_by_their_own_broad_phas
         x = run.contact.points(layers_at(pattern, [height])[0])
         assert (len(run.collisions(x)) > 0) == pairs
         assert np.isclose(run.closest(x), min(height, 0.01))
+
+
+def test_a_right_angled_degree_four_vertex_closes_only_with_one_of_its_lines_flat():
+    """Why BoxPleatPyramid (a 51 x 51 square grid, 1,024 vertices with pleats in both directions)
+    cannot be closed: at a degree-4 vertex whose sector angles are all 90 degrees, the fold angles
+    of its two lines obey tan(rho_1 / 2) = p tan(rho_2 / 2) with p = cos((a + b) / 2) / cos((a - b) / 2)
+    = 0, so with rigid faces one line stays flat while the other folds. Folding both at once (the
+    pleat's in-betweens) leaves gaps no rigid solver can close; closing picks one line."""
+    from origami_anim.model import generators
+
+    pattern = generators.square_grid(2, 2)  # one interior vertex, lines x = 1 and y = 1
+    both = generators.grid_pleat_angles(pattern, np.radians(90), 0) + generators.grid_pleat_angles(pattern, np.radians(90), 1)
+    scene = generators.fold_scene(pattern, [np.zeros(pattern.n_creases), both], inbetweens=3)
+    run = pipeline.run(scene.with_correction(solver="newton", carry=True, iterations=40), with_metrics=False)
+    out = run.corrected_corners()
+    lines = generators.grid_pleat_angles(pattern, 1.0, 0) != 0  # the creases of line x = 1
+    angles = np.abs(continuous_fold_angles(pattern, out))
+    raw_gaps = gap_stats(pattern, run.raw_corners())[0]
+    assert (raw_gaps[1:] > 0.1).all()  # both lines folding at once: the raw frames' hinges open wide
+    assert gap_stats(pattern, out)[0].max() <= 1e-9 * pattern.sheet_size  # closed ...
+    assert (np.minimum(angles[:, lines].max(axis=1), angles[:, ~lines].max(axis=1)) < 1e-6).all()  # ... one line flat
+    assert angles[1:].max(axis=1).min() > np.radians(10)  # while the other folds
+
+
+def test_settle_stops_a_frame_whose_acceptable_gap_has_stalled_and_not_one_still_closing(monkeypatch):
+    from origami_anim.solvers import newton
+
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))  # acceptable: below 1e-8 (1e-6 T)
+    gaps = {"now": 4.4e-9}
+    steps = []
+
+    def step(state, run_):
+        steps.append(1)
+        gaps["now"] *= gaps.get("factor", 1.0)
+
+    monkeypatch.setattr(contact_barrier, "barrier_step", step)
+    monkeypatch.setattr(newton, "worst_gaps", lambda state: np.array([gaps["now"]]))
+    monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: gaps["now"] <= 1e-12)
+    contact_barrier.settle(None, run)  # stuck at 4.4e-9 (BoxPleatPyramid's first in-between): stops
+    assert len(steps) == contact_barrier.STALL_STEPS
+    steps.clear()
+    gaps.update(now=4.4e-9, factor=0.7)  # falling 30 % a step: goes on until closed (24 steps)
+    contact_barrier.settle(None, run)
+    assert 4 * contact_barrier.STALL_STEPS < len(steps) < contact_barrier.CLOSING_STEPS
+    steps.clear()
+    gaps.update(now=1e-6, factor=1.0)  # stuck, but far above what a closed frame may keep: all its steps
+    contact_barrier.settle(None, run)
+    assert len(steps) == contact_barrier.CLOSING_STEPS and not run.acceptable(1e-6) and run.acceptable(4.4e-9)
+
+
+def test_a_barrier_system_that_loses_definiteness_is_tried_again_at_more_damping(monkeypatch):
+    from origami_anim.errors import ConvergenceError
+
+    pattern = two_squares()
+    raw = layers_at(pattern, np.linspace(0.03, -0.01, 5))  # the top layer pressed onto the bottom one
+    failures = {"left": 3}
+    factorise = contact_barrier.BarrierFactor.factorise
+
+    def flaky(self, matrix):
+        if failures["left"]:
+            failures["left"] -= 1
+            raise ConvergenceError("newton: the damped system with contact is not positive definite (test)")
+        return factorise(self, matrix)
+
+    monkeypatch.setattr(contact_barrier.BarrierFactor, "factorise", flaky)
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    out = np.stack([contact_barrier.close(run, frame).corners()[0] for frame in raw])
+    assert failures["left"] == 0  # the refusals happened ...
+    assert thickness(pattern, out, 0.01).min_distance.min() >= 0.9 * 0.01  # ... and the frames still stand apart
+    assert (out[:, 4:, 2].mean(axis=1) > out[:, :4, 2].mean(axis=1)).all()

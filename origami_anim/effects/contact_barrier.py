@@ -41,11 +41,14 @@ and the barrier then trade back and forth, E stalled near 6e-7 after 40 iteratio
 Hessian closed the same frame to 1e-16 in 25 (a contact pair's relative motion is what the barrier
 resists; its diagonal blocks alone see each point pushed against a wall, not against the other).
 
-Other solvers: the projection solver's frames (free sheet, faces off it by their gaps) and the
-kinematic solver's (exact, but reached without contact) are closed by `close`: the same barrier
-Newton steps, from the projection's free sheet or from the last closed frame toward the kinematic
-one, so every frame they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and
-`HingeKinematic.store`). A frame that does not close within `CLOSING_STEPS` keeps its free sheet.
+Other solvers: the projection and dynamics solvers' frames (free sheet, faces off it by their
+gaps: 0.28 for the dynamics solvers on the Petal fold after 10 iterations) and the kinematic
+solver's (exact, but reached without contact) are closed by `close`: the same barrier Newton
+steps, from the free sheet or from the last closed frame toward the kinematic one, so every frame
+they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and `HingeKinematic.store`).
+The continuation (PULL) is what lets the dynamics solvers' wide-gap frames close: without it the
+Petal fold's last frame stays open (gap 0.059, 27 crossings). A frame that does not close within
+`CLOSING_STEPS` (nor stalls at an acceptable gap, `settle`) keeps its free sheet.
 
 Broad phases (ipctk's): each sheet's pairs within the thickness from a broad phase of its own, each
 step's CCD over the step's own swept boxes (inflated by half the floor). Measured in flat stacks
@@ -83,7 +86,19 @@ CLOSED = 1e-10
 """A frame closes when its worst gap is below this times the sheet's size (newton's tolerance is 1e-9)."""
 
 UNCLOSED = 1e-9
-"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet."""
+"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet ..."""
+
+UNCLOSED_SHARE = 1e-6
+"""... and above this share of the thickness: below it the faces lie on their free sheet a million
+times closer than any two layers may. A square grid's frames that fold one line while its crossing
+line is flat sit at a singular point of the mechanism, where the steps creep: BoxPleatPyramid's
+first in-between stops at a worst gap of 4.4e-9 (2.2e-9 of its sheet, T = 0.01), every further
+step kept and refused in turn without changing it."""
+
+STALL_STEPS = 5
+STALL_SHARE = 0.99
+"""`settle` stops a frame whose worst gap is acceptable (`NewtonContact.acceptable`) but fell by less
+than 1 - STALL_SHARE over the last STALL_STEPS steps (it would creep on to CLOSING_STEPS)."""
 
 APART = 0.9
 """... and no two layers closer than this share of the thickness (the barrier's own minimum is at 1)."""
@@ -197,6 +212,10 @@ class NewtonContact:
         pattern = state.pattern
         return bool(newton.worst_gaps(state)[0] <= CLOSED * pattern.sheet_size
                     and self.closest(self.x) >= APART * self.contact.thickness)
+
+    def acceptable(self, gap: float) -> bool:
+        """A frame's worst gap its closed faces may keep (UNCLOSED of the sheet, UNCLOSED_SHARE of T)."""
+        return gap <= max(UNCLOSED * self.contact.pattern.sheet_size, UNCLOSED_SHARE * self.contact.thickness)
 
     def pull(self, x: np.ndarray, mu: float) -> float:
         """mu / 2 |x - target|^2: toward the frame's own place, where nothing is in the way."""
@@ -348,15 +367,20 @@ def _try_step(state, run: NewtonContact) -> bool:
     held = np.zeros(state.angles.shape, dtype=bool)
     holdable = np.zeros(state.angles.shape[1], dtype=bool)
     holdable[state.system.hold_creases] = True
-    for _ in range(newton.HOLD_ROUNDS):
-        newton._linearise(state, arms, held)
-        delta = newton._step(state, grad)
-        trial = newton._trial(state, delta)
-        more = newton._crossed(state, trial) & holdable & ~held
-        if not more.any():
-            break
-        held |= more
-        state.held_count += int(more.sum())
+    try:
+        for _ in range(newton.HOLD_ROUNDS):
+            newton._linearise(state, arms, held)
+            delta = newton._step(state, grad)
+            trial = newton._trial(state, delta)
+            more = newton._crossed(state, trial) & holdable & ~held
+            if not more.any():
+                break
+            held |= more
+            state.held_count += int(more.sum())
+    except ConvergenceError:  # rounding against the barrier's stiff blocks lost definiteness (BoxPleatPyramid's
+        # fifth frame): the step is refused and tried again at more damping, as one that does not lower Psi
+        state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
+        return bool(state.damping[0] < newton.MAX_DAMPING)
     dx = getattr(state.linear, "factor", state.factor).solution.reshape(-1, 3)  # the factor the step used
     share = run.step_size(run.x, run.x + dx)
     if share < 1.0:
@@ -397,6 +421,9 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
     pattern = run.contact.pattern
     rot, pos = rigid_motions(pattern, corners)
     state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), root, run.sides)
+    pinned = getattr(run.contact, "pinned", None)  # with the pin effect (effects.contact_pin): steps never move them
+    if pinned is not None and len(pinned):
+        state.fixed = pinned
     run.begin(state, here)
     settle(state, run)
     run.finish(state)
@@ -404,13 +431,20 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
 
 
 def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
-    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart.
+    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart, or its
+    acceptable gap has stalled (STALL_STEPS).
 
-    All of them, even at a slow pace: stopping when the last 12 steps' pace could not close a frame
+    A slow pace alone does not stop it: stopping when the last 12 steps' pace could not close a frame
     in the steps left saved the 60 steps of a 2,450-face flat stack's frame that stays unclosed, but
     stopped Petal frames (kinematic) that crept at 5-10 % a step for a dozen steps and then closed."""
+    from origami_anim.solvers import newton
+
+    gaps = []
     for _ in range(steps):
         if run.settled(state):
+            return
+        gaps.append(float(newton.worst_gaps(state)[0]))
+        if len(gaps) > STALL_STEPS and run.acceptable(gaps[-1]) and gaps[-1] > STALL_SHARE * gaps[-1 - STALL_STEPS]:
             return
         barrier_step(state, run)
 
@@ -439,7 +473,7 @@ class ClosedContactRun(ContactRun):
             state = close(self.closing, free, self.root, here=True)
         from origami_anim.solvers import newton
 
-        if newton.worst_gaps(state)[0] > UNCLOSED * self.contact.pattern.sheet_size:
+        if not self.closing.acceptable(float(newton.worst_gaps(state)[0])):
             self.unclosed += 1  # not closed within CLOSING_STEPS: the free sheet it started from stands
             return free
         self.previous = self.reference = self.closing.sheet_corners()
