@@ -42,7 +42,7 @@ def free_between_frames(contact: Contact, frames: np.ndarray) -> bool:
     return True
 
 
-@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection"])
+@pytest.mark.parametrize("solver", ["newton", "kinematic", "projection", "semi-implicit", "explicit"])
 def test_every_rigid_solver_with_contact_leaves_no_crossing_of_any_kind_on_the_petal_fold(solver):
     scene = petal_contact(solver)
     out = pipeline.run(scene, with_metrics=False).corrected_corners()
@@ -56,11 +56,15 @@ def test_every_rigid_solver_with_contact_leaves_no_crossing_of_any_kind_on_the_p
 
 
 def test_without_the_barrier_the_same_frames_do_cross():
+    """Which closed state bare newton reaches is its path's (since its geodesic acceleration its
+    frames no longer cross, the way between them does); the projection solver's frames cross."""
     scene = petal_contact("newton")
     bare = pipeline.run(dataclasses.replace(scene, effects=()), with_metrics=False).corrected_corners()
-    assert penetration(scene.pattern, bare).pairs.sum() > 0  # what the test above would catch
     contact = Contact(scene.pattern, T)
-    assert not free_between_frames(contact, bare[1:])  # ... and the check between frames too
+    assert not free_between_frames(contact, bare[1:])  # what the check between frames above would catch
+    projected = petal_contact("projection")
+    bare = pipeline.run(dataclasses.replace(projected, effects=()), with_metrics=False).corrected_corners()
+    assert penetration(projected.pattern, bare).pairs.sum() > 0  # ... and the crossing check too
 
 
 def test_two_layers_driven_through_each_other_stay_apart_through_the_newton_barrier():
@@ -128,3 +132,118 @@ def test_keys_are_met_as_closely_as_thickness_allows():
     assert moved[0] == 0.0  # the flat sheet, free: untouched
     assert moved[1] < 8.0  # the preliminary base: layers fanned by thickness, not a branch of the mechanism
     assert moved.max() < 20.0  # the petal folded: its stack of layers T apart (23 and 38 without the pull)
+
+
+def test_the_contact_factor_solves_the_sum_and_analyses_again_only_for_a_new_pattern():
+    pytest.importorskip("sksparse.cholmod")
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    rng = np.random.default_rng(2)
+    n = 30
+    layout = sparse.diags([np.full(n - 1, -1.0), np.full(n, 4.0), np.full(n - 1, -1.0)], [-1, 0, 1], format="csc")
+
+    def coupling(a: int, b: int):  # a PSD block coupling unknowns a and b
+        return sparse.coo_matrix(([1.0, -1.0, -1.0, 1.0], ([a, a, b, b], [a, b, a, b])), shape=(n, n)).tocsc()
+
+    factor = object.__new__(contact_barrier.BarrierFactor)
+    factor._key = factor._symbolic = None
+    rhs = rng.random(n)
+    solve = factor._coupled(layout, coupling(0, 20))
+    assert np.allclose(solve(rhs), spsolve((layout + coupling(0, 20)).tocsc(), rhs))
+    first = factor._symbolic
+    solve = factor._coupled(layout, 3.0 * coupling(0, 20))  # the same pairs: the analysis is kept
+    assert factor._symbolic is first and np.allclose(solve(rhs), spsolve((layout + 3.0 * coupling(0, 20)).tocsc(), rhs))
+    solve = factor._coupled(layout, coupling(3, 25))  # new pairs: analysed again
+    assert factor._symbolic is not first and np.allclose(solve(rhs), spsolve((layout + coupling(3, 25)).tocsc(), rhs))
+
+
+def test_the_closing_finds_its_pairs_and_clips_its_steps_by_their_own_broad_phases():
+    """Pairs within T at each sheet by a broad phase of the sheet's own, a step's CCD over the step's
+    own swept boxes: the top layer driven through the bottom one stops above the floor, a move that
+    stays clear is taken whole, and the pairs found are exactly the pairs within T."""
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    start, through = (run.contact.points(f) for f in layers_at(pattern, [0.006, -0.006]))
+    share = run.step_size(start, through)
+    assert 0.0 < share < 0.5  # stopped before the layers meet (at half the way)
+    stop = start + share * (through - start)
+    assert run.closest(stop) >= 0.5 * contact_barrier.MIN_SHARE * 0.01 and not run.contact.crossing(
+        stop[pattern.vertex_of_corner])
+    lifted = start + np.array([0.0, 0.0, 0.5]) * (np.arange(pattern.n_vertices) >= 4)[:, None] * 0.01
+    assert run.step_size(start, lifted) == 1.0
+    for height, pairs in ((0.006, True), (0.011, False)):  # within T, and just beyond it
+        x = run.contact.points(layers_at(pattern, [height])[0])
+        assert (len(run.collisions(x)) > 0) == pairs
+        assert np.isclose(run.closest(x), min(height, 0.01))
+
+
+def test_a_right_angled_degree_four_vertex_closes_only_with_one_of_its_lines_flat():
+    """Why BoxPleatPyramid (a 51 x 51 square grid, 1,024 vertices with pleats in both directions)
+    cannot be closed: at a degree-4 vertex whose sector angles are all 90 degrees, the fold angles
+    of its two lines obey tan(rho_1 / 2) = p tan(rho_2 / 2) with p = cos((a + b) / 2) / cos((a - b) / 2)
+    = 0, so with rigid faces one line stays flat while the other folds. Folding both at once (the
+    pleat's in-betweens) leaves gaps no rigid solver can close; closing picks one line."""
+    from origami_anim.model import generators
+
+    pattern = generators.square_grid(2, 2)  # one interior vertex, lines x = 1 and y = 1
+    both = generators.grid_pleat_angles(pattern, np.radians(90), 0) + generators.grid_pleat_angles(pattern, np.radians(90), 1)
+    scene = generators.fold_scene(pattern, [np.zeros(pattern.n_creases), both], inbetweens=3)
+    run = pipeline.run(scene.with_correction(solver="newton", carry=True, iterations=40), with_metrics=False)
+    out = run.corrected_corners()
+    lines = generators.grid_pleat_angles(pattern, 1.0, 0) != 0  # the creases of line x = 1
+    angles = np.abs(continuous_fold_angles(pattern, out))
+    raw_gaps = gap_stats(pattern, run.raw_corners())[0]
+    assert (raw_gaps[1:] > 0.1).all()  # both lines folding at once: the raw frames' hinges open wide
+    assert gap_stats(pattern, out)[0].max() <= 1e-9 * pattern.sheet_size  # closed ...
+    assert (np.minimum(angles[:, lines].max(axis=1), angles[:, ~lines].max(axis=1)) < 1e-6).all()  # ... one line flat
+    assert angles[1:].max(axis=1).min() > np.radians(10)  # while the other folds
+
+
+def test_settle_stops_a_frame_whose_acceptable_gap_has_stalled_and_not_one_still_closing(monkeypatch):
+    from origami_anim.solvers import newton
+
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))  # acceptable: below 1e-8 (1e-6 T)
+    gaps = {"now": 4.4e-9}
+    steps = []
+
+    def step(state, run_):
+        steps.append(1)
+        gaps["now"] *= gaps.get("factor", 1.0)
+
+    monkeypatch.setattr(contact_barrier, "barrier_step", step)
+    monkeypatch.setattr(newton, "worst_gaps", lambda state: np.array([gaps["now"]]))
+    monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: gaps["now"] <= 1e-12)
+    contact_barrier.settle(None, run)  # stuck at 4.4e-9 (BoxPleatPyramid's first in-between): stops
+    assert len(steps) == contact_barrier.STALL_STEPS
+    steps.clear()
+    gaps.update(now=4.4e-9, factor=0.7)  # falling 30 % a step: goes on until closed (24 steps)
+    contact_barrier.settle(None, run)
+    assert 4 * contact_barrier.STALL_STEPS < len(steps) < contact_barrier.CLOSING_STEPS
+    steps.clear()
+    gaps.update(now=1e-6, factor=1.0)  # stuck, but far above what a closed frame may keep: all its steps
+    contact_barrier.settle(None, run)
+    assert len(steps) == contact_barrier.CLOSING_STEPS and not run.acceptable(1e-6) and run.acceptable(4.4e-9)
+
+
+def test_a_barrier_system_that_loses_definiteness_is_tried_again_at_more_damping(monkeypatch):
+    from origami_anim.errors import ConvergenceError
+
+    pattern = two_squares()
+    raw = layers_at(pattern, np.linspace(0.03, -0.01, 5))  # the top layer pressed onto the bottom one
+    failures = {"left": 3}
+    factorise = contact_barrier.BarrierFactor.factorise
+
+    def flaky(self, matrix):
+        if failures["left"]:
+            failures["left"] -= 1
+            raise ConvergenceError("newton: the damped system with contact is not positive definite (test)")
+        return factorise(self, matrix)
+
+    monkeypatch.setattr(contact_barrier.BarrierFactor, "factorise", flaky)
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    out = np.stack([contact_barrier.close(run, frame).corners()[0] for frame in raw])
+    assert failures["left"] == 0  # the refusals happened ...
+    assert thickness(pattern, out, 0.01).min_distance.min() >= 0.9 * 0.01  # ... and the frames still stand apart
+    assert (out[:, 4:, 2].mean(axis=1) > out[:, :4, 2].mean(axis=1)).all()

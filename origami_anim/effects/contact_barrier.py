@@ -41,15 +41,19 @@ and the barrier then trade back and forth, E stalled near 6e-7 after 40 iteratio
 Hessian closed the same frame to 1e-16 in 25 (a contact pair's relative motion is what the barrier
 resists; its diagonal blocks alone see each point pushed against a wall, not against the other).
 
-Other solvers: the projection solver's frames (free sheet, faces off it by their gaps) and the
-kinematic solver's (exact, but reached without contact) are closed by `close`: the same barrier
-Newton steps, from the projection's free sheet or from the last closed frame toward the kinematic
-one, so every frame they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and
-`HingeKinematic.store`). A frame that does not close within `CLOSING_STEPS` keeps its free sheet.
+Other solvers: the projection and dynamics solvers' frames (free sheet, faces off it by their
+gaps: 0.28 for the dynamics solvers on the Petal fold after 10 iterations) and the kinematic
+solver's (exact, but reached without contact) are closed by `close`: the same barrier Newton
+steps, from the free sheet or from the last closed frame toward the kinematic one, so every frame
+they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and `HingeKinematic.store`).
+The continuation (PULL) is what lets the dynamics solvers' wide-gap frames close: without it the
+Petal fold's last frame stays open (gap 0.059, 27 crossings). A frame that does not close within
+`CLOSING_STEPS` (nor stalls at an acceptable gap, `settle`) keeps its free sheet.
 
-Candidates (ipctk's broad phase) are built once per frame, inflated by the thickness plus a
-margin, and reused by every iteration whose start and end stay within the margin of where they
-were built; a step that goes farther builds them again, over its own sweep.
+Broad phases (ipctk's): each sheet's pairs within the thickness from a broad phase of its own, each
+step's CCD over the step's own swept boxes (inflated by half the floor). Measured in flat stacks
+(benchmarks/contact.py): reusing one set of candidates over a ball of 2 thicknesses around the
+frame's start held ~100x the pairs actually within T, and reading them cost more than building.
 """
 from __future__ import annotations
 
@@ -71,9 +75,6 @@ PULL_END = 1e-9
 """A continuation toward the frame's start (before contact stopped it): mu / 2 |x - target|^2 with
 mu from PULL, times PULL_DECAY each kept step, 0 below PULL_END (the frame then closes exactly)."""
 
-MARGIN = 2.0
-"""Candidates are reused while every point stays within this many thicknesses of where they were built."""
-
 HESSIAN = "full"
 """How the barrier's Hessian enters the vertex system: "full" (contact pairs coupled, a new symbolic
 analysis when the pairs change) or "diagonal" (each vertex's own 3 x 3 block, the layout's pattern)."""
@@ -85,7 +86,19 @@ CLOSED = 1e-10
 """A frame closes when its worst gap is below this times the sheet's size (newton's tolerance is 1e-9)."""
 
 UNCLOSED = 1e-9
-"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet."""
+"""A frame whose worst gap stays above this times the sheet's size after `close` keeps its free sheet ..."""
+
+UNCLOSED_SHARE = 1e-6
+"""... and above this share of the thickness: below it the faces lie on their free sheet a million
+times closer than any two layers may. A square grid's frames that fold one line while its crossing
+line is flat sit at a singular point of the mechanism, where the steps creep: BoxPleatPyramid's
+first in-between stops at a worst gap of 4.4e-9 (2.2e-9 of its sheet, T = 0.01), every further
+step kept and refused in turn without changing it."""
+
+STALL_STEPS = 5
+STALL_SHARE = 0.99
+"""`settle` stops a frame whose worst gap is acceptable (`NewtonContact.acceptable`) but fell by less
+than 1 - STALL_SHARE over the last STALL_STEPS steps (it would creep on to CLOSING_STEPS)."""
 
 APART = 0.9
 """... and no two layers closer than this share of the thickness (the barrier's own minimum is at 1)."""
@@ -106,10 +119,9 @@ class NewtonContact:
         self.x: np.ndarray | None = None  # this frame's x (V, 3), free of crossings
         self.target: np.ndarray | None = None  # this frame's start's x, before contact stopped it
         self.mu = 0.0
-        self.candidates = None
-        self._found = {}
-        self.built_at = None
-        self.reach = 0.0
+        self._found = {}  # pairs within reach per sheet array (`collisions`)
+        self._derivatives = None  # (x, the barrier's gradient and Hessian there)
+        self.refused = False
         self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
         self.clipped = 0  # steps the collision-free line search shortened
@@ -134,6 +146,7 @@ class NewtonContact:
         self.x = contact.points(placed)
         self.target = contact.points(start)  # where the frame would go with nothing in the way
         self.mu = PULL
+        self.refused = False  # the last step was refused (`_try_step`'s damping)
         rot, pos = rigid_motions(pattern, placed)
         state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
         state._corners = None
@@ -163,35 +176,34 @@ class NewtonContact:
 
     # ------------------------------------------------------------ the potential
     def _build(self, start: np.ndarray, end: np.ndarray) -> None:
-        """Candidates for the motion start -> end: a ball (every point within MARGIN thicknesses of
-        `start`, reused by later steps that stay in it) when the move is that small, else the move's
-        own sweep (ipctk's per-primitive swept boxes: far tighter than one radius for all)."""
-        t, mesh = self.contact.thickness, self.contact.mesh
-        self.candidates = ipctk.Candidates()
-        self._found = {}
-        if float(np.abs(end - start).max(initial=0.0)) <= MARGIN * t:
-            self.reach = MARGIN * t
-            self.candidates.build(mesh, np.asfortranarray(start), t + 2.0 * self.reach)
-            self.built_at = start
-        else:
-            self.candidates.build(mesh, np.asfortranarray(start), np.asfortranarray(end), t)
-            self.built_at = None
-
-    def _covers(self, *points: np.ndarray) -> bool:
-        return self.built_at is not None and all(np.abs(p - self.built_at).max(initial=0.0) <= self.reach
-                                                 for p in points)
+        """Forget the pairs found so far (a new frame: its sheet is new)."""
+        self._found, self._derivatives = {}, None
 
     def collisions(self, x: np.ndarray, reach: float | None = None) -> ipctk.NormalCollisions:
-        """Pairs closer than `reach` (the thickness) at x, which lies on the candidates' motion; kept
-        per array for the candidates' life (a step's trial becomes the next step's start)."""
+        """Pairs closer than `reach` (the thickness) at x, by a broad phase of x's own (boxes inflated
+        by reach / 2: ipctk pairs two primitives when their inflated boxes overlap); kept for the last
+        few arrays (a step's trial becomes the next step's start).
+
+        One broad phase per sheet, not one reused over a ball around the frame's start: the pairs
+        within a ball of MARGIN thicknesses were ~100x those within T in flat stacks (55,000 against
+        ~470 at 968 faces), and reading them cost more than building again (~2 ms)."""
         reach = self.contact.thickness if reach is None else reach
         cached = self._found.get((id(x), reach))
         if cached is not None and cached[0] is x:
             return cached[1]
         found = ipctk.NormalCollisions()
-        found.build(self.candidates, self.contact.mesh, np.asfortranarray(x), reach)
+        found.build(self.contact.mesh, np.asfortranarray(x), reach)
+        if len(self._found) >= 4:
+            self._found.pop(next(iter(self._found)))
         self._found[(id(x), reach)] = (x, found)
         return found
+
+    def closest(self, x: np.ndarray) -> float:
+        """The smallest distance between primitives sharing no vertex at x, up to the thickness."""
+        found = self.collisions(x)
+        if len(found) == 0:
+            return self.contact.thickness
+        return float(np.sqrt(found.compute_minimum_distance(self.contact.mesh, np.asfortranarray(x))))
 
     def settled(self, state) -> bool:
         """Closed (worst gap below CLOSED) with no two layers closer than APART thicknesses."""
@@ -199,7 +211,11 @@ class NewtonContact:
 
         pattern = state.pattern
         return bool(newton.worst_gaps(state)[0] <= CLOSED * pattern.sheet_size
-                    and len(self.collisions(self.x, APART * self.contact.thickness)) == 0)
+                    and self.closest(self.x) >= APART * self.contact.thickness)
+
+    def acceptable(self, gap: float) -> bool:
+        """A frame's worst gap its closed faces may keep (UNCLOSED of the sheet, UNCLOSED_SHARE of T)."""
+        return gap <= max(UNCLOSED * self.contact.pattern.sheet_size, UNCLOSED_SHARE * self.contact.thickness)
 
     def pull(self, x: np.ndarray, mu: float) -> float:
         """mu / 2 |x - target|^2: toward the frame's own place, where nothing is in the way."""
@@ -209,26 +225,31 @@ class NewtonContact:
         return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
 
     def derivatives(self, x: np.ndarray):
-        """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse."""
-        from scipy import sparse
-
+        """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse; kept for the last x
+        (a refused step is tried again from the same x with more damping: ipctk's Hessian is the
+        step's dearest part, ~20-30 us a pair, and in a flat stack every other step was refused)."""
+        if self._derivatives is not None and self._derivatives[0] is x:
+            return self._derivatives[1]
         found, mesh, points = self.collisions(x), self.contact.mesh, np.asfortranarray(x)
         n = self.contact.pattern.n_vertices
         if len(found) == 0:
-            return np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
-        gradient = self.barrier.gradient(found, mesh, points).reshape(-1, 3)
-        return gradient, self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP)
+            result = np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
+        else:
+            result = (self.barrier.gradient(found, mesh, points).reshape(-1, 3),
+                      self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP))
+        self._derivatives = (x, result)
+        return result
 
     def step_size(self, x: np.ndarray, end: np.ndarray) -> float:
-        """The share of the linear motion x -> end that stays free of crossings and above the floor."""
-        if not self._covers(x, end):
-            self._build(x, end)
+        """The share of the linear motion x -> end that stays free of crossings and above the floor:
+        AdditiveCCD over the motion's own candidates (ipctk's swept boxes inflated by half the floor,
+        as `ipctk.compute_collision_free_stepsize` builds them: 5,000-8,000 at 968 faces in a flat
+        stack, where a ball reused across steps held 55,000 and its CCD took 10x longer)."""
         mesh, start, stop = self.contact.mesh, np.asfortranarray(x), np.asfortranarray(end)
-        floor = MIN_SHARE * self.contact.thickness
-        near = self.collisions(x, 2.0 * floor)
-        if len(near):  # below twice its floor AdditiveCCD can miss an impact (see effects.contact)
-            floor = min(floor, 0.5 * float(np.sqrt(near.compute_minimum_distance(mesh, start))))
-        share = float(self.candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
+        floor = min(MIN_SHARE * self.contact.thickness, 0.5 * self.closest(x))  # below twice its floor AdditiveCCD can miss an impact (see effects.contact)
+        candidates = ipctk.Candidates()
+        candidates.build(mesh, start, stop, 0.5 * floor)
+        share = float(candidates.compute_collision_free_stepsize(mesh, start, stop, floor, self.contact.ccd))
         return 1.0 if share >= 1.0 else LINE_SHARE * share
 
 
@@ -262,8 +283,8 @@ class BarrierFactor:
         self.hessian, self.gradient = hessian, gradient
 
     def factorise(self, matrix) -> None:
-        h = self.hessian.tocoo()
         if HESSIAN == "diagonal":
+            h = self.hessian.tocoo()
             same = h.row // 3 == h.col // 3
             values = np.zeros(len(self._slots))
             index = (h.row[same] // 3) * 9 + (h.row[same] % 3) * 3 + h.col[same] % 3
@@ -272,22 +293,15 @@ class BarrierFactor:
             self.inner.factorise(matrix)
             self._solve = self.inner.solve
             return
-        self._solve = self._coupled(matrix, h)
+        self._solve = self._coupled(matrix, self.hessian)
 
-    def _coupled(self, matrix, h):
-        """Factorise matrix + H_B over the layout's pattern and the contact pairs' blocks."""
-        from scipy import sparse
-
-        a, b = h.row // 3, h.col // 3
-        pairs = np.unique(np.stack([a[a != b], b[a != b]], axis=1), axis=0)
-        k = np.arange(3)
-        pr = (3 * pairs[:, 0, None, None] + k[None, :, None] + 0 * k[None, None, :]).ravel()
-        pc = (3 * pairs[:, 1, None, None] + 0 * k[None, :, None] + k[None, None, :]).ravel()
-        m = matrix.tocoo()
-        total = sparse.coo_matrix((np.concatenate([m.data, h.data, np.zeros(len(pr))]),
-                                   (np.concatenate([m.row, h.row, pr]), np.concatenate([m.col, h.col, pc]))),
-                                  shape=matrix.shape).tocsc()
-        key = pairs.tobytes()
+    def _coupled(self, matrix, hessian):
+        """Factorise matrix + H_B (their sum in CSC, which merges the two patterns column by column in
+        linear time), the symbolic analysis made again only when the sum's pattern changes (when the
+        contact pairs do): at 10,000 faces in a flat stack the sum through coordinate lists with a
+        zero block per coupled pair took 0.25 s a step."""
+        total = (matrix.tocsc() + hessian.tocsc()).tocsc()
+        total.sort_indices()
         try:
             from sksparse.cholmod import CholmodNotPositiveDefiniteError, analyze
         except ImportError:
@@ -295,8 +309,9 @@ class BarrierFactor:
 
             return splu(total, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                         options={"SymmetricMode": True}).solve
-        if key != self._key:
-            self._symbolic, self._key = analyze(total), key
+        if self._key is None or not (np.array_equal(self._key[0], total.indptr)
+                                     and np.array_equal(self._key[1], total.indices)):
+            self._symbolic, self._key = analyze(total), (total.indptr.copy(), total.indices.copy())
         try:
             self._symbolic.cholesky_inplace(total)
         except CholmodNotPositiveDefiniteError as error:
@@ -352,15 +367,20 @@ def _try_step(state, run: NewtonContact) -> bool:
     held = np.zeros(state.angles.shape, dtype=bool)
     holdable = np.zeros(state.angles.shape[1], dtype=bool)
     holdable[state.system.hold_creases] = True
-    for _ in range(newton.HOLD_ROUNDS):
-        newton._linearise(state, arms, held)
-        delta = newton._step(state, grad)
-        trial = newton._trial(state, delta)
-        more = newton._crossed(state, trial) & holdable & ~held
-        if not more.any():
-            break
-        held |= more
-        state.held_count += int(more.sum())
+    try:
+        for _ in range(newton.HOLD_ROUNDS):
+            newton._linearise(state, arms, held)
+            delta = newton._step(state, grad)
+            trial = newton._trial(state, delta)
+            more = newton._crossed(state, trial) & holdable & ~held
+            if not more.any():
+                break
+            held |= more
+            state.held_count += int(more.sum())
+    except ConvergenceError:  # rounding against the barrier's stiff blocks lost definiteness (BoxPleatPyramid's
+        # fifth frame): the step is refused and tried again at more damping, as one that does not lower Psi
+        state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
+        return bool(state.damping[0] < newton.MAX_DAMPING)
     dx = getattr(state.linear, "factor", state.factor).solution.reshape(-1, 3)  # the factor the step used
     share = run.step_size(run.x, run.x + dx)
     if share < 1.0:
@@ -381,8 +401,11 @@ def _try_step(state, run: NewtonContact) -> bool:
         run.x = x_after
         run.steps += 1
         run.mu = run.mu * PULL_DECAY if run.mu * PULL_DECAY >= PULL_END else 0.0
-        state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
+        if not run.refused:  # a step kept right after a refusal keeps its damping (else the next is refused again)
+            state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
+        run.refused = False
         return False
+    run.refused = True
     state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
     return bool(state.damping[0] < newton.MAX_DAMPING)
 
@@ -398,6 +421,9 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
     pattern = run.contact.pattern
     rot, pos = rigid_motions(pattern, corners)
     state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), root, run.sides)
+    pinned = getattr(run.contact, "pinned", None)  # with the pin effect (effects.contact_pin): steps never move them
+    if pinned is not None and len(pinned):
+        state.fixed = pinned
     run.begin(state, here)
     settle(state, run)
     run.finish(state)
@@ -405,9 +431,20 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
 
 
 def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
-    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart."""
+    """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart, or its
+    acceptable gap has stalled (STALL_STEPS).
+
+    A slow pace alone does not stop it: stopping when the last 12 steps' pace could not close a frame
+    in the steps left saved the 60 steps of a 2,450-face flat stack's frame that stays unclosed, but
+    stopped Petal frames (kinematic) that crept at 5-10 % a step for a dozen steps and then closed."""
+    from origami_anim.solvers import newton
+
+    gaps = []
     for _ in range(steps):
         if run.settled(state):
+            return
+        gaps.append(float(newton.worst_gaps(state)[0]))
+        if len(gaps) > STALL_STEPS and run.acceptable(gaps[-1]) and gaps[-1] > STALL_SHARE * gaps[-1 - STALL_STEPS]:
             return
         barrier_step(state, run)
 
@@ -436,7 +473,7 @@ class ClosedContactRun(ContactRun):
             state = close(self.closing, free, self.root, here=True)
         from origami_anim.solvers import newton
 
-        if newton.worst_gaps(state)[0] > UNCLOSED * self.contact.pattern.sheet_size:
+        if not self.closing.acceptable(float(newton.worst_gaps(state)[0])):
             self.unclosed += 1  # not closed within CLOSING_STEPS: the free sheet it started from stands
             return free
         self.previous = self.reference = self.closing.sheet_corners()

@@ -38,15 +38,15 @@ class ContactHooks:
         term = next((t for t in self.effects if t.kind == "contact"), None)
         if term is None:
             return solver
-        from origami_anim.effects.contact import Contact, ContactRun
         from origami_anim.effects.contact_barrier import ClosedContactRun
+        from origami_anim.effects.contact_pin import contact_for
         from origami_anim.effects.contact_term import RESOLVE_EVERY
 
-        contact = Contact(pattern, term.thickness)
-        if self.dynamic:  # closing a dynamics frame's wide gaps (0.28 on the Petal fold) does not converge: not yet
-            return replace(solver, contact=ContactRun(contact, RESOLVE_EVERY, term.start_orders))
         root = 0 if schedule is None else schedule.root
-        return replace(solver, contact=ClosedContactRun(contact, RESOLVE_EVERY, root, term.start_orders))
+        if solver.held is not None:  # the closing's gauge: a pinned face (it never moves), not another one
+            root = int(solver.held.faces[0])
+        return replace(solver, contact=ClosedContactRun(contact_for(pattern, term.thickness, self.effects),
+                                                        RESOLVE_EVERY, root, term.start_orders))
 
     def effect_seconds(self) -> dict[str, float]:
         """Wall time this run spent in each effect that keeps its own clock (contact)."""
@@ -91,9 +91,6 @@ class PinHooks:
         found = term.pattern_problems(pattern, where)
         if found:
             return found
-        if any(t.kind == "contact" for t in effects):
-            return [SettingProblem(where, "pin and contact together are not supported yet: contact may have to move "
-                                   "a pinned face; give one of the two")]
         held = term.pinned_faces(pattern)
         if self.max_pinned is not None and len(held) > self.max_pinned:
             return [SettingProblem(where, (
@@ -239,26 +236,36 @@ class HingeSemiImplicit(_HingeDynamics):
                                         self.frame_gravity(state), active)
 
 
+GLOBAL_STEPS = ("means", "laplacian")
+"""projection's `global_step`: each vertex's target the mean of its copies (diagonal), or all targets
+solved together from the faces' rotations (`solvers.projection.LaplacianSystem`)."""
+
+
 @dataclass(frozen=True)
 class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     """Alternating projection onto rigid faces, heavy-ball accelerated (Anderson with `anderson: h`):
-    no step size, and the energy never rises."""
+    no step size, and the energy never rises. `global_step: laplacian` solves the vertex targets
+    together (a Laplacian factorised once per pattern) instead of averaging each vertex's copies."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
 
     accepts: ClassVar[frozenset[str]] = frozenset({"contact", "pin"})
+    bench_variants: ClassVar[tuple[dict, ...]] = ({"global_step": "laplacian", "anderson": 5},)
 
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
     momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0
     anderson: int = setting(0, "a whole number with 0 <= h <= 20", ge=0, le=20)  # past steps mixed
+    global_step: str = setting("means", " | ".join(GLOBAL_STEPS), choices=GLOBAL_STEPS)  # targets: means or solved
     contact: Any = run_field(None)  # with the contact effect: its `ContactRun` over this run's frames
     held: Any = run_field(None)  # with the pin effect: the pinned faces' raw poses (`effects.pin.Held`)
 
     def init(self, pattern, start, frames: slice = slice(None)):
         from origami_anim.solvers import projection
 
-        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames)), frames)
+        held = () if self.held is None else self.held.faces
+        state = _pinned(projection.ProjectionState(pattern, self.pin_start(start, frames), self.global_step, held),
+                        frames)
         return self.contact_begin(state)
 
     def step(self, state, active=None) -> None:
@@ -272,12 +279,12 @@ class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     def carried(self, pattern, raw, weights, iterations: int):
         """The carried (frame-by-frame) correction in one compiled loop: (None, poses, iterations) (the
         corners are the poses' own, `correct` makes them), or None where it does not apply
-        (over-relaxation, contact and pin run frame by frame through `step`)."""
+        (over-relaxation, the coupled global step, contact and pin run frame by frame through `step`)."""
         from origami_anim.errors import DivergenceError
         from origami_anim.model.poses import Poses
         from origami_anim.solvers import projection
 
-        if self.relaxation != 1.0 or self.contact is not None or self.held is not None:
+        if self.relaxation != 1.0 or self.global_step != "means" or self.contact is not None or self.held is not None:
             return None
         arrays = projection.ProjectionArrays.of(pattern)
         poses = Poses(*projection.carried(arrays, pattern.n_vertices, raw, weights, iterations, self.anderson,
@@ -342,6 +349,8 @@ class HingeKinematic(PinHooks, RigidFrames, Solver):
             raise CorrectionError("effects: contact reaches each frame from the one before: it needs carry: true")
         done = close(self.contact, state.corners()[0], self.root).poses()
         out[0][j], out[1][j] = done.rot[0], done.pos[0]
+        if self.held is not None:  # the pinned face (the root: the closing never moved it) exactly at its raw pose
+            self.held.store_poses(out[0][j], out[1][j], j)
 
 
 NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
@@ -352,10 +361,10 @@ def _newton_contact(pattern, effects):
     term = next((t for t in effects if t.kind == "contact"), None)
     if term is None:
         return None
-    from origami_anim.effects.contact import Contact
     from origami_anim.effects.contact_barrier import NewtonContact
+    from origami_anim.effects.contact_pin import contact_for
 
-    return NewtonContact(Contact(pattern, term.thickness), start_orders=term.start_orders)
+    return NewtonContact(contact_for(pattern, term.thickness, effects), start_orders=term.start_orders)
 
 
 @dataclass(frozen=True)
@@ -407,7 +416,7 @@ class HingeNewton(PinHooks, RigidFrames, Solver):
         state = newton.NewtonState(pattern, self.pin_start(start, frames), self.root, hint, backend, self.holdable)
         if self.held is not None:
             state.fixed = self.held.faces  # the pinned faces: steps leave them where they are, as the root
-        if self.contact is not None:  # (pin and contact together are refused: pin_problems)
+        if self.contact is not None:  # with pin too: its PinnedContact moves only the others
             self.contact.begin(state)
         return _pinned(state, frames)
 
