@@ -49,12 +49,7 @@ PROJECTION = Correction.from_flat(solver="projection", iterations=10, carry=Fals
 
 def mid_fold(family: str, n: int):
     """The scene and its in-betweens (the keys themselves left out), as in benchmarks/scale.py."""
-    if family == "miura-ori":
-        pattern = gen.miura_ori(n, n)
-        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
-    else:
-        pattern = gen.square_grid(n, n)
-        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    pattern, keys = gen.mid_fold_keys(family, n)
     scene = gen.fold_scene(pattern, keys, inbetweens=FRAMES, correction=PROJECTION)
     key_states = resolve_keyframes(scene)
     return scene, interpolate(scene, key_states)[1:-1], key_states[0].angles, schedule(scene, key_states)

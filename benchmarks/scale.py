@@ -66,12 +66,7 @@ def perturbed_scene_and_frames(family: str, n: int):
 
 
 def mid_fold_scene_and_frames(family: str, n: int):
-    if family == "miura-ori":  # two keys on the rigid motion; linear fold angles leave it
-        pattern = gen.miura_ori(n, n)
-        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
-    else:  # pleated along x, then along y: in between, both families are half folded
-        pattern = gen.square_grid(n, n)
-        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    pattern, keys = gen.mid_fold_keys(family, n)
     scene = gen.fold_scene(pattern, keys, inbetweens=FRAMES, correction=PROJECTION)
     raw = interpolate(scene, resolve_keyframes(scene))
     return scene, raw[1:-1]  # the in-betweens only: the keys are closed already

@@ -55,12 +55,7 @@ def test_closes_perturbed_folds_to_rounding(family):
 
 @pytest.mark.parametrize("family", ["miura", "grid"])
 def test_closes_mid_fold_inbetweens(family):
-    if family == "miura":
-        pattern = gen.miura_ori(5, 5)
-        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
-    else:
-        pattern = gen.square_grid(5, 5)
-        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    pattern, keys = gen.mid_fold_keys(family, 5)
     scene = gen.fold_scene(pattern, keys, inbetweens=3, correction=newton_settings())
     raw = interpolate(scene, resolve_keyframes(scene))
     assert gap_stats(pattern, raw.corners(pattern))[0].max() > 0.1
@@ -296,8 +291,7 @@ def test_the_first_damping_falls_with_the_pattern_size():
 # ------------------------------------------------------------------ geodesic acceleration and the gain test
 def mid_fold_grid(n: int = 10, frames: int = 4):
     """A square grid's in-betweens between a pleat along x and one along y (benchmarks/exact.py's mid-fold)."""
-    pattern = gen.square_grid(n, n)
-    keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    pattern, keys = gen.mid_fold_keys("grid", n)
     scene = gen.fold_scene(pattern, keys, inbetweens=frames, correction=newton_settings())
     return scene, interpolate(scene, resolve_keyframes(scene))[1:-1]
 

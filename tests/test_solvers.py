@@ -230,12 +230,7 @@ def test_explicit_threshold_on_the_petal_fold_is_just_above_the_bound(petal_scen
 def mid_fold_inbetweens(family: str, n: int, frames: int = 4):
     """In-betweens of two keys by fold angles (benchmarks/scale.py's `mid-fold` frames): the Miura-ori
     between two states of its rigid motion, the grid pleated along x then along y."""
-    if family == "miura":
-        pattern = gen.miura_ori(n, n)
-        keys = [gen.miura_fold_angles(pattern, 0.3), gen.miura_fold_angles(pattern, 2.4)]
-    else:
-        pattern = gen.square_grid(n, n)
-        keys = [gen.grid_pleat_angles(pattern, 1.5, 0), gen.grid_pleat_angles(pattern, 1.5, 1)]
+    pattern, keys = gen.mid_fold_keys(family, n)
     scene = gen.fold_scene(pattern, keys, inbetweens=frames)
     return pattern, interpolate(scene, resolve_keyframes(scene))[1:-1]
 

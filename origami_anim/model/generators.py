@@ -107,6 +107,17 @@ def grid_pleat_angles(pattern: CreasePattern, rho, axis: int = 0) -> np.ndarray:
     return rho[..., None] * np.where(across, kinematics.assignment_signs(pattern), 0.0)
 
 
+
+def mid_fold_keys(family: str, n: int) -> tuple[CreasePattern, list[np.ndarray]]:
+    """The benchmarks' `mid-fold` case: an n x n pattern and two keys whose in-betweens by fold angles
+    leave the rigid motion. "miura"/"miura-ori": two states of the Miura-ori's rigid motion (linear
+    fold angles leave it); "grid": pleated along x, then along y (in between, both half folded)."""
+    if family in ("miura", "miura-ori"):
+        pattern = miura_ori(n, n)
+        return pattern, [miura_fold_angles(pattern, 0.3), miura_fold_angles(pattern, 2.4)]
+    pattern = square_grid(n, n)
+    return pattern, [grid_pleat_angles(pattern, 1.5, 0), grid_pleat_angles(pattern, 1.5, 1)]
+
 # --------------------------------------------------------------- poses, scenes
 def center_face(pattern: CreasePattern) -> int:
     """The face nearest the middle of the sheet: as a root it keeps the spanning tree shallow."""
