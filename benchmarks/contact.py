@@ -38,7 +38,6 @@ import dataclasses
 import importlib.util
 import json
 import pstats
-import subprocess
 import sys
 import tempfile
 import time
@@ -56,6 +55,8 @@ from origami_anim.metrics.thickness import crossings_at_shared_vertex, thickness
 from origami_anim.model import generators
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.scene import Correction, Effect
+
+from baseline_source import module_at
 
 ROOT = Path(__file__).resolve().parent.parent
 THICKNESS = 0.02  # of a cell
@@ -91,15 +92,8 @@ def load_baseline(revision: str) -> dict:
     modules = {}
     with contact_module(modules):
         for name in MODULES:
-            source = subprocess.run(["git", "show", f"{revision}:origami_anim/effects/{name}.py"], cwd=ROOT, check=True,
-                                    capture_output=True, text=True).stdout
-            path = directory / f"{name}_baseline.py"
-            path.write_text(source)
-            spec = importlib.util.spec_from_file_location(f"{name}_baseline", path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[spec.name] = module  # its dataclasses look their module up while it loads
-            modules[name] = sys.modules[f"origami_anim.effects.{name}"] = module
-            spec.loader.exec_module(module)
+            modules[name] = sys.modules[f"origami_anim.effects.{name}"] = module_at(
+                revision, f"origami_anim/effects/{name}.py", f"{name}_baseline", directory, register=True)
     if not hasattr(modules["contact"].ContactRun, "seconds"):
         modules["contact"].ContactRun.seconds = 0.0  # the solvers ask a contact run for its own clock; old ones kept none
     return modules

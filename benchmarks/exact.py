@@ -33,11 +33,8 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
-import importlib.util  # noqa: E402
 import json  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
-import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -53,6 +50,8 @@ from origami_anim.model.poses import orthonormality_error  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.solvers import newton  # noqa: E402
 from origami_anim.solvers.catalog import KINEMATIC_MAX_FACES, HingeNewton  # noqa: E402
+
+from baseline_source import module_at  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -115,13 +114,7 @@ def carried_case(family: str, n: int):
 def load_baseline(revision: str):
     """The newton module of `revision`, as a module of its own (its layouts cached on the pattern
     under keys of their own, its numba cache in a temp dir)."""
-    source = subprocess.run(["git", "show", f"{revision}:origami_anim/solvers/newton.py"], cwd=ROOT,
-                            check=True, capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp(prefix="newton_baseline_")) / "newton_baseline.py"
-    path.write_text(source)
-    spec = importlib.util.spec_from_file_location("newton_baseline", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = module_at(revision, "origami_anim/solvers/newton.py", "newton_baseline")
 
     def vertex_system(pattern, frames, holdable):
         key = ("newton-system baseline", frames, np.packbits(holdable).tobytes())

@@ -41,11 +41,8 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
-import importlib.util  # noqa: E402
 import json  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
-import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -61,6 +58,8 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.solvers import projection  # noqa: E402
 from origami_anim.solvers.catalog import HingeProjection  # noqa: E402
 
+from baseline_source import module_at  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 ITERATIONS = 10
 DEFAULTS = HingeProjection()
@@ -72,13 +71,7 @@ TARGET_MS, TARGET_BOUND_RATIO, TARGET_RESIDUAL, TARGET_CARRIED_MS, TARGET_PAPER_
 # ------------------------------------------------------------------ the baseline kernel
 def load_baseline(revision: str):
     """The projection module of `revision`, as a module of its own (its numba cache in a temp dir)."""
-    source = subprocess.run(["git", "show", f"{revision}:origami_anim/solvers/projection.py"], cwd=ROOT,
-                            check=True, capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp(prefix="projection_baseline_")) / "projection_baseline.py"
-    path.write_text(source)
-    spec = importlib.util.spec_from_file_location("projection_baseline", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = module_at(revision, "origami_anim/solvers/projection.py", "projection_baseline")
     arrays = module.ProjectionArrays  # its own cache entry on the pattern: the current kernel's arrays differ
     arrays.of = staticmethod(lambda pattern: pattern.cached(("projection", "baseline arrays"), arrays))
     return module

@@ -47,6 +47,8 @@ from origami_anim.render.quality import QUALITY  # noqa: E402
 from origami_anim.render.video import _Mp4Writer  # noqa: E402
 from origami_anim.render.workers import default_workers  # noqa: E402
 
+from baseline_source import source_at  # noqa: E402
+
 SCENE = ROOT / "keyframes" / "petal_fold.yaml"
 DEMO = ("keyframes/petal_fold.yaml", "keyframes/petal_fold_contact.yaml")
 CAPTIONS = ("raw interpolation", "spring-hinge corrected")
@@ -63,8 +65,7 @@ def load_baseline(revision: str):
     names = subprocess.run(["git", "ls-tree", "--name-only", f"{revision}:origami_anim/render"], cwd=ROOT,
                            check=True, capture_output=True, text=True).stdout.split()
     for name in (n for n in names if n.endswith(".py")):
-        source = subprocess.run(["git", "show", f"{revision}:origami_anim/render/{name}"], cwd=ROOT, check=True,
-                                capture_output=True, text=True).stdout
+        source = source_at(revision, f"origami_anim/render/{name}")
         (folder / name).write_text(source.replace("origami_anim.render.", "render_baseline.")
                                    .replace("from origami_anim.render import", "from render_baseline import"))
     sys.path.insert(0, str(folder.parent))
