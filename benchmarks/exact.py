@@ -49,7 +49,7 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.model.poses import orthonormality_error  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.solvers import newton  # noqa: E402
-from origami_anim.solvers.catalog import KINEMATIC_MAX_FACES, HingeNewton  # noqa: E402
+from origami_anim.solvers.catalog import KINEMATIC_MAX_FACES  # noqa: E402
 
 from baseline_source import module_at  # noqa: E402
 
