@@ -192,7 +192,7 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
             continue
         if mark is None and solver.dynamic:
             continue  # a simulation runs forward in time: its trail behind the keys is its own
-        first, first_iterations, first_correction = _frames_of(out, frames), iterations[frames].copy(), correction
+        first, first_iterations, first_correction = solver.copy_frames(out, frames), iterations[frames].copy(), correction
         if mark is not None:
             first_mark = solver.carry_mark()
             solver.carry_rewind(mark)
@@ -201,7 +201,7 @@ def _carried_by_frame(solver: Solver, pattern, raw, weights: np.ndarray, loop: C
         else:
             _carry_backward(solver, pattern, raw, weights, loop, frames, out, iterations)
         if _step_ratio(solver, pattern, raw, out, frames) >= ratio:  # no better: the first way stands
-            _put_frames(out, first, frames)
+            solver.put_frames(out, first, frames)
             iterations[frames], correction = first_iterations, first_correction
             if mark is not None:
                 solver.carry_rewind(first_mark)
@@ -255,16 +255,6 @@ def _step_ratio(solver: Solver, pattern, raw, out, frames: slice) -> float:
     raw_step = corner_steps(raw[span].corners(pattern) if isinstance(raw, Poses) else raw[span]).max()
     step = corner_steps(solver.carried_corners(pattern, out, span)).max()
     return float(step / raw_step) if raw_step > 0 else (np.inf if step > 0 else 0.0)
-
-
-def _frames_of(out, frames: slice):
-    """Copies of the frames `frames` of a carried run's output (a tuple of arrays, or one array)."""
-    return tuple(p[frames].copy() for p in out) if isinstance(out, tuple) else out[frames].copy()
-
-
-def _put_frames(out, part, frames: slice) -> None:
-    for target, source in (zip(out, part) if isinstance(out, tuple) else [(out, part)]):
-        target[frames] = source
 
 
 def _check_finite(state, where: str) -> None:

@@ -178,6 +178,13 @@ class RigidFrames:
     def new_output(self, raw):
         return raw.rot.copy(), raw.pos.copy()
 
+    def copy_frames(self, out, frames: slice):
+        """Copies of the stored frames `frames` of a carried run's output (`put_frames` puts them back)."""
+        return out[0][frames].copy(), out[1][frames].copy()
+
+    def put_frames(self, out, part, frames: slice) -> None:
+        out[0][frames], out[1][frames] = part
+
     def store(self, out, j: int, state) -> None:
         done = state.poses()
         out[0][j], out[1][j] = done.rot[0], done.pos[0]
@@ -219,6 +226,12 @@ class DeformingFrames:
 
     def new_output(self, raw):
         return raw.copy()
+
+    def copy_frames(self, out, frames: slice):
+        return out[frames].copy()
+
+    def put_frames(self, out, part, frames: slice) -> None:
+        out[frames] = part
 
     def store(self, out, j: int, state) -> None:
         out[j] = state.corners()[0]
