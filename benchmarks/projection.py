@@ -19,8 +19,10 @@ kernel repeat by repeat (a noisy machine slows both alike).
    at the defaults (heavy-ball momentum 0.7), with Anderson acceleration (`anderson: 5`), and the
    baseline's.
 2b. The coupled global step (`global_step: laplacian`: vertex targets solved together from the
-   faces' rotations, a Laplacian factorised once per pattern) beside the means (the default), each
-   with heavy-ball momentum 0.7 and with `anderson: 5`: CPU ms per frame for 10 iterations (the
+   faces' rotations, a Laplacian factorised once per pattern) and its Gauss-Newton form
+   (`global_step: gauss-newton`: the faces' small turns solved with them, conjugate gradients
+   preconditioned by the same factor) beside the means (the default), each with heavy-ball
+   momentum 0.7 and with `anderson: 5`: CPU ms per frame for 10 iterations (the
    four settings and both cases interleaved repeat by repeat), the gap left, the guard's
    rejections and whether the energy rose at any iteration (it must not), at 1,024 and 10,000
    faces, and on the Petal fold (`correct()`, carry false and true: the worst gap of the
@@ -215,7 +217,10 @@ def carried_rows(old, repeats: int) -> dict:
 COUPLED = {"means, heavy ball": ("means", {"momentum": DEFAULTS.momentum}),
            "means, anderson 5": ("means", {"anderson": ANDERSON}),
            "laplacian, heavy ball": ("laplacian", {"momentum": DEFAULTS.momentum}),
-           "laplacian, anderson 5": ("laplacian", {"anderson": ANDERSON})}
+           "laplacian, anderson 5": ("laplacian", {"anderson": ANDERSON}),
+           "gauss-newton, heavy ball": ("gauss-newton", {"momentum": DEFAULTS.momentum}),
+           "gauss-newton, anderson 5": ("gauss-newton", {"anderson": ANDERSON})}
+TARGET_SETTINGS = ("laplacian, anderson 5", "gauss-newton, heavy ball", "gauss-newton, anderson 5")
 COUPLED_SIZES = (32, 100)  # 1,024 and 10,000 faces
 
 
@@ -292,18 +297,20 @@ def coupled_petal_rows(repeats: int) -> list[dict]:
 def print_coupled(rows: list[dict], petal: list[dict]) -> None:
     print(f"coupled global step, {ITERATIONS} iterations (gap left: worst after over worst before, worst frame):")
     for r in rows:
-        print(f"  {r['pattern']:12s} {r['case']:10s} {r['faces']:6d} faces  {r['setting']:22s} {r['cpu_ms']:7.2f} "
+        print(f"  {r['pattern']:12s} {r['case']:10s} {r['faces']:6d} faces  {r['setting']:24s} {r['cpu_ms']:7.2f} "
               f"ms/frame cpu  left {100 * r['residual']:6.2f} %  guard rejections {r['guard_rejections']:2d}  energy "
               f"rose: {'YES' if r['energy_rose'] else 'no'}  (factorisation once per pattern: {r['factorise_ms']:.1f} ms)",
               flush=True)
     for r in petal:
-        print(f"  petal fold  carry {str(r['carry']).lower():5s} {r['frames']} frames  {r['setting']:22s} "
+        print(f"  petal fold  carry {str(r['carry']).lower():5s} {r['frames']} frames  {r['setting']:24s} "
               f"{r['cpu_ms']:7.4f} ms/frame cpu  worst gap {r['worst_gap']:.3g} ({100 * r['residual']:.2f} % of the raw's)")
+    default = {(r["pattern"], r["case"], r["faces"]): r["cpu_ms"] for r in rows if r["setting"] == "means, heavy ball"}
     for r in rows:
-        if r["setting"] == "laplacian, anderson 5":
-            print(target(f"2. {r['pattern']} {r['case']} {r['faces']} faces, global_step laplacian, anderson 5: "
-                         f"{100 * r['residual']:.2f} % left, {r['cpu_ms']:.2f} ms/frame", r["residual"] <= TARGET_RESIDUAL,
-                         "<= 1 %"))
+        if r["setting"] in TARGET_SETTINGS:
+            cost = r["cpu_ms"] / default[(r["pattern"], r["case"], r["faces"])]
+            print(target(f"2. {r['pattern']} {r['case']} {r['faces']} faces, global_step {r['setting']}: "
+                         f"{100 * r['residual']:.2f} % left, {r['cpu_ms']:.2f} ms/frame ({cost:.1f}x the default's)",
+                         r["residual"] <= TARGET_RESIDUAL, "<= 1 %"))
 
 
 # ------------------------------------------------------------------ report

@@ -167,17 +167,18 @@ def test_a_scene_without_effects_has_no_effect_column(rows):
 
 
 def test_a_solvers_bench_variants_have_their_own_rows(rows):
-    """projection's `bench_variants` (the coupled global step with Anderson) run beside its defaults,
-    named by their settings, each at every iteration count and once `until`."""
+    """projection's `bench_variants` (the coupled global steps) run beside its defaults, named by
+    their settings, each at every iteration count and once `until`."""
     from origami_anim.solvers.catalog import HingeProjection
 
-    (variant,) = HingeProjection.bench_variants
-    name = "projection {" + ", ".join(f"{k}: {v}" for k, v in variant.items()) + "}"
-    mine = by_solver(rows, "spring-hinge", name)
-    assert [r["iterations"] for r in mine if r["mode"] == "fixed"] == list(ITERATIONS)
-    assert [r["mode"] for r in mine].count("until") == 1 and all(r["status"] == "ok" for r in mine)
-    gaps = [r["gap_max"] for r in mine if r["mode"] == "fixed"]
-    assert all(b <= a * (1 + 1e-12) for a, b in zip(gaps, gaps[1:])) and gaps[-1] < 0.2 * gaps[0]
     plain = [r for r in by_solver(rows, "spring-hinge", "projection") if r["mode"] == "fixed"]
-    assert gaps != [r["gap_max"] for r in plain]  # the variant's settings reached the solver
-    assert name in bench.format_table(rows)
+    assert len(HingeProjection.bench_variants) == 2
+    for variant in HingeProjection.bench_variants:
+        name = "projection {" + ", ".join(f"{k}: {v}" for k, v in variant.items()) + "}"
+        mine = by_solver(rows, "spring-hinge", name)
+        assert [r["iterations"] for r in mine if r["mode"] == "fixed"] == list(ITERATIONS)
+        assert [r["mode"] for r in mine].count("until") == 1 and all(r["status"] == "ok" for r in mine)
+        gaps = [r["gap_max"] for r in mine if r["mode"] == "fixed"]
+        assert all(b <= a * (1 + 1e-12) for a, b in zip(gaps, gaps[1:])) and gaps[-1] < 0.2 * gaps[0]
+        assert gaps != [r["gap_max"] for r in plain]  # the variant's settings reached the solver
+        assert name in bench.format_table(rows)

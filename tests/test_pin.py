@@ -52,11 +52,13 @@ def test_pinned_faces_do_not_move_at_all_and_the_others_close_gaps(petal_scene, 
 
 
 @pytest.mark.parametrize("carry", [True, False])
-def test_the_coupled_global_step_holds_pinned_faces_too(petal_scene, carry):
-    """projection with `global_step: laplacian`: the solve holds the pinned faces' corners as fixed
-    targets, and the targets are solved again after each hold. Worst gap on the Petal fold: 0.0060
-    against the means' 0.024 carried, 0.028 against 0.066 all at once."""
-    scene = pinned(petal_scene, [0], solver="projection", global_step="laplacian", anderson=5, carry=carry)
+@pytest.mark.parametrize("global_step", ["laplacian", "gauss-newton"])
+def test_the_coupled_global_step_holds_pinned_faces_too(petal_scene, carry, global_step):
+    """projection with `global_step: laplacian` (or gauss-newton, whose pinned faces do not turn in
+    the solve either): the solve holds the pinned faces' corners as fixed targets, and the targets
+    are solved again after each hold. Worst gap on the Petal fold: 0.0060 against the means' 0.024
+    carried, 0.028 against 0.066 all at once."""
+    scene = pinned(petal_scene, [0], solver="projection", global_step=global_step, anderson=5, carry=carry)
     raw = interpolate(scene, resolve_keyframes(scene))
     result = correct(scene.pattern, raw, *_schedule_and_correction(scene))
     held = held_corners(scene.pattern, [0])

@@ -290,8 +290,12 @@ def test_projections_global_step_is_read_and_checked_where_it_is_written(tmp_pat
     from origami_anim.io.scene_file import load_scene
 
     assert load_scene(path).correction.global_step == "laplacian"
+    path = scene_file(tmp_path, "correction:\n  solver: projection\n  global_step: Gauss-Newton\n")
+    assert main(["validate", str(path)]) == 0
+    capsys.readouterr()
+    assert load_scene(path).correction.global_step == "gauss-newton"
     path = scene_file(tmp_path, "correction:\n  solver: projection\n  global_step: cholesky\n")
     err = refused(path, capsys)
-    assert f"{path}:9:16: correction.global_step:" in err and "means | laplacian" in err
+    assert f"{path}:9:16: correction.global_step:" in err and "means | laplacian | gauss-newton" in err
     path = scene_file(tmp_path, "correction:\n  solver: newton\n  global_step: laplacian\n")
     assert "global_step is a setting of spring-hinge/projection" in refused(path, capsys)

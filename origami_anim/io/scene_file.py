@@ -27,6 +27,8 @@ correction:                        # optional, defaults shown; checked by the sc
   #                 laplacian (vertex targets: each vertex's copies averaged, or all solved together
   #                 from the faces' rotations, a Laplacian factorised once per pattern: slow long-
   #                 wavelength errors close, at ~4x the time per iteration at 10,000 faces; use with anderson: 5)
+  #                 | gauss-newton (the faces' small turns solved with the targets, conjugate gradients on
+  #                 the same factor: <= 0.5 % of a gap left after 10 iterations, ~10x the means' time)
   # kinematic:      none
   # explicit:       stiffness: 1.0 (> 0), damping: 1.0 (>= 0), dt: 0.01 (> 0; `1e-3` is a number, as in
   #                 YAML 1.2), rotation_share: 0.7 (0 < s <= 1; spring-hinge only), stability: substep | refuse

@@ -236,22 +236,26 @@ class HingeSemiImplicit(_HingeDynamics):
                                         self.frame_gravity(state), active)
 
 
-GLOBAL_STEPS = ("means", "laplacian")
-"""projection's `global_step`: each vertex's target the mean of its copies (diagonal), or all targets
-solved together from the faces' rotations (`solvers.projection.LaplacianSystem`)."""
+GLOBAL_STEPS = ("means", "laplacian", "gauss-newton")
+"""projection's `global_step`: each vertex's target the mean of its copies (diagonal), all targets
+solved together from the faces' rotations (`solvers.projection.LaplacianSystem`), or solved together
+with the faces' small turns (a Gauss-Newton step, `solvers.rotation_step.RotationSystem`)."""
 
 
 @dataclass(frozen=True)
 class HingeProjection(ContactHooks, PinHooks, RigidFrames, Solver):
     """Alternating projection onto rigid faces, heavy-ball accelerated (Anderson with `anderson: h`):
     no step size, and the energy never rises. `global_step: laplacian` solves the vertex targets
-    together (a Laplacian factorised once per pattern) instead of averaging each vertex's copies."""
+    together (a Laplacian factorised once per pattern) instead of averaging each vertex's copies;
+    `global_step: gauss-newton` solves the faces' small turns with them (conjugate gradients on the
+    same factor), the guard falling back to the Laplacian step where that would raise the energy."""
 
     model: ClassVar[str] = "spring-hinge"
     name: ClassVar[str] = "projection"
 
     accepts: ClassVar[frozenset[str]] = frozenset({"contact", "pin"})
-    bench_variants: ClassVar[tuple[dict, ...]] = ({"global_step": "laplacian", "anderson": 5},)
+    bench_variants: ClassVar[tuple[dict, ...]] = ({"global_step": "laplacian", "anderson": 5},
+                                                  {"global_step": "gauss-newton"})
 
     relaxation: float = setting(1.0, "a number with 0 < w < 2", gt=0, lt=2)
     momentum: float = setting(0.7, "a number with 0 <= b < 1", ge=0, lt=1)  # the heavy ball's, with anderson: 0

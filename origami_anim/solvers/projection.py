@@ -46,6 +46,9 @@ a pattern: it is factorised once (cholespy) and each iteration solves it for all
 right-hand sides. The targets so solved replace the means; the fit and the acceleration are
 the same. E cannot rise on the plain step: the solve lowers E(R, t, m) from the current poses
 and means (a feasible point), the fit lowers it again, and the new poses' own E is at most that.
+`global_step: gauss-newton` (solvers/rotation_step.py) also solves the faces' small turns with the
+targets, by conjugate gradients preconditioned with the same factor; its targets are a linear
+model's, so every frame-step is guarded, the Laplacian targets (`safe`) its fallback.
 
 The compiled loops' vertex means and gap energy are `metrics.gaps.vertex_means` and `gap_energy`
 on this layout, and their rotation math is `model.rotations`' scalar forms; tests/test_rotations.py
@@ -139,6 +142,7 @@ class LaplacianSystem:
         self.copies, self.mu_copies = copies, PROXIMAL * np.maximum(copies, 1)  # a vertex of no face stays put
         matrix = (sparse.diags(copies + self.mu_copies) - face_vertex.T @ sparse.diags(centring) @ face_vertex).tocsr()
         matrix.sort_indices()
+        self.matrix = matrix  # A = L + mu K, for the Gauss-Newton step's products (`rotation_step`)
         self._solver = cholespy.CholeskySolverD(v, matrix.indptr.astype(np.int32), matrix.indices.astype(np.int32),
                                                 matrix.data.astype(float), cholespy.MatrixType.CSR)
 
@@ -157,6 +161,11 @@ class LaplacianSystem:
         if not self.held.any():  # held faces fix the translation themselves
             _keep_centre(out, g, self.copies)
 
+    def precondition(self, r: np.ndarray, out: np.ndarray) -> None:
+        """out (V, 3, N) = A^-1 r, every frame and coordinate at once."""
+        v = r.shape[0]
+        self._solver.solve(r.reshape(v, -1), out.reshape(v, -1))
+
 
 class ProjectionState:
     """Face poses of N frames, `x` (F, 9, N): centroid, rotation column 1, column 2, frames innermost;
@@ -168,7 +177,12 @@ class ProjectionState:
             raise ValueError(f"global_step: {' | '.join(GLOBAL_STEPS)}, got {global_step!r}")
         self.pattern = pattern
         self.arrays = ProjectionArrays.of(pattern)
-        self.coupled = LaplacianSystem.of(pattern, held) if global_step == "laplacian" else None
+        self.coupled = LaplacianSystem.of(pattern, held) if global_step != "means" else None
+        self.rotations = None
+        if global_step == "gauss-newton":
+            from origami_anim.solvers.rotation_step import RotationSystem
+
+            self.rotations = RotationSystem.of(pattern, self.coupled)
         n, f = poses.pos.shape[:2]
         self.x = np.empty((f, 9, n))
         _x_from_poses(np.ascontiguousarray(poses.rot), np.ascontiguousarray(poses.pos), self.x)
@@ -177,6 +191,8 @@ class ProjectionState:
         self.m, self.f_previous, self.g_previous = np.empty((v, 3, n)), np.empty((v, 3, n)), np.empty((v, 3, n))
         self._energy = np.empty(n)
         self.rhs, self.solved = (np.empty((v, 3, n)), np.empty((v, 3, n))) if self.coupled else (None, None)
+        # the Gauss-Newton step's safe targets (the Laplacian step's), which the guard falls back to
+        self.safe, self.safe_solved = (np.empty((v, 3, n)), np.empty((v, 3, n))) if self.rotations else (None, None)
         self.stage = np.full(n, FRESH, dtype=np.int64)
         self.depth, self.iteration = 0, 0
         self._history(0)
@@ -207,11 +223,19 @@ class ProjectionState:
         targets (of every frame, or of the `frames` mask); else nothing (the targets are the means)."""
         if self.coupled is None:
             return
-        self.coupled.solve_targets(self.arrays, self.x, self.g, self.rhs, self.solved)
-        if frames is None:
-            self.g[:] = self.solved
+        if self.rotations is None:
+            self.coupled.solve_targets(self.arrays, self.x, self.g, self.rhs, self.solved)
         else:
-            _take(self.g, self.solved, frames)
+            self.rotations.solve_targets(self.arrays, self.x, self.g, self.rhs, self.solved, self.safe_solved)
+            self._put(self.safe, self.safe_solved, frames)
+        self._put(self.g, self.solved, frames)
+
+    @staticmethod
+    def _put(out: np.ndarray, solved: np.ndarray, frames) -> None:
+        if frames is None:
+            out[:] = solved
+        else:
+            _take(out, solved, frames)
 
     @property
     def energy(self) -> np.ndarray:
@@ -300,7 +324,11 @@ def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: f
         state._history(anderson)
         state.stage[state.stage == ACCELERATED] = TARGETED
     a = state.arrays
-    _iteration(state.x, state.g, state.g_next, state.m, state.f_previous, state.g_previous,
+    guarded = state.rotations is not None  # its targets can raise E: every frame-step is guarded
+    if guarded and not np.isfinite(state.energy[run]).all():
+        state.energy = energies_of_x(state, state.x)  # a first step needs the energy it must not exceed
+    _iteration(state.x, state.g, state.safe if guarded else state.g, guarded, state.g_next, state.m,
+               state.f_previous, state.g_previous,
                state.d_f, state.d_g, state.gram, state.valid, state.stage, state.energy, run,
                state.iteration % max(anderson, 1), anderson, momentum, state.work, a.eps, *a.kernel_args)
     if anderson == 0:
@@ -313,8 +341,13 @@ def _advance(state: ProjectionState, run: np.ndarray, anderson: int, momentum: f
 
 def energies(state: ProjectionState, rows: np.ndarray) -> np.ndarray:
     """Gap energy E = sum |r_c - mean_v|^2 of every frame of `rows` (N, F, 3, 3), (N,)."""
+    return energies_of_x(state, np.ascontiguousarray(np.asarray(rows).transpose(1, 2, 3, 0).reshape(
+        rows.shape[1], 9, rows.shape[0])))
+
+
+def energies_of_x(state: ProjectionState, x: np.ndarray) -> np.ndarray:
+    """Gap energy of every frame of poses laid out as `state.x` (F, 9, N), (N,)."""
     a = state.arrays
-    x = np.ascontiguousarray(np.asarray(rows).transpose(1, 2, 3, 0).reshape(rows.shape[1], 9, rows.shape[0]))
     means, out = np.empty((2, state.pattern.n_vertices, 3, x.shape[2])), np.empty(x.shape[2])
     _means_energy(x, None, means[0], out, *a.kernel_args[:4], *a.kernel_args[7:9])
     _means_energy(x, means[0], means[1], out, *a.kernel_args[:4], *a.kernel_args[7:9])
@@ -338,12 +371,15 @@ def carried(state_arrays: ProjectionArrays, n_vertices: int, raw: Poses, weights
 # Corners are stored face by face (offsets[f]:offsets[f + 1]). Every array's last axis is the
 # frame: the inner loops run over frames, so each corner's topology is read once for all of them.
 @njit(cache=True, error_model="numpy", fastmath=FAST)
-def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy, active,
-               slot, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies, copies, pbx,
-               pby):
+def _iteration(x, g, safe, guarded, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
+               active, slot, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
+               copies, pbx, pby):
     """One guarded iteration of the `active` frames, the poses x in place, g_next their new means
-    (the other frames keep theirs, copied). Heavy ball (depth 0): the caller then rotates
-    (g_previous, g, g_next) <- (g, g_next, g_previous); Anderson: swaps g and g_next. The passes run on every frame (branch-free, so they vectorise)."""
+    (the other frames keep theirs, copied). `safe`: the targets whose fit cannot raise E (g itself,
+    but for the Gauss-Newton step, whose targets g are a linear model's: then `guarded`, every
+    frame whose E rose takes the fit to `safe`, not only the accelerated ones). Heavy ball (depth
+    0): the caller then rotates (g_previous, g, g_next) <- (g, g_next, g_previous); Anderson: swaps
+    g and g_next. The passes run on every frame (branch-free, so they vectorise)."""
     n_frames = x.shape[2]
     flags, numbers, acc, e3, mixing = work
     accelerated, redo, new_energy, beta = flags[2], flags[3], numbers[0], numbers[2]
@@ -361,13 +397,13 @@ def _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, s
         _fit(x, m, m, beta, x, g_next, new_energy, eps, offsets, vertex, lx, ly, px, py, inv_count, inv_copies,
              copies, pbx, pby, acc, e3, numbers[1])
     for n in range(n_frames):
-        redo[n] = accelerated[n] and new_energy[n] > energy[n]
-    if redo.any():  # the plain step (targets g) from the same poses, which cannot raise E
+        redo[n] = (accelerated[n] or (guarded and active[n])) and new_energy[n] > energy[n]
+    if redo.any():  # the plain step (targets safe) from the same poses, which cannot raise E
         for v in range(m.shape[0]):
             for k in range(3):
                 for n in range(n_frames):
                     if redo[n]:
-                        m[v, k, n] = g[v, k, n]
+                        m[v, k, n] = safe[v, k, n]
         beta[:] = 0.0
         # the rejected poses' own turn regularises the plain fit (x holds them now; eps is 1e-12)
         x_plain, g_plain, plain_energy = x.copy(), np.empty_like(g), np.empty(n_frames)
@@ -682,7 +718,7 @@ def _carried_loop(raw_rot, raw_pos, weights, out_rot, out_pos, n_vertices, itera
         stage[0] = FRESH
         valid[:] = False
         for i in range(iterations):
-            _iteration(x, g, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
+            _iteration(x, g, g, False, g_next, m, f_previous, g_previous, d_f, d_g, gram, valid, stage, energy,
                        active, i % h, depth, momentum, work, eps, offsets, vertex, lx, ly, px, py, inv_count,
                        inv_copies, copies, pbx, pby)
             if depth == 0:
