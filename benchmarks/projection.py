@@ -1,6 +1,7 @@
 """Issue 12's targets 1, 2 and 4 for the projection solver, each beside a baseline run in the same process.
 
     .venv/bin/python benchmarks/projection.py [--repeats 7] [--baseline f3e77d9] [--json renders/projection.json]
+        [--coupled-only | --cg-iterations 1 2 3 4]
 
 The baseline is the kernel before the fused iteration: `origami_anim/solvers/projection.py` of
 git revision `--baseline` (default f3e77d9, the main branch before this work), read with
@@ -26,7 +27,9 @@ kernel repeat by repeat (a noisy machine slows both alike).
    four settings and both cases interleaved repeat by repeat), the gap left, the guard's
    rejections and whether the energy rose at any iteration (it must not), at 1,024 and 10,000
    faces, and on the Petal fold (`correct()`, carry false and true: the worst gap of the
-   sequence after over before, ms per frame). `--coupled-only` runs this part alone.
+   sequence after over before, ms per frame). `--coupled-only` runs this part alone;
+   `--cg-iterations 1 2 3 4` instead runs gauss-newton (heavy ball) at each count of
+   conjugate-gradient iterations per step, both cases, 1,024 and 10,000 faces.
 3. Carried correction of the Petal fold (`carry: true`, 10 iterations, the demo's frames):
    `correct()`'s time per frame, which runs the solver's compiled frame loop, against the Python
    frame loop driving the baseline kernel (what `correct()` did before); the paper's 4-7 ms per
@@ -294,6 +297,35 @@ def coupled_petal_rows(repeats: int) -> list[dict]:
     return rows
 
 
+def cg_sweep_rows(family: str, n: int, counts: list[int], repeats: int) -> list[dict]:
+    """`global_step: gauss-newton` with the heavy ball at each count of conjugate-gradient iterations
+    per step (`rotation_step.CG_ITERATIONS`), both cases, interleaved repeat by repeat."""
+    from origami_anim.solvers import rotation_step
+
+    cases = {"perturbed": scale.perturbed_scene_and_frames(family, n), "mid-fold": scale.mid_fold_scene_and_frames(family, n)}
+    setting = COUPLED["gauss-newton, heavy ball"]
+    chosen, times, rows = rotation_step.CG_ITERATIONS, {}, []
+    try:
+        for _ in range(repeats):
+            for case, (scene, frames) in cases.items():
+                for k in counts:
+                    rotation_step.CG_ITERATIONS = k
+                    if (case, k) not in times:
+                        run_setting(scene.pattern, frames[:1], *setting)  # compile and warm the caches
+                        times[(case, k)] = []
+                    times[(case, k)].append(timed(lambda s=scene, f=frames: run_setting(s.pattern, f, *setting),
+                                                  frames.n_frames)[0])
+        for (case, k), t in times.items():
+            scene, frames = cases[case]
+            rotation_step.CG_ITERATIONS = k
+            poses = run_setting(scene.pattern, frames, *setting)
+            rows.append({"pattern": family, "case": case, "faces": scene.pattern.n_faces, "cg_iterations": k,
+                         "cpu_ms": float(np.median(t)), "residual": residual(scene.pattern, frames, poses)})
+    finally:
+        rotation_step.CG_ITERATIONS = chosen
+    return rows
+
+
 def print_coupled(rows: list[dict], petal: list[dict]) -> None:
     print(f"coupled global step, {ITERATIONS} iterations (gap left: worst after over worst before, worst frame):")
     for r in rows:
@@ -324,8 +356,22 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", default="f3e77d9", help="git revision whose projection kernel is the baseline")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     parser.add_argument("--coupled-only", action="store_true", help="only the coupled global step's comparison (2b)")
+    parser.add_argument("--cg-iterations", type=int, nargs="+", metavar="K",
+                        help="instead: gauss-newton (heavy ball) at each count K of conjugate-gradient iterations per step")
     args = parser.parse_args(argv)
     load = os.getloadavg()
+    if args.cg_iterations:
+        print(f"load average {load[0]:.1f} on {os.cpu_count()} cores, median of {args.repeats} interleaved runs; "
+              f"global_step gauss-newton, heavy ball, {ITERATIONS} iterations")
+        rows = [r for family in scale.SIZES for n in COUPLED_SIZES
+                for r in cg_sweep_rows(family, n, args.cg_iterations, args.repeats)]
+        for r in rows:
+            print(f"  {r['pattern']:12s} {r['case']:10s} {r['faces']:6d} faces  cg iterations {r['cg_iterations']:2d}  "
+                  f"{r['cpu_ms']:7.2f} ms/frame cpu  left {100 * r['residual']:6.2f} %", flush=True)
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"load": load, "cg_sweep": rows}, indent=2) + "\n")
+        return 0
     if args.coupled_only:
         print(f"load average {load[0]:.1f} on {os.cpu_count()} cores, median of {args.repeats} interleaved runs")
         rows = [r for family in scale.SIZES for n in COUPLED_SIZES for r in coupled_rows(family, n, args.repeats)]
