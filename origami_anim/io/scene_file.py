@@ -676,43 +676,32 @@ class _SceneBuilder:
         return self.doc.problem(("pattern",) + _parse_field(field), message)
 
     def fold_pattern(self, spec: FoldPattern) -> CreasePattern | None:
-        fold_path = resolve_fold_path(self.path, spec.fold)
-        what = file_problem(fold_path)
-        if what:
-            if what.startswith("is a directory") or what == "file not found":
-                what = "is a folder, not a FOLD file" if what.startswith("is a directory") else "FOLD file not found"
-                self.report(("pattern", "fold"), f"{what}: {fold_path} (the path is relative to the folder of the "
-                            "scene file)")
-            else:
-                self.report(("pattern", "fold"), f"the FOLD file {fold_path} {what}")
-            return None
-        try:
-            self.fold = read_fold(fold_path, check_geometry=False)
-        except SceneError as e:
-            self.problems += e.problems
-            self.report(("pattern", "fold"), f"the FOLD file {fold_path} cannot be used as it is (its problems "
-                        "are listed with its own name)")
-            return None
-        return self.fold.pattern
+        return self.external_pattern("fold", "FOLD", spec.fold, lambda path: read_fold(path, check_geometry=False))
 
     def svg_pattern(self, spec: SvgPattern) -> CreasePattern | None:
-        """An SVG crease pattern; kept as self.fold, whose fold_angles `pose: folded` takes."""
         from origami_anim.io.svg import read_svg
 
-        svg_path = resolve_fold_path(self.path, spec.svg)
-        what = file_problem(svg_path)
-        if what == "file not found":
-            self.report(("pattern", "svg"), f"SVG file not found: {svg_path} (the path is relative to the folder of "
-                        "the scene file)")
-            return None
+        return self.external_pattern("svg", "SVG", spec.svg, read_svg)
+
+    def external_pattern(self, field: str, kind: str, written_path: str, read) -> CreasePattern | None:
+        """A crease pattern read from a FOLD or SVG file beside the scene; kept as self.fold, whose
+        fold_angles `pose: folded` takes. A file that cannot be used is reported at `pattern.<field>`."""
+        path = resolve_fold_path(self.path, written_path)
+        what = file_problem(path)
         if what:
-            self.report(("pattern", "svg"), f"the SVG file {svg_path} {what}")
+            relative = " (the path is relative to the folder of the scene file)"
+            if what == "file not found":
+                self.report(("pattern", field), f"{kind} file not found: {path}{relative}")
+            elif what.startswith("is a directory"):
+                self.report(("pattern", field), f"is a folder, not a {kind} file: {path}{relative}")
+            else:
+                self.report(("pattern", field), f"the {kind} file {path} {what}")
             return None
         try:
-            self.fold = read_svg(svg_path)
+            self.fold = read(path)
         except SceneError as e:
             self.problems += e.problems
-            self.report(("pattern", "svg"), f"the SVG file {svg_path} cannot be used as it is (its problems are "
+            self.report(("pattern", field), f"the {kind} file {path} cannot be used as it is (its problems are "
                         "listed with its own name)")
             return None
         return self.fold.pattern
