@@ -28,8 +28,9 @@ import numpy as np
 from numba import njit
 
 CG_ITERATIONS = 2
-"""Conjugate-gradient iterations per step: 2 leave 0.1-0.5 % of a perturbed gap after 10 steps at
-1,024 faces (3: 0.08-0.27 %, 1: 0.5-1.0 %; benchmarks/README.md) for 3 solves with A's factor."""
+"""Conjugate-gradient iterations per step: 2 leave 0.18-0.48 % of a perturbed gap after 10 steps at
+1,024 and 10,000 faces (1: 0.48-0.84 %, 3: 0.10-0.27 %; `benchmarks/projection.py --cg-iterations
+1 2 3 4`), for 3 solves with A's factor and 3 products with S per step (each more: +20-35 % time)."""
 
 FAST = {"contract", "arcp", "nsz", "reassoc"}
 
