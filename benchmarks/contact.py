@@ -56,6 +56,7 @@ from origami_anim.model import generators
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.scene import Correction, Effect
 
+import record
 from baseline_source import module_at
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -266,6 +267,7 @@ def main() -> None:
     parser.add_argument("--example", help="a FOLD or scene file to fold with and without contact instead")
     parser.add_argument("--inbetweens", type=int, default=6)
     parser.add_argument("--thickness", type=float, default=0.005, help="as a share of the sheet's diagonal")
+    record.add_arguments(parser)
     args = parser.parse_args()
     ipctk.set_logger_level(ipctk.LoggerLevel.error)
     if args.example:
@@ -291,6 +293,25 @@ def main() -> None:
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(rows, indent=1))
+    record.write("contact", recorded_targets(rows, args.frames), args)
+
+
+def recorded_targets(rows: list[dict], frames: int) -> list[record.Target]:
+    """Issue 8's contact cost as benchmarks/results/contact.json records it: the 10,000-face case dearest against bare."""
+    cases = [record.Case(what=f"{r['family']} {r['faces']:,} faces, crossings apart {r['crossings_apart']}, at a shared "
+                              f"vertex {r['crossings_at_shared_vertex']}"
+                              + (f", before {r['before_ms']:,.0f} ms" if r["before_ms"] is not None else ""),
+                         figure=r["contact_ms"], baseline_figure=r["bare_ms"], met=r["ratio"] <= TARGET)
+             for r in rows if r["faces"] >= 9000]
+    if not cases:
+        return []
+    worst = max(cases, key=lambda c: c.figure / c.baseline_figure)
+    return [record.Target(key="8.contact", what=f"correct() with contact, {frames} in-betweens to flat stacks: "
+                                                f"{worst.what} (dearest of {len(cases)})",
+                          figure=worst.figure, unit="ms per frame (wall)",
+                          goal=f"contact / bare <= {TARGET:g} (adds at most {TARGET - 1:g}x the bare solver's time)",
+                          met=all(c.met for c in cases), cases=cases,
+                          baseline="the bare projection solver (effects: [], carried)", baseline_figure=worst.baseline_figure)]
 
 
 if __name__ == "__main__":

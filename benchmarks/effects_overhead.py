@@ -43,6 +43,8 @@ from origami_anim.model.poses import Poses  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.solvers.protocol import DynamicsSolver, RigidFrames, Solver  # noqa: E402
 
+import record  # noqa: E402  (benchmarks/record.py)
+
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = 0.02
 BLOCK_SECONDS = 0.2
@@ -131,20 +133,37 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=41)
     parser.add_argument("--iterations", type=int, default=10)
+    record.add_arguments(parser)
     args = parser.parse_args()
     print(f"CPU ms per frame, one thread, median of {args.repeats} interleaved repeats, {args.iterations} iterations")
     print(f"{'scene':<20} {'case':<28} {'faces':>6} {'frames':>6} {'scene ms':>9} {'bare ms':>9} {'ratio':>7} "
           f"{'bare IQR':>8} {'same':>5}")
-    worst = 0.0
+    worst, rows = 0.0, []
     for name, scene in scenes().items():
         for label, solver, carry, bare_solver in CASES:
             r = measure(scene, solver, carry, bare_solver, args.iterations, args.repeats)
+            rows.append({**r, "scene": name, "case": label})
             worst = max(worst, abs(r["ratio"] - 1.0))
             print(f"{name:<20} {label:<28} {r['faces']:>6} {r['frames']:>6} {r['scene_ms']:>9.4f} {r['bare_ms']:>9.4f} "
                   f"{r['ratio']:>7.3f} {100 * r['spread']:>7.1f}% {str(r['identical']):>5} "
                   f"{'[met]' if abs(r['ratio'] - 1.0) <= TARGET else '[NOT met]'}", flush=True)
     print(f"target: with effects: [], time per frame within 2 % of the bare solver's: worst |ratio - 1| "
           f"{100 * worst:.1f} % {'[met]' if worst <= TARGET else '[NOT met]'}")
+    record.write("effects_overhead", recorded_targets(rows, args.iterations), args)
+
+
+def recorded_targets(rows: list[dict], iterations: int) -> list[record.Target]:
+    """Issue 8's no-cost figure as benchmarks/results/effects_overhead.json records it: the case furthest from 1."""
+    cases = [record.Case(what=f"{r['scene']}, {r['case']} (bare runs' spread {100 * r['spread']:.0f} %)",
+                         figure=r["scene_ms"], baseline_figure=r["bare_ms"], met=abs(r["ratio"] - 1.0) <= TARGET)
+             for r in rows]
+    worst = max(cases, key=lambda c: abs(c.figure / c.baseline_figure - 1.0))
+    return [record.Target(key="8.effects", what=f"correct() with effects: [] ({iterations} iterations): {worst.what} "
+                                                f"(furthest from the bare solver of {len(cases)} cases)",
+                          figure=worst.figure, unit="ms per frame (CPU)",
+                          goal=f"within {100 * TARGET:g} % of the bare solver's", met=all(c.met for c in cases),
+                          baseline="a bare solver class of the same kernel calls, no effect hooks",
+                          baseline_figure=worst.baseline_figure, cases=cases)]
 
 
 if __name__ == "__main__":

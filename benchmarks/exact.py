@@ -51,6 +51,7 @@ from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.solvers import newton  # noqa: E402
 from origami_anim.solvers.catalog import KINEMATIC_MAX_FACES  # noqa: E402
 
+import record  # noqa: E402
 from baseline_source import module_at  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -270,6 +271,7 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", default="main", help="git revision whose newton.py is the baseline "
                                                                "('none': no baseline)")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    record.add_arguments(parser)
     args = parser.parse_args(argv)
     baseline = None if args.baseline == "none" else load_baseline(args.baseline)
     load = os.getloadavg()
@@ -282,7 +284,30 @@ def main(argv=None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
+    record.write("exact", recorded_targets(rows, args.baseline), args)
     return 0
+
+
+def recorded_targets(rows: list[dict], baseline: str) -> list[record.Target]:
+    """Target 3 as benchmarks/results/exact.json records it: the slowest 10,000-face case of newton."""
+    def base_ms(r):
+        return next((b["cpu_ms_per_frame"] for b in rows if b["solver"] == "baseline" and b["pattern"] == r["pattern"]
+                     and b["case"] == r["case"] and b["faces"] == r["faces"]), None)
+
+    cases = [record.Case(what=f"{r['pattern']} {r['case']} {r['faces']:,} faces, gap {r['gap_after']:.2g}, "
+                              f"folded through {r['folded_through']}", figure=r["cpu_ms_per_frame"], baseline_figure=base_ms(r),
+                         met=r["cpu_ms_per_frame"] <= TARGET_MS and r["gap_after"] <= GAP and r["folded_through"] == 0)
+             for r in rows if r["solver"] == "newton" and r["faces"] >= 10_000]
+    if not cases:
+        return []
+    worst = record.worst_case(cases)
+    with_baseline = worst.baseline_figure is not None
+    return [record.Target(key="12.3", what=f"newton until the gap <= {GAP:g}, 10,000 faces: {worst.what} "
+                                           f"(slowest of {len(cases)})",
+                          figure=worst.figure, unit="ms per frame (CPU)", met=all(c.met for c in cases),
+                          goal=f"<= {TARGET_MS:g} ms, gap <= {GAP:g}, no crease folded through",
+                          baseline=f"newton.py of {record.resolved(baseline)}" if with_baseline else None,
+                          baseline_figure=worst.baseline_figure, cases=cases)]
 
 
 if __name__ == "__main__":

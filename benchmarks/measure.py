@@ -42,6 +42,8 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.pipeline import deforms  # noqa: E402
 
+import record  # noqa: E402  (benchmarks/record.py)
+
 SIZES = (32, 100)  # n x n cells: 1,024 and 10,000 faces
 FRAMES = 8
 PROJECTION = Correction.from_flat(solver="projection", iterations=10, carry=False)
@@ -106,6 +108,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per case; the median is reported")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    record.add_arguments(parser)
     args = parser.parse_args(argv)
     print(f"ms per frame, {FRAMES} mid-fold in-betweens, projection 10 iterations (medians of {args.repeats}):")
     rows = []
@@ -123,7 +126,24 @@ def main(argv=None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=1))
+    record.write("measure", recorded_targets(rows), args)
     return 0
+
+
+def recorded_targets(rows: list[dict]) -> list[record.Target]:
+    """Target 5 as benchmarks/results/measure.json records it: the 10,000-face case whose measuring costs most."""
+    cases = [record.Case(what=f"{r['pattern']} {r['faces']:,} faces, raw + corrected", figure=r["measure_both_ms"]["cpu"],
+                         baseline_figure=r["correct_ms"]["cpu"], met=r["ratio_cpu"] <= 1.0)
+             for r in rows if r["faces"] >= 10_000]
+    if not cases:
+        return []
+    worst = max(cases, key=lambda c: c.figure / c.baseline_figure)
+    return [record.Target(key="12.5", what=f"measuring at 10,000 faces ({FRAMES} mid-fold frames): {worst.what} "
+                                           f"(the dearest of {len(cases)} against its correction)",
+                          figure=worst.figure, unit="ms per frame (CPU)", goal="<= the correction's (ratio <= 1)",
+                          met=all(c.met for c in cases), cases=cases,
+                          baseline="the projection correction (10 iterations) as the pipeline runs it",
+                          baseline_figure=worst.baseline_figure)]
 
 
 if __name__ == "__main__":

@@ -24,6 +24,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import record
+
 ROOT = Path(__file__).resolve().parent.parent
 TARGET_MB = 500.0
 
@@ -100,6 +102,7 @@ def main(argv=None) -> None:
     parser.add_argument("--no-render", dest="render", action="store_false", help="only the report command")
     parser.add_argument("--tracemalloc", action="store_true", help="also the tracemalloc peak, in runs of its own "
                         "(its bookkeeping of every allocation would inflate the resident peak)")
+    record.add_arguments(parser)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -112,6 +115,7 @@ def main(argv=None) -> None:
               f"{TARGET_MB:.0f} MB resident peak")
         print(f"{'command':8} {'code':18} {'resident peak MB':>17} {'floor MB':>9} {'s':>7}")
         passes = [False] + ([True] if args.tracemalloc else [])
+        peaks = {}
         runs = {(command, name, trace): start(source, command, small, scene,
                                               tmp / "out" / f"{command}-{name.split()[0]}-{trace}", args.quality,
                                               name.startswith("new"), trace)
@@ -125,10 +129,30 @@ def main(argv=None) -> None:
                 print(f"{command:8} {name:18} tracemalloc peak {figures['traced'] / 1e6:.0f} MB "
                       f"({figures['seconds']:.1f} s, traced)", flush=True)
                 continue
-            peak = figures["peak"] / 1e6
+            peak = peaks[command, name.split()[0]] = figures["peak"] / 1e6
             verdict = "[met]" if peak <= TARGET_MB else "[NOT met]"
             print(f"{command:8} {name:18} {peak:17.0f} {figures['floor'] / 1e6:9.0f} {figures['seconds']:7.1f}  {verdict}",
                   flush=True)
+    record.write("memory", recorded_targets(peaks, args.size, args.baseline), args)
+
+
+def recorded_targets(peaks: dict, size: int, baseline: str) -> list[record.Target]:
+    """Target 6 as benchmarks/results/memory.json records it: the larger resident peak of report and render
+    (this tree), beside the baseline revision's same command; only from a 10,000-face run with the render."""
+    if size * size < 10_000 or ("render", "new") not in peaks:
+        return []
+    cases = [record.Case(what=f"origami-anim {command}", figure=peaks[command, "new"],
+                         baseline_figure=peaks.get((command, "old")), met=peaks[command, "new"] <= TARGET_MB)
+             for command in ("report", "render") if (command, "new") in peaks]
+    worst = record.worst_case(cases)
+    with_baseline = worst.baseline_figure is not None
+    return [record.Target(key="12.6", what=f"resident peak (VmHWM), {size * size:,} faces x 123 frames: {worst.what} "
+                                           f"(the larger of {len(cases)} commands)",
+                          figure=worst.figure, unit="MB", goal=f"<= {TARGET_MB:g} MB end to end, render included",
+                          met=all(c.met for c in cases), cases=cases,
+                          baseline=f"revision {record.resolved(baseline)} (before streaming)" if with_baseline else None,
+                          baseline_figure=worst.baseline_figure)]
+
 
 if __name__ == "__main__":
     main()

@@ -58,6 +58,7 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.solvers import projection  # noqa: E402
 from origami_anim.solvers.catalog import HingeProjection  # noqa: E402
 
+import record  # noqa: E402
 from baseline_source import module_at  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -317,6 +318,7 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", default="f3e77d9", help="git revision whose projection kernel is the baseline")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     parser.add_argument("--coupled-only", action="store_true", help="only the coupled global step's comparison (2b)")
+    record.add_arguments(parser)
     args = parser.parse_args(argv)
     load = os.getloadavg()
     if args.coupled_only:
@@ -386,7 +388,64 @@ def main(argv=None) -> int:
         args.json.write_text(json.dumps({"load": load, "bandwidth_gb_per_s": bandwidth, "baseline": args.baseline,
                                          "speed": rows, "growth": exponents, "carried": carried,
                                          "coupled": coupled, "coupled_petal": coupled_petal}, indent=2) + "\n")
+    record.write("projection", recorded_targets(rows, exponents, coupled, carried, args.baseline), args)
     return 0
+
+
+def recorded_targets(rows, exponents, coupled, carried, baseline: str) -> list[record.Target]:
+    """Targets 1, 2 and 4 as benchmarks/results/projection.json records them (the worst case of each)."""
+    baseline = record.resolved(baseline)
+    def where(r):
+        return f"{r['pattern']} {r['case']} {r['faces']:,} faces"
+
+    targets = []
+    speed = [record.Case(what=f"{where(r)}, {r['over_bound']:.1f}x the bandwidth bound", figure=r["cpu_ms"],
+                         baseline_figure=r["baseline_cpu_ms"],
+                         met=r["cpu_ms"] <= TARGET_MS and r["over_bound"] <= TARGET_BOUND_RATIO)
+             for r in rows if r["faces"] >= 10_000]
+    if speed:
+        worst = record.worst_case(speed)
+        targets.append(record.Target(
+            key="12.1", what=f"projection, {ITERATIONS} iterations, 10,000 faces: {worst.what} (worst of {len(speed)})",
+            figure=worst.figure, unit="ms per frame (CPU)", met=all(c.met for c in speed),
+            goal=f"<= {TARGET_MS:g} ms and <= {TARGET_BOUND_RATIO:g}x the bandwidth bound",
+            baseline=f"the kernel of {baseline}", baseline_figure=worst.baseline_figure, cases=speed))
+        growth = [record.Case(what=name, figure=e["1,000 to 10,000"], met=e["1,000 to 10,000"] <= 1.1)
+                  for name, e in exponents.items()]
+        steepest = record.worst_case(growth)
+        targets.append(record.Target(
+            key="12.1.growth", what=f"growth of the time per frame from 1,000 to 10,000 faces: {steepest.what} (steepest)",
+            figure=steepest.figure, unit="log-log slope", goal="linear, <= 1.1", met=all(c.met for c in growth),
+            cases=growth))
+    settings = {(r["pattern"], r["case"], r["faces"]): {"heavy ball": r["residual"], f"anderson {ANDERSON}": r["residual_anderson"]}
+                for r in rows if r["faces"] >= 1_000}
+    for r in coupled:
+        settings.get((r["pattern"], r["case"], r["faces"]), {})[r["setting"]] = r["residual"]
+    baselines = {(r["pattern"], r["case"], r["faces"]): r["baseline_residual"] for r in rows}
+    left = []
+    for key, by_setting in settings.items():
+        name, best = min(by_setting.items(), key=lambda item: item[1])
+        left.append(record.Case(what=f"{key[0]} {key[1]} {key[2]:,} faces, {name}", figure=100 * best,
+                                baseline_figure=100 * baselines[key], met=best <= TARGET_RESIDUAL))
+    if left:
+        worst = record.worst_case(left)
+        targets.append(record.Target(
+            key="12.2", what=f"gap left after {ITERATIONS} iterations, >= 1,000 faces, best setting per case: "
+                             f"{worst.what} (worst of {len(left)})",
+            figure=worst.figure, unit="% of the worst gap before", goal=f"<= {100 * TARGET_RESIDUAL:g} %",
+            met=all(c.met for c in left), baseline=f"the kernel of {baseline} (heavy ball)",
+            baseline_figure=worst.baseline_figure, cases=left))
+    ours = carried["current"]["cpu_ms"]
+    targets.append(record.Target(
+        key="12.4", what=f"carried Petal fold (carry: true, {carried['frames']} frames x {ITERATIONS} iterations)",
+        figure=ours, unit="ms per frame (CPU)", goal=f"<= {TARGET_CARRIED_MS:g} ms", met=ours <= TARGET_CARRIED_MS,
+        baseline=f"correction.py's Python frame loop around the kernel of {baseline}",
+        baseline_figure=carried["baseline"]["cpu_ms"]))
+    targets.append(record.Target(
+        key="12.4.paper", what=f"the paper's {PAPER_MS[0]:g} ms per frame (the low end of its {PAPER_MS[0]:g}-"
+                               f"{PAPER_MS[1]:g} ms) over the carried Petal fold's",
+        figure=PAPER_MS[0] / ours, unit="x", goal=f">= {TARGET_PAPER_RATIO:g}x", met=PAPER_MS[0] / ours >= TARGET_PAPER_RATIO))
+    return targets
 
 
 if __name__ == "__main__":

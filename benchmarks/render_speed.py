@@ -47,6 +47,7 @@ from origami_anim.render.quality import QUALITY  # noqa: E402
 from origami_anim.render.video import _Mp4Writer  # noqa: E402
 from origami_anim.render.workers import default_workers  # noqa: E402
 
+import record  # noqa: E402
 from baseline_source import source_at  # noqa: E402
 
 SCENE = ROOT / "keyframes" / "petal_fold.yaml"
@@ -201,6 +202,7 @@ def main() -> None:
     parser.add_argument("--no-demo", action="store_true", help="skip the make-demo timing (two full renders each)")
     parser.add_argument("--write-reference", type=Path, metavar="DIR",
                         help="only write the baseline's reference frames for the tests (tests/data/previous_renderer)")
+    record.add_arguments(parser)
     args = parser.parse_args()
     old = load_baseline(args.baseline)
     if args.write_reference:
@@ -234,12 +236,14 @@ def main() -> None:
               f"{pixel_difference(shown['current'], shown['baseline']):.2e}")
         print(f"  mean pixel difference, current without anti-aliasing vs baseline:      "
               f"{pixel_difference(unsupersampled(result, overlay, frames), shown['baseline']):.2e}")
+    video = {}
     for workers in sorted({1, default_workers()}):
-        ms = min(video_ms(workers) for _ in range(max(1, args.repeats - 1)))
+        ms = video[workers] = min(video_ms(workers) for _ in range(max(1, args.repeats - 1)))
         label = f"whole video, render + encode, --workers {workers}"
         print(f"  {label:52} {ms:6.1f} ms per frame (wall) "
               + (met(ms <= TARGET_MS) + f" target {TARGET_MS:g} ms" if workers == default_workers() else ""))
     if args.no_demo:
+        record.write("render_speed", recorded_targets(best, video, None, args.baseline), args)
         return
     with tempfile.TemporaryDirectory() as out:
         trees = {"current (batch --render)": (ROOT, True)}
@@ -257,6 +261,32 @@ def main() -> None:
             print(f"  make demo, {name:32} {wall:6.1f} s wall, {cpu:6.1f} s CPU (best of {len(runs)})"
                   + (f" {met(wall <= TARGET_DEMO_S)} target {TARGET_DEMO_S:g} s" if name.startswith("current") else
                      f"  ({wall / now:.1f}x the current wall)"))
+    record.write("render_speed", recorded_targets(best, video, figures, args.baseline), args)
+
+
+def recorded_targets(best: dict, video: dict, demo: dict | None, baseline: str) -> list[record.Target]:
+    """Target 7 as benchmarks/results/render_speed.json records it: the video's wall ms per frame on every core
+    and `make demo`'s wall seconds, the latter beside the baseline revision's demo in the same run."""
+    baseline = record.resolved(baseline)
+    workers = default_workers()
+    frame = best["current", "whole frame"][0]
+    then = best.get(("baseline", "whole frame"))
+    one = f"one frame in one process {frame:.1f} ms CPU" + (
+        f", {frame / then[0]:.2f}x the renderer of {baseline}" if then is not None else "")
+    targets = [record.Target(key="12.7.frame", what=f"Petal fold video at preset m (1280x720, rendered and encoded), "
+                                                    f"--workers {workers}; {one}",
+                             figure=video[workers], unit="ms per frame (wall)", goal=f"<= {TARGET_MS:g} ms",
+                             met=video[workers] <= TARGET_MS)]
+    if demo:
+        walls = {name: min(w for w, _ in runs) for name, runs in demo.items()}
+        now = walls.pop("current (batch --render)")
+        then = next(iter(walls.values()), None)
+        targets.append(record.Target(key="12.7", what="make demo's renders (batch --render of both Petal fold scenes), "
+                                                      "installed, best of the timed runs",
+                                     figure=now, unit="s (wall)", goal=f"<= {TARGET_DEMO_S:g} s", met=now <= TARGET_DEMO_S,
+                                     baseline=f"revision {baseline}'s two renders" if then is not None else None,
+                                     baseline_figure=then))
+    return targets
 
 
 if __name__ == "__main__":
