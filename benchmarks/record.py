@@ -128,12 +128,14 @@ def command(argv: list[str] | None = None) -> str:
 
 
 def revision() -> str:
-    """HEAD's short hash, `+changes` when the measured code (origami_anim/, benchmarks/ but the records) is not committed."""
+    """HEAD's short hash, `+changes` when a tracked file of the measured code (origami_anim/, benchmarks/ but the
+    records and the summary) differs from it."""
     def git(*args):
-        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True)
 
-    head = git("rev-parse", "--short", "HEAD") or "unknown"
-    changed = git("status", "--porcelain", "--", "origami_anim", "benchmarks", ":!benchmarks/results")
+    head = git("rev-parse", "--short", "HEAD").stdout.strip() or "unknown"
+    changed = git("diff", "--quiet", "HEAD", "--", "origami_anim", "benchmarks", ":!benchmarks/results",
+                  ":!benchmarks/summary.py").returncode != 0
     return head + ("+changes" if changed else "")
 
 
