@@ -128,14 +128,13 @@ def command(argv: list[str] | None = None) -> str:
 
 
 def revision() -> str:
-    """HEAD's short hash, `+changes` when a tracked file of the measured code (origami_anim/, benchmarks/ but the
-    records and the summary) differs from it."""
+    """HEAD's short hash, `+changes` when a tracked file of the measured code (origami_anim/, benchmarks/*.py but
+    the summary) differs from it."""
     def git(*args):
         return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True)
 
     head = git("rev-parse", "--short", "HEAD").stdout.strip() or "unknown"
-    changed = git("diff", "--quiet", "HEAD", "--", "origami_anim", "benchmarks", ":!benchmarks/results",
-                  ":!benchmarks/summary.py").returncode != 0
+    changed = git("diff", "--quiet", "HEAD", "--", "origami_anim", "benchmarks/*.py", ":!benchmarks/summary.py").returncode != 0
     return head + ("+changes" if changed else "")
 
 
