@@ -32,6 +32,12 @@ bench: $(STAMP)
 	$(VENV)/bin/origami-anim bench keyframes/petal_fold.yaml
 	$(PY) benchmarks/scale.py
 
+# The README's performance section and benchmarks/README.md's targets table, from the records the
+# target benchmarks write (benchmarks/results/*.json); tests/test_perf_summary.py checks they agree.
+.PHONY: perf-summary
+perf-summary: $(STAMP)
+	$(PY) benchmarks/summary.py
+
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip

@@ -146,21 +146,24 @@ def number(x: float) -> str:
 
 
 def figure(t: Target) -> str:
-    return f"{number(t.figure)} {t.unit}"
+    return f"{number(t.figure)}x" if t.unit == "x" else f"{number(t.figure)} {t.unit}"
 
 
 def verdict(t: Target) -> str:
     return "[met]" if t.met else "[NOT met]"
 
 
+def case_ratios(t: Target) -> str:
+    ratios = [c.figure / c.baseline_figure for c in t.cases if c.baseline_figure]
+    return f"{len(ratios)} cases {number(min(ratios))}-{number(max(ratios))}" if len(ratios) > 1 else ""
+
+
 def against_baseline(t: Target) -> str:
+    """The table's cell: the ratio, what it is to, the baseline's own figure."""
     if t.baseline is None:
         return "no baseline in this benchmark"
-    text = f"{number(t.ratio)}x {t.baseline} ({number(t.baseline_figure)})"
-    ratios = [c.figure / c.baseline_figure for c in t.cases if c.baseline_figure]
-    if len(ratios) > 1:
-        text += f"; all {len(ratios)} cases {number(min(ratios))}-{number(max(ratios))}x"
-    return text
+    cases = case_ratios(t)
+    return f"{number(t.ratio)} ({t.baseline}: {number(t.baseline_figure)}{'; ' + cases if cases else ''})"
 
 
 def when(r: Record) -> str:
@@ -178,8 +181,12 @@ def section(records: dict) -> str:
             lines.append(wrapped(f"- **{goal.key} {goal.title}: not measured yet.** Measure: `{goal.command()}`."))
             continue
         t, r = records[goal.key]
-        baseline = f"; {against_baseline(t)} in the same run" if t.baseline is not None else ""
-        lines.append(wrapped(f"- **{goal.key} {goal.title}: {figure(t)} {verdict(t)}** (target {t.goal}){baseline}. "
+        baseline = ""
+        if t.baseline is not None:
+            cases = case_ratios(t)
+            baseline = (f" Against {t.baseline} in the same run: {number(t.baseline_figure)}, ratio "
+                        f"{number(t.ratio)}{f' ({cases})' if cases else ''}.")
+        lines.append(wrapped(f"- **{goal.key} {goal.title}: {figure(t)} {verdict(t)}** (target {t.goal}).{baseline} "
                              f"The figure: {t.what}. Measured by `{r.command}` ({when(r)})."))
     return "\n".join(lines)
 
