@@ -18,8 +18,10 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
 
 import argparse  # noqa: E402
 import math  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -27,27 +29,8 @@ from origami_anim.model import generators as gen  # noqa: E402
 from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides  # noqa: E402
 from origami_anim.render.paper_mesh import LAYER_OFFSET, layer_offsets  # noqa: E402
 
-
-def block_diagonal_layer_offsets(pattern, normals, angles, sides, lift):
-    """The previous formulation (before this benchmark's change): one sparse system of N x F unknowns."""
-    from scipy import sparse
-    from scipy.sparse.linalg import spsolve
-
-    n, f = normals.shape[:2]
-    t = np.clip((np.abs(angles) - 2 * math.pi / 3) / (math.pi / 3 - 0.15), 0.0, 1.0)
-    flatness = t * t * (3 - 2 * t)
-    if n == 0 or not flatness.any():
-        return np.zeros(normals.shape)
-    left, right = pattern.crease_faces.T
-    frame = (np.arange(n) * f)[:, None]
-    li, ri = (frame + left).ravel(), (frame + right).ravel()
-    target = ((lift * flatness * sides)[..., None] * normals[:, left]).reshape(-1, 3)
-    size, ones = n * f, np.ones(len(li))
-    laplacian = sparse.coo_matrix((np.concatenate([ones, ones, -ones, -ones]),
-                                   (np.concatenate([li, ri, li, ri]), np.concatenate([li, ri, ri, li]))), shape=(size, size))
-    system = (laplacian + 1e-6 * sparse.identity(size)).tocsc()
-    rhs = np.stack([np.bincount(ri, target[:, k], size) - np.bincount(li, target[:, k], size) for k in range(3)], axis=1)
-    return np.asarray(spsolve(system, rhs)).reshape(n, f, 3)
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from layer_offsets_reference import block_diagonal_layer_offsets  # noqa: E402  (the formulation before)
 
 
 def inputs(size: int, frames: int):

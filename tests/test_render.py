@@ -275,28 +275,6 @@ def test_help_shows_the_real_signature():
     assert oa.render_comparison.__doc__.startswith("Write a video")
 
 
-def _block_diagonal_layer_offsets(pattern, normals, angles, sides, lift):
-    """The previous formulation of `layer_offsets`: one sparse system over every face of every frame."""
-    import math
-
-    from scipy import sparse
-    from scipy.sparse.linalg import spsolve
-
-    n, f = normals.shape[:2]
-    t = np.clip((np.abs(angles) - 2 * math.pi / 3) / (math.pi / 3 - 0.15), 0.0, 1.0)
-    flatness = t * t * (3 - 2 * t)
-    left, right = pattern.crease_faces.T
-    frame = (np.arange(n) * f)[:, None]
-    li, ri = (frame + left).ravel(), (frame + right).ravel()
-    target = ((lift * flatness * sides)[..., None] * normals[:, left]).reshape(-1, 3)
-    size, ones = n * f, np.ones(len(li))
-    laplacian = sparse.coo_matrix((np.concatenate([ones, ones, -ones, -ones]),
-                                   (np.concatenate([li, ri, li, ri]), np.concatenate([li, ri, ri, li]))), shape=(size, size))
-    system = (laplacian + 1e-6 * sparse.identity(size)).tocsc()
-    rhs = np.stack([np.bincount(ri, target[:, k], size) - np.bincount(li, target[:, k], size) for k in range(3)], axis=1)
-    return np.asarray(spsolve(system, rhs)).reshape(n, f, 3)
-
-
 def _petal_corrected_corners(petal_scene):
     from origami_anim.pipeline import run
 
@@ -316,6 +294,7 @@ def _miura_corners():
 def test_layer_offsets_factorised_once_match_the_block_diagonal_system(case, some_frames_unfolded, petal_scene):
     from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides
     from origami_anim.render.paper_mesh import LAYER_OFFSET, layer_offsets
+    from layer_offsets_reference import block_diagonal_layer_offsets
 
     pattern, corners = _petal_corrected_corners(petal_scene) if case.startswith("petal") else _miura_corners()
     lift = LAYER_OFFSET * pattern.sheet_size
@@ -323,7 +302,7 @@ def test_layer_offsets_factorised_once_match_the_block_diagonal_system(case, som
     angles = fold_angles_from_corners(pattern, corners, normals=normals)
     sides = fold_sides(angles, assignment_signs(pattern))
     offsets = layer_offsets(pattern, normals, angles, sides, lift)
-    expected = _block_diagonal_layer_offsets(pattern, normals, angles, sides, lift)
+    expected = block_diagonal_layer_offsets(pattern, normals, angles, sides, lift)
     stacked = np.abs(expected).max(axis=(1, 2)) > 0.1 * lift
     assert stacked.any() and stacked.all() != some_frames_unfolded  # the Miura-ori starts flat: nothing to stack
     np.testing.assert_allclose(offsets, expected, rtol=0, atol=1e-9 * pattern.sheet_size)
