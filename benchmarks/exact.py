@@ -273,6 +273,7 @@ def main(argv=None) -> int:
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     record.add_arguments(parser)
     args = parser.parse_args(argv)
+    baseline_name = record.resolved(args.baseline)  # a branch's commit as it is when loaded, not when recorded
     baseline = None if args.baseline == "none" else load_baseline(args.baseline)
     load = os.getloadavg()
     print(f"newton solver (sparse Cholesky: {newton.best_backend()}), until the worst gap <= {GAP:g}; "
@@ -284,7 +285,7 @@ def main(argv=None) -> int:
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2) + "\n")
-    record.write("exact", recorded_targets(rows, args.baseline), args)
+    record.write("exact", recorded_targets(rows, baseline_name), args)
     return 0
 
 
@@ -298,16 +299,9 @@ def recorded_targets(rows: list[dict], baseline: str) -> list[record.Target]:
                               f"folded through {r['folded_through']}", figure=r["cpu_ms_per_frame"], baseline_figure=base_ms(r),
                          met=r["cpu_ms_per_frame"] <= TARGET_MS and r["gap_after"] <= GAP and r["folded_through"] == 0)
              for r in rows if r["solver"] == "newton" and r["faces"] >= 10_000]
-    if not cases:
-        return []
-    worst = record.worst_case(cases)
-    with_baseline = worst.baseline_figure is not None
-    return [record.Target(key="12.3", what=f"newton until the gap <= {GAP:g}, 10,000 faces: {worst.what} "
-                                           f"(slowest of {len(cases)})",
-                          figure=worst.figure, unit="ms per frame (CPU)", met=all(c.met for c in cases),
-                          goal=f"<= {TARGET_MS:g} ms, gap <= {GAP:g}, no crease folded through",
-                          baseline=f"newton.py of {record.resolved(baseline)}" if with_baseline else None,
-                          baseline_figure=worst.baseline_figure, cases=cases)]
+    return record.headline("12.3", f"newton until the gap <= {GAP:g}, 10,000 faces", cases, unit="ms per frame (CPU)",
+                           goal=f"<= {TARGET_MS:g} ms, gap <= {GAP:g}, no crease folded through",
+                           baseline=f"newton.py of {baseline}")
 
 
 if __name__ == "__main__":

@@ -135,15 +135,10 @@ def recorded_targets(rows: list[dict]) -> list[record.Target]:
     cases = [record.Case(what=f"{r['pattern']} {r['faces']:,} faces, raw + corrected", figure=r["measure_both_ms"]["cpu"],
                          baseline_figure=r["correct_ms"]["cpu"], met=r["ratio_cpu"] <= 1.0)
              for r in rows if r["faces"] >= 10_000]
-    if not cases:
-        return []
-    worst = max(cases, key=lambda c: c.figure / c.baseline_figure)
-    return [record.Target(key="12.5", what=f"measuring at 10,000 faces ({FRAMES} mid-fold frames): {worst.what} "
-                                           f"(the dearest of {len(cases)} against its correction)",
-                          figure=worst.figure, unit="ms per frame (CPU)", goal="<= the correction's (ratio <= 1)",
-                          met=all(c.met for c in cases), cases=cases,
-                          baseline="the projection correction (10 iterations) as the pipeline runs it",
-                          baseline_figure=worst.baseline_figure)]
+    return record.headline("12.5", f"measuring at 10,000 faces ({FRAMES} mid-fold frames), the dearest against its correction",
+                           cases, unit="ms per frame (CPU)", goal="<= the correction's (ratio <= 1)",
+                           baseline="the projection correction (10 iterations) as the pipeline runs it",
+                           by=record.over_baseline)
 
 
 if __name__ == "__main__":

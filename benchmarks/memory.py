@@ -144,14 +144,9 @@ def recorded_targets(peaks: dict, size: int, baseline: str) -> list[record.Targe
     cases = [record.Case(what=f"origami-anim {command}", figure=peaks[command, "new"],
                          baseline_figure=peaks.get((command, "old")), met=peaks[command, "new"] <= TARGET_MB)
              for command in ("report", "render") if (command, "new") in peaks]
-    worst = record.worst_case(cases)
-    with_baseline = worst.baseline_figure is not None
-    return [record.Target(key="12.6", what=f"resident peak (VmHWM), {size * size:,} faces x 123 frames: {worst.what} "
-                                           f"(the larger of {len(cases)} commands)",
-                          figure=worst.figure, unit="MB", goal=f"<= {TARGET_MB:g} MB end to end, render included",
-                          met=all(c.met for c in cases), cases=cases,
-                          baseline=f"revision {record.resolved(baseline)} (before streaming)" if with_baseline else None,
-                          baseline_figure=worst.baseline_figure)]
+    return record.headline("12.6", f"resident peak (VmHWM), {size * size:,} faces x 123 frames, the larger command",
+                           cases, unit="MB", goal=f"<= {TARGET_MB:g} MB end to end, render included",
+                           baseline=f"revision {record.resolved(baseline)} (before streaming)")
 
 
 if __name__ == "__main__":

@@ -403,20 +403,14 @@ def recorded_targets(rows, exponents, coupled, carried, baseline: str) -> list[r
                          baseline_figure=r["baseline_cpu_ms"],
                          met=r["cpu_ms"] <= TARGET_MS and r["over_bound"] <= TARGET_BOUND_RATIO)
              for r in rows if r["faces"] >= 10_000]
+    targets += record.headline("12.1", f"projection, {ITERATIONS} iterations, 10,000 faces", speed, unit="ms per frame (CPU)",
+                               goal=f"<= {TARGET_MS:g} ms and <= {TARGET_BOUND_RATIO:g}x the bandwidth bound",
+                               baseline=f"the kernel of {baseline}")
     if speed:
-        worst = record.worst_case(speed)
-        targets.append(record.Target(
-            key="12.1", what=f"projection, {ITERATIONS} iterations, 10,000 faces: {worst.what} (worst of {len(speed)})",
-            figure=worst.figure, unit="ms per frame (CPU)", met=all(c.met for c in speed),
-            goal=f"<= {TARGET_MS:g} ms and <= {TARGET_BOUND_RATIO:g}x the bandwidth bound",
-            baseline=f"the kernel of {baseline}", baseline_figure=worst.baseline_figure, cases=speed))
         growth = [record.Case(what=name, figure=e["1,000 to 10,000"], met=e["1,000 to 10,000"] <= 1.1)
                   for name, e in exponents.items()]
-        steepest = record.worst_case(growth)
-        targets.append(record.Target(
-            key="12.1.growth", what=f"growth of the time per frame from 1,000 to 10,000 faces: {steepest.what} (steepest)",
-            figure=steepest.figure, unit="log-log slope", goal="linear, <= 1.1", met=all(c.met for c in growth),
-            cases=growth))
+        targets += record.headline("12.1.growth", "growth of the time per frame from 1,000 to 10,000 faces", growth,
+                                   unit="log-log slope", goal="linear, <= 1.1")
     settings = {(r["pattern"], r["case"], r["faces"]): {"heavy ball": r["residual"], f"anderson {ANDERSON}": r["residual_anderson"]}
                 for r in rows if r["faces"] >= 1_000}
     for r in coupled:
@@ -427,14 +421,9 @@ def recorded_targets(rows, exponents, coupled, carried, baseline: str) -> list[r
         name, best = min(by_setting.items(), key=lambda item: item[1])
         left.append(record.Case(what=f"{key[0]} {key[1]} {key[2]:,} faces, {name}", figure=100 * best,
                                 baseline_figure=100 * baselines[key], met=best <= TARGET_RESIDUAL))
-    if left:
-        worst = record.worst_case(left)
-        targets.append(record.Target(
-            key="12.2", what=f"gap left after {ITERATIONS} iterations, >= 1,000 faces, best setting per case: "
-                             f"{worst.what} (worst of {len(left)})",
-            figure=worst.figure, unit="% of the worst gap before", goal=f"<= {100 * TARGET_RESIDUAL:g} %",
-            met=all(c.met for c in left), baseline=f"the kernel of {baseline} (heavy ball)",
-            baseline_figure=worst.baseline_figure, cases=left))
+    targets += record.headline("12.2", f"gap left after {ITERATIONS} iterations, >= 1,000 faces, best setting per case",
+                               left, unit="% of the worst gap before", goal=f"<= {100 * TARGET_RESIDUAL:g} %",
+                               baseline=f"the kernel of {baseline}, heavy ball")
     ours = carried["current"]["cpu_ms"]
     targets.append(record.Target(
         key="12.4", what=f"carried Petal fold (carry: true, {carried['frames']} frames x {ITERATIONS} iterations)",

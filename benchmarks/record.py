@@ -96,9 +96,21 @@ def _numbers(*values) -> bool:
     return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
 
 
-def worst_case(cases: list[Case], highest: bool = True) -> Case:
-    """The case a headline reports: the largest figure (or the smallest, for a figure that should be large)."""
-    return (max if highest else min)(cases, key=lambda c: c.figure)
+def headline(key: str, what: str, cases: list[Case], *, unit: str, goal: str, baseline: str | None = None,
+             by=None) -> list[Target]:
+    """The target `cases` report: the worst of them by `by` (default the largest figure) as its figure, met
+    when every case is; `baseline` names what the cases' baseline figures are. [] when no case ran."""
+    if not cases:
+        return []
+    worst = max(cases, key=by or (lambda c: c.figure))
+    return [Target(key=key, what=f"{what}: {worst.what} (worst of {len(cases)})", figure=worst.figure, unit=unit,
+                   goal=goal, met=all(c.met for c in cases), cases=cases,
+                   baseline=baseline if worst.baseline_figure is not None else None,
+                   baseline_figure=worst.baseline_figure)]
+
+
+def over_baseline(case: Case) -> float:
+    return case.figure / case.baseline_figure
 
 
 def add_arguments(parser) -> None:
