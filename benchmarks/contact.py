@@ -303,15 +303,10 @@ def recorded_targets(rows: list[dict], frames: int) -> list[record.Target]:
                               + (f", before {r['before_ms']:,.0f} ms" if r["before_ms"] is not None else ""),
                          figure=r["contact_ms"], baseline_figure=r["bare_ms"], met=r["ratio"] <= TARGET)
              for r in rows if r["faces"] >= 9000]
-    if not cases:
-        return []
-    worst = max(cases, key=lambda c: c.figure / c.baseline_figure)
-    return [record.Target(key="8.contact", what=f"correct() with contact, {frames} in-betweens to flat stacks: "
-                                                f"{worst.what} (dearest of {len(cases)})",
-                          figure=worst.figure, unit="ms per frame (wall)",
-                          goal=f"contact / bare <= {TARGET:g} (adds at most {TARGET - 1:g}x the bare solver's time)",
-                          met=all(c.met for c in cases), cases=cases,
-                          baseline="the bare projection solver (effects: [], carried)", baseline_figure=worst.baseline_figure)]
+    return record.headline("8.contact", f"correct() with contact, {frames} in-betweens to flat stacks, the dearest against "
+                           "bare", cases, unit="ms per frame (wall)",
+                           goal=f"contact / bare <= {TARGET:g} (adds at most {TARGET - 1:g}x the bare solver's time)",
+                           baseline="the bare projection solver (effects: [], carried)", by=record.over_baseline)
 
 
 if __name__ == "__main__":

@@ -51,7 +51,7 @@ TARGETS = (
     Goal("12.2", "Gap left after 10 iterations, >= 1,000 faces", "projection", "--repeats 3"),
     Goal("12.3", "Exact (newton) at 10,000 faces", "exact", "--sizes 100 --repeats 1"),
     Goal("12.4", "Carried Petal fold", "projection", "--repeats 3"),
-    Goal("12.4.paper", "The paper's whole-pipeline figure over ours", "projection", "--repeats 3"),
+    Goal("12.4.paper", "The paper's correction (4-7 ms per frame) over ours", "projection", "--repeats 3"),
     Goal("12.5", "Measuring against correcting, 10,000 faces", "measure", "--repeats 3"),
     Goal("12.6", "Memory end to end, 10,000 faces x 123 frames", "memory", ""),
     Goal("12.7.frame", "Video frame at preset m", "render_speed", "--frames 20 --repeats 2"),
