@@ -157,13 +157,10 @@ def recorded_targets(rows: list[dict], iterations: int) -> list[record.Target]:
     cases = [record.Case(what=f"{r['scene']}, {r['case']} (bare runs' spread {100 * r['spread']:.0f} %)",
                          figure=r["scene_ms"], baseline_figure=r["bare_ms"], met=abs(r["ratio"] - 1.0) <= TARGET)
              for r in rows]
-    worst = max(cases, key=lambda c: abs(c.figure / c.baseline_figure - 1.0))
-    return [record.Target(key="8.effects", what=f"correct() with effects: [] ({iterations} iterations): {worst.what} "
-                                                f"(furthest from the bare solver of {len(cases)} cases)",
-                          figure=worst.figure, unit="ms per frame (CPU)",
-                          goal=f"within {100 * TARGET:g} % of the bare solver's", met=all(c.met for c in cases),
-                          baseline="a bare solver class of the same kernel calls, no effect hooks",
-                          baseline_figure=worst.baseline_figure, cases=cases)]
+    return record.headline("8.effects", f"correct() with effects: [] ({iterations} iterations), the furthest from the bare "
+                           "solver", cases, unit="ms per frame (CPU)", goal=f"within {100 * TARGET:g} % of the bare solver's",
+                           baseline="a bare solver class of the same kernel calls, no effect hooks",
+                           by=lambda c: abs(record.over_baseline(c) - 1.0))
 
 
 if __name__ == "__main__":
