@@ -170,10 +170,14 @@ def machine() -> str:
             f"Python {platform.python_version()}, numpy {numpy.__version__}")
 
 
+STARTED_AT = revision()
+"""The code's revision when the benchmark started (this module is imported before it measures anything)."""
+
+
 def build(name: str, targets: list[Target], argv: list[str] | None = None) -> Record:
     return Record(benchmark=name, command=command(argv),
                   date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-                  revision=revision(), load_average=tuple(round(x, 2) for x in os.getloadavg()),
+                  revision=STARTED_AT, load_average=tuple(round(x, 2) for x in os.getloadavg()),
                   machine=machine(), targets=targets)
 
 
