@@ -67,7 +67,7 @@ def test_a_record_shows_its_figure_verdict_ratio_and_command_and_a_missing_one_s
     assert run(tree) == 0
     table = bench.read_text().split(summary.BEGIN, 1)[1].split(summary.END, 1)[0]
     row = next(line for line in table.splitlines() if line.startswith("| 12.5 "))
-    assert "12 ms per frame (CPU)" in row and "[NOT met]" in row and "1.2x the correction (10)" in row
+    assert "12 ms per frame (CPU)" in row and "[NOT met]" in row and "| 1.2 (the correction: 10) |" in row
     assert "`PYTHONPATH=$PWD .venv/bin/python benchmarks/measure.py --repeats 3`" in row
     assert "2026-12-15 12:00 UTC, abc1234, load 1.0" in row
     row = next(line for line in table.splitlines() if line.startswith("| 12.3 "))
