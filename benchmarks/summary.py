@@ -161,7 +161,7 @@ def case_ratios(t: Target) -> str:
 def against_baseline(t: Target) -> str:
     """The table's cell: the ratio, what it is to, the baseline's own figure."""
     if t.baseline is None:
-        return "no baseline in this benchmark"
+        return "no baseline in this run"
     cases = case_ratios(t)
     return f"{number(t.ratio)} ({t.baseline}: {number(t.baseline_figure)}{'; ' + cases if cases else ''})"
 
@@ -181,7 +181,7 @@ def section(records: dict) -> str:
             lines.append(wrapped(f"- **{goal.key} {goal.title}: not measured yet.** Measure: `{goal.command()}`."))
             continue
         t, r = records[goal.key]
-        baseline = ""
+        baseline = " No baseline in this run."
         if t.baseline is not None:
             cases = case_ratios(t)
             baseline = (f" Against {t.baseline} in the same run: {number(t.baseline_figure)}, ratio "
