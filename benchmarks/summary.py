@@ -56,7 +56,7 @@ TARGETS = (
     Goal("12.6", "Memory end to end, 10,000 faces x 123 frames", "memory", ""),
     Goal("12.7.frame", "Video frame at preset m", "render_speed", "--frames 20 --repeats 2"),
     Goal("12.7", "`make demo`, render included", "render_speed", "--frames 20 --repeats 2"),
-    Goal("8.contact", "Contact's cost at 10,000 faces (issue 8)", "contact", "--families grid --sizes 100 --repeat 1 --no-baseline"),
+    Goal("8.contact", "Contact's cost at 10,000 faces (issue 8)", "contact", "--families grid --sizes 100 --repeat 2 --no-baseline"),
     Goal("8.effects", "`effects: []` costs the bare solver's time (issue 8)", "effects_overhead", "--repeats 21"),
 )
 GOALS = {g.key: g for g in TARGETS}
