@@ -63,6 +63,7 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.solvers import projection  # noqa: E402
 from origami_anim.solvers.catalog import HingeProjection  # noqa: E402
 
+import record  # noqa: E402
 from baseline_source import module_at  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -358,6 +359,7 @@ def main(argv=None) -> int:
     parser.add_argument("--coupled-only", action="store_true", help="only the coupled global step's comparison (2b)")
     parser.add_argument("--cg-iterations", type=int, nargs="+", metavar="K",
                         help="instead: gauss-newton (heavy ball) at each count K of conjugate-gradient iterations per step")
+    record.add_arguments(parser)
     args = parser.parse_args(argv)
     load = os.getloadavg()
     if args.cg_iterations:
@@ -439,7 +441,53 @@ def main(argv=None) -> int:
         args.json.write_text(json.dumps({"load": load, "bandwidth_gb_per_s": bandwidth, "baseline": args.baseline,
                                          "speed": rows, "growth": exponents, "carried": carried,
                                          "coupled": coupled, "coupled_petal": coupled_petal}, indent=2) + "\n")
+    record.write("projection", recorded_targets(rows, exponents, coupled, carried, args.baseline), args)
     return 0
+
+
+def recorded_targets(rows, exponents, coupled, carried, baseline: str) -> list[record.Target]:
+    """Targets 1, 2 and 4 as benchmarks/results/projection.json records them (the worst case of each)."""
+    baseline = record.resolved(baseline)
+    def where(r):
+        return f"{r['pattern']} {r['case']} {r['faces']:,} faces"
+
+    targets = []
+    speed = [record.Case(what=f"{where(r)}, {r['over_bound']:.1f}x the bandwidth bound", figure=r["cpu_ms"],
+                         baseline_figure=r["baseline_cpu_ms"],
+                         met=r["cpu_ms"] <= TARGET_MS and r["over_bound"] <= TARGET_BOUND_RATIO)
+             for r in rows if r["faces"] >= 10_000]
+    targets += record.headline("12.1", f"projection, {ITERATIONS} iterations, 10,000 faces", speed, unit="ms per frame (CPU)",
+                               goal=f"<= {TARGET_MS:g} ms and <= {TARGET_BOUND_RATIO:g}x the bandwidth bound",
+                               baseline=f"the kernel of {baseline}")
+    if speed:
+        growth = [record.Case(what=name, figure=e["1,000 to 10,000"], met=e["1,000 to 10,000"] <= 1.1)
+                  for name, e in exponents.items()]
+        targets += record.headline("12.1.growth", "growth of the time per frame from 1,000 to 10,000 faces", growth,
+                                   unit="log-log slope", goal="linear, <= 1.1")
+    settings = {(r["pattern"], r["case"], r["faces"]): {"heavy ball": r["residual"], f"anderson {ANDERSON}": r["residual_anderson"]}
+                for r in rows if r["faces"] >= 1_000}
+    for r in coupled:
+        settings.get((r["pattern"], r["case"], r["faces"]), {})[r["setting"]] = r["residual"]
+    baselines = {(r["pattern"], r["case"], r["faces"]): r["baseline_residual"] for r in rows}
+    left = []
+    for key, by_setting in settings.items():
+        name, best = min(by_setting.items(), key=lambda item: item[1])
+        left.append(record.Case(what=f"{key[0]} {key[1]} {key[2]:,} faces, {name}", figure=100 * best,
+                                baseline_figure=100 * baselines[key], met=best <= TARGET_RESIDUAL))
+    targets += record.headline("12.2", f"gap left after {ITERATIONS} iterations, >= 1,000 faces, best setting per case",
+                               left, unit="% of the worst gap before", goal=f"<= {100 * TARGET_RESIDUAL:g} %",
+                               baseline=f"the kernel of {baseline}, heavy ball")
+    ours = carried["current"]["cpu_ms"]
+    targets.append(record.Target(
+        key="12.4", what=f"carried Petal fold (carry: true, {carried['frames']} frames x {ITERATIONS} iterations)",
+        figure=ours, unit="ms per frame (CPU)", goal=f"<= {TARGET_CARRIED_MS:g} ms", met=ours <= TARGET_CARRIED_MS,
+        baseline=f"correction.py's Python frame loop around the kernel of {baseline}",
+        baseline_figure=carried["baseline"]["cpu_ms"]))
+    targets.append(record.Target(
+        key="12.4.paper", what=f"the paper's {PAPER_MS[0]:g} ms per frame (the low end of its {PAPER_MS[0]:g}-"
+                               f"{PAPER_MS[1]:g} ms) over the carried Petal fold's",
+        figure=PAPER_MS[0] / ours, unit="x", goal=f">= {TARGET_PAPER_RATIO:g}x", met=PAPER_MS[0] / ours >= TARGET_PAPER_RATIO))
+    return targets
 
 
 if __name__ == "__main__":
