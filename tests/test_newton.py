@@ -367,3 +367,87 @@ def test_a_pose_that_is_not_finite_is_reported():
     with pytest.raises(errors.DivergenceError, match=r"NaN/Inf in pos \(frames \[1\]") as caught:
         correct_scene(scene, start, until_closed())  # never active (its gap is NaN): the run's own check
     assert caught.value.exit_code == 3
+
+
+# ------------------------------------------------------------------ fewer factorisations
+def test_a_projected_start_is_nearer_closure_with_the_root_where_the_frame_has_it():
+    """The projection's iterations before the first step lower every frame's gap; the whole frame is
+    moved back rigidly so the root face keeps its pose exactly, and the faces stay rigid."""
+    scene, start = folded_case("miura", n=6, frames=2)
+    pattern = scene.pattern
+    angles = newton.NewtonState(pattern, start, root=3).angles
+    moved, took = newton.projected_start(pattern, start, 3, angles)
+    assert took.all()
+    assert (gap_stats(pattern, moved.corners(pattern))[0] < 0.1 * gap_stats(pattern, start.corners(pattern))[0]).all()
+    assert np.array_equal(moved.rot[:, 3], start.rot[:, 3]) and np.array_equal(moved.pos[:, 3], start.pos[:, 3])
+    assert np.allclose(np.linalg.norm(moved.rot, axis=-1), 1.0, atol=1e-15)
+
+
+def test_a_projected_start_that_would_fold_a_crease_through_or_is_not_finite_is_not_taken():
+    """A frame whose crease the projection would carry past flat (here: a crease said to be at -179
+    degrees that it finds at +29) keeps its own start, as does a frame that is not finite (its NaN
+    is then refused by the first step)."""
+    scene, start = folded_case("miura", n=6, frames=3)
+    pattern = scene.pattern
+    angles = newton.NewtonState(pattern, start, root=0).angles.copy()
+    crease = np.argmin(np.abs(np.abs(angles[1]) - 0.5))
+    angles[1, crease] = -np.sign(angles[1, crease]) * (np.pi - 1e-3)
+    start.pos[2, 5, 1] = np.nan
+    moved, took = newton.projected_start(pattern, start, 0, angles)
+    assert took.tolist() == [True, False, False]
+    assert np.array_equal(moved.pos[1], start.pos[1]) and np.array_equal(moved.rot[1], start.rot[1])
+    assert np.isnan(moved.pos[2]).any()
+
+
+def test_the_projected_start_closes_large_patterns_in_fewer_factorisations(monkeypatch):
+    """From PRESTART_FACES faces the solver starts each frame from the projection's iterations (no
+    pin, no contact): the mid-fold grid closes with fewer factorisations, exactly, root held, no
+    crease through; a NaN frame is still refused."""
+    pattern, keys = gen.mid_fold_keys("grid", 8)
+    scene = gen.fold_scene(pattern, keys, inbetweens=3, correction=newton_settings())
+    raw = interpolate(scene, resolve_keyframes(scene))[1:-1]
+    root = schedule(scene, resolve_keyframes(scene)).root
+    counts = {}
+    solve = newton._linearise
+    for faces in (10 ** 9, 0):
+        monkeypatch.setattr(newton, "PRESTART_FACES", faces)
+        factorisations = []
+        monkeypatch.setattr(newton, "_linearise", lambda state, *a: (factorisations.append(len(a[0])), solve(state, *a)))
+        result = correct_scene(scene, raw, until_closed())
+        check_exact(scene, result, resolve_keyframes(scene)[0].angles)
+        assert np.array_equal(result.poses.pos[:, root], raw.pos[:, root])
+        counts[faces] = sum(factorisations)
+    assert counts[0] < counts[10 ** 9]
+    raw.pos[1, 2, 0] = np.nan
+    with pytest.raises(errors.ConvergenceError, match="newton: frame 1 has a face pose that is not finite"):
+        correct_scene(scene, raw, newton_settings(iterations=3))
+
+
+def test_a_chord_step_near_closure_saves_a_factorisation():
+    """A frame whose gap is within CHORD_GAP takes the step of its previous factor: energy down to
+    CHORD_GAIN or less, no new factorisation; far from closure the same step would raise the
+    energy, so it is refused there and the frame takes its full step."""
+    scene, start = folded_case("miura", n=6, frames=2)
+    pattern = scene.pattern
+    state = newton.NewtonState(pattern, start, root=0)
+    while (newton.worst_gaps(state) > newton.CHORD_GAP * pattern.sheet_size).any():
+        newton.newton_step(state)
+    count, before = state.factorisations, newton.energy(pattern, state.corners())
+    newton.newton_step(state)
+    assert state.chords == 2 and state.factorisations == count
+    assert (newton.energy(pattern, state.corners()) <= newton.CHORD_GAIN * before).all()
+
+
+def test_a_chord_step_far_from_closure_is_refused_for_a_full_step(monkeypatch):
+    scene, start = folded_case("grid", n=6, frames=2)
+    pattern = scene.pattern
+    state = newton.NewtonState(pattern, start, root=0)
+    newton.newton_step(state)
+    monkeypatch.setattr(newton, "CHORD_GAP", 1.0)
+    tried = []
+    chord = newton._chord_step
+    monkeypatch.setattr(newton, "_chord_step", lambda s, floor: tried.append(chord(s, floor)) or tried[-1])
+    count, before = state.factorisations, newton.energy(pattern, state.corners())
+    newton.newton_step(state)
+    assert len(tried) == 1 and not tried[0].any() and state.chords == 0
+    assert state.factorisations > count and (newton.energy(pattern, state.corners()) < before).all()

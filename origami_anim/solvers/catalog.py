@@ -413,7 +413,9 @@ class HingeNewton(PinHooks, RigidFrames, Solver):
 
         hint = None if self.sides is None else self.sides[frames]
         backend = None if self.backend == "auto" else self.backend
-        state = newton.NewtonState(pattern, self.pin_start(start, frames), self.root, hint, backend, self.holdable)
+        prestart = self.held is None and self.contact is None  # the projection's iterations would move pinned faces
+        state = newton.NewtonState(pattern, self.pin_start(start, frames), self.root, hint, backend, self.holdable,
+                                   prestart)
         if self.held is not None:
             state.fixed = self.held.faces  # the pinned faces: steps leave them where they are, as the root
         if self.contact is not None:  # with pin too: its PinnedContact moves only the others

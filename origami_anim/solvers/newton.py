@@ -40,7 +40,7 @@ from origami_anim.metrics.gaps import gap_stats, to_vertex_mean
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_normalize, quat_rotate
-from origami_anim.model.rotations import SMALL_ROTATION, cross
+from origami_anim.model.rotations import SMALL_ROTATION, cross, quat_conjugate, quat_multiply
 from origami_anim.solvers.projection import FAST
 
 INITIAL_DAMPING = 1e-6
@@ -230,6 +230,7 @@ class FrameFactor:
         self.shared = shared
         self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled)
         self._solve = None
+        self.faces = None  # (inverse, maps, projected) of its frame the factor was made with, for a chord step
 
     @property
     def backend(self) -> str:
@@ -279,14 +280,55 @@ def factorisation(system: VertexSystem, backend: str) -> Factorisation:
     return cache.setdefault(backend, Factorisation(backend))
 
 
+# ------------------------------------------------------------------ a cheap start
+PRESTART_ITERATIONS = 20
+"""Projection iterations (the coupled global step, Anderson over 5 steps) run on the frames before
+their first Newton step, where no effect moves faces (pin, contact) and the pattern has at least
+PRESTART_FACES faces: they take the gap from ~1e-2 to ~1e-5 of the sheet for a few ms of a
+10,000-face frame, so the first factorisation starts nearer closure (benchmarks/exact.py). With the
+root face held in them instead (put back after every step) they closed 10x less and the 1,024-face
+grid's mid-fold Newton stalled at 2e-4 after 20 of them."""
+PRESTART_ANDERSON = 5
+PRESTART_FACES = 1_000
+"""Below this the projection saves no factorisation (100 faces: the same iterations) and only
+moves the closed state: the sheet drifts a little along its mechanism in them (the rms move from
+the start 0-20 % larger on the perturbed 1,024-face cases, smaller on the mid-fold ones)."""
+
+
+def projected_start(pattern: CreasePattern, poses: Poses, root: int, angles: np.ndarray,
+                    iterations: int | None = None) -> tuple[Poses, np.ndarray]:
+    """The frames after `iterations` projection steps, each moved rigidly so its root face is where
+    it started (the gauge), and which frames took them (N,): a frame keeps its own start where
+    the projection is not finite or carries a crease past flat (its fold `angles` (N, K),
+    followed continuously), so no crease is folded through and a NaN start is still refused."""
+    from origami_anim.solvers import projection
+
+    iterations = PRESTART_ITERATIONS if iterations is None else iterations
+    state = projection.ProjectionState(pattern, poses, "laplacian")
+    for _ in range(iterations):
+        projection.projection_step(state, anderson=PRESTART_ANDERSON)
+    moved = state.poses()
+    turn = quat_multiply(poses.rot[:, root], quat_conjugate(moved.rot[:, root]))[:, None]  # (N, 1, 4)
+    rot = quat_normalize(quat_multiply(turn, moved.rot))
+    pos = poses.pos[:, root:root + 1] + quat_rotate(turn, moved.pos - moved.pos[:, root:root + 1])
+    rot[:, root], pos[:, root] = poses.rot[:, root], poses.pos[:, root]  # exactly, not to rounding
+    with np.errstate(invalid="ignore"):
+        after = angles + _wrap(kinematics.fold_angles(pattern, Poses(rot, pos), np.sign(angles)) - angles)
+        through = ((np.abs(after) > np.pi + FLAT_SLACK) & (np.abs(after) > np.abs(angles))).any(axis=1)
+    took = np.isfinite(rot).all(axis=(1, 2)) & np.isfinite(pos).all(axis=(1, 2)) & ~through
+    keep = took[:, None, None]
+    return Poses(np.where(keep, rot, poses.rot), np.where(keep, pos, poses.pos)), took
+
+
 # ------------------------------------------------------------------ state
 class NewtonState:
     """Face poses of N frames, each crease's continuous fold angle, per-frame damping."""
 
     def __init__(self, pattern: CreasePattern, poses: Poses, root: int = 0, sides=None, backend: str | None = None,
-                 holdable=None):
+                 holdable=None, prestart: bool = False):
         """`sides` (K,) or (N, K): each crease's side (flat folds start on it); `holdable` (K,):
-        the creases a step may hold flat (by default those near flat on these frames)."""
+        the creases a step may hold flat (by default those near flat on these frames); `prestart`:
+        the frames start from `projected_start` (where no effect moves faces)."""
         self.pattern = pattern
         self.root = root
         self.rot = quat_normalize(poses.rot.copy())
@@ -294,6 +336,12 @@ class NewtonState:
         n = len(self.rot)
         hint = kinematics.assignment_signs(pattern) if sides is None else np.sign(sides)
         self.angles = kinematics.fold_angles(pattern, Poses(self.rot, self.pos), hint)  # (N, K) within [-pi, pi]
+        self.prestarted = np.zeros(n, dtype=bool)  # frames that started from the projection's iterations
+        if prestart and PRESTART_ITERATIONS > 0 and pattern.n_faces >= PRESTART_FACES:
+            start, self.prestarted = projected_start(pattern, Poses(self.rot, self.pos), root, self.angles)
+            self.rot, self.pos = start.rot, start.pos
+            raw = kinematics.fold_angles(pattern, start, np.sign(self.angles))
+            self.angles = np.where(self.prestarted[:, None], self.angles + _wrap(raw - self.angles), self.angles)
         self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
@@ -312,11 +360,12 @@ class NewtonState:
         self.halved = 0  # frame steps that raised the energy and were halved until they did not
         self.refused = 0  # frame steps refused (energy up or a crease through) and retried damped
         self.accelerated = 0  # frame steps taken with their geodesic acceleration
+        self.chords = 0  # frame steps taken on the frame's previous factor (`_chord_steps`), no factorisation
         self._corners = None
         self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
 
-    COUNTERS = ("held_count", "shortened", "factorisations", "halved", "refused", "accelerated")
-    PER_FRAME = ("rot", "pos", "angles", "damping")
+    COUNTERS = ("held_count", "shortened", "factorisations", "halved", "refused", "accelerated", "chords")
+    PER_FRAME = ("rot", "pos", "angles", "damping", "prestarted")
 
     @property
     def factor(self):
@@ -402,10 +451,74 @@ def newton_step(state: NewtonState, active=None) -> None:
     step is refused (the energy would rise, or a crease fold through) tries again at once with
     ten times the damping, up to TRIES times, so an iteration is one kept step where one exists."""
     pending = np.ones(len(state.rot), dtype=bool) if active is None else np.asarray(active, dtype=bool).copy()
+    pending &= ~_chord_steps(state, pending)
     for _ in range(TRIES):
         if not pending.any():
             return
         pending = _try_step(state, pending)
+
+
+CHORD_GAP = 5e-8
+"""A frame whose worst gap is at most this (times the sheet's size) first tries a chord step: the
+step of its previous factor (`FrameFactor.faces`) for the current gradient, two solves and no
+factorisation. Near closure the Hessian barely moves; further out a stale factor's near-null
+directions (the mechanism's, under a damping of 1e-10) carry the gradient far off: on the
+1,024-face grid from gaps of 1e-6..4e-5 the chord step raised the energy 1e4-1e9 times, on the
+Miura-ori from 2.5e-9 it removed 99.9 % of it."""
+CHORD_GAIN = 0.1
+"""A chord step is kept where it leaves at most this share of the frame's energy (and folds no
+crease through); otherwise the frame takes a full step in the same iteration."""
+
+
+def _chord_steps(state: NewtonState, pending: np.ndarray) -> np.ndarray:
+    """The `pending` frames near closure that took a chord step (their iteration done), (N,)."""
+    pattern = state.pattern
+    ready = np.array([getattr(factor, "faces", None) is not None for factor in state.free_factors])
+    if state.fixed is not None or getattr(state, "vertices", None) is not None or not (pending & ready).any():
+        return np.zeros(len(pending), dtype=bool)  # pinned faces, contact's held vertices: full steps only
+    floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding: stays put
+    gaps = worst_gaps(state)
+    chord = pending & ready & (gaps <= CHORD_GAP * pattern.sheet_size) & (energy(pattern, state.corners()) > floor)
+    if not chord.any():
+        return chord
+    frames = np.flatnonzero(chord)
+    part = state.subset(frames)
+    linear = state.linear
+    kept = _chord_step(part, floor)
+    state.absorb(part, frames)
+    state.linear = linear
+    for k in frames[~kept]:  # stale: the next step of this frame factorises anew
+        state.free_factors[k].faces = None
+    out = np.zeros(len(pending), dtype=bool)
+    out[frames[kept]] = True
+    return out
+
+
+def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
+    """Each frame's step on its previous factor, kept (in place) where it leaves at most CHORD_GAIN
+    of the energy and folds no crease through; returns which were kept (N,)."""
+    pattern = state.pattern
+    corners = state.corners()
+    arms = corners - state.pos[:, pattern.face_of_corner]
+    rho = residuals(pattern, corners)
+    before = np.einsum("nci,nci->n", rho, rho)
+    factors = state.free_factors
+    inverse, maps, projected = (np.stack(parts) for parts in zip(*(factor.faces for factor in factors)))
+    linear = Linearisation(inverse, maps, projected)
+    linear.system, linear.factors, linear.factor = state.free_system, factors, factors[0]
+    state.linear = linear
+    state.slack = _slack(state)
+    delta = _step(state, _face_gradient(pattern, arms, rho))
+    trial = _trial(state, delta)
+    after = energy(pattern, trial[3])
+    keep = ((after <= CHORD_GAIN * before) | (after <= floor)) & np.isfinite(after) & ~_crossed(state, trial).any(axis=1)
+    rot, pos, angles, corners_after = trial
+    state.rot = np.where(keep[:, None, None], rot, state.rot)
+    state.pos = np.where(keep[:, None, None], pos, state.pos)
+    state.angles = np.where(keep[:, None], angles, state.angles)
+    state._corners = np.where(keep[:, None, None], corners_after, corners)
+    state.chords += int(keep.sum())
+    return keep
 
 
 def _on_frames(state: NewtonState, frames: np.ndarray, step) -> np.ndarray:
@@ -580,6 +693,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     linear.hold = holds
     for k, factor in enumerate(factors):
         factor.factorise(system.matrix(data[k * system.nnz:(k + 1) * system.nnz]))
+        factor.faces = None if holds is not None else (inverse[k], maps[k], projected[k])
     linear.system, linear.factors, linear.factor = system, factors, factors[0]
     state.factorisations += n
     state.linear = linear
