@@ -17,7 +17,8 @@ the wall time `correction.correct()` reports and the CPU time of the call (time.
 machine is shared, so CPU time is the figure to judge; the scene's keys are resolved once, outside
 the timing, as a run of many frames does), the iterations, the vertex-system factorisations (one
 frame's matrix each: a kernel that factorises all frames' block-diagonal system at once counts
-the frames) and refused steps (all frames together), the worst gap before and after, the creases folded through
+the frames), chord steps (steps on a frame's previous factor) and refused steps (all frames together), the
+worst gap before and after, the rms distance of the closed corners from the start, the creases folded through
 (`measure`'s count, which must be 0) and the worst rotation orthonormality error. Beside it, in
 the same run and interleaved repeat by repeat: the baseline, `origami_anim/solvers/newton.py` of
 git revision `--baseline` (default main: the branch this work is merged into) read with `git show` into a
@@ -155,7 +156,7 @@ def counting(method, kernel):
     return Counting(**fields)
 
 
-COUNTS = [{"factorisations": 0, "refused": 0, "held": 0}]
+COUNTS = [{"factorisations": 0, "refused": 0, "held": 0, "chords": 0}]
 
 
 def _count(state) -> None:
@@ -164,6 +165,7 @@ def _count(state) -> None:
     COUNTS[-1]["factorisations"] += getattr(state, "factorisations", 0) * per_solve
     COUNTS[-1]["refused"] += getattr(state, "refused", 0)
     COUNTS[-1]["held"] += state.held_count
+    COUNTS[-1]["chords"] += getattr(state, "chords", 0)  # steps on a frame's previous factor (none before them)
 
 
 # ------------------------------------------------------------------ measuring
@@ -194,22 +196,24 @@ def measure_case(scene, frames, baseline, repeats: int) -> list[dict]:
         for name, c in runs.items():
             if cpu[name] and cpu[name][0] * frames.n_frames > 1000.0 * TIMED_ONCE_S:
                 continue
-            COUNTS.append({"factorisations": 0, "refused": 0, "held": 0})
+            COUNTS.append({"factorisations": 0, "refused": 0, "held": 0, "chords": 0})
             start = time.process_time()
             results[name] = correction.correct(pattern, frames, plan, c)
             cpu[name].append(1000.0 * (time.process_time() - start) / frames.n_frames)
             wall[name].append(results[name].ms_per_frame)
             counts[name] = COUNTS.pop()
-    before = gap_stats(pattern, frames.corners(pattern))[0]
+    start = frames.corners(pattern)
+    before = gap_stats(pattern, start)[0]
     rows = []
     for name, result in results.items():
         after = gap_stats(pattern, result.corners)[0]
+        move = float(np.sqrt(np.mean((result.corners - start) ** 2)))  # how far the closed state is from the start
         through = folded_through(pattern, continuous_fold_angles(pattern, result.corners, keys[0].angles))[0]
         rows.append({"solver": name, "faces": pattern.n_faces, "frames": frames.n_frames,
                      "ms_per_frame": float(np.median(wall[name])), "cpu_ms_per_frame": float(np.median(cpu[name])),
                      "runs": len(cpu[name]), "iterations": int(result.iterations.max()),
                      **(counts[name] if name in ("newton", "baseline") else {}),
-                     "gap_before": float(before.max()), "gap_after": float(after.max()),
+                     "gap_before": float(before.max()), "gap_after": float(after.max()), "rms_move": move,
                      "folded_through": int(through.max()), "orthonormality": float(orthonormality_error(result.poses.rot))})
     return rows
 
@@ -233,12 +237,12 @@ def run(sizes, repeats: int, families=FAMILIES, cases=CASES, baseline=None) -> l
                     ratio = ""
                     if row["solver"] != "newton":
                         ratio = f" ({row['cpu_ms_per_frame'] / ours['cpu_ms_per_frame']:5.1f}x newton's)"
-                    counts = (f"  {row['factorisations']:3d} frame factorisations {row['refused']:2d} refused {row['held']:3d} held"
-                              if "factorisations" in row else "")
+                    counts = (f"  {row['factorisations']:3d} frame factorisations {row['chords']:2d} chord steps "
+                              f"{row['refused']:2d} refused {row['held']:3d} held" if "factorisations" in row else "")
                     print(f"  {family:12s} {case:10s} {row['faces']:6d} faces  {row['solver']:9s} "
                           f"{row['cpu_ms_per_frame']:9.2f} ms/frame cpu ({row['ms_per_frame']:9.2f} wall){ratio}  "
                           f"{row['iterations']:2d} iterations{counts}  worst gap {row['gap_before']:.3g} -> "
-                          f"{row['gap_after']:.3g}  folded through {row['folded_through']}  "
+                          f"{row['gap_after']:.3g}  rms move {row['rms_move']:.4g}  folded through {row['folded_through']}  "
                           f"orthonormality {row['orthonormality']:.1e}", flush=True)
                     rows.append(row)
     return rows
