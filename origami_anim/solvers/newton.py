@@ -12,6 +12,14 @@ layout's CSC values), a closed frame nothing. A step that holds no crease adds i
 acceleration (the corners' second-order term along it, solved with the same factor), and a kept
 step that removed much less energy than its linear model promised raises the damping.
 
+Fewer factorisations (a factorisation is most of a step's cost at scale): on patterns of
+PRESTART_FACES faces or more, with no effect that moves faces, the frames start from 20 of the
+projection solver's iterations (`projected_start`, the root face put back rigidly), ~1e-6..1e-4 of
+the sheet from closure; and a frame within CHORD_GAP of closure first tries a chord step, its
+previous factor's step for the current gradient (`_chord_steps`), kept only where it removes at
+least 90 % of the energy (a one-parameter mechanism such as the Miura-ori; a grid's many free
+directions turn too far between steps for it, and it falls back to a full step).
+
 Guarantees, as the kinematic solver's: faces exactly rigid (unit quaternions, turned by exact
 rotations), the root face where the frame has it (the gauge), and no crease folded through: each
 crease's fold angle is followed continuously from the start (its flat folds on the side the run's
@@ -535,9 +543,10 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     """One Levenberg-Marquardt step of the `active` frames; returns those whose step was refused.
     Only those frames are assembled and factorised (a state of them alone, `NewtonState.subset`).
 
-    Every step factorises its system anew (values only: the symbolic analysis is the pattern's).
-    Reusing a factor for the next step (a chord step) was tried: a mechanism's near-null directions
-    turn with the step, and the stale factor's tiny damping there makes the chord step useless."""
+    Every step here factorises its system anew (values only: the symbolic analysis is the
+    pattern's). A frame's previous factor serves only near closure (`_chord_steps`, before this):
+    further out a mechanism's near-null directions turn with the step, and the stale factor's tiny
+    damping there carries the gradient far off."""
     if not active.all():
         return _on_frames(state, np.flatnonzero(active), lambda part: _try_step(part, np.ones(len(part.rot), bool)))
     pattern = state.pattern
