@@ -451,3 +451,6 @@ def test_a_chord_step_far_from_closure_is_refused_for_a_full_step(monkeypatch):
     newton.newton_step(state)
     assert len(tried) == 1 and not tried[0].any() and state.chords == 0
     assert state.factorisations > count and (newton.energy(pattern, state.corners()) < before).all()
+    assert state.chordless.all()
+    newton.newton_step(state)
+    assert len(tried) == 1  # a frame refused once takes full steps only

@@ -345,6 +345,7 @@ class NewtonState:
         hint = kinematics.assignment_signs(pattern) if sides is None else np.sign(sides)
         self.angles = kinematics.fold_angles(pattern, Poses(self.rot, self.pos), hint)  # (N, K) within [-pi, pi]
         self.prestarted = np.zeros(n, dtype=bool)  # frames that started from the projection's iterations
+        self.chordless = np.zeros(n, dtype=bool)  # frames whose chord step was refused once: full steps only
         if prestart and PRESTART_ITERATIONS > 0 and pattern.n_faces >= PRESTART_FACES:
             start, self.prestarted = projected_start(pattern, Poses(self.rot, self.pos), root, self.angles)
             self.rot, self.pos = start.rot, start.pos
@@ -373,7 +374,7 @@ class NewtonState:
         self.fixed = None  # faces a step leaves where they are besides the root (the pin effect)
 
     COUNTERS = ("held_count", "shortened", "factorisations", "halved", "refused", "accelerated", "chords")
-    PER_FRAME = ("rot", "pos", "angles", "damping", "prestarted")
+    PER_FRAME = ("rot", "pos", "angles", "damping", "prestarted", "chordless")
 
     @property
     def factor(self):
@@ -475,18 +476,20 @@ directions (the mechanism's, under a damping of 1e-10) carry the gradient far of
 Miura-ori from 2.5e-9 it removed 99.9 % of it."""
 CHORD_GAIN = 0.1
 """A chord step is kept where it leaves at most this share of the frame's energy (and folds no
-crease through); otherwise the frame takes a full step in the same iteration."""
+crease through); otherwise the frame takes a full step in the same iteration, and full steps only
+after it (`NewtonState.chordless`: on the 10,000-face grid every chord step was refused)."""
 
 
 def _chord_steps(state: NewtonState, pending: np.ndarray) -> np.ndarray:
     """The `pending` frames near closure that took a chord step (their iteration done), (N,)."""
     pattern = state.pattern
-    ready = np.array([getattr(factor, "faces", None) is not None for factor in state.free_factors])
+    ready = np.array([getattr(factor, "faces", None) is not None for factor in state.free_factors]) & ~state.chordless
     if state.fixed is not None or getattr(state, "vertices", None) is not None or not (pending & ready).any():
         return np.zeros(len(pending), dtype=bool)  # pinned faces, contact's held vertices: full steps only
     floor = pattern.n_corners * (ROUNDING * pattern.sheet_size) ** 2  # closed to rounding: stays put
     gaps = worst_gaps(state)
-    chord = pending & ready & (gaps <= CHORD_GAP * pattern.sheet_size) & (energy(pattern, state.corners()) > floor)
+    chord = pending & ready & ~state.chordless & (gaps <= CHORD_GAP * pattern.sheet_size)
+    chord &= energy(pattern, state.corners()) > floor
     if not chord.any():
         return chord
     frames = np.flatnonzero(chord)
@@ -495,8 +498,9 @@ def _chord_steps(state: NewtonState, pending: np.ndarray) -> np.ndarray:
     kept = _chord_step(part, floor)
     state.absorb(part, frames)
     state.linear = linear
-    for k in frames[~kept]:  # stale: the next step of this frame factorises anew
-        state.free_factors[k].faces = None
+    # a refused chord step means the frame's free directions turn too far between steps (a grid's
+    # many, not the Miura-ori's one): the frame takes full steps from now on
+    state.chordless[frames[~kept]] = True
     out = np.zeros(len(pending), dtype=bool)
     out[frames[kept]] = True
     return out
