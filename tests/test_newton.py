@@ -454,3 +454,25 @@ def test_a_chord_step_far_from_closure_is_refused_for_a_full_step(monkeypatch):
     assert state.chordless.all()
     newton.newton_step(state)
     assert len(tried) == 1  # a frame refused once takes full steps only
+
+
+def test_no_projected_start_where_an_effect_moves_faces(monkeypatch):
+    """The pin effect holds faces the projection's iterations would move: with it the frames start
+    where they are (the pinned face bit for bit), without it the same frames start projected."""
+    from conftest import KEYFRAMES
+    from origami_anim.io.scene_file import load_scene
+    from origami_anim.model.scene import Effect
+
+    monkeypatch.setattr(newton, "PRESTART_FACES", 0)
+    called = []
+    real = newton.projected_start
+    monkeypatch.setattr(newton, "projected_start", lambda *a, **k: called.append(1) or real(*a, **k))
+    scene = load_scene(KEYFRAMES / "valley_pinned.yaml").with_correction(solver="newton", iterations=40, carry=False)
+    pinned = replace(scene, effects=(Effect("pin", {"faces": (1,)}),))
+    raw = interpolate(pinned, resolve_keyframes(pinned))
+    result = correct_scene(pinned, raw, pinned.correction)
+    assert not called
+    assert np.array_equal(result.poses.pos[:, 1], raw.pos[:, 1]) and np.array_equal(result.poses.rot[:, 1], raw.rot[:, 1])
+    free = replace(scene, effects=())
+    correct_scene(free, raw, free.correction)
+    assert called
