@@ -292,15 +292,16 @@ def factorisation(system: VertexSystem, backend: str) -> Factorisation:
 PRESTART_ITERATIONS = 20
 """Projection iterations (the coupled global step, Anderson over 5 steps) run on the frames before
 their first Newton step, where no effect moves faces (pin, contact) and the pattern has at least
-PRESTART_FACES faces: they take the gap from ~1e-2 to ~1e-5 of the sheet for a few ms of a
-10,000-face frame, so the first factorisation starts nearer closure (benchmarks/exact.py). With the
-root face held in them instead (put back after every step) they closed 10x less and the 1,024-face
-grid's mid-fold Newton stalled at 2e-4 after 20 of them."""
+PRESTART_FACES faces: at 10,000 faces (~3 ms an iteration and frame) they take the perturbed
+Miura-ori from 2.7e-4 of the sheet to 1e-6 and the mid-fold grid from 8.7e-2 to 7e-5, so the first
+factorisation starts nearer closure (benchmarks/exact.py: the mid-fold grid 24 -> 12 frame
+factorisations). With the root face held in them instead (put back after every step) they closed
+10x less and the 1,024-face grid's mid-fold Newton stalled at 2e-4 after 20 of them."""
 PRESTART_ANDERSON = 5
 PRESTART_FACES = 1_000
 """Below this the projection saves no factorisation (100 faces: the same iterations) and only
 moves the closed state: the sheet drifts a little along its mechanism in them (the rms move from
-the start 0-20 % larger on the perturbed 1,024-face cases, smaller on the mid-fold ones)."""
+the start up to 20 % larger on the perturbed Miura-ori, 0.4-18 % smaller on the mid-fold starts)."""
 
 
 def projected_start(pattern: CreasePattern, poses: Poses, root: int, angles: np.ndarray,
