@@ -27,6 +27,7 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
 import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -42,9 +43,35 @@ from origami_anim.model.keyframes import resolve_keyframes  # noqa: E402
 from origami_anim.model.scene import Correction  # noqa: E402
 from origami_anim.pipeline import deforms  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from baseline_source import module_at  # noqa: E402
+
 SIZES = (32, 100)  # n x n cells: 1,024 and 10,000 faces
 FRAMES = 8
 PROJECTION = Correction.from_flat(solver="projection", iterations=10, carry=False)
+
+
+METRICS_MODULES = ("broad_phase", "penetration", "gaps", "deformation", "measure")
+"""origami_anim/metrics/ modules a baseline revision's `measure` is loaded from, each after those it imports."""
+
+
+def baseline_metrics(revision: str):
+    """`revision`'s metrics modules as modules of their own, each importing the others of the same
+    revision (put in sys.modules under the package's names while they load, then taken out again):
+    returns its (measure, penetration) functions."""
+    directory = Path(tempfile.mkdtemp(prefix="measure_baseline_"))
+    names = [f"origami_anim.metrics.{name}" for name in METRICS_MODULES]
+    current = {name: sys.modules[name] for name in names if name in sys.modules}
+    loaded = {}
+    try:
+        for name, full in zip(METRICS_MODULES, names):
+            loaded[name] = sys.modules[full] = module_at(revision, f"origami_anim/metrics/{name}.py",
+                                                         f"{name}_baseline", directory, register=True)
+    finally:
+        for full in names:
+            sys.modules.pop(full, None)
+        sys.modules.update(current)
+    return loaded["measure"].measure, loaded["penetration"].penetration
 
 
 def mid_fold(family: str, n: int):

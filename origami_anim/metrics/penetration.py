@@ -159,6 +159,7 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
     out, depth = np.empty((64, 3), dtype=np.int64), np.empty(64)
     by_face = np.zeros(2 * (n_faces + 1), dtype=np.int64)
     sorted_rows, sorted_depth = np.empty((sort_rows, 3), dtype=np.int64), np.empty(sort_rows)
+    tested = np.empty((4 * n_faces, 2), dtype=np.int64)
     count = 0
     for frame in range(corners.shape[0]):
         _triangle_planes(corners, frame, triangles, planes)
@@ -168,13 +169,43 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
         else:
             refit(tree_left, tree_first, tree_last, tree_order, lo, hi, boxes, face_boxes)
             pairs = overlapping_pairs(tree_left, tree_first, tree_last, tree_order, boxes, face_boxes)
-        if count + len(pairs) > len(out):  # room for every pair of this frame to cross
-            out, depth = _grown(out, count + len(pairs)), _grown(depth, count + len(pairs))
+        if len(pairs) > len(tested):
+            tested = np.empty((max(len(pairs), 2 * len(tested)), 2), dtype=np.int64)
+        n_tested = _by_first_face(pairs, neighbour_offsets, neighbours, by_face, tested)
+        if count + n_tested > len(out):  # room for every pair of this frame to cross
+            out, depth = _grown(out, count + n_tested), _grown(depth, count + n_tested)
         start = count
-        count = _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal,
-                              neighbour_offsets, neighbours, tol, planes, face_planes, out, depth, count)
+        count = _narrow_phase(tested[:n_tested], frame, corners, triangles, offsets, tri_start, tri_count, internal,
+                              tol, planes, face_planes, out, depth, count)
         _sort_rows(out, depth, start, count, by_face, sorted_rows, sorted_depth)
     return out[:count].copy(), depth[:count].copy()
+
+
+@njit(cache=True)
+def _by_first_face(pairs, neighbour_offsets, neighbours, by_face, tested):
+    """The pairs (a, b) of faces that share no crease (faces that do meet along it: never tested)
+    into `tested`, in order of a (counted into buckets), and how many they are. In that order the
+    narrow phase reads the corners and planes of one face and of faces numbered near it, pair
+    after pair, rather than all over the frame's arrays as the hierarchy's walk gives them
+    (`pairs`, whose shared pairs are marked -1 here)."""
+    n = len(by_face) // 2
+    by_face[:n] = 0
+    for p in range(len(pairs)):
+        a, b = pairs[p, 0], pairs[p, 1]
+        for k in range(neighbour_offsets[a], neighbour_offsets[a + 1]):
+            if neighbours[k] == b:
+                pairs[p, 0] = -1
+        if pairs[p, 0] >= 0:
+            by_face[a + 1] += 1
+    for f in range(1, n):
+        by_face[f] += by_face[f - 1]
+    for p in range(len(pairs)):
+        a = pairs[p, 0]
+        if a >= 0:
+            slot = by_face[a]
+            tested[slot, 0], tested[slot, 1] = a, pairs[p, 1]
+            by_face[a] = slot + 1
+    return by_face[n - 1]
 
 
 @njit(cache=True)
@@ -217,19 +248,14 @@ def _sort_rows_by_argsort(out, depth, start, end):
 
 
 @njit(cache=True, error_model="numpy")
-def _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets,
-                  neighbours, tol, planes, face_planes, out, depth, count):
+def _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal, tol, planes,
+                  face_planes, out, depth, count):
     """The candidate pairs of one frame tested, crossings written from row `count` of `out` and
     `depth` (which have room for all); returns the new count. The faces' planes (for the depths)
     are made on the frame's first crossing."""
     planes_made = False
     for p in range(len(pairs)):
         a, b = pairs[p, 0], pairs[p, 1]
-        shared = False
-        for k in range(neighbour_offsets[a], neighbour_offsets[a + 1]):
-            shared |= neighbours[k] == b
-        if shared:  # faces that share a crease meet along it: never tested
-            continue
         hit = False
         for ta in range(tri_start[a], tri_start[a] + tri_count[a]):
             i0, i1, i2 = triangles[ta, 0], triangles[ta, 1], triangles[ta, 2]
