@@ -26,7 +26,7 @@ from numba import njit
 from origami_anim.model.pattern import CreasePattern
 
 
-LEAF_FACES = 4
+LEAF_FACES = 8
 """Faces at most in a leaf: a leaf's faces are tested against each other and another leaf's pair
 by pair, which costs less than walking the last levels of the hierarchy."""
 
@@ -128,14 +128,6 @@ def _nodes_meet(boxes, a, b):
 
 
 @njit(cache=True)
-def _boxes_meet_branch_free(boxes, a, b):
-    """1 where boxes a and b (rows of (n, 6)) meet, else 0, without a branch: a leaf's faces are
-    tested all at once, and a branch per test would be mispredicted about half the time."""
-    return ((boxes[a, 0] <= boxes[b, 3]) & (boxes[b, 0] <= boxes[a, 3]) & (boxes[a, 1] <= boxes[b, 4])
-            & (boxes[b, 1] <= boxes[a, 4]) & (boxes[a, 2] <= boxes[b, 5]) & (boxes[b, 2] <= boxes[a, 5]))
-
-
-@njit(cache=True)
 def _meet(lo, hi, a, b):
     for i in range(3):
         if lo[a, i] > hi[b, i] or lo[b, i] > hi[a, i]:
@@ -156,6 +148,9 @@ def overlapping_pairs(left, first, last, order, boxes, face_boxes):
     while True:  # the walk stops when `pairs` may not hold another leaf pair's; grown here, not inside it
         top, k = _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k)
         if not top:
+            for p in range(k):  # positions in the tree's order to faces, the smaller first
+                fa, fb = order[pairs[p, 0]], order[pairs[p, 1]]
+                pairs[p, 0], pairs[p, 1] = min(fa, fb), max(fa, fb)
             return pairs[:k]
         bigger = np.empty((2 * len(pairs), 2), dtype=np.int64)
         bigger[:k] = pairs[:k]
@@ -176,7 +171,9 @@ def _stack_rows(left):
 @njit(cache=True)
 def _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k):
     """Pop node pairs off `stack` and push the pairs of their children whose boxes meet, writing the
-    face pairs of leaves into `pairs` from row k; stop when done (top = 0) or when `pairs` may not
+    pairs of leaves' faces whose boxes meet into `pairs` from row k, as positions in the tree's
+    order (without a branch: a leaf's faces are tested all at once, and a branch per test would be
+    mispredicted about half the time); stop when done (top = 0) or when `pairs` may not
     hold the next leaf pair's. Returns (top, k). No array is made or replaced here: a loop that
     replaces one pays numba's reference counting at every step."""
     while top:
@@ -187,11 +184,13 @@ def _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k):
                 return top, k
             top -= 1
             for i in range(first[a], last[a]):
-                fa = order[i]
+                # face i's box in numbers: the stores below could alias it, so it would be read again each time
+                lx, ly, lz, hx, hy, hz = (face_boxes[i, 0], face_boxes[i, 1], face_boxes[i, 2], face_boxes[i, 3],
+                                          face_boxes[i, 4], face_boxes[i, 5])
                 for j in range(first[b] if a != b else i + 1, last[b]):
-                    fb = order[j]
-                    pairs[k, 0], pairs[k, 1] = min(fa, fb), max(fa, fb)
-                    k += _boxes_meet_branch_free(face_boxes, i, j)  # kept where they meet
+                    pairs[k, 0], pairs[k, 1] = i, j  # positions in the tree's order, made faces once kept
+                    k += ((lx <= face_boxes[j, 3]) & (face_boxes[j, 0] <= hx) & (ly <= face_boxes[j, 4])
+                          & (face_boxes[j, 1] <= hy) & (lz <= face_boxes[j, 5]) & (face_boxes[j, 2] <= hz))
             continue
         top -= 1
         if a == b:  # an inner node against itself: each half against itself and the two against each other

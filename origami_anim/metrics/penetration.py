@@ -160,6 +160,7 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
     by_face = np.zeros(2 * (n_faces + 1), dtype=np.int64)
     sorted_rows, sorted_depth = np.empty((sort_rows, 3), dtype=np.int64), np.empty(sort_rows)
     tested = np.empty((4 * n_faces, 2), dtype=np.int64)
+    plane_frame = np.full(n_faces, -1, dtype=np.int64)
     count = 0
     for frame in range(corners.shape[0]):
         _triangle_planes(corners, frame, triangles, planes)
@@ -176,7 +177,7 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
             out, depth = _grown(out, count + n_tested), _grown(depth, count + n_tested)
         start = count
         count = _narrow_phase(tested[:n_tested], frame, corners, triangles, offsets, tri_start, tri_count, internal,
-                              tol, planes, face_planes, out, depth, count)
+                              tol, planes, face_planes, plane_frame, out, depth, count)
         _sort_rows(out, depth, start, count, by_face, sorted_rows, sorted_depth)
     return out[:count].copy(), depth[:count].copy()
 
@@ -249,11 +250,11 @@ def _sort_rows_by_argsort(out, depth, start, end):
 
 @njit(cache=True, error_model="numpy")
 def _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_count, internal, tol, planes,
-                  face_planes, out, depth, count):
+                  face_planes, plane_frame, out, depth, count):
     """The candidate pairs of one frame tested, crossings written from row `count` of `out` and
-    `depth` (which have room for all); returns the new count. The faces' planes (for the depths)
-    are made on the frame's first crossing."""
-    planes_made = False
+    `depth` (which have room for all); returns the new count. A face's plane (for the depths) is
+    made when it is first found crossing in the frame (plane_frame: the frame each face's plane in
+    face_planes is of)."""
     for p in range(len(pairs)):
         a, b = pairs[p, 0], pairs[p, 1]
         hit = False
@@ -278,9 +279,10 @@ def _narrow_phase(pairs, frame, corners, triangles, offsets, tri_start, tri_coun
                 break
         if not hit:
             continue
-        if not planes_made:
-            _face_planes(corners, frame, offsets, face_planes)
-            planes_made = True
+        for f in (a, b):
+            if plane_frame[f] != frame:
+                _face_plane(corners, frame, offsets, f, face_planes)
+                plane_frame[f] = frame
         out[count, 0], out[count, 1], out[count, 2] = frame, a, b
         shallower = np.inf
         for side in range(2):  # d_a through b's plane, then d_b through a's: depth = the smaller
@@ -402,25 +404,24 @@ def _interval(t0, t1, t2, d0, d1, d2, s0, s1, s2):
 
 
 # ------------------------------------------------------------- the depths
-@njit(cache=True, error_model="numpy")
-def _face_planes(corners, frame, offsets, face_planes):
-    """Every face's unit normal (Newell's, about its first corner, so a far-off fold loses no
-    digits; robust for any polygon) and the mean of its corners, into face_planes (F, 6)."""
-    for f in range(len(offsets) - 1):
-        c0 = offsets[f]
-        nx = ny = nz = 0.0
-        for c in range(c0 + 1, offsets[f + 1] - 1):
-            ax, ay, az = (corners[frame, c, 0] - corners[frame, c0, 0], corners[frame, c, 1]
-                          - corners[frame, c0, 1], corners[frame, c, 2] - corners[frame, c0, 2])
-            bx, by, bz = (corners[frame, c + 1, 0] - corners[frame, c0, 0], corners[frame, c + 1, 1]
-                          - corners[frame, c0, 1], corners[frame, c + 1, 2] - corners[frame, c0, 2])
-            nx, ny, nz = nx + (ay * bz - az * by), ny + (az * bx - ax * bz), nz + (ax * by - ay * bx)
-        norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-        if norm > 0:
-            nx, ny, nz = nx / norm, ny / norm, nz / norm
-        face_planes[f, 0], face_planes[f, 1], face_planes[f, 2] = nx, ny, nz
-        for i in range(3):
-            total = 0.0
-            for c in range(c0, offsets[f + 1]):
-                total += corners[frame, c, i]
-            face_planes[f, 3 + i] = total / (offsets[f + 1] - c0)
+@njit(cache=True, error_model="numpy", inline="always")  # inlined: a call would count references to its arrays
+def _face_plane(corners, frame, offsets, f, face_planes):
+    """Face f's unit normal (Newell's, about its first corner, so a far-off fold loses no digits;
+    robust for any polygon) and the mean of its corners, into face_planes[f] (6,)."""
+    c0 = offsets[f]
+    nx = ny = nz = 0.0
+    for c in range(c0 + 1, offsets[f + 1] - 1):
+        ax, ay, az = (corners[frame, c, 0] - corners[frame, c0, 0], corners[frame, c, 1]
+                      - corners[frame, c0, 1], corners[frame, c, 2] - corners[frame, c0, 2])
+        bx, by, bz = (corners[frame, c + 1, 0] - corners[frame, c0, 0], corners[frame, c + 1, 1]
+                      - corners[frame, c0, 1], corners[frame, c + 1, 2] - corners[frame, c0, 2])
+        nx, ny, nz = nx + (ay * bz - az * by), ny + (az * bx - ax * bz), nz + (ax * by - ay * bx)
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    if norm > 0:
+        nx, ny, nz = nx / norm, ny / norm, nz / norm
+    face_planes[f, 0], face_planes[f, 1], face_planes[f, 2] = nx, ny, nz
+    for i in range(3):
+        total = 0.0
+        for c in range(c0, offsets[f + 1]):
+            total += corners[frame, c, i]
+        face_planes[f, 3 + i] = total / (offsets[f + 1] - c0)
