@@ -1,6 +1,6 @@
 """What measuring costs beside the correction: 1,000 and 10,000 faces (issue 12, target 5).
 
-    .venv/bin/python benchmarks/measure.py [--repeats 5] [--json renders/measure.json]
+    .venv/bin/python benchmarks/measure.py [--repeats 5] [--baseline main|REV|none] [--json renders/measure.json]
 
 For a Miura-ori and a square grid of n x n cells (n = 32, 100: 1,024 and 10,000 faces), 8
 in-betweens of two keys (the mid-fold case of benchmarks/scale.py: Miura-ori between two states
@@ -13,7 +13,10 @@ iterations, carry false). Prints, per frame, medians over the repeats:
 - `measure raw` / `measure corrected`: `metrics.measure` as the pipeline calls it on the raw and
   on the corrected frames (rigid faces: no deformation metrics), and its penetration part alone;
 - the ratio of the two measure calls together to the correction: target 5 is `measure <= correct`
-  (judged on CPU time against the pipeline's correction; the ratio to the scene form beside it).
+  (judged on CPU time against the pipeline's correction; the ratio to the scene form beside it);
+- `baseline`: the same two measure calls with another revision's origami_anim/metrics/ (`--baseline`,
+  main by default), timed in the same turns, and every field of its results compared with this
+  tree's by np.array_equal (a difference is printed and the exit code is 1).
 CPU time (time.process_time: what one core spends, which the machine's other load inflates less)
 and wall time (time.perf_counter) of each; within each repeat the five are run in turn, so a load
 that comes and goes falls on the correction and the measuring alike. Targets are reported, not
@@ -95,62 +98,95 @@ def interleaved(works: dict, n_frames: int, repeats: int) -> tuple[dict, dict]:
     return {k: {"cpu": float(np.median(cpu[k])), "wall": float(np.median(wall[k]))} for k in works}, results
 
 
-def case(family: str, n: int, repeats: int) -> dict:
+def case(family: str, n: int, repeats: int, baseline=None) -> dict:
     scene, raw, first, plan = mid_fold(family, n)
     p, frames = scene.pattern, raw.n_frames
     correct(scene, raw[:1], PROJECTION)  # warm the pattern's caches (operators, tables) and compile
     measure(p, raw.corners(p)[:1], first, deforming=False)
     result = correction.correct(p, raw, plan, scene.correction)
     raw_corners, corrected, deforming = raw.corners(p), result.corners, deforms(PROJECTION)
-    ms, out = interleaved({
+    works = {
         "correct": lambda: correction.correct(p, raw, plan, scene.correction),
         "scene form": lambda: correct(scene, raw, PROJECTION),
         "measure raw": lambda: measure(p, raw_corners, first, deforming=False),
         "measure corrected": lambda: measure(p, corrected, first, deforming=deforming),
         "penetration": lambda: penetration(p, corrected),
-    }, frames, repeats)
+    }
+    if baseline:
+        base_measure = baseline[0]
+        base_measure(p, raw_corners[:1], first, deforming=False)  # compile
+        works["baseline raw"] = lambda: base_measure(p, raw_corners, first, deforming=False)
+        works["baseline corrected"] = lambda: base_measure(p, corrected, first, deforming=deforming)
+    ms, out = interleaved(works, frames, repeats)
     correct_ms, raw_ms, corrected_ms = ms["correct"], ms["measure raw"], ms["measure corrected"]
     both = {k: raw_ms[k] + corrected_ms[k] for k in ("cpu", "wall")}
-    return {"pattern": family, "faces": p.n_faces, "frames": frames, "correct_ms": correct_ms,
-            "correct_scene_form_ms": ms["scene form"], "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms,
-            "penetration_corrected_ms": ms["penetration"], "measure_both_ms": both,
-            "ratio_cpu": both["cpu"] / correct_ms["cpu"], "ratio_wall": both["wall"] / correct_ms["wall"],
-            "ratio_scene_form_cpu": both["cpu"] / ms["scene form"]["cpu"],
-            "corrected_penetrations": int(out["measure corrected"].penetrations.sum())}
+    row = {"pattern": family, "faces": p.n_faces, "frames": frames, "correct_ms": correct_ms,
+           "correct_scene_form_ms": ms["scene form"], "measure_raw_ms": raw_ms, "measure_corrected_ms": corrected_ms,
+           "penetration_corrected_ms": ms["penetration"], "measure_both_ms": both,
+           "ratio_cpu": both["cpu"] / correct_ms["cpu"], "ratio_wall": both["wall"] / correct_ms["wall"],
+           "ratio_scene_form_cpu": both["cpu"] / ms["scene form"]["cpu"],
+           "corrected_penetrations": int(out["measure corrected"].penetrations.sum())}
+    if baseline:
+        base_both = {k: ms["baseline raw"][k] + ms["baseline corrected"][k] for k in ("cpu", "wall")}
+        row.update({"baseline_both_ms": base_both, "baseline_ratio_cpu": base_both["cpu"] / correct_ms["cpu"],
+                    "differences": [f"{which} {field}" for which in ("raw", "corrected")
+                                    for field in differing_fields(out[f"measure {which}"], out[f"baseline {which}"])]})
+        for which, corners in (("raw", raw_corners), ("corrected", corrected)):  # the crossing pairs themselves
+            ours, theirs = penetration(p, corners), baseline[1](p, corners)
+            row["differences"] += [f"{which} penetration {field}" for field in ("pairs", "depth", "offending", "pair_depth")
+                                   if not np.array_equal(getattr(ours, field), getattr(theirs, field))]
+    return row
+
+
+METRICS_FIELDS = ("gap_max", "gap_rms", "crossing_pairs", "penetration_depth", "fold_angles", "creases_folded_through",
+                  "face_flatness", "edge_length_error", "deformation_measured")
+
+
+def differing_fields(ours, theirs) -> list[str]:
+    """The fields of two `Metrics` that are not the same arrays (np.array_equal: shape and every value)."""
+    return [f for f in METRICS_FIELDS if not np.array_equal(getattr(ours, f), getattr(theirs, f))]
 
 
 def line(r: dict) -> str:
     def pair(t):
         return f"{t['cpu']:7.2f} cpu {t['wall']:7.2f} wall"
 
+    base = (f" | baseline both {r['baseline_both_ms']['cpu']:.2f} cpu = {r['baseline_ratio_cpu']:.2f} x correct, "
+            f"{'identical' if not r['differences'] else 'DIFFERENT: ' + ', '.join(r['differences'])}"
+            if "baseline_both_ms" in r else "")
     return (f"  {r['pattern']:12s} {r['faces']:6d} faces  correct {pair(r['correct_ms'])} (scene form "
             f"{r['correct_scene_form_ms']['cpu']:.2f} cpu) | measure raw {pair(r['measure_raw_ms'])} | corrected "
             f"{pair(r['measure_corrected_ms'])} (penetration {r['penetration_corrected_ms']['cpu']:.2f} cpu) | "
-            f"both / correct {r['ratio_cpu']:.2f} cpu, {r['ratio_wall']:.2f} wall")
+            f"both / correct {r['ratio_cpu']:.2f} cpu, {r['ratio_wall']:.2f} wall{base}")
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per case; the median is reported")
+    parser.add_argument("--baseline", default="main",
+                        help="git revision whose origami_anim/metrics/ is timed beside this tree's ('none': skip)")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     args = parser.parse_args(argv)
-    print(f"ms per frame, {FRAMES} mid-fold in-betweens, projection 10 iterations (medians of {args.repeats}):")
+    baseline = None if args.baseline == "none" else baseline_metrics(args.baseline)
+    print(f"ms per frame, {FRAMES} mid-fold in-betweens, projection 10 iterations (medians of {args.repeats}"
+          f"{', baseline ' + args.baseline if baseline else ''}):")
     rows = []
     for family in ("miura-ori", "square grid"):
         for n in SIZES:
-            rows.append(case(family, n, args.repeats))
+            rows.append(case(family, n, args.repeats, baseline))
             print(line(rows[-1]), flush=True)
     print(f"target 5, measuring <= correcting (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     for r in rows:
         met = r["ratio_cpu"] <= 1.0
+        base = f"; baseline {r['baseline_ratio_cpu']:.2f} x" if "baseline_ratio_cpu" in r else ""
         print(f"  [{'met' if met else 'NOT met'}] {r['pattern']} {r['faces']} faces: measuring raw + corrected "
               f"{r['measure_both_ms']['cpu']:.2f} ms/frame cpu = {r['ratio_cpu']:.2f} x the correction "
               f"({r['correct_ms']['cpu']:.2f}; target <= 1); one measure {r['measure_corrected_ms']['cpu'] / r['correct_ms']['cpu']:.2f} x; "
-              f"{r['ratio_scene_form_cpu']:.2f} x the scene form")
+              f"{r['ratio_scene_form_cpu']:.2f} x the scene form{base}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=1))
-    return 0
+    return 1 if any(r.get("differences") for r in rows) else 0
 
 
 if __name__ == "__main__":

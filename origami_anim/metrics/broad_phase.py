@@ -26,7 +26,7 @@ from numba import njit
 from origami_anim.model.pattern import CreasePattern
 
 
-LEAF_FACES = 8
+LEAF_FACES = 4
 """Faces at most in a leaf: a leaf's faces are tested against each other and another leaf's pair
 by pair, which costs less than walking the last levels of the hierarchy."""
 
