@@ -3,12 +3,14 @@ per process, one framebuffer and one set of vertex buffers per renderer, rewritt
 frame; lighting is computed per vertex here and GL draws unlit.
 
 Anti-aliasing is 2x2 supersampling: the paper is drawn at twice the pane's width and height, and a
-second pass averages each 2x2 block (texelFetch, exact) onto the background by its coverage,
-flipping it upright on the way so the colour read back is already top row first. On Mesa's
-software renderer (llvmpipe) this costs a fraction of a 4x multisample resolve and draws the same
-picture (benchmarks/render_speed.py prints the difference). Every pixel a pass touches costs there,
-so the paper is drawn and averaged only inside its box on screen, and the shadow laid only inside
-its own (the rest of the pane is a plain clear). Only colour is read back, never depth.
+second pass averages each 2x2 block (texelFetch, exact) and blends it over the pane's background
+by its coverage, flipping it upright on the way so the colour read back is already top row first.
+On Mesa's software renderer (llvmpipe) this costs a fraction of a 4x multisample resolve and draws
+the same picture (benchmarks/render_speed.py prints the difference). Every pixel a pass touches
+costs there, and so does every tile of the framebuffer a pass draws into: the paper is drawn into
+a target the size of its box on screen (a projection shifted and scaled to the box), averaged only
+inside that box, and the shadow laid only inside its own (the rest of the pane is a plain clear).
+Only colour is read back, never depth.
 """
 from __future__ import annotations
 
@@ -95,34 +97,35 @@ void main() {  // one triangle covering the viewport
 """
 
 
-def _composite_shader(factor: int, shadow: bool, paper: bool = True) -> str:
-    """The pane's final colour: the mean of each factor x factor block of the paper's samples
-    (drawn over transparent black: premultiplied by coverage) over the background, darkened by the
-    shadow texture where one is given; rows flipped, so row 0 read back is the image's top. Alpha
-    is the paper's coverage where `opaque` is 0, else 1. Without `paper`: the background alone."""
-    darkening = ("float dark = strength * texture(shadow, vec2(gl_FragCoord.x / size.x, 1.0 - gl_FragCoord.y / size.y)).r;"
-                 if shadow else "float dark = 0.0;")
-    mean = f"""ivec2 at = ivec2(gl_FragCoord.xy);
-    ivec2 block = {factor} * ivec2(at.x, height - 1 - at.y);
-    vec4 sum = vec4(0.0);
-    for (int i = 0; i < {factor}; ++i)
-        for (int j = 0; j < {factor}; ++j)
-            sum += texelFetch(image, block + ivec2(i, j), 0);
-    sum /= {factor * factor}.0;""" if paper else "vec4 sum = vec4(0.0);"
+def _mean_shader(factor: int) -> str:
+    """The mean of each factor x factor block of the paper's samples (drawn over transparent black:
+    premultiplied by coverage), to be blended over what the pane holds (ONE, ONE_MINUS_SRC_ALPHA);
+    rows flipped, so row 0 read back is the image's top. The fetches are written out: llvmpipe
+    runs a loop of them 1.5x slower."""
+    fetches = " + ".join(f"texelFetch(image, block + ivec2({i}, {j}), 0)" for j in range(factor) for i in range(factor))
     return f"""#version 330
 uniform sampler2D image;
+uniform ivec2 origin;
+out vec4 f_colour;
+void main() {{
+    ivec2 at = ivec2(gl_FragCoord.xy);
+    ivec2 block = {factor} * ivec2(at.x - origin.x, origin.y - at.y);
+    f_colour = ({fetches}) / {factor * factor}.0;
+}}
+"""
+
+
+_SHADOW_SHADER = """#version 330
 uniform sampler2D shadow;
-uniform int height;
 uniform vec2 size;
 uniform vec3 background;
 uniform float strength;
 uniform float opaque;
 out vec4 f_colour;
-void main() {{
-    {mean}
-    {darkening}
-    f_colour = vec4(sum.rgb + (1.0 - sum.a) * (1.0 - dark) * background, max(sum.a, opaque));
-}}
+void main() {  // the background darkened by the shadow (sampled bilinearly, rows flipped)
+    float dark = strength * texture(shadow, vec2(gl_FragCoord.x / size.x, 1.0 - gl_FragCoord.y / size.y)).r;
+    f_colour = vec4((1.0 - dark) * background, opaque);
+}
 """
 
 
@@ -139,10 +142,11 @@ class _Renderer:
     triangles are uploaded again only if they change).
 
     A frame: the pane gets the background (with the shadow, if given); the paper is drawn
-    supersampled over transparent black only inside its bounding box on screen (scissored: the
-    rest is background, which needs no anti-aliasing, and on a software renderer every pixel
-    cleared, drawn or averaged costs), and one pass over that box averages each block and lays it
-    over the background by its coverage: the mean a supersampled background would give."""
+    supersampled over transparent black into a target the size of its bounding box on screen (the
+    rest is background, which needs no anti-aliasing, and on a software renderer every pixel and
+    every tile of the target costs), and one pass over that box averages each block and blends it
+    over the background by its coverage: the mean a supersampled background would give (to a level:
+    the background is rounded to 8 bits before the blend)."""
 
     def __init__(self, width: int, height: int, view: _View, style: Style, supersample: int = SUPERSAMPLE):
         import moderngl
@@ -154,24 +158,33 @@ class _Renderer:
         background = tuple(float(c) for c in _srgb(style.background))
         try:
             self.paper = ctx.program(**_PAPER_SHADERS)
-            self.composites = {}  # (shadow, paper) -> (program, vertex array)
-            for shadow, paper in ((False, True), (True, True), (True, False)):
-                program = ctx.program(vertex_shader=_FULL_PANE_VERTEX,
-                                      fragment_shader=_composite_shader(supersample, shadow, paper))
-                for name, value in (("height", height), ("background", background), ("size", (float(width), float(height))),
-                                    ("strength", SHADOW_STRENGTH), ("shadow", 1)):
-                    if name in program:
-                        program[name].value = value
-                self.composites[shadow, paper] = (program, ctx.vertex_array(program, []))
+            self.mean = ctx.program(vertex_shader=_FULL_PANE_VERTEX, fragment_shader=_mean_shader(supersample))
+            self.shade = ctx.program(vertex_shader=_FULL_PANE_VERTEX, fragment_shader=_SHADOW_SHADER)
+            for name, value in (("background", background), ("size", (float(width), float(height))),
+                                ("strength", SHADOW_STRENGTH), ("shadow", 1)):
+                self.shade[name].value = value
+            self.passes = {program: ctx.vertex_array(program, []) for program in (self.mean, self.shade)}
             self.factor, self.background = supersample, background
-            big = (supersample * width, supersample * height)
-            self.samples = ctx.texture(big, 4)
-            self.drawn = ctx.framebuffer(color_attachments=[self.samples], depth_attachment=ctx.depth_renderbuffer(big))
             self.pane = ctx.framebuffer(color_attachments=[ctx.renderbuffer((width, height), 4)])
         except Exception as exc:
             raise RenderError(_gl_message(exc, "cannot set up the offscreen framebuffer")) from None
         self._buffers = ()  # (positions, colours, indices, vertex array) once the first frame is drawn
         self._indices = None
+        self._samples = ()  # (texture, depth, framebuffer) for the paper's box, and the box size it holds
+        self._capacity = (0, 0)
+
+    def _samples_for(self, w: int, h: int):
+        """The supersampled target for a box of w x h pane pixels: made (and grown) to the box, not the
+        pane, since llvmpipe's cost of a pass grows with the framebuffer's size, not only with what is drawn."""
+        if w > self._capacity[0] or h > self._capacity[1]:
+            self._release_samples()
+            grown = tuple(min(-(-max(need, have) // 32) * 32, full)
+                          for need, have, full in zip((w, h), self._capacity, self.size))
+            big = (self.factor * grown[0], self.factor * grown[1])
+            texture, depth = self.ctx.texture(big, 4), self.ctx.depth_renderbuffer(big)
+            self._samples = (texture, depth, self.ctx.framebuffer(color_attachments=[texture], depth_attachment=depth))
+            self._capacity = grown
+        return self._samples
 
     def _upload(self, positions: np.ndarray, colours: np.ndarray, indices: np.ndarray):
         if self._buffers and self._indices is indices and self._buffers[0].size == positions.nbytes:
@@ -205,10 +218,11 @@ class _Renderer:
                 shadow[0].use(1)
                 self.pane.scissor = shadow[1]  # the background is drawn again only where the shadow may fall
                 self.pane.use()
-                self._composite(True, False, opaque)
+                self.shade["opaque"].value = opaque
+                self._full_pane(self.shade)
                 self.pane.scissor = None
             if box is not None:
-                self._paper(positions, colours, indices, mvp, box, shadow, opaque)
+                self._paper(positions, colours, indices, mvp, box)
             width, height = self.size
             image = np.empty((height, width, 4 if with_coverage else 3), dtype=np.uint8)
             self.pane.read_into(image, components=image.shape[2])
@@ -216,30 +230,39 @@ class _Renderer:
             raise RenderError(_gl_message(exc, "OpenGL failed while drawing")) from None
         return (image[..., :3], image[..., 3] > 0) if with_coverage else image
 
-    def _composite(self, shadow: bool, paper: bool, opaque: float) -> None:
-        program, array = self.composites[shadow, paper]
-        program["opaque"].value = opaque
-        array.render(self._gl.TRIANGLES, vertices=3)
+    def _full_pane(self, program) -> None:
+        self.passes[program].render(self._gl.TRIANGLES, vertices=3)
 
-    def _paper(self, positions, colours, indices, mvp, box, shadow, opaque: float) -> None:
+    def _paper(self, positions, colours, indices, mvp, box) -> None:
         """The paper supersampled inside `box` (x, y, w, h in pane pixels, top row 0), laid onto the pane there."""
         gl, ctx, factor = self._gl, self.ctx, self.factor
         x, y, w, h = box
+        samples, _, drawn = self._samples_for(w, h)
         array = self._upload(positions, np.ascontiguousarray(colours, dtype=np.float32), indices)
-        self.paper["mvp"].write(mvp.T.astype(np.float32).tobytes())
-        self.drawn.scissor = (factor * x, factor * (self.size[1] - y - h), factor * w, factor * h)  # GL rows count up
-        self.drawn.use()
+        self.paper["mvp"].write((_box_transform(box, self.size) @ mvp).T.astype(np.float32).tobytes())
+        drawn.scissor = None
+        drawn.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        drawn.viewport = (0, 0, factor * w, factor * h)  # the box, supersampled, fills the target's corner
+        drawn.use()
         ctx.enable(gl.DEPTH_TEST | gl.CULL_FACE)
-        self.drawn.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         array.render(gl.TRIANGLES)
         ctx.disable(gl.DEPTH_TEST | gl.CULL_FACE)
         self.pane.scissor = box  # the pane is stored top row first (the averaging flips it)
         self.pane.use()
-        self.samples.use(0)
-        if shadow is not None:
-            shadow[0].use(1)
-        self._composite(shadow is not None, True, opaque)
+        samples.use(0)
+        self.mean["origin"].value = (x, y + h - 1)  # the box's bottom row in the samples is its first
+        # Premultiplied over what is there (background, shadow): the alpha left is the paper's
+        # coverage where the pane was cleared transparent, else 1.
+        ctx.enable(gl.BLEND)
+        ctx.blend_func = gl.ONE, gl.ONE_MINUS_SRC_ALPHA
+        self._full_pane(self.mean)
+        ctx.disable(gl.BLEND)
         self.pane.scissor = None
+
+    def _release_samples(self) -> None:
+        for resource in reversed(self._samples):
+            resource.release()
+        self._samples, self._capacity = (), (0, 0)
 
     def _release_buffers(self) -> None:
         for resource in reversed(self._buffers):
@@ -248,11 +271,23 @@ class _Renderer:
 
     def close(self) -> None:
         self._release_buffers()
-        for program, composite in self.composites.values():
-            composite.release()
+        self._release_samples()
+        for program, array in self.passes.items():
+            array.release()
             program.release()
-        for resource in (self.pane, self.drawn, self.samples, self.paper):
+        for resource in (self.pane, self.paper):
             resource.release()
+
+
+def _box_transform(box, size: tuple[int, int]) -> np.ndarray:
+    """The matrix (applied after the projection) that maps the pane's box (x, y, w, h: pane pixels,
+    top row 0) onto the whole viewport: drawn into a viewport of the box's size, each sample lands
+    where it would in the pane."""
+    (x, y, w, h), (width, height) = box, size
+    centre_x = 2 * (x + w / 2) / width - 1
+    centre_y = 2 * (height - y - h / 2) / height - 1  # GL rows count up
+    return np.array([[width / w, 0, 0, -centre_x * width / w], [0, height / h, 0, -centre_y * height / h],
+                     [0, 0, 1, 0], [0, 0, 0, 1]])
 
 
 def _screen_box(mvp: np.ndarray, positions: np.ndarray, size: tuple[int, int], spare: int = 1):
