@@ -1,13 +1,13 @@
 """Issue 12's target 7: `make demo` (render included) in <= 6 s, preset m at <= 25 ms per frame,
 each beside the previous renderer measured in the same run.
 
-    .venv/bin/python benchmarks/render_speed.py [--baseline 0cca614] [--frames 40] [--repeats 3] [--no-demo]
+    .venv/bin/python benchmarks/render_speed.py [--baseline main] [--frames 40] [--repeats 3] [--no-demo]
 
-The baseline is the render package of git revision `--baseline` (default 0cca614, main before
-this work: pyrender with 4x MSAA, depth read back, overlay redrawn every frame, one process),
-read with `git show` into a temporary package and run on the same inputs, interleaved with the
-current code repeat by repeat (a busy machine slows both alike). It needs pyrender
-(`pip install scikit-robot-pyrender`); without it only the current figures are printed.
+The baseline is the render package of git revision `--baseline` (default main; 0cca614 is the
+pyrender renderer with 4x MSAA that came before the moderngl one), read with `git show` into a
+temporary package and run on the same inputs, interleaved with the current code repeat by repeat
+(a busy machine slows both alike). A pyrender baseline needs pyrender (`pip install
+scikit-robot-pyrender`); without it only the current figures are printed.
 
 1. Per frame at preset m (the Petal fold comparison: both panes, shadow, captions, readouts,
    legend), in one process: CPU ms (time.process_time: every thread, Mesa's included) and wall
@@ -16,13 +16,15 @@ current code repeat by repeat (a busy machine slows both alike). It needs pyrend
    (`render_comparison`: 183 frames rendered and encoded) with `--workers` 1 and every core, wall
    ms per frame, which the 25 ms target judges.
 2. Pixel difference: the mean absolute difference (share of full scale, all channels) between the
-   current frames and the baseline's (4x MSAA), over the same frames; and the same for the
-   current renderer without anti-aliasing (`supersample=1`), to show what the 2x2 supersampling buys.
+   current frames and the baseline's, over the same frames, and the share of pixels off by more
+   than 16 levels in a channel; the same for the current renderer without anti-aliasing
+   (`supersample=1`), to show what the 2x2 supersampling buys.
 3. `make demo`: the two renders, wall seconds and CPU seconds (this process's children: every
    process the command starts), as the Makefile runs them (`origami-anim batch --render` of both
-   scenes, one process a scene) and as the baseline revision's Makefile did (`origami-anim render`
-   of one scene, then the other), each tree (`git archive` into a temporary directory for the
-   baseline) run once untimed first (numba's cache).
+   scenes, one process a scene) and as the baseline revision's Makefile does (`batch --render`, or
+   before it had that, `origami-anim render` of one scene, then the other), each tree (`git
+   archive` into a temporary directory for the baseline) run once untimed first (numba's cache),
+   then the two interleaved.
 """
 import argparse
 import importlib
@@ -57,17 +59,20 @@ TARGET_MS, TARGET_DEMO_S = 25.0, 6.0
 
 def load_baseline(revision: str):
     """origami_anim/render of `revision` as the package `render_baseline` (its comparison module),
-    or None when pyrender, which it needs, is not installed."""
-    if importlib.util.find_spec("pyrender") is None:
-        return None
+    or None when it is pyrender's and pyrender is not installed."""
     folder = Path(tempfile.mkdtemp(prefix="render_baseline_")) / "render_baseline"
     folder.mkdir()
     names = subprocess.run(["git", "ls-tree", "--name-only", f"{revision}:origami_anim/render"], cwd=ROOT,
                            check=True, capture_output=True, text=True).stdout.split()
-    for name in (n for n in names if n.endswith(".py")):
-        source = source_at(revision, f"origami_anim/render/{name}")
+    sources = {name: source_at(revision, f"origami_anim/render/{name}") for name in names if name.endswith(".py")}
+    if any("import pyrender" in text for text in sources.values()) and importlib.util.find_spec("pyrender") is None:
+        return None
+    for name, source in sources.items():
         (folder / name).write_text(source.replace("origami_anim.render.", "render_baseline.")
                                    .replace("from origami_anim.render import", "from render_baseline import"))
+    fonts = ROOT / "origami_anim" / "render" / "fonts"
+    if fonts.is_dir():
+        (folder / "fonts").symlink_to(fonts)
     sys.path.insert(0, str(folder.parent))
     return importlib.import_module("render_baseline.comparison")
 
@@ -123,8 +128,12 @@ def video_ms(workers: int) -> float:
     return float(out.split()[0])
 
 
-def pixel_difference(a: list, b: list) -> float:
-    return float(np.mean([np.abs(x.astype(np.int16) - y).mean() for x, y in zip(a, b)]) / 255)
+def pixel_difference(a: list, b: list) -> tuple[float, float]:
+    """Mean absolute difference (share of full scale) and the share of pixels off by more than 16
+    levels in some channel, over the frames."""
+    diffs = [np.abs(x.astype(np.int16) - y) for x, y in zip(a, b)]
+    return (float(np.mean([d.mean() for d in diffs]) / 255),
+            float(np.mean([(d.max(axis=-1) > 16).mean() for d in diffs])))
 
 
 def unsupersampled(result, overlay, frames) -> list:
@@ -140,8 +149,8 @@ def unsupersampled(result, overlay, frames) -> list:
 
 
 def demo_commands(out: Path, batch: bool) -> list[list[str]]:
-    """The demo's commands: one `batch --render` of both scenes (the Makefile now), or one `render`
-    a scene (the Makefile before)."""
+    """The demo's commands: one `batch --render` of both scenes (the Makefile since 389f998), or one
+    `render` a scene (the Makefile before)."""
     if batch:
         return [["batch", "--render", *DEMO, "-o", str(out)]]
     return [["render", scene, "-o", str(out / f"{Path(scene).stem}.mp4")] for scene in DEMO]
@@ -160,6 +169,11 @@ def demo_seconds(tree: Path, out: Path, batch: bool = True) -> tuple[float, floa
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     return time.perf_counter() - start, cpu
+
+
+def batches_demo(tree: Path) -> bool:
+    """Whether the tree's Makefile renders the demo with one `batch --render`."""
+    return "batch --render" in (tree / "Makefile").read_text()
 
 
 def baseline_tree(revision: str) -> Path:
@@ -195,7 +209,7 @@ def met(ok: bool) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", default="0cca614")
+    parser.add_argument("--baseline", default="main")
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-demo", action="store_true", help="skip the make-demo timing (two full renders each)")
@@ -230,10 +244,11 @@ def main() -> None:
         print(line)
     print(f"  {'encoder (ffmpeg pipe, this process)':36} {encode[0]:10.1f} / {encode[1]:7.1f}")
     if old:
-        print(f"  mean pixel difference, current (2x2 supersampled) vs baseline (4x MSAA): "
-              f"{pixel_difference(shown['current'], shown['baseline']):.2e}")
-        print(f"  mean pixel difference, current without anti-aliasing vs baseline:      "
-              f"{pixel_difference(unsupersampled(result, overlay, frames), shown['baseline']):.2e}")
+        for label, frames_now in (("current", shown["current"]),
+                                  ("current without anti-aliasing", unsupersampled(result, overlay, frames))):
+            mean, off = pixel_difference(frames_now, shown["baseline"])
+            print(f"  pixel difference, {label:30} vs baseline: mean {mean:.2e} of full scale, "
+                  f"{100 * off:.3f} % of pixels off by > 16 levels")
     for workers in sorted({1, default_workers()}):
         ms = min(video_ms(workers) for _ in range(max(1, args.repeats - 1)))
         label = f"whole video, render + encode, --workers {workers}"
@@ -244,7 +259,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as out:
         trees = {"current (batch --render)": (ROOT, True)}
         if old:
-            trees[f"baseline {args.baseline} (two renders)"] = (baseline_tree(args.baseline), False)
+            tree = baseline_tree(args.baseline)
+            batch = batches_demo(tree)
+            trees[f"baseline {args.baseline} ({'batch --render' if batch else 'two renders'})"] = (tree, batch)
         for tree, batch in trees.values():
             demo_seconds(tree, Path(out) / "warm", batch)  # numba's cache, GL and ffmpeg warm
         figures = {name: [] for name in trees}
