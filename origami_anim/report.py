@@ -240,7 +240,10 @@ def _cell(value) -> str:
 
 def plot(run: Run, path: Path) -> Path:
     frames = np.arange(run.n_frames)
-    fig, (top, bottom) = new_figure(2, 1, figsize=(8, 5.5), sharex=True)
+    # Fixed margins, not the constrained layout: its text measuring was half the plot's cost (0.15 s
+    # of every `render` and `report`), and the labels here are always the same few.
+    fig, (top, bottom) = new_figure(2, 1, figsize=(8, 5.5), sharex=True, layout=None)
+    fig.subplots_adjust(left=0.1, right=0.98, top=0.94, bottom=0.09, hspace=0.06)
     for name, m, colour in (("raw", run.raw_metrics, "tab:red"), ("corrected", run.corrected_metrics, "tab:blue")):
         top.plot(frames, np.maximum(m.gap_max, GAP_FLOOR), color=colour, label=f"{name}: largest gap")
         top.plot(frames, np.maximum(m.gap_rms, GAP_FLOOR), color=colour, ls="--", lw=1, label=f"{name}: rms gap")

@@ -121,7 +121,7 @@ class _Mp4Writer:
 
     def append_data(self, frame: np.ndarray) -> None:
         try:
-            self._process.stdin.write(np.ascontiguousarray(frame, dtype=np.uint8).tobytes())
+            self._process.stdin.write(memoryview(np.ascontiguousarray(frame, dtype=np.uint8)).cast("B"))  # no copy
         except BrokenPipeError:  # ffmpeg stopped early: say why, from its own words
             self._process.wait()
             raise self._failure("ffmpeg stopped while frames were being written") from None
