@@ -12,9 +12,12 @@ scikit-robot-pyrender`); without it only the current figures are printed.
 1. Per frame at preset m (the Petal fold comparison: both panes, shadow, captions, readouts,
    legend), in one process: CPU ms (time.process_time: every thread, Mesa's included) and wall
    ms, broken down into the panes (GL draw and read back, with the shadow), the text overlay, and
-   the encoder (frames piped into ffmpeg); the best of the repeats. Then the whole video
-   (`render_comparison`: 183 frames rendered and encoded) with `--workers` 1 and every core, wall
-   ms per frame, which the 25 ms target judges.
+   the encoder (frames piped into ffmpeg); the best of the repeats, over frames that each differ
+   from the one before (a held key's later frames reuse its pane and cost no drawing). Then the
+   whole video (`render_comparison`: 183 frames, 60 of them a held key's, rendered and encoded)
+   with `--workers` 1 and every core, wall and CPU ms per frame (CPU: every process, x264
+   included), current and baseline interleaved; the 25 ms target is judged on the CPU with one
+   worker (a busy shared machine inflates the wall time many times over).
 2. Pixel difference: the mean absolute difference (share of full scale, all channels) between the
    current frames and the baseline's, over the same frames, and the share of pixels off by more
    than 16 levels in a channel; the same for the current renderer without anti-aliasing
@@ -77,6 +80,15 @@ def load_baseline(revision: str):
     return importlib.import_module("render_baseline.comparison")
 
 
+def drawn_frames(result, n: int) -> np.ndarray:
+    """n frames spread over the sequence, each one that differs from the frame before (a held
+    key's frames after its first reuse that pane: these are the frames that cost a drawing)."""
+    raw, corrected = result.raw_corners(), result.corrected_corners()
+    moved = np.concatenate([[True], np.any(raw[1:] != raw[:-1], axis=(1, 2)) | np.any(corrected[1:] != corrected[:-1], axis=(1, 2))])
+    candidates = np.flatnonzero(moved)
+    return candidates[np.linspace(0, len(candidates) - 1, min(n, len(candidates))).round().astype(int)]
+
+
 def timed(fn, frames) -> tuple[np.ndarray, list]:
     """(CPU ms, wall ms) per frame of fn over frames, and what it returned."""
     cpu, wall = time.process_time(), time.perf_counter()
@@ -107,25 +119,34 @@ def encode_ms(frames: list) -> np.ndarray:
 
 
 VIDEO = """
-import sys, tempfile
+import resource, sys, tempfile
 from pathlib import Path
 from origami_anim.io.scene_file import load_scene
 from origami_anim.pipeline import run
 from origami_anim.render import Extras, render_comparison
+from origami_anim.render.overlay import metric_lines
 result = run(load_scene(Path(sys.argv[1])))
+overlay = (metric_lines(result.raw_metrics), metric_lines(result.corrected_metrics))  # as the CLI passes them
+def cpu():
+    return sum(u.ru_utime + u.ru_stime for u in map(resource.getrusage, (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
 with tempfile.TemporaryDirectory() as folder:
+    before = cpu()
     done = render_comparison(result.scene.pattern, result.raw_corners(), result.corrected_corners(), Path(folder) / "v.mp4",
-                             fps=result.scene.animation.fps, progress=False, workers=int(sys.argv[2]), extras=Extras(shadow=True))
-print(done.ms_per_frame, done.frames)
+                             fps=result.scene.animation.fps, overlay=overlay, progress=False, workers=int(sys.argv[2]),
+                             extras=Extras(shadow=True))
+    used = cpu() - before
+print(done.ms_per_frame, 1000 * used / done.frames, done.frames)
 """
 
 
-def video_ms(workers: int) -> float:
-    """Wall ms per frame of the whole video (render and encode) in a fresh process, as the CLI
-    runs it: one that has not drawn before forks its workers."""
-    out = subprocess.run([sys.executable, "-c", VIDEO, str(SCENE), str(workers)], cwd=ROOT, check=True,
-                         capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT))).stdout
-    return float(out.split()[0])
+def video_ms(workers: int, tree: Path = ROOT) -> tuple[float, float]:
+    """(wall, CPU) ms per frame of the whole video (render and encode: every frame drawn or a held
+    one reused, x264 and any workers counted in the CPU; the readouts measured before), in
+    a fresh process run from `tree`, as the CLI runs it: one that has not drawn before forks its workers."""
+    out = subprocess.run([sys.executable, "-c", VIDEO, str(SCENE), str(workers)], cwd=tree, check=True,
+                         capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(tree))).stdout
+    wall, cpu, _ = out.split()
+    return float(wall), float(cpu)
 
 
 def pixel_difference(a: list, b: list) -> tuple[float, float]:
@@ -222,7 +243,7 @@ def main() -> None:
         return
     result = run(load_scene(SCENE))
     overlay = measured_overlay(result.scene.pattern, result.raw_corners(), result.corrected_corners())
-    frames = np.linspace(0, result.raw.n_frames - 1, args.frames).round().astype(int)
+    frames = drawn_frames(result, args.frames)
     codes = {"current": current, **({"baseline": old} if old else {})}
     best, shown = {}, {}
     for _ in range(args.repeats):
@@ -249,17 +270,24 @@ def main() -> None:
             mean, off = pixel_difference(frames_now, shown["baseline"])
             print(f"  pixel difference, {label:30} vs baseline: mean {mean:.2e} of full scale, "
                   f"{100 * off:.3f} % of pixels off by > 16 levels")
+    baseline_root = baseline_tree(args.baseline) if old else None
     for workers in sorted({1, default_workers()}):
-        ms = min(video_ms(workers) for _ in range(max(1, args.repeats - 1)))
-        label = f"whole video, render + encode, --workers {workers}"
-        print(f"  {label:52} {ms:6.1f} ms per frame (wall) "
-              + (met(ms <= TARGET_MS) + f" target {TARGET_MS:g} ms" if workers == default_workers() else ""))
+        runs = {"current": [], **({"baseline": []} if old else {})}
+        for _ in range(max(1, args.repeats - 1)):
+            runs["current"].append(video_ms(workers))
+            if old:
+                runs["baseline"].append(video_ms(workers, baseline_root))
+        for name, measured in runs.items():
+            wall, cpu = min(w for w, _ in measured), min(c for _, c in measured)
+            label = f"whole video ({name}), render + encode, --workers {workers}"
+            print(f"  {label:62} {wall:6.1f} ms wall, {cpu:6.1f} ms CPU per frame "
+                  + (met(cpu <= TARGET_MS) + f" target {TARGET_MS:g} ms (CPU)" if name == "current" and workers == 1 else ""))
     if args.no_demo:
         return
     with tempfile.TemporaryDirectory() as out:
         trees = {"current (batch --render)": (ROOT, True)}
         if old:
-            tree = baseline_tree(args.baseline)
+            tree = baseline_root
             batch = batches_demo(tree)
             trees[f"baseline {args.baseline} ({'batch --render' if batch else 'two renders'})"] = (tree, batch)
         for tree, batch in trees.values():

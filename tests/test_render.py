@@ -327,3 +327,22 @@ def test_layer_offsets_factorised_once_match_the_block_diagonal_system(case, som
     stacked = np.abs(expected).max(axis=(1, 2)) > 0.1 * lift
     assert stacked.any() and stacked.all() != some_frames_unfolded  # the Miura-ori starts flat: nothing to stack
     np.testing.assert_allclose(offsets, expected, rtol=0, atol=1e-9 * pattern.sheet_size)
+
+
+def test_a_held_key_is_drawn_once_and_shows_what_drawing_it_again_would(monkeypatch):
+    """Frames that draw exactly what the frame before drew (a key held, the camera still) get the
+    pane drawn for the first of them; any change (here the camera orbiting) draws anew."""
+    pattern, corners = valley_fold(90.0, n=8)
+    held = np.concatenate([corners[:3], np.repeat(corners[3:4], 4, axis=0), corners[3:4] * 0.5])  # 3 to 6 held
+    drawn = []
+    original = gl._Renderer.render
+    monkeypatch.setattr(gl._Renderer, "render", lambda self, *a, **k: drawn.append(1) or original(self, *a, **k))
+    for camera, draws in ((Camera(), 5), (Camera(orbit=90.0), 8)):
+        drawn.clear()
+        with gl._Painter(pattern, [held], camera, 160, 120, 2.0, RED_BLUE, shadow=True) as painter:
+            panes = [painter.render(0, i) for i in range(len(held))]
+            assert len(drawn) == draws, camera
+            assert not panes[5].flags.writeable  # the kept pane is the caller's to copy, not to change
+            painter._last.clear()  # drawn anew: the same picture
+            assert np.array_equal(painter.render(0, 5), panes[5])
+        assert np.array_equal(panes[3], panes[6]) != bool(camera.orbit)

@@ -343,6 +343,8 @@ class _Painter:
         self.aspect = width / height
         self.shadow = _Shadow(pattern, sequences[frame_on or 0], width, height, self.view, style) if shadow else None
         self._renderer = None  # made on the first frame, in the process that draws it (a worker's own context)
+        self.held = [_held_from(corners, normals, self.view.poses) for corners, normals in self.prepared]
+        self._last: dict[int, tuple[int, np.ndarray]] = {}  # sequence -> (first frame of its hold, its pane)
 
     @property
     def renderer(self) -> _Renderer:
@@ -351,12 +353,21 @@ class _Painter:
         return self._renderer
 
     def render(self, sequence: int, frame: int) -> np.ndarray:
+        """The pane of `sequence` at `frame` (read-only: a frame that shows the same as the one drawn
+        before it, a key held, gets that pane again, not drawn anew)."""
+        held = int(self.held[sequence][frame])
+        last = self._last.get(sequence)
+        if last is not None and last[0] == held:
+            return last[1]
         corners, normals = self.prepared[sequence]
         pose = self.view.poses[frame]
         positions, vertex_normals = self.mesh.vertices(corners[frame], normals[frame])
         colours = _shade(self.mesh.albedo, vertex_normals, pose)
         shadow = self.shadow.texture(corners[frame], pose) if self.shadow is not None else None
-        return self.renderer.render(positions, colours, self.mesh.indices, pose, shadow=shadow)
+        image = self.renderer.render(positions, colours, self.mesh.indices, pose, shadow=shadow)
+        image.flags.writeable = False
+        self._last[sequence] = (held, image)
+        return image
 
     def leaves_view(self, sequence: int) -> np.ndarray:
         """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
@@ -370,11 +381,24 @@ class _Painter:
 
     def close(self) -> None:
         """Free the GL resources (a painter may draw again after: they are made anew)."""
+        self._last.clear()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
         if self.shadow is not None:
             self.shadow.close()
+
+
+def _held_from(corners: np.ndarray, normals: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """(N,) per frame, the first frame of the run of frames it belongs to that draw exactly the
+    same (drawn corners, normals and camera all equal to the frame before's): a key held."""
+    n = len(corners)
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    same = (np.all(corners[1:] == corners[:-1], axis=(1, 2)) & np.all(normals[1:] == normals[:-1], axis=(1, 2))
+            & np.all(poses[1:] == poses[:-1], axis=(1, 2)))
+    starts = np.where(np.concatenate([[True], ~same]), np.arange(n), 0)
+    return np.maximum.accumulate(starts)
 
 
 def _leaves_view(view: _View, corners: np.ndarray, aspect: float) -> np.ndarray:
