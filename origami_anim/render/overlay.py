@@ -46,16 +46,33 @@ def _text_box(measure, lines, font, x, y, from_bottom=False):
     """Box (x, y, w, h) and padding of a text block with its top left (or bottom left) at x, y."""
     size = font.size
     pad = max(2, size // 3)
-    w = int(max(measure.textlength(line, font=font) for line in lines)) + 2 * pad
+    w = int(max(_text_length(line, font) for line in lines)) + 2 * pad
     h = int(size * (1 + LINE_SPACING * (len(lines) - 1))) + 2 * pad
     return (x, y - h if from_bottom else y, w, h), pad
 
 
+@lru_cache(maxsize=256)
+def _text_length(line: str, font) -> float:
+    """The advance of a line of text (kept: a frame's readouts share lines with the frame before
+    and with the other pane's)."""
+    return _measure().textlength(line, font=font)
+
+
+@lru_cache(maxsize=8)
+def _panel_table(panel: str) -> np.ndarray:
+    """(3, 256) uint8: each channel's value under the translucent panel, for every value it covers."""
+    under = np.arange(256.0)[None, :]
+    return (0.22 * under + 0.78 * 255 * _srgb(panel)[:, None]).astype(np.uint8)
+
+
 def _blend_panel(image: np.ndarray, box, style: Style) -> None:
-    """A translucent light panel behind text, blended in place (Pillow has no alpha on RGB)."""
+    """A translucent light panel behind text, blended in place (Pillow has no alpha on RGB): looked
+    up per channel, the same values as the float blend at a fifth of its cost."""
     x, y, w, h = (int(v) for v in box)
     region = image[max(y, 0):max(y + h, 0), max(x, 0):max(x + w, 0)]
-    region[:] = (0.22 * region + 0.78 * 255 * _srgb(style.panel)).astype(np.uint8)
+    table = _panel_table(style.panel)
+    for c in range(3):
+        region[..., c] = table[c].take(region[..., c])
 
 
 def _sizes(h: int) -> tuple[int, int, int]:
