@@ -346,3 +346,22 @@ def test_a_held_key_is_drawn_once_and_shows_what_drawing_it_again_would(monkeypa
             painter._last.clear()  # drawn anew: the same picture
             assert np.array_equal(painter.render(0, 5), panes[5])
         assert np.array_equal(panes[3], panes[6]) != bool(camera.orbit)
+
+
+def test_the_supersampled_target_grows_to_the_boxes_and_never_shrinks():
+    """The paper is drawn into a target the size of its box on screen, not the pane's: it grows
+    (in steps of 32 pixels, up to the pane) when a larger box comes, and keeps what it has."""
+    pattern, corners = valley_fold(90.0, n=2)
+    view = gl._view(Camera(), [corners], 320, 240, None, (0.0, 0.0))
+    renderer = gl._Renderer(320, 240, view, Style())
+    try:
+        first = renderer._samples_for(100, 50)
+        assert renderer._capacity == (128, 64) and first[0].size == (256, 128)
+        assert renderer._samples_for(60, 40) is first  # fits: the same target
+        grown = renderer._samples_for(60, 80)
+        assert renderer._capacity == (128, 96) and grown[0].size == (256, 192)
+        assert renderer._samples_for(100, 80) is grown
+        renderer._samples_for(400, 300)
+        assert renderer._capacity == (320, 240)  # never beyond the pane
+    finally:
+        renderer.close()

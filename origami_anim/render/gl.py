@@ -177,9 +177,9 @@ class _Renderer:
         """The supersampled target for a box of w x h pane pixels: made (and grown) to the box, not the
         pane, since llvmpipe's cost of a pass grows with the framebuffer's size, not only with what is drawn."""
         if w > self._capacity[0] or h > self._capacity[1]:
-            self._release_samples()
-            grown = tuple(min(-(-max(need, have) // 32) * 32, full)
+            grown = tuple(min(-(-max(need, have) // 32) * 32, full)  # never smaller than before: no reallocating back and forth
                           for need, have, full in zip((w, h), self._capacity, self.size))
+            self._release_samples()
             big = (self.factor * grown[0], self.factor * grown[1])
             texture, depth = self.ctx.texture(big, 4), self.ctx.depth_renderbuffer(big)
             self._samples = (texture, depth, self.ctx.framebuffer(color_attachments=[texture], depth_attachment=depth))
