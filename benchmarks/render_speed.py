@@ -102,9 +102,17 @@ def parts(module, result, overlay, frames, extras=None) -> tuple[dict, list]:
     with module._Comparison(result.scene.pattern, raw, corrected, QUALITY["m"], Camera(), CAPTIONS, overlay, Style(),
                             extras or module.Extras(shadow=True)) as comparison:
         comparison.frame(int(frames[0]))  # GL set up: not timed
-        panes, images = timed(lambda i: [comparison.painter.render(k, i) for k in comparison.panes], frames)
+        painter = comparison.painter
+        panes, images = timed(lambda i: [painter.render(k, i) for k in comparison.panes], frames)
+        drawn = {int(i): dict(zip(comparison.panes, shown)) for i, shown in zip(frames, images)}
+        painter.render = lambda k, i: drawn[i][k]  # the frames' panes as drawn: the rest of a frame alone
+        try:
+            overlay, _ = timed(comparison.frame, frames)
+        finally:
+            del painter.render
         whole, shown = timed(comparison.frame, frames)
-    return {"panes (GL draw, read back, shadow)": panes, "text overlay": whole - panes, "whole frame": whole}, shown
+    return {"panes (GL draw, read back, shadow)": panes, "text overlay (and the frame put together)": overlay,
+            "whole frame": whole}, shown
 
 
 def encode_ms(frames: list) -> np.ndarray:
@@ -255,15 +263,15 @@ def main() -> None:
     load = os.getloadavg()[0]
     print(f"Petal fold, {len(frames)} frames at preset m (1280x720), best of {args.repeats} interleaved repeats, "
           f"load average {load:.1f} on {os.cpu_count()} cores")
-    print(f"  {'per frame, one process':36} {'current CPU / wall ms':>22} {'baseline CPU / wall ms':>24} {'ratio (CPU)':>12}")
-    for part in ("panes (GL draw, read back, shadow)", "text overlay", "whole frame"):
+    print(f"  {'per frame, one process':42} {'current CPU / wall ms':>22} {'baseline CPU / wall ms':>24} {'ratio (CPU)':>12}")
+    for part in ("panes (GL draw, read back, shadow)", "text overlay (and the frame put together)", "whole frame"):
         now = best["current", part]
         then = best.get(("baseline", part))
-        line = f"  {part:36} {now[0]:10.1f} / {now[1]:7.1f}"
+        line = f"  {part:42} {now[0]:10.1f} / {now[1]:7.1f}"
         if then is not None:
             line += f" {then[0]:12.1f} / {then[1]:7.1f} {then[0] / now[0]:11.1f}x"
         print(line)
-    print(f"  {'encoder (ffmpeg pipe, this process)':36} {encode[0]:10.1f} / {encode[1]:7.1f}")
+    print(f"  {'encoder (ffmpeg pipe, this process)':42} {encode[0]:10.1f} / {encode[1]:7.1f}")
     if old:
         for label, frames_now in (("current", shown["current"]),
                                   ("current without anti-aliasing", unsupersampled(result, overlay, frames))):
