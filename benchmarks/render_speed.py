@@ -1,28 +1,33 @@
 """Issue 12's target 7: `make demo` (render included) in <= 6 s, preset m at <= 25 ms per frame,
 each beside the previous renderer measured in the same run.
 
-    .venv/bin/python benchmarks/render_speed.py [--baseline 0cca614] [--frames 40] [--repeats 3] [--no-demo]
+    .venv/bin/python benchmarks/render_speed.py [--baseline main] [--frames 40] [--repeats 3] [--no-demo]
 
-The baseline is the render package of git revision `--baseline` (default 0cca614, main before
-this work: pyrender with 4x MSAA, depth read back, overlay redrawn every frame, one process),
-read with `git show` into a temporary package and run on the same inputs, interleaved with the
-current code repeat by repeat (a busy machine slows both alike). It needs pyrender
-(`pip install scikit-robot-pyrender`); without it only the current figures are printed.
+The baseline is the render package of git revision `--baseline` (default main; 0cca614 is the
+pyrender renderer with 4x MSAA that came before the moderngl one), read with `git show` into a
+temporary package and run on the same inputs, interleaved with the current code repeat by repeat
+(a busy machine slows both alike). A pyrender baseline needs pyrender (`pip install
+scikit-robot-pyrender`); without it only the current figures are printed.
 
 1. Per frame at preset m (the Petal fold comparison: both panes, shadow, captions, readouts,
    legend), in one process: CPU ms (time.process_time: every thread, Mesa's included) and wall
    ms, broken down into the panes (GL draw and read back, with the shadow), the text overlay, and
-   the encoder (frames piped into ffmpeg); the best of the repeats. Then the whole video
-   (`render_comparison`: 183 frames rendered and encoded) with `--workers` 1 and every core, wall
-   ms per frame, which the 25 ms target judges.
+   the encoder (frames piped into ffmpeg); the best of the repeats, over frames that each differ
+   from the one before (a held key's later frames reuse its pane and cost no drawing). Then the
+   whole video (`render_comparison`: 183 frames, 60 of them a held key's, rendered and encoded)
+   with `--workers` 1 and every core, wall and CPU ms per frame (CPU: every process, x264
+   included), current and baseline interleaved; the 25 ms target is judged on the CPU with one
+   worker (a busy shared machine inflates the wall time many times over).
 2. Pixel difference: the mean absolute difference (share of full scale, all channels) between the
-   current frames and the baseline's (4x MSAA), over the same frames; and the same for the
-   current renderer without anti-aliasing (`supersample=1`), to show what the 2x2 supersampling buys.
+   current frames and the baseline's, over the same frames, and the share of pixels off by more
+   than 16 levels in a channel; the same for the current renderer without anti-aliasing
+   (`supersample=1`), to show what the 2x2 supersampling buys.
 3. `make demo`: the two renders, wall seconds and CPU seconds (this process's children: every
    process the command starts), as the Makefile runs them (`origami-anim batch --render` of both
-   scenes, one process a scene) and as the baseline revision's Makefile did (`origami-anim render`
-   of one scene, then the other), each tree (`git archive` into a temporary directory for the
-   baseline) run once untimed first (numba's cache).
+   scenes, one process a scene) and as the baseline revision's Makefile does (`batch --render`, or
+   before it had that, `origami-anim render` of one scene, then the other), each tree (`git
+   archive` into a temporary directory for the baseline) run once untimed first (numba's cache),
+   then the two interleaved.
 """
 import argparse
 import importlib
@@ -58,19 +63,31 @@ TARGET_MS, TARGET_DEMO_S = 25.0, 6.0
 
 def load_baseline(revision: str):
     """origami_anim/render of `revision` as the package `render_baseline` (its comparison module),
-    or None when pyrender, which it needs, is not installed."""
-    if importlib.util.find_spec("pyrender") is None:
-        return None
+    or None when it is pyrender's and pyrender is not installed."""
     folder = Path(tempfile.mkdtemp(prefix="render_baseline_")) / "render_baseline"
     folder.mkdir()
     names = subprocess.run(["git", "ls-tree", "--name-only", f"{revision}:origami_anim/render"], cwd=ROOT,
                            check=True, capture_output=True, text=True).stdout.split()
-    for name in (n for n in names if n.endswith(".py")):
-        source = source_at(revision, f"origami_anim/render/{name}")
+    sources = {name: source_at(revision, f"origami_anim/render/{name}") for name in names if name.endswith(".py")}
+    if any("import pyrender" in text for text in sources.values()) and importlib.util.find_spec("pyrender") is None:
+        return None
+    for name, source in sources.items():
         (folder / name).write_text(source.replace("origami_anim.render.", "render_baseline.")
                                    .replace("from origami_anim.render import", "from render_baseline import"))
+    fonts = ROOT / "origami_anim" / "render" / "fonts"
+    if fonts.is_dir():
+        (folder / "fonts").symlink_to(fonts)
     sys.path.insert(0, str(folder.parent))
     return importlib.import_module("render_baseline.comparison")
+
+
+def drawn_frames(result, n: int) -> np.ndarray:
+    """n frames spread over the sequence, each one that differs from the frame before (a held
+    key's frames after its first reuse that pane: these are the frames that cost a drawing)."""
+    raw, corrected = result.raw_corners(), result.corrected_corners()
+    moved = np.concatenate([[True], np.any(raw[1:] != raw[:-1], axis=(1, 2)) | np.any(corrected[1:] != corrected[:-1], axis=(1, 2))])
+    candidates = np.flatnonzero(moved)
+    return candidates[np.linspace(0, len(candidates) - 1, min(n, len(candidates))).round().astype(int)]
 
 
 def timed(fn, frames) -> tuple[np.ndarray, list]:
@@ -86,9 +103,17 @@ def parts(module, result, overlay, frames, extras=None) -> tuple[dict, list]:
     with module._Comparison(result.scene.pattern, raw, corrected, QUALITY["m"], Camera(), CAPTIONS, overlay, Style(),
                             extras or module.Extras(shadow=True)) as comparison:
         comparison.frame(int(frames[0]))  # GL set up: not timed
-        panes, images = timed(lambda i: [comparison.painter.render(k, i) for k in comparison.panes], frames)
+        painter = comparison.painter
+        panes, images = timed(lambda i: [painter.render(k, i) for k in comparison.panes], frames)
+        drawn = {int(i): dict(zip(comparison.panes, shown)) for i, shown in zip(frames, images)}
+        painter.render = lambda k, i: drawn[i][k]  # the frames' panes as drawn: the rest of a frame alone
+        try:
+            overlay, _ = timed(comparison.frame, frames)
+        finally:
+            del painter.render
         whole, shown = timed(comparison.frame, frames)
-    return {"panes (GL draw, read back, shadow)": panes, "text overlay": whole - panes, "whole frame": whole}, shown
+    return {"panes (GL draw, read back, shadow)": panes, "text overlay (and the frame put together)": overlay,
+            "whole frame": whole}, shown
 
 
 def encode_ms(frames: list) -> np.ndarray:
@@ -103,29 +128,42 @@ def encode_ms(frames: list) -> np.ndarray:
 
 
 VIDEO = """
-import sys, tempfile
+import resource, sys, tempfile
 from pathlib import Path
 from origami_anim.io.scene_file import load_scene
 from origami_anim.pipeline import run
 from origami_anim.render import Extras, render_comparison
+from origami_anim.render.overlay import metric_lines
 result = run(load_scene(Path(sys.argv[1])))
+overlay = (metric_lines(result.raw_metrics), metric_lines(result.corrected_metrics))  # as the CLI passes them
+def cpu():
+    return sum(u.ru_utime + u.ru_stime for u in map(resource.getrusage, (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
 with tempfile.TemporaryDirectory() as folder:
+    before = cpu()
     done = render_comparison(result.scene.pattern, result.raw_corners(), result.corrected_corners(), Path(folder) / "v.mp4",
-                             fps=result.scene.animation.fps, progress=False, workers=int(sys.argv[2]), extras=Extras(shadow=True))
-print(done.ms_per_frame, done.frames)
+                             fps=result.scene.animation.fps, overlay=overlay, progress=False, workers=int(sys.argv[2]),
+                             extras=Extras(shadow=True))
+    used = cpu() - before
+print(done.ms_per_frame, 1000 * used / done.frames, done.frames)
 """
 
 
-def video_ms(workers: int) -> float:
-    """Wall ms per frame of the whole video (render and encode) in a fresh process, as the CLI
-    runs it: one that has not drawn before forks its workers."""
-    out = subprocess.run([sys.executable, "-c", VIDEO, str(SCENE), str(workers)], cwd=ROOT, check=True,
-                         capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT))).stdout
-    return float(out.split()[0])
+def video_ms(workers: int, tree: Path = ROOT) -> tuple[float, float]:
+    """(wall, CPU) ms per frame of the whole video (render and encode: every frame drawn or a held
+    one reused, x264 and any workers counted in the CPU; the readouts measured before), in
+    a fresh process run from `tree`, as the CLI runs it: one that has not drawn before forks its workers."""
+    out = subprocess.run([sys.executable, "-c", VIDEO, str(SCENE), str(workers)], cwd=tree, check=True,
+                         capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(tree))).stdout
+    wall, cpu, _ = out.split()
+    return float(wall), float(cpu)
 
 
-def pixel_difference(a: list, b: list) -> float:
-    return float(np.mean([np.abs(x.astype(np.int16) - y).mean() for x, y in zip(a, b)]) / 255)
+def pixel_difference(a: list, b: list) -> tuple[float, float]:
+    """Mean absolute difference (share of full scale) and the share of pixels off by more than 16
+    levels in some channel, over the frames."""
+    diffs = [np.abs(x.astype(np.int16) - y) for x, y in zip(a, b)]
+    return (float(np.mean([d.mean() for d in diffs]) / 255),
+            float(np.mean([(d.max(axis=-1) > 16).mean() for d in diffs])))
 
 
 def unsupersampled(result, overlay, frames) -> list:
@@ -141,8 +179,8 @@ def unsupersampled(result, overlay, frames) -> list:
 
 
 def demo_commands(out: Path, batch: bool) -> list[list[str]]:
-    """The demo's commands: one `batch --render` of both scenes (the Makefile now), or one `render`
-    a scene (the Makefile before)."""
+    """The demo's commands: one `batch --render` of both scenes (the Makefile since 389f998), or one
+    `render` a scene (the Makefile before)."""
     if batch:
         return [["batch", "--render", *DEMO, "-o", str(out)]]
     return [["render", scene, "-o", str(out / f"{Path(scene).stem}.mp4")] for scene in DEMO]
@@ -161,6 +199,11 @@ def demo_seconds(tree: Path, out: Path, batch: bool = True) -> tuple[float, floa
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
     return time.perf_counter() - start, cpu
+
+
+def batches_demo(tree: Path) -> bool:
+    """Whether the tree's Makefile renders the demo with one `batch --render`."""
+    return "batch --render" in (tree / "Makefile").read_text()
 
 
 def baseline_tree(revision: str) -> Path:
@@ -196,7 +239,7 @@ def met(ok: bool) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--baseline", default="0cca614")
+    parser.add_argument("--baseline", default="main")
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--no-demo", action="store_true", help="skip the make-demo timing (two full renders each)")
@@ -210,7 +253,7 @@ def main() -> None:
         return
     result = run(load_scene(SCENE))
     overlay = measured_overlay(result.scene.pattern, result.raw_corners(), result.corrected_corners())
-    frames = np.linspace(0, result.raw.n_frames - 1, args.frames).round().astype(int)
+    frames = drawn_frames(result, args.frames)
     codes = {"current": current, **({"baseline": old} if old else {})}
     best, shown = {}, {}
     for _ in range(args.repeats):
@@ -222,33 +265,45 @@ def main() -> None:
     load = os.getloadavg()[0]
     print(f"Petal fold, {len(frames)} frames at preset m (1280x720), best of {args.repeats} interleaved repeats, "
           f"load average {load:.1f} on {os.cpu_count()} cores")
-    print(f"  {'per frame, one process':36} {'current CPU / wall ms':>22} {'baseline CPU / wall ms':>24} {'ratio (CPU)':>12}")
-    for part in ("panes (GL draw, read back, shadow)", "text overlay", "whole frame"):
+    print(f"  {'per frame, one process':42} {'current CPU / wall ms':>22} {'baseline CPU / wall ms':>24} {'ratio (CPU)':>12}")
+    for part in ("panes (GL draw, read back, shadow)", "text overlay (and the frame put together)", "whole frame"):
         now = best["current", part]
         then = best.get(("baseline", part))
-        line = f"  {part:36} {now[0]:10.1f} / {now[1]:7.1f}"
+        line = f"  {part:42} {now[0]:10.1f} / {now[1]:7.1f}"
         if then is not None:
             line += f" {then[0]:12.1f} / {then[1]:7.1f} {then[0] / now[0]:11.1f}x"
         print(line)
-    print(f"  {'encoder (ffmpeg pipe, this process)':36} {encode[0]:10.1f} / {encode[1]:7.1f}")
+    print(f"  {'encoder (ffmpeg pipe, this process)':42} {encode[0]:10.1f} / {encode[1]:7.1f}")
     if old:
-        print(f"  mean pixel difference, current (2x2 supersampled) vs baseline (4x MSAA): "
-              f"{pixel_difference(shown['current'], shown['baseline']):.2e}")
-        print(f"  mean pixel difference, current without anti-aliasing vs baseline:      "
-              f"{pixel_difference(unsupersampled(result, overlay, frames), shown['baseline']):.2e}")
-    video = {}
+        for label, frames_now in (("current", shown["current"]),
+                                  ("current without anti-aliasing", unsupersampled(result, overlay, frames))):
+            mean, off = pixel_difference(frames_now, shown["baseline"])
+            print(f"  pixel difference, {label:30} vs baseline: mean {mean:.2e} of full scale, "
+                  f"{100 * off:.3f} % of pixels off by > 16 levels")
+    baseline_root = baseline_tree(args.baseline) if old else None
+    video = {}  # workers -> the current tree's best (wall, CPU) ms per frame
     for workers in sorted({1, default_workers()}):
-        ms = video[workers] = min(video_ms(workers) for _ in range(max(1, args.repeats - 1)))
-        label = f"whole video, render + encode, --workers {workers}"
-        print(f"  {label:52} {ms:6.1f} ms per frame (wall) "
-              + (met(ms <= TARGET_MS) + f" target {TARGET_MS:g} ms" if workers == default_workers() else ""))
+        runs = {"current": [], **({"baseline": []} if old else {})}
+        for _ in range(max(1, args.repeats - 1)):
+            runs["current"].append(video_ms(workers))
+            if old:
+                runs["baseline"].append(video_ms(workers, baseline_root))
+        for name, measured in runs.items():
+            wall, cpu = min(w for w, _ in measured), min(c for _, c in measured)
+            if name == "current":
+                video[workers] = (wall, cpu)
+            label = f"whole video ({name}), render + encode, --workers {workers}"
+            print(f"  {label:62} {wall:6.1f} ms wall, {cpu:6.1f} ms CPU per frame "
+                  + (met(cpu <= TARGET_MS) + f" target {TARGET_MS:g} ms (CPU)" if name == "current" and workers == 1 else ""))
     if args.no_demo:
         record.write("render_speed", recorded_targets(best, video, None, args.baseline), args)
         return
     with tempfile.TemporaryDirectory() as out:
         trees = {"current (batch --render)": (ROOT, True)}
         if old:
-            trees[f"baseline {args.baseline} (two renders)"] = (baseline_tree(args.baseline), False)
+            tree = baseline_root
+            batch = batches_demo(tree)
+            trees[f"baseline {args.baseline} ({'batch --render' if batch else 'two renders'})"] = (tree, batch)
         for tree, batch in trees.values():
             demo_seconds(tree, Path(out) / "warm", batch)  # numba's cache, GL and ffmpeg warm
         figures = {name: [] for name in trees}
@@ -265,18 +320,19 @@ def main() -> None:
 
 
 def recorded_targets(best: dict, video: dict, demo: dict | None, baseline: str) -> list[record.Target]:
-    """Target 7 as benchmarks/results/render_speed.json records it: the video's wall ms per frame on every core
-    and `make demo`'s wall seconds, the latter beside the baseline revision's demo in the same run."""
+    """Target 7 as benchmarks/results/render_speed.json records it: the video's CPU ms per frame in one process
+    (every process it starts, x264 included) and `make demo`'s wall seconds, the latter beside the baseline
+    revision's demo in the same run."""
     baseline = record.resolved(baseline)
-    workers = default_workers()
+    wall, cpu = video[1]
     frame = best["current", "whole frame"][0]
     then = best.get(("baseline", "whole frame"))
     one = f"one frame in one process {frame:.1f} ms CPU" + (
         f", {frame / then[0]:.2f}x the renderer of {baseline}" if then is not None else "")
     targets = [record.Target(key="12.7.frame", what=f"Petal fold video at preset m (1280x720, rendered and encoded), "
-                                                    f"--workers {workers}; {one}",
-                             figure=video[workers], unit="ms per frame (wall)", goal=f"<= {TARGET_MS:g} ms",
-                             met=video[workers] <= TARGET_MS)]
+                                                    f"--workers 1, {wall:.1f} ms wall; {one}",
+                             figure=cpu, unit="ms per frame (CPU)", goal=f"<= {TARGET_MS:g} ms",
+                             met=cpu <= TARGET_MS)]
     if demo:
         walls = {name: min(w for w, _ in runs) for name, runs in demo.items()}
         now = walls.pop("current (batch --render)")
