@@ -459,14 +459,14 @@ def cmd_render(args) -> int:
     n = result.n_frames
     shown, extras = _shown_frames(args, n), replace(_extras(args, scene), layers=_layers(result))
     try:
-        # The corners are made from the poses for each call and not kept here: the renderer holds
-        # the one copy it draws from.
-        render.render_comparison(scene.pattern, result.raw_corners()[shown], result.corrected_corners()[shown], output,
+        # The run's poses (or corners, for faces that deform): the renderer makes each frame's
+        # corners as it draws it, never every frame's at once.
+        render.render_comparison(scene.pattern, result.raw[shown], _corrected_frames(result)[shown], output,
                                  quality=args.quality, camera=camera, fps=scene.animation.fps,
                                  overlay=[o[shown] for o in overlay], format=fmt, captions=captions,
                                  extras=_range_of(extras, shown, n), workers=args.workers)
         if still is not None:
-            render.render_still(scene.pattern, result.raw_corners(), result.corrected_corners(), still, frame=frame,
+            render.render_still(scene.pattern, result.raw, _corrected_frames(result), still, frame=frame,
                                 quality=args.quality, camera=camera, overlay=overlay, captions=captions, extras=extras)
     except render.RenderError as e:
         raise CliError(f"render: {e}", EXIT_ENVIRONMENT) from None
@@ -477,6 +477,11 @@ def cmd_render(args) -> int:
     say(summary_table(result))
     say("wrote " + ", ".join(str(p) for p in [output, *([still] if still else []), *paths]))
     return 0
+
+
+def _corrected_frames(result):
+    """What the corrected sequence is kept as: rigid poses, or the corners of faces that deform."""
+    return result.corrected if result.corrected is not None else result.correction.kept_corners
 
 
 def _render_module():

@@ -53,12 +53,16 @@ class Run:
     def key_frames(self):
         return key_frame_indices(self.scene)
 
-    def raw_corners(self):
-        return self.raw.corners(self.scene.pattern)
+    def raw_corners(self, frames=slice(None)):
+        """(n, C, 3): the raw frames' corners (of the frames `frames` only, made from their poses)."""
+        return self.raw[frames].corners(self.scene.pattern)
 
-    def corrected_corners(self):
-        """(N, C, 3): the corrected faces' corners (made from the poses where the faces are rigid)."""
-        return self.correction.corners
+    def corrected_corners(self, frames=slice(None)):
+        """(n, C, 3): the corrected faces' corners, of the frames `frames` only (made from their poses
+        where the faces are rigid: a few frames' corners cost a few frames' memory)."""
+        if self.correction.kept_corners is not None or self.correction.poses is None:
+            return self.correction.corners[frames]
+        return self.correction.poses[frames].corners(self.scene.pattern)
 
 
 def deforms(correction: Correction) -> bool:

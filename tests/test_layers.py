@@ -108,7 +108,7 @@ def test_every_pixel_shows_the_top_layer_of_the_order(gl, how, distance):
         layers = Layers(orders={0: face_orders(pattern, levels)})
     else:
         layers = None
-    drawn = _prepare(pattern, [corners], layers)[0][0][0]
+    drawn = _prepare(pattern, [corners], layers)[0].frame(0)[0]
     fov = 30.0 if distance is None else float(np.degrees(2 * np.arctan(1.6 / distance)))  # the stack fills the view
     camera = Camera(azimuth=-70.0, elevation=55.0, distance=distance, fov=fov)
     view = _view(camera, [corners], WIDTH, HEIGHT)

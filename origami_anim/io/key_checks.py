@@ -92,7 +92,7 @@ def key_moves(run) -> tuple[np.ndarray, np.ndarray]:
     so a correction that only turns or shifts the sheet as a whole moves no key), (keys,) each."""
     frames = run.key_frames
     pattern = run.scene.pattern
-    written, corrected = run.raw[frames].corners(pattern), run.corrected_corners()[frames]
+    written, corrected = run.raw_corners(frames), run.corrected_corners(frames)  # the key frames' alone
     from origami_anim.model.kinematics import assignment_signs, fold_angles_from_corners
 
     hint = np.sign(fold_angles_from_corners(pattern, written, assignment_signs(pattern)))

@@ -73,11 +73,16 @@ def _view(camera: Camera, sequences: Sequence[np.ndarray], width: int, height: i
     top and at the bottom) leaves; the other sequences may leave the view. The clipping planes
     take in every sequence.
     """
-    framed = np.concatenate([s.reshape(-1, 3) for s in (sequences if frame_on is None else [sequences[frame_on]])])
-    everything = np.concatenate([s.reshape(-1, 3) for s in sequences])
-    lo, hi = framed.min(axis=0), framed.max(axis=0)
+    from origami_anim.render.frames import CornerSource
+
+    # Each sequence (corners (N, C, 3), or a `frames.CornerSource`) is read a few frames at a time.
+    sources = [s if isinstance(s, CornerSource) else CornerSource(None, corners=np.asarray(s, dtype=float))
+               for s in sequences]
+    framed = sources if frame_on is None else [sources[frame_on]]
+    lo, hi = _bounds(framed)
+    everything_lo, everything_hi = _bounds(sources)
     centre = 0.5 * (lo + hi)
-    n = sequences[0].shape[0]
+    n = sources[0].n_frames
     az = np.radians(camera.azimuth + (np.linspace(0.0, camera.orbit, n) if n > 1 else np.zeros(1)))
     el = math.radians(camera.elevation)
     back = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.full(n, np.sin(el))], axis=1)
@@ -87,17 +92,15 @@ def _view(camera: Camera, sequences: Sequence[np.ndarray], width: int, height: i
     if camera.orbit == 0:
         # One view sees every frame: fit every point of the framed sequence, centred.
         axes = poses[0, :3, :3]
-        # right, up, back (einsum: numpy's (P, 3) @ (3, 3) is several times slower on millions of points)
-        local = _few_points(np.einsum("pi,ij->pj", framed - centre, axes), sequences[frame_on or 0].shape[0])
-        shift, distance = _fit_centred(local, window, camera.distance)
+        shift, distance = _fit_centred(_fit_points(framed, centre, axes), window, camera.distance)
         target = centre + axes[:, :2] @ shift
     else:
         # An orbit has a view per frame: fit the framed box's corners in every view, about its centre.
         target = centre
         distance = camera.distance or _fit_distance(poses[:, :3, :3], _box_corners(0.5 * (hi - lo)), window)
-    _check_outside(camera, framed - target, back, distance, max(float(np.linalg.norm(hi - lo)), 1e-6))
+    _check_outside(camera, framed, target, back, distance, max(float(np.linalg.norm(hi - lo)), 1e-6))
     poses[:, :3, 3] = target + distance * back
-    radius = max(float(np.linalg.norm(np.maximum(everything.max(axis=0) - target, target - everything.min(axis=0)))), 1e-6)
+    radius = max(float(np.linalg.norm(np.maximum(everything_hi - target, target - everything_lo))), 1e-6)
     znear = max(distance - 1.5 * radius, 0.01 * distance)
     return _View(poses, yfov, znear, distance + 1.5 * radius, 2 * distance * math.tan(yfov / 2) / height)
 
@@ -106,13 +109,38 @@ EXACT_FIT_POINTS = 50_000
 """Up to this many points the fit uses every one; beyond, each frame's box in camera coordinates."""
 
 
+def _bounds(sources) -> tuple[np.ndarray, np.ndarray]:
+    """The smallest and largest coordinates (3,) over every frame of every source."""
+    lows, highs = zip(*(s.bounds() for s in sources))
+    return np.min(lows, axis=0), np.max(highs, axis=0)
+
+
+def _fit_points(framed, centre: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """The points to fit, in camera axes about `centre`: all of them, or for large patterns the 8
+    corners of each frame's camera-aligned box (it holds the frame's points, so their image fits
+    where the box's does), found a few frames at a time."""
+    # right, up, back (einsum: numpy's (P, 3) @ (3, 3) is several times slower on millions of points)
+    points = sum(s.n_frames * s.n_corners for s in framed)
+    if points <= EXACT_FIT_POINTS or len(framed) > 1:  # a few points, or several sequences framed: all at once
+        every = np.concatenate([s.all().reshape(-1, 3) for s in framed])
+        return _few_points(np.einsum("pi,ij->pj", every - centre, axes), framed[0].n_frames)
+    boxes = []
+    for _, corners in framed[0].chunks():
+        local = np.einsum("pi,ij->pj", corners.reshape(-1, 3) - centre, axes).reshape(len(corners), -1, 3)
+        boxes.append(_frame_boxes(local.min(axis=1), local.max(axis=1)))
+    return np.concatenate(boxes)
+
+
 def _few_points(local: np.ndarray, frames: int) -> np.ndarray:
-    """The points to fit: all of them, or for large patterns the 8 corners of each frame's
-    camera-aligned box (it holds the frame's points, so their image fits where the box's does)."""
+    """`_fit_points` of points already in camera axes (frames x points, 3)."""
     if len(local) <= EXACT_FIT_POINTS:
         return local
     per_frame = local.reshape(frames, -1, 3)
-    lo, hi = per_frame.min(axis=1), per_frame.max(axis=1)
+    return _frame_boxes(per_frame.min(axis=1), per_frame.max(axis=1))
+
+
+def _frame_boxes(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The 8 corners of each frame's box (frames x 8, 3) from its lowest and highest coordinates (frames, 3)."""
     signs = _box_corners(np.ones(3)) > 0  # (8, 3): which end of each axis
     return np.where(signs[None], hi[:, None], lo[:, None]).reshape(-1, 3)
 
@@ -178,13 +206,14 @@ def _centre(a: np.ndarray, depth: np.ndarray, middle_twice: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def _check_outside(camera: Camera, points: np.ndarray, back: np.ndarray, distance: float, size: float) -> None:
+def _check_outside(camera: Camera, framed, target: np.ndarray, back: np.ndarray, distance: float, size: float) -> None:
     """Refuse a given distance that puts the camera inside the framed fold's extent (it would see
     the paper from within, or nothing)."""
     if camera.distance is None:
         return
-    depth = distance - points @ back.T  # (P, N): how far in front of the camera each point is
-    if depth.min() < 0.02 * size:
-        needed = float((points @ back.T).max()) + 0.02 * size
+    # How far behind the target along `back` each point is, (P, N), a few frames of points at a time.
+    reach = max(float(((c.reshape(-1, 3) - target) @ back.T).max()) for s in framed for _, c in s.chunks())
+    if distance - reach < 0.02 * size:
+        needed = reach + 0.02 * size
         raise CameraError(f"camera: distance {camera.distance:g} puts the camera inside the fold (it spans "
                           f"{size:.3g} sheet units); use at least {needed:.2g}, or leave distance out to fit the fold")

@@ -34,6 +34,7 @@ from origami_anim.io.atomic import atomic_path
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 from origami_anim.render.camera import Camera
+from origami_anim.render.frames import CornerSource
 from origami_anim.render.gl import _Painter
 from origami_anim.render.overlay import measured_overlay, _Annotator, _check_overlay, _check_texts, _legend, _title_card, reserved
 from origami_anim.render.style import Style
@@ -164,8 +165,10 @@ class _Comparison:
 
 
 def _comparison_inputs(pattern, raw_corners, corrected_corners):
-    raw = checked_corners(pattern, raw_corners, "raw_corners")
-    corrected = checked_corners(pattern, corrected_corners, "corrected_corners")
+    """Both sequences as `frames.CornerSource`s: corners (N, C, 3), or a run's poses (`Poses`),
+    whose corners are made a few frames at a time as they are drawn."""
+    raw = CornerSource.of(pattern, raw_corners, "raw_corners")
+    corrected = CornerSource.of(pattern, corrected_corners, "corrected_corners")
     if len(raw) != len(corrected):
         raise ValueError(f"corrected_corners: {len(corrected)} frames, but raw_corners has {len(raw)} (they are shown side by side)")
     return raw, corrected
@@ -176,6 +179,10 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
                       format: str | None = None, captions=CAPTIONS, style: Style | None = None,
                       extras: Extras | None = None, workers: int | None = None) -> RenderResult:
     """Write a video: the raw sequence on the left, the corrected one on the right.
+
+    `raw_corners`, `corrected_corners`: corner positions (N, C, 3) each, or `Poses` (a run's
+    rigid poses, `Run.raw`, `Run.corrected`): from poses each frame's corners are made as it is
+    drawn, so a long sequence of a large pattern is never held as corners.
 
     `quality`: a key of QUALITY or a Quality. `fps`: the rate the sequences were made at (the
     scene's animation fps); above the preset's rate they are thinned to it, keeping the duration;
@@ -192,7 +199,7 @@ def render_comparison(pattern: CreasePattern, raw_corners, corrected_corners, ou
     q = _resolve_quality(quality)
     raw, corrected = _comparison_inputs(pattern, raw_corners, corrected_corners)
     if isinstance(overlay, str) and overlay == "metrics":
-        overlay = measured_overlay(pattern, raw, corrected)
+        overlay = measured_overlay(pattern, raw.all(), corrected.all())
     picks, out_fps = _frame_schedule(len(raw), fps, q.fps)
     start = time.perf_counter()
     comparison = _Comparison(pattern, raw, corrected, q, camera, captions, overlay, style or Style(), extras)

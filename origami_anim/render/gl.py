@@ -20,6 +20,7 @@ import numpy as np
 
 from origami_anim.errors import RenderError  # one hierarchy: errors.py (importable from here as before)
 from origami_anim.render.camera import _View, _view
+from origami_anim.render.frames import CornerSource
 from origami_anim.render.paper_mesh import _PaperMesh, _prepare
 from origami_anim.render.style import Style, _srgb
 
@@ -299,14 +300,16 @@ class _Painter:
 
     def __init__(self, pattern, sequences, camera, width, height, line_px, style, frame_on=None,
                  clear=(0.0, 0.0), shadow: bool = False, layers=None):
-        self.view = _view(camera, sequences, width, height, frame_on, clear)
+        # Each sequence: a `frames.CornerSource` (a run's poses, or corners), drawn a frame at a time.
+        sources = [CornerSource.of(pattern, s) for s in sequences]
+        self.view = _view(camera, sources, width, height, frame_on, clear)
         self.mesh = _PaperMesh.build(pattern, line_px * self.view.units_per_pixel, style)
         # The drawn corners (flat layers lifted apart by a fraction of a pixel) serve the shadow and
-        # the view checks too: the painter keeps no second copy of every frame's corners.
-        self.prepared = _prepare(pattern, sequences, layers)
+        # the view checks too; they are made for the frame drawn, never for every frame at once.
+        self.prepared = _prepare(pattern, sources, layers)
         self.size, self.style = (width, height), style
         self.aspect = width / height
-        self.shadow = _Shadow(pattern, sequences[frame_on or 0], width, height, self.view, style) if shadow else None
+        self.shadow = _Shadow(pattern, sources[frame_on or 0], width, height, self.view, style) if shadow else None
         self._renderer = None  # made on the first frame, in the process that draws it (a worker's own context)
 
     @property
@@ -316,16 +319,18 @@ class _Painter:
         return self._renderer
 
     def render(self, sequence: int, frame: int) -> np.ndarray:
-        corners, normals = self.prepared[sequence]
+        corners, normals = self.prepared[sequence].frame(frame)
         pose = self.view.poses[frame]
-        positions, vertex_normals = self.mesh.vertices(corners[frame], normals[frame])
+        positions, vertex_normals = self.mesh.vertices(corners, normals)
         colours = _shade(self.mesh.albedo, vertex_normals, pose)
-        shadow = self.shadow.texture(corners[frame], pose) if self.shadow is not None else None
+        shadow = self.shadow.texture(corners, pose) if self.shadow is not None else None
         return self.renderer.render(positions, colours, self.mesh.indices, pose, shadow=shadow)
 
     def leaves_view(self, sequence: int) -> np.ndarray:
         """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
-        return _leaves_view(self.view, self.prepared[sequence][0], self.aspect)
+        drawn = self.prepared[sequence]
+        return np.concatenate([_leaves_view(self.view, drawn.frame(i)[0][None], self.aspect, slice(i, i + 1))
+                               for i in range(drawn.n_frames)])
 
     def __enter__(self):
         return self
@@ -342,8 +347,9 @@ class _Painter:
             self.shadow.close()
 
 
-def _leaves_view(view: _View, corners: np.ndarray, aspect: float) -> np.ndarray:
-    rot, eye = view.poses[:, :3, :3], view.poses[:, :3, 3]
+def _leaves_view(view: _View, corners: np.ndarray, aspect: float, frames: slice = slice(None)) -> np.ndarray:
+    """`_Painter.leaves_view` of corners (n, C, 3) of the frames `frames`."""
+    rot, eye = view.poses[frames, :3, :3], view.poses[frames, :3, 3]
     local = np.einsum("nci,nij->ncj", corners - eye[:, None], rot)  # right, up, back
     depth = -local[..., 2]
     behind = depth <= view.znear
@@ -378,9 +384,10 @@ class _Shadow:
     few kB), blurred (PIL's Gaussian), and handed back as a texture that the renderer's pane pass
     samples bilinearly and lays onto the background under the paper."""
 
-    def __init__(self, pattern, framed: np.ndarray, width: int, height: int, view: _View, style: Style):
-        size = float(np.ptp(framed.reshape(-1, 3), axis=0).max()) or 1.0
-        self.ground = float(framed[..., 2].min()) - 0.02 * size
+    def __init__(self, pattern, framed, width: int, height: int, view: _View, style: Style):
+        lo, hi = framed.bounds()  # framed: the `frames.CornerSource` the view is fitted to
+        size = float((hi - lo).max()) or 1.0
+        self.ground = float(lo[2]) - 0.02 * size
         starts, sizes = pattern.corner_offsets[:-1], pattern.face_sizes
         self.indices = np.array([(a, a + i, a + i + 1) for a, n in zip(starts, sizes) for i in range(1, n - 1)],
                                 dtype=np.uint32).reshape(-1, 3)  # one winding: the mask is drawn without culling

@@ -9,7 +9,7 @@ from typing import Sequence
 
 import numpy as np
 
-from origami_anim.model.kinematics import assignment_signs, face_normals, fold_angles_from_corners, fold_sides
+from origami_anim.model.kinematics import assignment_signs, crease_angles, face_normals, fold_sides
 from origami_anim.model.pattern import CreasePattern
 
 from origami_anim.io.face_orders import order_levels  # noqa: F401  (the stated order's levels; tests use it here)
@@ -22,6 +22,19 @@ LAYER_OFFSET = 2e-3
 
 
 # ------------------------------------------------------------------------------ geometry
+LAYER_GROUP = 4
+"""Frames whose layer offsets are solved together. The Cholesky solve takes its right-hand sides
+in blocks of 4 columns with a tail of its own: groups of 4 frames (12 columns), counted from the
+first frame that has a flat crease, put every column in the same place of a block as a solve of
+every frame at once, so the offsets are the same numbers however many frames are solved at a time."""
+
+
+def flatness(angles: np.ndarray) -> np.ndarray:
+    """How flat each crease of angles (..., K) is folded: 0 up to 120 degrees, 1 from about 171 (no popping)."""
+    t = np.clip((np.abs(angles) - 2 * math.pi / 3) / (math.pi / 3 - 0.15), 0.0, 1.0)
+    return t * t * (3 - 2 * t)
+
+
 def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarray, sides: np.ndarray, lift: float) -> np.ndarray:
     """Per-face world offsets (N, F, 3) that stack the layers of flat folds apart (see module).
 
@@ -29,26 +42,37 @@ def layer_offsets(pattern: CreasePattern, normals: np.ndarray, angles: np.ndarra
     `lift` onto the left face's side it folds to; any other crease asks the two to stay together.
     Where a cycle of creases cannot satisfy both, the mismatch is spread thinly instead of landing
     on one crease. Every crease enters every frame's system (only the targets change with the
-    fold), so all frames share one matrix: it is factorised once and every frame with a flat
-    crease is a column of one multi-right-hand-side solve.
+    fold), so all frames share one matrix: it is factorised once (per pattern) and the frames with
+    a flat crease are columns of multi-right-hand-side solves, LAYER_GROUP frames at a time.
     """
-    n, f = normals.shape[:2]
-    t = np.clip((np.abs(angles) - 2 * math.pi / 3) / (math.pi / 3 - 0.15), 0.0, 1.0)
-    flatness = t * t * (3 - 2 * t)  # 0 up to 120 degrees, 1 from about 171: no popping
+    flat = flatness(angles)
     offsets = np.zeros(normals.shape)
-    folded = flatness.any(axis=1)  # frames with nothing flat have zero targets, so zero offsets
-    if n == 0 or not folded.any():
-        return offsets
+    folded = np.flatnonzero(flat.any(axis=1))  # frames with nothing flat have zero targets, so zero offsets
+    for start in range(0, len(folded), LAYER_GROUP):
+        frames = folded[start:start + LAYER_GROUP]
+        offsets[frames] = grouped_offsets(pattern, normals[frames], flat[frames], sides[frames], lift)
+    return offsets
+
+
+def grouped_offsets(pattern: CreasePattern, normals: np.ndarray, flat: np.ndarray, sides: np.ndarray,
+                    lift: float) -> np.ndarray:
+    """`layer_offsets` (g, F, 3) of one group of frames with a flat crease (their normals (g, F, 3),
+    flatness and sides (g, K)): one solve of 3 g right-hand sides."""
     left, right = pattern.crease_faces.T
     # Wanted o_right - o_left per crease, laid out (K, frames, 3) so the frames are columns.
-    target = normals[folded].transpose(1, 0, 2)[left]
-    target *= (lift * flatness[folded] * sides[folded]).T[..., None]
-    rhs = np.ascontiguousarray(_crease_incidence(pattern) @ target.reshape(len(left), -1))  # (F, frames x 3)
+    target = normals.transpose(1, 0, 2)[left]
+    target *= (lift * flat * sides).T[..., None]
+    incidence, solver = pattern.cached(("render", "crease laplacian"), _crease_system)
+    rhs = np.ascontiguousarray(incidence @ target.reshape(len(left), -1))  # (F, frames x 3)
     del target
     solution = np.empty_like(rhs)
-    _crease_laplacian_solver(pattern).solve(rhs, solution)
-    offsets[folded] = solution.reshape(f, -1, 3).transpose(1, 0, 2)
-    return offsets
+    solver.solve(rhs, solution)
+    return solution.reshape(pattern.n_faces, -1, 3).transpose(1, 0, 2)
+
+
+def _crease_system(pattern: CreasePattern):
+    """The crease incidence and its Laplacian's Cholesky factor (made once per pattern)."""
+    return _crease_incidence(pattern), _crease_laplacian_solver(pattern)
 
 
 def _crease_incidence(pattern: CreasePattern):
@@ -172,23 +196,86 @@ def _one_stack(normals: np.ndarray, triples) -> bool:
     return bool((np.abs(normals[faces] @ normals[faces[0]]) > STACK_PARALLEL).all())
 
 
-def _prepare(pattern: CreasePattern, sequences: Sequence[np.ndarray],
-             layers: Layers | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per sequence: corners with flat layers lifted apart (by a stated order where `layers` gives
-    one, not at all where the layers already lie apart), and face normals."""
-    lift = LAYER_OFFSET * pattern.sheet_size
+class DrawnSequence:
+    """One sequence as it is drawn, a frame at a time (`frame(i)`): its corners with flat layers
+    lifted apart (by a stated order where `orders` gives one for the frame, not at all where the
+    layers already lie apart: `real`) and its face normals.
+
+    Nothing of every frame is kept but each crease's side (int8, (N, K)) and which frames have a
+    flat crease: the corners come from the source, the normals and crease angles from them, and
+    the offsets of LAYER_GROUP frames with a flat crease are solved together when one of them is
+    drawn (the group last solved is kept: frames are drawn in order). The sides need the whole
+    sequence (a flat fold takes its side from the nearest frame where it has one): they are found
+    once, a few frames' corners at a time."""
+
+    def __init__(self, pattern: CreasePattern, source, real: bool = False, orders: dict | None = None):
+        self.pattern, self.source, self.real = pattern, source, real
+        self.lift = LAYER_OFFSET * pattern.sheet_size
+        n = source.n_frames
+        self.orders = {f: t for f, t in (orders or {}).items() if 0 <= f < n and len(t)}
+        self._group = (None, None)  # (index, offsets (g, F, 3)) of the group last solved
+        if real:
+            return
+        angles = np.empty((n, pattern.n_creases))
+        folded = np.zeros(n, dtype=bool)
+        for frames, corners in source.chunks():
+            # The unsided angles: the sides below take the sign only where a fold is not flat, and
+            # flatness the size, so the drawn offsets are those of fold_angles_from_corners' angles.
+            angles[frames] = crease_angles(pattern, corners, face_normals(pattern, corners))
+            folded[frames] = flatness(angles[frames]).any(axis=1)
+        self.sides = _sides_by_columns(angles, assignment_signs(pattern))
+        self.folded = np.flatnonzero(folded)
+
+    @property
+    def n_frames(self) -> int:
+        return self.source.n_frames
+
+    def frame(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Frame i's drawn corners (C, 3) and its faces' normals (F, 3)."""
+        corners = self.source.frame(i)
+        normals = face_normals(self.pattern, corners[None])[0]
+        if self.real:
+            return corners, normals
+        return corners + self._offsets(i, normals)[self.pattern.face_of_corner], normals
+
+    def _offsets(self, i: int, normals: np.ndarray) -> np.ndarray:
+        triples = self.orders.get(i)
+        if triples is not None and _one_stack(normals, triples):
+            return order_offsets(self.pattern, normals, triples, self.lift)
+        at = int(np.searchsorted(self.folded, i))
+        if at == len(self.folded) or self.folded[at] != i:
+            return np.zeros((self.pattern.n_faces, 3))
+        group = at // LAYER_GROUP
+        if self._group[0] != group:
+            frames = self.folded[group * LAYER_GROUP:(group + 1) * LAYER_GROUP]
+            corners = self.source.corners(frames)
+            frame_normals = face_normals(self.pattern, corners)
+            flat = flatness(crease_angles(self.pattern, corners, frame_normals))
+            self._group = (group, grouped_offsets(self.pattern, frame_normals, flat, self.sides[frames].astype(float),
+                                                  self.lift))
+        return self._group[1][at - group * LAYER_GROUP]
+
+    def __getstate__(self):
+        return {**self.__dict__, "_group": (None, None)}  # a worker solves its own groups
+
+
+SIDE_COLUMNS = 2048
+"""Creases whose sides are found at once (each crease's column along the frames is independent)."""
+
+
+def _sides_by_columns(angles: np.ndarray, hint: np.ndarray) -> np.ndarray:
+    """`fold_sides(angles, hint)` as int8 (N, K), a block of creases at a time (its temporaries are a block's)."""
+    sides = np.empty(angles.shape, dtype=np.int8)
+    for k in range(0, angles.shape[1], SIDE_COLUMNS):
+        block = slice(k, k + SIDE_COLUMNS)
+        sides[:, block] = fold_sides(angles[:, block], hint[block])
+    return sides
+
+
+def _prepare(pattern: CreasePattern, sequences: Sequence, layers: Layers | None = None) -> list[DrawnSequence]:
+    """Per sequence (a `frames.CornerSource` or corners (N, C, 3)): how it is drawn (`DrawnSequence`)."""
+    from origami_anim.render.frames import CornerSource
+
     layers = layers or Layers()
-    prepared = []
-    for k, corners in enumerate(sequences):
-        normals = face_normals(pattern, corners)
-        if layers.is_real(k):
-            prepared.append((corners, normals))
-            continue
-        angles = fold_angles_from_corners(pattern, corners, normals=normals)
-        sides = fold_sides(angles, assignment_signs(pattern))
-        offsets = layer_offsets(pattern, normals, angles, sides, lift)
-        for frame, triples in (layers.orders or {}).items():
-            if 0 <= frame < len(corners) and len(triples) and _one_stack(normals[frame], triples):
-                offsets[frame] = order_offsets(pattern, normals[frame], triples, lift)
-        prepared.append((corners + offsets[:, pattern.face_of_corner], normals))
-    return prepared
+    return [DrawnSequence(pattern, CornerSource.of(pattern, s), layers.is_real(k), layers.orders)
+            for k, s in enumerate(sequences)]
