@@ -31,16 +31,29 @@ from origami_anim.model.poses import Poses, quat_conjugate, quat_from_rotvec, qu
 from origami_anim.model.rotations import rotvec_of
 from origami_anim.model.scene import Scene
 
+PIECE_FRAMES = 8
+"""In-betweens interpolated at once: every in-between depends on its own parameter alone, so a
+segment is made this many frames at a time into the whole sequence's arrays (the temporaries of
+the rotations' arithmetic are a piece's, not a segment's)."""
+
+
 def interpolate(scene: Scene, keys: list[Key]) -> Poses:
     """All frames: each key (and its held copies), then its segment's in-betweens, ..., the last key."""
-    parts = []
     methods, easings = scene.segment_interpolation(), scene.segment_easing()
     counts, holds = scene.segment_inbetweens(), scene.key_holds()
+    n_frames = sum(h + 1 for h in holds[:len(keys)]) + sum(counts[:len(keys) - 1])
+    out = Poses(np.empty((n_frames,) + keys[0].poses.rot.shape[1:]), np.empty((n_frames,) + keys[0].poses.pos.shape[1:]))
+    at = 0
     for k, key in enumerate(keys):
-        parts.append(Poses(np.repeat(key.poses.rot, holds[k] + 1, axis=0), np.repeat(key.poses.pos, holds[k] + 1, axis=0)))
+        out.rot[at:at + holds[k] + 1], out.pos[at:at + holds[k] + 1] = key.poses.rot, key.poses.pos
+        at += holds[k] + 1
         if k + 1 < len(keys) and counts[k]:
-            parts.append(interpolate_segment(scene, key, keys[k + 1], segment_times(counts[k], easings[k]), methods[k]))
-    return Poses.concatenate(parts)
+            t = segment_times(counts[k], easings[k])
+            for start in range(0, len(t), PIECE_FRAMES):
+                piece = interpolate_segment(scene, key, keys[k + 1], t[start:start + PIECE_FRAMES], methods[k])
+                out.rot[at:at + piece.n_frames], out.pos[at:at + piece.n_frames] = piece.rot, piece.pos
+                at += piece.n_frames
+    return out
 
 
 # Timing curves of a segment's in-betweens: the parameter (0 at the key, 1 at the next) a frame

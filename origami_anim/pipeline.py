@@ -192,6 +192,25 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
                        time.perf_counter() - start - seconds, raw_part, corrected_part, effect_seconds)
 
 
+def _joined_poses(results: list[ChunkResult]) -> Poses:
+    """The chunks' corrected poses in one sequence, each chunk's own copy let go once it is in
+    (`results` keeps the rest): the whole and one chunk at a time, never the whole twice."""
+    first = results[0].poses
+    n = sum(r.poses.n_frames for r in results)
+    out = Poses(np.empty((n,) + first.rot.shape[1:]), np.empty((n,) + first.pos.shape[1:]))
+    for i, r in enumerate(results):
+        out.rot[r.frames], out.pos[r.frames] = r.poses.rot, r.poses.pos
+        results[i] = replace(r, poses=None)
+    return out
+
+
+def _taken(results: list[ChunkResult], name: str) -> list:
+    """The chunks' `name` (their measured parts), taken out of `results` so that they go once joined."""
+    parts = [getattr(r, name) for r in results]
+    results[:] = [replace(r, **{name: None}) for r in results]
+    return parts
+
+
 def _summed_effect_seconds(results: list[ChunkResult]) -> dict[str, float]:
     total: dict[str, float] = {}
     for r in results:
@@ -228,7 +247,7 @@ class ChunkedRun:
             result = CorrectionResult(None, self.raw, iterations, 0.0, "no correction", pattern=scene.pattern)
         else:
             rigid = results[0].poses is not None
-            poses = Poses.concatenate([r.poses for r in results]) if rigid else None
+            poses = _joined_poses(results) if rigid else None
             corners = None if rigid else np.concatenate([r.corners for r in results])
             result = CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
                                       solver.substeps_per_step, tuple(t.kind for t in solver.effects), scene.pattern,
@@ -238,9 +257,9 @@ class ChunkedRun:
         raw_metrics = corrected_metrics = None
         if self.shared.with_metrics:
             first = self.shared.start_angles
-            raw_metrics = combine(scene.pattern, [r.raw_metrics for r in results], first)
+            raw_metrics = combine(scene.pattern, _taken(results, "raw_metrics"), first)
             corrected_metrics = (raw_metrics if solver is None else
-                                 combine(scene.pattern, [r.corrected_metrics for r in results], first))
+                                 combine(scene.pattern, _taken(results, "corrected_metrics"), first))
             timing["measure_ms"] = 1000 * sum(r.measure_seconds for r in results)
         timing["run_ms"] = 1000 * (time.perf_counter() - self.start)
         return result, raw_metrics, corrected_metrics

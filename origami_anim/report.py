@@ -124,8 +124,27 @@ def strict_json(data: dict) -> str:
         raise NonFiniteResult(f"the report holds a non-finite number ({e}); nothing was written") from None
 
 
-def report_dict(run: Run) -> dict:
+class _RoundedRows(list):
+    """An (N, K) array's rows rounded to 9 decimals, each made a list only as it is written out
+    (`write_strict_json`: json.dump with an indent encodes in Python, iterating lists): every
+    frame's fold angles as Python floats would be ~80 MB at 10,000 faces x 123 frames."""
+
+    def __init__(self, array: np.ndarray):
+        super().__init__()
+        self.array = array
+
+    def __iter__(self):
+        return (np.round(row, 9).tolist() for row in self.array)
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+
+def report_dict(run: Run, rows_when_written: bool = False) -> dict:
+    """The report as JSON-ready data. `rows_when_written`: the fold angles of every frame as
+    `_RoundedRows`, made row by row as `write_strict_json` writes them (the same text)."""
     check_finite(run)
+    angles = run.corrected_metrics.fold_angles
     scene, correction = run.scene, run.correction
     return {
         "tool": {"name": "origami-anim", "version": __version__},
@@ -145,7 +164,7 @@ def report_dict(run: Run) -> dict:
         "worse_than_raw": worse_than_raw(run),
         "keys": key_report(run),
         "crease_names": list(scene.pattern.crease_names),
-        "fold_angles_corrected": np.round(run.corrected_metrics.fold_angles, 9).tolist(),
+        "fold_angles_corrected": _RoundedRows(angles) if rows_when_written else np.round(angles, 9).tolist(),
         **({"contact": {k: v.tolist() for k, v in contact.items()}} if (contact := contact_measures(run)) else {}),
         "timing": {"correct_ms_per_frame": run.timing_ms["correct_ms_per_frame"],
                    **{k: v for k, v in run.timing_ms.items() if k != "correct_ms_per_frame"}},
@@ -268,7 +287,7 @@ def write_report(run: Run, out_dir: Path, stem: str) -> list[Path]:
     three are renamed into place only once all are complete, so a failure or an interrupt on the
     way (out of disk, Ctrl-C) leaves the earlier report whole, not half old and half new."""
     out_dir = Path(out_dir)
-    data = report_dict(run)
+    data = report_dict(run, rows_when_written=True)
     paths = [out_dir / f"{stem}.csv", out_dir / f"{stem}.json", out_dir / f"{stem}_report.png"]
     check_outputs(paths, scene_inputs(run.scene.source) if run.scene.source else ())  # never over the scene
     with contextlib.ExitStack() as stack:
