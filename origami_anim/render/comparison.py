@@ -116,6 +116,7 @@ class _Comparison:
     fitted to the corrected sequence for both, clear of the text."""
 
     def __init__(self, pattern, raw, corrected, quality: Quality, camera, captions, overlay, style, extras: Extras | None = None):
+        raw, corrected = _comparison_inputs(pattern, raw, corrected)  # corners or poses, as sources
         self.n = len(raw)
         self.style = style
         self.extras = extras = extras or Extras()
