@@ -195,12 +195,13 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
 def _joined_poses(results: list[ChunkResult]) -> Poses:
     """The chunks' corrected poses in one sequence, each chunk's own copy let go once it is in
     (`results` keeps the rest): the whole and one chunk at a time, never the whole twice."""
-    first = results[0].poses
-    n = sum(r.poses.n_frames for r in results)
-    out = Poses(np.empty((n,) + first.rot.shape[1:]), np.empty((n,) + first.pos.shape[1:]))
-    for i, r in enumerate(results):
-        out.rot[r.frames], out.pos[r.frames] = r.poses.rot, r.poses.pos
-        results[i] = replace(r, poses=None)
+    faces, n = results[0].poses.n_faces, sum(r.poses.n_frames for r in results)
+    out = Poses(np.empty((n, faces, 4)), np.empty((n, faces, 3)))
+    for i in range(len(results)):
+        chunk = results[i]
+        out.rot[chunk.frames], out.pos[chunk.frames] = chunk.poses.rot, chunk.poses.pos
+        results[i] = replace(chunk, poses=None)
+        del chunk
     return out
 
 
