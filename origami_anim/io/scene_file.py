@@ -452,7 +452,11 @@ def validate_scene(path, adjust=None) -> Scene:
         if problems:
             raise SceneError(problems)
         return scene
+    written = _written(Path(path))
     doc = load_yaml(path)
+    if written is not None:  # what scene_inputs would read the file again for (a large scene: seconds, and its memory)
+        _INPUTS.clear()
+        _INPUTS[written] = _inputs_of(Path(path), doc.data)
     model = _validate_schema(doc)
     return _SceneBuilder(doc, model, Path(path)).build(adjust)
 
@@ -462,11 +466,7 @@ def scene_inputs(path) -> list[Path]:
     path = Path(path)
     if str(path).lower().endswith(".fold"):
         return [path]
-    try:
-        stat = path.stat()
-        written = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
-    except OSError:
-        written = None
+    written = _written(path)
     if written is None or written not in _INPUTS:
         inputs = _read_inputs(path)
         if written is None:
@@ -481,12 +481,25 @@ _INPUTS: dict = {}
 its outputs against its inputs more than once, and a large scene file takes seconds to read."""
 
 
+def _written(path: Path):
+    """The file's path, modification time and size (what scene_inputs keeps its answer by), None if unreadable."""
+    try:
+        stat = path.stat()
+        return str(path.resolve()), stat.st_mtime_ns, stat.st_size
+    except OSError:
+        return None
+
+
 def _read_inputs(path: Path) -> list[Path]:
-    inputs = [path]
     try:
         data = load_yaml(path).data
     except SceneError:
-        return inputs
+        return [path]
+    return _inputs_of(path, data)
+
+
+def _inputs_of(path: Path, data) -> list[Path]:
+    inputs = [path]
     pattern = data.get("pattern") if isinstance(data, dict) else None
     for key in ("fold", "svg"):
         if isinstance(pattern, dict) and isinstance(pattern.get(key), (str, int, float)):
