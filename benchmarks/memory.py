@@ -1,20 +1,30 @@
 """Memory of 10,000 faces x 123 frames end to end (issue 12, target 6: <= 500 MB, render included).
 
-    .venv/bin/python benchmarks/memory.py [--size 100] [--baseline 0cca614|none] [--quality l] [--no-render]
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/memory.py [--size 100] [--baseline main|none]
+        [--quality l] [--render-workers 1 all] [--no-render] [--tracemalloc]
 
 The scene: a Miura-ori of size x size cells (`generators.miura_scene`: keys at zigzag angles 0,
 90 and 162 degrees, 60 in-betweens a segment, 123 frames, projection solver, carried), written
-to a scene file. Each command runs end to end as a person runs it (`origami-anim report FILE`,
-`origami-anim render FILE -q Q`, with `--workers 1` where the command takes it, so one process
-holds everything) in a fresh child process (all children at once: each peak is its own
-process's, the seconds are inflated by the others), once with this tree's code and once with the code of
-git revision `--baseline` (read with `git archive` into a temporary folder), in the same run.
-Each child first runs the same command on a small Miura-ori, so numba's compiled kernels come
-from its cache and their compilation stays out of the figures. Printed per run: the process's
-resident peak (VmHWM: everything, the interpreter and the libraries included, as `ps` would
-show), the resident size after the imports and the small run (the floor), wall seconds, and
-[met]/[NOT met] against the target; with `--tracemalloc`, also the peak of Python-tracked
-allocations (numpy's arrays, not what C libraries allocate on their own), in runs of its own.
+to a scene file. Each command runs end to end as a person runs it (`origami-anim report FILE
+--workers 1`, `origami-anim render FILE -q Q --workers W` for each W of --render-workers, "all"
+meaning the default, every core) in a fresh child process (all children at once: each peak is
+its own process's, the seconds are inflated by the others), with this tree's code and with the
+code of git revision `--baseline` (read with `git archive` into a folder named by the commit,
+kept between runs). Each tree first runs the small scene's report and render once in processes
+of their own, so that numba's compiled kernels are on disk, and each child runs its command on
+the small scene before the measured run, so compilation and first-use costs stay out of the
+figures.
+
+Printed per run: `peak` the command's own resident peak (VmHWM: everything, the interpreter and
+the libraries included, as `ps` would show); `floor` its resident size after the imports and the
+small run; `largest child` the largest resident peak of a child process (a render worker, the
+ffmpeg encoder), sampled every 20 ms; `sum` the command's peak plus every child's, an upper
+bound on what the run needed at once (a worker forked from the command counts the pages it
+shares with it again), and what [met]/[NOT met] is judged on; `Pss` the largest sum over the
+command and its children of their proportional set sizes (a page shared by k processes counts
+1/k in each, libraries shared with processes outside the run included: a lower bound), sampled
+every 20 ms; wall seconds. With `--tracemalloc`, also the peak of Python-tracked allocations
+(numpy's arrays, not what C libraries allocate on their own), in runs of its own.
 """
 import argparse
 import json
