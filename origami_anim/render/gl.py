@@ -328,9 +328,8 @@ class _Painter:
 
     def leaves_view(self, sequence: int) -> np.ndarray:
         """(N, 4) bool: the sequence's frame has points beyond the view's left, right, bottom, top."""
-        drawn = self.prepared[sequence]
-        return np.concatenate([_leaves_view(self.view, drawn.frame(i)[0][None], self.aspect, slice(i, i + 1))
-                               for i in range(drawn.n_frames)])
+        return np.concatenate([_leaves_view(self.view, corners, self.aspect, frames)
+                               for frames, corners, _ in self.prepared[sequence].blocks()])
 
     def __enter__(self):
         return self

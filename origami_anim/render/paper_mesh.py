@@ -214,6 +214,7 @@ class DrawnSequence:
         n = source.n_frames
         self.orders = {f: t for f, t in (orders or {}).items() if 0 <= f < n and len(t)}
         self._group = (None, None)  # (index, offsets (g, F, 3)) of the group last solved
+        self._block = (None, None)  # (index, (frames, corners, normals)) of the block last made
         if real:
             return
         angles = np.empty((n, pattern.n_creases))
@@ -230,13 +231,33 @@ class DrawnSequence:
     def n_frames(self) -> int:
         return self.source.n_frames
 
+    @property
+    def block_frames(self) -> int:
+        """Frames made at once (`block`): a multiple of 4, the frames a render worker is given at a time."""
+        return 4 * max(1, int(BLOCK_BYTES // (4 * 24 * max(self.pattern.n_corners, 1))))
+
     def frame(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """Frame i's drawn corners (C, 3) and its faces' normals (F, 3)."""
-        corners = self.source.frame(i)
-        normals = face_normals(self.pattern, corners[None])[0]
-        if self.real:
-            return corners, normals
-        return corners + self._offsets(i, normals)[self.pattern.face_of_corner], normals
+        frames, corners, normals = self.block(i // self.block_frames)
+        return corners[i - frames.start], normals[i - frames.start]
+
+    def block(self, b: int) -> tuple[slice, np.ndarray, np.ndarray]:
+        """Block b of `block_frames` frames: (its frames, their drawn corners (n, C, 3), normals (n, F, 3)),
+        made as whole arrays (the block last made is kept: frames are drawn in order)."""
+        if self._block[0] != b:
+            self._block = (None, None)
+            frames = slice(b * self.block_frames, min((b + 1) * self.block_frames, self.n_frames))
+            corners = self.source.corners(frames)
+            normals = face_normals(self.pattern, corners)
+            if not self.real:
+                offsets = np.stack([self._offsets(i, normals[k]) for k, i in enumerate(range(frames.start, frames.stop))])
+                corners = corners + offsets[:, self.pattern.face_of_corner]
+            self._block = (b, (frames, corners, normals))
+        return self._block[1]
+
+    def blocks(self):
+        """Every block in turn (`block`)."""
+        return (self.block(b) for b in range(-(-self.n_frames // self.block_frames)))
 
     def _offsets(self, i: int, normals: np.ndarray) -> np.ndarray:
         triples = self.orders.get(i)
@@ -256,8 +277,12 @@ class DrawnSequence:
         return self._group[1][at - group * LAYER_GROUP]
 
     def __getstate__(self):
-        return {**self.__dict__, "_group": (None, None)}  # a worker solves its own groups
+        return {**self.__dict__, "_group": (None, None), "_block": (None, None)}  # a worker makes its own
 
+
+BLOCK_BYTES = 4e6
+"""About this much of corners made at once when frames are drawn (4 frames at 10,000 faces; every
+frame at once for a small pattern): whole arrays, not a frame's many small calls."""
 
 SIDE_COLUMNS = 2048
 """Creases whose sides are found at once (each crease's column along the frames is independent)."""
