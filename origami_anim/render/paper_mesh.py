@@ -277,7 +277,11 @@ class DrawnSequence:
         return self._group[1][at - group * LAYER_GROUP]
 
     def __getstate__(self):
-        return {**self.__dict__, "_group": (None, None), "_block": (None, None)}  # a worker makes its own
+        return {k: v for k, v in self.__dict__.items() if k not in ("_group", "_block")}  # a worker makes its own
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._group = self._block = (None, None)
 
 
 BLOCK_BYTES = 4e6
