@@ -53,12 +53,16 @@ class Run:
     def key_frames(self):
         return key_frame_indices(self.scene)
 
-    def raw_corners(self):
-        return self.raw.corners(self.scene.pattern)
+    def raw_corners(self, frames=slice(None)):
+        """(n, C, 3): the raw frames' corners (of the frames `frames` only, made from their poses)."""
+        return self.raw[frames].corners(self.scene.pattern)
 
-    def corrected_corners(self):
-        """(N, C, 3): the corrected faces' corners (made from the poses where the faces are rigid)."""
-        return self.correction.corners
+    def corrected_corners(self, frames=slice(None)):
+        """(n, C, 3): the corrected faces' corners, of the frames `frames` only (made from their poses
+        where the faces are rigid: a few frames' corners cost a few frames' memory)."""
+        if self.correction.kept_corners is not None or self.correction.poses is None:
+            return self.correction.corners[frames]
+        return self.correction.poses[frames].corners(self.scene.pattern)
 
 
 def deforms(correction: Correction) -> bool:
@@ -188,6 +192,26 @@ def run_chunk(job: ChunkJob, shared: ChunkShared) -> ChunkResult:
                        time.perf_counter() - start - seconds, raw_part, corrected_part, effect_seconds)
 
 
+def _joined_poses(results: list[ChunkResult]) -> Poses:
+    """The chunks' corrected poses in one sequence, each chunk's own copy let go once it is in
+    (`results` keeps the rest): the whole and one chunk at a time, never the whole twice."""
+    faces, n = results[0].poses.n_faces, sum(r.poses.n_frames for r in results)
+    out = Poses(np.empty((n, faces, 4)), np.empty((n, faces, 3)))
+    for i in range(len(results)):
+        chunk = results[i]
+        out.rot[chunk.frames], out.pos[chunk.frames] = chunk.poses.rot, chunk.poses.pos
+        results[i] = replace(chunk, poses=None)
+        del chunk
+    return out
+
+
+def _taken(results: list[ChunkResult], name: str) -> list:
+    """The chunks' `name` (their measured parts), taken out of `results` so that they go once joined."""
+    parts = [getattr(r, name) for r in results]
+    results[:] = [replace(r, **{name: None}) for r in results]
+    return parts
+
+
 def _summed_effect_seconds(results: list[ChunkResult]) -> dict[str, float]:
     total: dict[str, float] = {}
     for r in results:
@@ -224,7 +248,7 @@ class ChunkedRun:
             result = CorrectionResult(None, self.raw, iterations, 0.0, "no correction", pattern=scene.pattern)
         else:
             rigid = results[0].poses is not None
-            poses = Poses.concatenate([r.poses for r in results]) if rigid else None
+            poses = _joined_poses(results) if rigid else None
             corners = None if rigid else np.concatenate([r.corners for r in results])
             result = CorrectionResult(corners, poses, iterations, seconds, solver.describe_stability(),
                                       solver.substeps_per_step, tuple(t.kind for t in solver.effects), scene.pattern,
@@ -234,9 +258,9 @@ class ChunkedRun:
         raw_metrics = corrected_metrics = None
         if self.shared.with_metrics:
             first = self.shared.start_angles
-            raw_metrics = combine(scene.pattern, [r.raw_metrics for r in results], first)
+            raw_metrics = combine(scene.pattern, _taken(results, "raw_metrics"), first)
             corrected_metrics = (raw_metrics if solver is None else
-                                 combine(scene.pattern, [r.corrected_metrics for r in results], first))
+                                 combine(scene.pattern, _taken(results, "corrected_metrics"), first))
             timing["measure_ms"] = 1000 * sum(r.measure_seconds for r in results)
         timing["run_ms"] = 1000 * (time.perf_counter() - self.start)
         return result, raw_metrics, corrected_metrics
