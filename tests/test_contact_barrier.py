@@ -213,6 +213,7 @@ def test_settle_stops_a_frame_whose_acceptable_gap_has_stalled_and_not_one_still
         gaps["now"] *= gaps.get("factor", 1.0)
 
     monkeypatch.setattr(contact_barrier, "barrier_step", step)
+    monkeypatch.setattr(contact_barrier, "end_game", lambda state, run_, steps: False)  # newton's own steps do not close it
     monkeypatch.setattr(newton, "worst_gaps", lambda state: np.array([gaps["now"]]))
     monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: gaps["now"] <= 1e-12)
     contact_barrier.settle(None, run)  # stuck at 4.4e-9 (BoxPleatPyramid's first in-between): stops
@@ -247,3 +248,61 @@ def test_a_barrier_system_that_loses_definiteness_is_tried_again_at_more_damping
     assert failures["left"] == 0  # the refusals happened ...
     assert thickness(pattern, out, 0.01).min_distance.min() >= 0.9 * 0.01  # ... and the frames still stand apart
     assert (out[:, 4:, 2].mean(axis=1) > out[:, :4, 2].mean(axis=1)).all()
+
+
+def test_the_end_game_closes_a_frame_by_newtons_own_steps_and_keeps_its_layers_apart():
+    """A folded grid whose faces were turned off their hinges (gap ~1e-3): newton's own steps close
+    it to 1e-10 (no barrier step), the sheet reached by a straight path the line search lets through."""
+    from origami_anim.model import generators
+    from origami_anim.model.poses import Poses
+    from origami_anim.model.rotations import matrix_to_quat
+    from origami_anim.solvers import newton
+
+    pattern = generators.square_grid(3, 3, diagonals=True)
+    folded = generators.folded_poses(pattern, generators.grid_pleat_angles(pattern, np.radians(60), 0))
+    rot, pos = contact_barrier.rigid_motions(pattern, folded.corners(pattern)[0])
+    pos = pos + 1e-3 * np.random.default_rng(0).standard_normal(pos.shape)  # hinges opened
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.02))
+    state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), 0)
+    run.begin(state, here=True)
+    start = run.x.copy()
+    assert newton.worst_gaps(state)[0] > 1e-4
+    assert contact_barrier.end_game(state, run, contact_barrier.CHECK_STEPS) is True
+    assert newton.worst_gaps(state)[0] <= contact_barrier.CLOSED * pattern.sheet_size and run.settled(state)
+    assert np.allclose(run.x, run.contact.points(state.corners()[0])) and not np.array_equal(run.x, start)
+    assert run.finished == 1 and run.steps == 0
+
+
+def test_a_frame_newtons_own_steps_cannot_close_is_given_up_before_any_barrier_step(monkeypatch):
+    """No closed rigid pose near (here: newton given no steps to find one): `settle` takes no
+    barrier step, and the frame counts as given up."""
+    pattern = two_squares()
+    raw = layers_at(pattern, [0.02, 0.0105])
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    contact_barrier.close(run, raw[0])
+    steps = []
+    monkeypatch.setattr(contact_barrier, "barrier_step", lambda state, run_: steps.append(1))
+    monkeypatch.setattr(contact_barrier, "end_game", lambda state, run_, n: None)
+    monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: False)
+    contact_barrier.close(run, raw[1])
+    assert steps == [] and run.given_up == 1
+
+
+def test_frames_the_closing_leaves_open_are_named_and_keep_their_nearer_free_sheet(monkeypatch):
+    """Every frame given up at once (CHECK_STEPS 0): each open frame is warned about and listed with
+    its gap, and what stands is free of crossings between faces sharing no vertex, frame to frame."""
+    import warnings
+
+    monkeypatch.setattr(contact_barrier, "CHECK_STEPS", 0)
+    scene = petal_contact("projection")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        run = pipeline.run(scene, with_metrics=False)
+    out, pattern = run.corrected_corners(), scene.pattern
+    named = [w for w in caught if issubclass(w.category, contact_barrier.ContactWarning)]
+    gaps = gap_stats(pattern, out)[0]
+    open_frames = int((gaps > 1e-9 * pattern.sheet_size).sum())
+    assert open_frames > 0 and len(named) >= open_frames
+    assert "could not be closed" in str(named[0].message)
+    at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
+    assert apart.sum() == 0 and free_between_frames(Contact(pattern, T), out)

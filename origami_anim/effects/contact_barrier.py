@@ -57,12 +57,15 @@ frame's start held ~100x the pairs actually within T, and reading them cost more
 """
 from __future__ import annotations
 
+import warnings
+
 import ipctk
 import numpy as np
 from scipy import sparse
 
 from origami_anim.effects.contact import MIN_SHARE, Contact, ContactRun, rigid_motions
 from origami_anim.errors import ConvergenceError, CorrectionError
+from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.rotations import matrix_to_quat
 
 STIFFNESS = 1.0
@@ -78,6 +81,9 @@ mu from PULL, times PULL_DECAY each kept step, 0 below PULL_END (the frame then 
 HESSIAN = "full"
 """How the barrier's Hessian enters the vertex system: "full" (contact pairs coupled, a new symbolic
 analysis when the pairs change) or "diagonal" (each vertex's own 3 x 3 block, the layout's pattern)."""
+
+PROJECTION = "CLAMP"
+"""How ipctk makes each pair's barrier Hessian positive semi-definite."""
 
 CLOSING_STEPS = 60
 """Barrier Newton steps at most that close a frame another solver corrected (`close`)."""
@@ -106,6 +112,19 @@ APART = 0.9
 LINE_SHARE = 0.9
 """Share of the collision-free step size taken when the check clips the step (stays off the floor)."""
 
+HALVINGS = 2
+"""Halvings of a step that raised Psi, tried before the step is refused (a refused step costs a new
+barrier Hessian and factorisation; a halving one broad phase and potential)."""
+
+POLISH_START = 0.98
+POLISH_REACH = 0.95
+"""The end game: once the pull is off and no two layers are closer than POLISH_START thicknesses,
+the barrier's activation distance drops to POLISH_REACH thicknesses, so the pairs lying near T feel
+nothing and the steps are newton's own (its pace) unless a pair comes back within POLISH_REACH T.
+Near its activation distance d the barrier is cubic ((d - d_hat)^3 / d_hat: its force and stiffness
+vanish there), so with d_hat = T a flat stack whose closed pose puts pairs just under T crept 3-15 %
+a step (the 2,450-face grid accordion's flat frame: gap 7e-5 -> 3.5e-6 over 50 steps, unclosed)."""
+
 
 class NewtonContact:
     """Contact over one run's frames for the Newton solver: the last corrected sheet, this frame's x."""
@@ -114,7 +133,8 @@ class NewtonContact:
         self.contact = contact
         self.start_orders = start_orders  # the first key's stated face orders (a flat folded start)
         self.kappa = stiffness / contact.thickness ** 2
-        self.barrier = ipctk.BarrierPotential(contact.thickness, self.kappa)
+        self.reach = contact.thickness  # the barrier's activation distance this frame (POLISH_REACH T in the end game)
+        self.barrier = ipctk.BarrierPotential(self.reach, self.kappa)
         self.previous: np.ndarray | None = None  # the last corrected frame's x (V, 3)
         self.x: np.ndarray | None = None  # this frame's x (V, 3), free of crossings
         self.target: np.ndarray | None = None  # this frame's start's x, before contact stopped it
@@ -124,7 +144,11 @@ class NewtonContact:
         self.refused = False
         self.sides = None  # each crease's side on the last corrected frame
         self.steps = 0  # kept steps (for the benchmark)
+        self.end_games = 0  # `end_game` tries, and those that closed the frame
+        self.finished = 0
+        self.given_up = 0  # frames `settle` gave up (no closed rigid pose near)
         self.clipped = 0  # steps the collision-free line search shortened
+        self.halved = 0  # steps kept halved (they raised Psi at full length)
 
     # ------------------------------------------------------------ a frame
     def begin(self, state, here: bool = False) -> None:
@@ -146,6 +170,7 @@ class NewtonContact:
         self.x = contact.points(placed)
         self.target = contact.points(start)  # where the frame would go with nothing in the way
         self.mu = PULL
+        self._reach(contact.thickness)
         self.refused = False  # the last step was refused (`_try_step`'s damping)
         rot, pos = rigid_motions(pattern, placed)
         state.rot, state.pos = matrix_to_quat(rot)[None], pos[None]
@@ -165,7 +190,7 @@ class NewtonContact:
 
     def mark(self) -> dict:
         """The run's state between frames (`rewind` comes back to it); the benchmark's counters keep counting."""
-        return {k: v for k, v in vars(self).items() if k not in ("steps", "clipped")}
+        return {k: v for k, v in vars(self).items() if k not in ("steps", "clipped", "halved", "end_games", "finished", "given_up")}
 
     def rewind(self, mark: dict) -> None:
         vars(self).update(mark)
@@ -217,12 +242,22 @@ class NewtonContact:
         """A frame's worst gap its closed faces may keep (UNCLOSED of the sheet, UNCLOSED_SHARE of T)."""
         return gap <= max(UNCLOSED * self.contact.pattern.sheet_size, UNCLOSED_SHARE * self.contact.thickness)
 
+    def _reach(self, reach: float) -> None:
+        if reach != self.reach:
+            self.reach, self.barrier, self._derivatives = reach, ipctk.BarrierPotential(reach, self.kappa), None
+
+    def polish(self) -> None:
+        """Into the end game (POLISH_START, POLISH_REACH) when the pull is off and the layers are apart."""
+        t = self.contact.thickness
+        if self.mu == 0.0 and self.reach == t and self.closest(self.x) >= POLISH_START * t:
+            self._reach(POLISH_REACH * t)
+
     def pull(self, x: np.ndarray, mu: float) -> float:
         """mu / 2 |x - target|^2: toward the frame's own place, where nothing is in the way."""
         return 0.5 * mu * float(np.einsum("vi,vi->", x - self.target, x - self.target)) if mu else 0.0
 
     def potential(self, x: np.ndarray) -> float:
-        return float(self.barrier(self.collisions(x), self.contact.mesh, np.asfortranarray(x)))
+        return float(self.barrier(self.collisions(x, self.reach), self.contact.mesh, np.asfortranarray(x)))
 
     def derivatives(self, x: np.ndarray):
         """kappa B's gradient (V, 3) and its PSD-projected Hessian (3V, 3V), sparse; kept for the last x
@@ -230,13 +265,13 @@ class NewtonContact:
         step's dearest part, ~20-30 us a pair, and in a flat stack every other step was refused)."""
         if self._derivatives is not None and self._derivatives[0] is x:
             return self._derivatives[1]
-        found, mesh, points = self.collisions(x), self.contact.mesh, np.asfortranarray(x)
+        found, mesh, points = self.collisions(x, self.reach), self.contact.mesh, np.asfortranarray(x)
         n = self.contact.pattern.n_vertices
         if len(found) == 0:
             result = np.zeros((n, 3)), sparse.csc_matrix((3 * n, 3 * n))
         else:
             result = (self.barrier.gradient(found, mesh, points).reshape(-1, 3),
-                      self.barrier.hessian(found, mesh, points, ipctk.PSDProjectionMethod.CLAMP))
+                      self.barrier.hessian(found, mesh, points, getattr(ipctk.PSDProjectionMethod, PROJECTION)))
         self._derivatives = (x, result)
         return result
 
@@ -345,6 +380,7 @@ def _try_step(state, run: NewtonContact) -> bool:
     from origami_anim.solvers import newton
 
     pattern = state.pattern
+    run.polish()
     corners = state.corners()
     x = run.x[None]
     arms = corners - state.pos[:, pattern.face_of_corner]
@@ -391,17 +427,32 @@ def _try_step(state, run: NewtonContact) -> bool:
             break
         state.shortened += 1
         share *= 0.5
-    rot, pos, angles, corners_after = trial
-    x_after = run.x + share * dx
-    rho_after = corners_after - x_after[None, pattern.vertex_of_corner]
-    after = 0.5 * float(np.einsum("nci,nci->", rho_after, rho_after)) + run.potential(x_after) + run.pull(x_after, mu)
+    def psi_after(trial, share):
+        x_after = run.x + share * dx
+        rho_after = trial[3] - x_after[None, pattern.vertex_of_corner]
+        return x_after, 0.5 * float(np.einsum("nci,nci->", rho_after, rho_after)) + run.potential(x_after) + run.pull(x_after, mu)
+
+    x_after, after = psi_after(trial, share)
     keep = bool(np.isfinite(after) and after <= gap_energy + barrier and not newton._crossed(state, trial).any())
+    halved = False
+    for _ in range(HALVINGS if not keep and not newton._crossed(state, trial).any() else 0):
+        share *= 0.5  # the same direction, shorter: no new Hessian nor factorisation
+        shorter = newton._trial(state, delta, np.array([share]))
+        if newton._crossed(state, shorter).any():
+            break
+        x_short, lower = psi_after(shorter, share)
+        if np.isfinite(lower) and lower <= gap_energy + barrier:
+            trial, x_after, after, keep, halved = shorter, x_short, lower, True, True
+            break
     if keep:
-        state.rot, state.pos, state.angles, state._corners = rot, pos, angles, corners_after
+        state.rot, state.pos, state.angles, state._corners = trial
         run.x = x_after
         run.steps += 1
+        run.halved += int(halved)
         run.mu = run.mu * PULL_DECAY if run.mu * PULL_DECAY >= PULL_END else 0.0
-        if not run.refused:  # a step kept right after a refusal keeps its damping (else the next is refused again)
+        if halved:  # it overshot: more damping next (as newton's halved steps)
+            state.damping = np.minimum(state.damping * 10.0, newton.MAX_DAMPING)
+        elif not run.refused:  # a step kept right after a refusal keeps its damping (else the next is refused again)
             state.damping = np.maximum(state.damping / 10.0, newton.MIN_DAMPING)
         run.refused = False
         return False
@@ -432,33 +483,106 @@ def close(run: NewtonContact, corners: np.ndarray, root: int = 0, here: bool = F
 
 def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
     """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart, or its
-    acceptable gap has stalled (STALL_STEPS).
+    acceptable gap has stalled (STALL_STEPS), or it is given up: no closed rigid pose near (`end_game`).
 
-    A slow pace alone does not stop it: stopping when the last 12 steps' pace could not close a frame
-    in the steps left saved the 60 steps of a 2,450-face flat stack's frame that stays unclosed, but
-    stopped Petal frames (kinematic) that crept at 5-10 % a step for a dozen steps and then closed."""
+    Newton's own steps finish it where they can (`end_game`): before the first barrier step, then
+    every END_EVERY steps once the pull is off. A slow pace alone does not stop it: stopping when
+    the last 12 steps' pace could not close a frame in the steps left saved the 60 steps of a
+    2,450-face flat stack's frame that stays unclosed, but stopped Petal frames (kinematic) that
+    crept at 5-10 % a step for a dozen steps and then closed."""
     from origami_anim.solvers import newton
 
     gaps = []
+    if run.settled(state):
+        return
+    reached = end_game(state, run, CHECK_STEPS)
+    if reached is None:  # no closed rigid pose near: the barrier cannot find one either
+        run.given_up += 1
+        return
+    if reached:
+        return
+    since = 0
     for _ in range(steps):
         if run.settled(state):
             return
         gaps.append(float(newton.worst_gaps(state)[0]))
         if len(gaps) > STALL_STEPS and run.acceptable(gaps[-1]) and gaps[-1] > STALL_SHARE * gaps[-1 - STALL_STEPS]:
             return
+        since += 1
+        if run.mu == 0.0 and since >= END_EVERY:
+            since = 0
+            if end_game(state, run, END_STEPS):
+                return
         barrier_step(state, run)
+
+
+END_STEPS = 6
+CHECK_STEPS = 25
+"""Newton's own steps (no barrier) `end_game` takes at most to close a frame: END_STEPS, and
+CHECK_STEPS before the first barrier step, where a frame they cannot close at all is given up (no
+closed rigid pose near, so none with its layers apart either: BoxPleatPyramid's deeper in-betweens,
+whose right-angled degree-4 vertices fold on both lines at once)."""
+
+END_EVERY = 3
+"""Barrier steps between two tries of `end_game` once the pull is off."""
+
+def end_game(state, run: NewtonContact, steps: int) -> bool | None:
+    """Close the frame by the Newton solver's own steps (no barrier, broad phase or CCD: its pace),
+    from a copy of the state, up to `steps`; kept (True) when it closes with its layers APART
+    thicknesses apart, reached from the last sheet by a straight path the barrier steps' own line
+    search lets through whole (`NewtonContact.step_size`: free of crossings, above its floor). None
+    when the steps do
+    not close it at all (no closed rigid pose near: `settle` gives the frame up), False when they
+    close it too far away (the barrier goes on).
+
+    On the 2,450-face grid accordion's flat key the barrier steps crept at 3-15 % a step from a gap
+    of 7e-5 (the barrier is cubic near its activation distance: its force vanishes there) and left
+    it at 3e-7 after 60 steps; two of newton's steps closed it to 1e-10 from there, moving points
+    by 0.03 T."""
+    from origami_anim.solvers import newton
+
+    pattern, t = state.pattern, run.contact.thickness
+    bare = newton.NewtonState(pattern, state.poses(), state.root, np.sign(state.angles))
+    bare.fixed = state.fixed
+    run.end_games += 1
+    for _ in range(steps):
+        newton.newton_step(bare)
+        if newton.worst_gaps(bare)[0] <= CLOSED * pattern.sheet_size:
+            break
+    else:
+        return None
+    corners = bare.corners()
+    x = run.contact.points(corners[0])
+    if run.closest(x) < APART * t or run.step_size(run.x, x) < 1.0:
+        return False
+    state.rot, state.pos, state.angles, state._corners = bare.rot, bare.pos, bare.angles, corners
+    run.x = x
+    run._found, run._derivatives = {}, None
+    run.finished += 1
+    return True
 
 
 class ClosedContactRun(ContactRun):
     """`effects.contact.ContactRun` whose frames end closed: what the projection and dynamics solvers
     reach with contact (faces off the sheet by their hinge gaps, so faces that share a vertex can cross
-    near it) is closed by `close`, from that free sheet; the next frame starts from the closed one."""
+    near it) is closed by `close`, from that free sheet; the next frame starts from the closed one.
+
+    A frame the closing leaves open (its gap above `NewtonContact.acceptable`) keeps the closing's
+    last pose where its gap is smaller than the free sheet's (both sheets are free of crossings; the
+    closing's faces lie nearer to it: on the 2,450-face grid accordion's flat key, before `end_game`
+    closed it, 0 crossings at a shared vertex at a gap of 3e-7 against 298 for the free sheet's 1e-3),
+    and is counted and named (`unclosed_frames`, and a `ContactWarning`), never passed on silently."""
 
     def __init__(self, contact: Contact, every: int, root: int = 0, start_orders=()):
         super().__init__(contact, every, start_orders)
         self.closing = NewtonContact(contact)
         self.root = root
-        self.unclosed = 0  # frames left as the free sheet (their faces off it by their gaps)
+        self.frames = 0  # frames finished so far
+        self.unclosed_frames: tuple[tuple[int, float], ...] = ()  # (frame, worst gap) of those left open
+
+    @property
+    def unclosed(self) -> int:
+        return len(self.unclosed_frames)
 
     def mark(self) -> dict:
         return {"run": super().mark(), "closing": self.closing.mark()}
@@ -473,8 +597,25 @@ class ClosedContactRun(ContactRun):
             state = close(self.closing, free, self.root, here=True)
         from origami_anim.solvers import newton
 
-        if not self.closing.acceptable(float(newton.worst_gaps(state)[0])):
-            self.unclosed += 1  # not closed within CLOSING_STEPS: the free sheet it started from stands
+        self.frames += 1
+        gap = float(newton.worst_gaps(state)[0])
+        if self.closing.acceptable(gap):
+            self.previous = self.reference = self.closing.sheet_corners()
+            return state.corners()[0]
+        free_gap = float(gap_stats(self.contact.pattern, free[None])[0][0])
+        kept = "the closing's last pose"
+        if free_gap <= gap:  # the free sheet stands, and the next frame starts from it
+            self.closing.previous, gap, kept = self.contact.points(free), free_gap, "its free sheet"
+        self.unclosed_frames += ((self.frames - 1, gap),)
+        warnings.warn(ContactWarning(
+            f"contact: frame {self.frames - 1} of this run could not be closed (worst gap {gap:.3g} after "
+            f"{CLOSING_STEPS} barrier steps at most); it keeps {kept}, free of crossings, with its faces off it by "
+            "that gap"), stacklevel=2)
+        if kept == "its free sheet":
             return free
         self.previous = self.reference = self.closing.sheet_corners()
         return state.corners()[0]
+
+
+class ContactWarning(UserWarning):
+    """A frame contact could not close (`ClosedContactRun`): its hinges stay open by the gap named."""
