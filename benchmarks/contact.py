@@ -61,7 +61,7 @@ from baseline_source import module_at
 ROOT = Path(__file__).resolve().parent.parent
 THICKNESS = 0.02  # of a cell
 TARGET = 4.0  # contact / bare at 10,000 faces: contact adds at most 3x the bare solver's time
-BASELINE = "8126499"  # main before this work (branch contact-cost)
+BASELINE = "8632d38"  # main before this work (branch contact-scale)
 GRID_CELLS = {10: 7, 32: 22, 50: 35, 100: 71}  # a grid of n x n cells with diagonals has 2 n^2 faces
 PARTS = (("CCD (narrow phase)", ("compute_collision_free_stepsize",)), ("broad phases", ("build",)),
          ("safe distances", ("compute_per_vertex_safe_distances",)), ("rigid fits", ("_fit_faces", "svd")),
@@ -114,6 +114,30 @@ def contact_module(modules: dict | None):
         sys.modules.update(current)
 
 
+@contextmanager
+def counted_tries(module, counter: dict):
+    """Count the barrier Newton tries (`_try_step` calls) of the closing `module` into counter["tries"]."""
+    inner = module._try_step
+
+    def counting(state, run):
+        counter["tries"] += 1
+        return inner(state, run)
+
+    module._try_step = counting
+    try:
+        yield
+    finally:
+        module._try_step = inner
+
+
+def open_frames(pattern, corners: np.ndarray, t: float, closing) -> int:
+    """Frames whose worst gap is above what a closed frame may keep (`NewtonContact.acceptable`)."""
+    from origami_anim.metrics.gaps import gap_stats
+
+    bound = max(closing.UNCLOSED * pattern.sheet_size, closing.UNCLOSED_SHARE * t)
+    return int((gap_stats(pattern, corners)[0] > bound).sum())
+
+
 def profile_shares(run) -> dict:
     """Share of `run`'s time in each of `PARTS` (by the profiler's own time of those calls) and the rest."""
     profiler = cProfile.Profile()
@@ -140,17 +164,26 @@ def measure(family: str, n: int, frames: int, start: float, end: float, repeat: 
     raw, plan = interpolate(scene, keys), schedule(scene, keys)
     bare_settings = scene.correction
     with_contact = dataclasses.replace(scene, effects=(Effect("contact", {"thickness": t}),)).correction
-    runs = {"bare": lambda: correct(pattern, raw, plan, bare_settings),
-            "contact": lambda: correct(pattern, raw, plan, with_contact)}
+    from origami_anim.effects import contact_barrier
+
+    tries = {"contact": {"tries": 0}, "before": {"tries": 0}}
+
+    def now():
+        with counted_tries(contact_barrier, tries["contact"]):
+            return correct(pattern, raw, plan, with_contact)
+
+    runs = {"bare": lambda: correct(pattern, raw, plan, bare_settings), "contact": now}
     if baseline is not None:
         def before():
-            with contact_module(baseline):
+            with contact_module(baseline), counted_tries(baseline["contact_barrier"], tries["before"]):
                 return correct(pattern, raw, plan, with_contact)
         runs["before"] = before
     correct(pattern, raw[:2], plan, bare_settings)  # load the compiled kernels, warm the pattern's caches: unclocked
     correct(pattern, raw[:2], plan, with_contact)
     times = {k: [] for k in runs}
     results = {}
+    for counter in tries.values():
+        counter["tries"] = 0
     for _ in range(repeat):
         for label, run in runs.items():
             results[label] = run()
@@ -167,23 +200,28 @@ def measure(family: str, n: int, frames: int, start: float, end: float, repeat: 
                crossings_apart=int(apart.sum()), crossings_at_shared_vertex=int(at_vertex.sum()),
                sheet_crossings=int(sum(Contact(pattern, t).crossing(f) for f in out)),
                min_distance_share=float(measured.min_distance.min() / t), thickness_ms=thickness_ms,
-               parts=profile_shares(runs["contact"]))
+               open_frames=open_frames(pattern, out, t, contact_barrier),
+               tries_per_frame=tries["contact"]["tries"] / (repeat * len(out)))
+    row["parts"] = profile_shares(runs["contact"])
     if "before" in results:
         before_at_vertex, before_apart = crossings_at_shared_vertex(pattern, penetration(pattern, results["before"].corners))
         row["before_crossings_apart"] = int(before_apart.sum())
         row["before_crossings_at_shared_vertex"] = int(before_at_vertex.sum())
+        row["before_open_frames"] = open_frames(pattern, results["before"].corners, t, contact_barrier)
+        row["before_tries_per_frame"] = tries["before"]["tries"] / (repeat * len(out))
     return row
 
 
 def print_rows(rows: list[dict]) -> None:
     print(f"{'pattern':<10} {'faces':>6} {'bare ms':>8} {'contact ms':>10} {'ratio':>6} {'before ms':>10} "
-          f"{'ratio':>6} {'speed-up':>8} {'x apart':>7} {'x vertex':>8} {'sheet x':>7} {'min d/T':>7} {'thick. ms':>9}")
+          f"{'ratio':>6} {'speed-up':>8} {'x apart':>7} {'x vertex':>8} {'sheet x':>7} {'min d/T':>7} {'thick. ms':>9} "
+          f"{'open':>5} {'tries/fr':>8}")
     for r in rows:
         before = (f"{r['before_ms']:>10.1f} {r['before_ratio']:>6.1f} {r['before_ms'] / r['contact_ms']:>7.1f}x"
                   if r["before_ms"] is not None else f"{'':>10} {'':>6} {'':>8}")
         print(f"{r['family']:<10} {r['faces']:>6} {r['bare_ms']:>8.2f} {r['contact_ms']:>10.1f} {r['ratio']:>6.1f} {before} "
               f"{r['crossings_apart']:>7} {r['crossings_at_shared_vertex']:>8} {r['sheet_crossings']:>7} "
-              f"{r['min_distance_share']:>7.2f} {r['thickness_ms']:>9.2f}")
+              f"{r['min_distance_share']:>7.2f} {r['thickness_ms']:>9.2f} {r['open_frames']:>5} {r['tries_per_frame']:>8.1f}")
     print("\nwhere contact's time goes (one profiled run):")
     print(f"{'pattern':<10} {'faces':>6} " + " ".join(f"{label:>18}" for label, _ in PARTS) + f" {'rest':>8}")
     for r in rows:
@@ -203,8 +241,9 @@ def print_targets(rows: list[dict]) -> None:
     for r in rows:
         if "before_crossings_apart" in r:
             print(f"crossings with before's code ({r['faces']} faces): apart {r['before_crossings_apart']}, at a shared "
-                  f"vertex {r['before_crossings_at_shared_vertex']} (this code: {r['crossings_apart']}, "
-                  f"{r['crossings_at_shared_vertex']})")
+                  f"vertex {r['before_crossings_at_shared_vertex']}, open frames {r['before_open_frames']}, barrier tries "
+                  f"a frame {r['before_tries_per_frame']:.1f} (this code: {r['crossings_apart']}, "
+                  f"{r['crossings_at_shared_vertex']}, {r['open_frames']}, {r['tries_per_frame']:.1f})")
     apart = sum(r["crossings_apart"] for r in rows)
     print(f"crossings between faces sharing no vertex, all rows: {apart} {'[met]' if apart == 0 else '[NOT met]'}")
     if len(rows) >= 2:

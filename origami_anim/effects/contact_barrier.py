@@ -147,6 +147,7 @@ class NewtonContact:
         self.end_games = 0  # `end_game` tries, and those that closed the frame
         self.finished = 0
         self.given_up = 0  # frames `settle` gave up (no closed rigid pose near)
+        self.why = ""  # why `settle` stopped short of closing the last frame
         self.clipped = 0  # steps the collision-free line search shortened
         self.halved = 0  # steps kept halved (they raised Psi at full length)
 
@@ -493,11 +494,13 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
     from origami_anim.solvers import newton
 
     gaps = []
+    run.why = f"not closed within {steps} barrier steps"
     if run.settled(state):
         return
     reached = end_game(state, run, CHECK_STEPS)
     if reached is None:  # no closed rigid pose near: the barrier cannot find one either
         run.given_up += 1
+        run.why = f"given up: {CHECK_STEPS} of newton's own steps found no closed rigid pose near"
         return
     if reached:
         return
@@ -520,20 +523,22 @@ END_STEPS = 6
 CHECK_STEPS = 25
 """Newton's own steps (no barrier) `end_game` takes at most to close a frame: END_STEPS, and
 CHECK_STEPS before the first barrier step, where a frame they cannot close at all is given up (no
-closed rigid pose near, so none with its layers apart either: BoxPleatPyramid's deeper in-betweens,
-whose right-angled degree-4 vertices fold on both lines at once)."""
+closed rigid pose near, so none with its layers apart either) when they have not even brought its
+worst gap below STALLED_SHARE of where it was."""
+
+STALLED_SHARE = 0.5
 
 END_EVERY = 3
 """Barrier steps between two tries of `end_game` once the pull is off."""
+
 
 def end_game(state, run: NewtonContact, steps: int) -> bool | None:
     """Close the frame by the Newton solver's own steps (no barrier, broad phase or CCD: its pace),
     from a copy of the state, up to `steps`; kept (True) when it closes with its layers APART
     thicknesses apart, reached from the last sheet by a straight path the barrier steps' own line
-    search lets through whole (`NewtonContact.step_size`: free of crossings, above its floor). None
-    when the steps do
-    not close it at all (no closed rigid pose near: `settle` gives the frame up), False when they
-    close it too far away (the barrier goes on).
+    search lets through whole (`NewtonContact.step_size`: free of crossings, above its floor).
+    None when they neither close it nor bring its gap below STALLED_SHARE of where it was (no
+    closed rigid pose near: `settle` gives the frame up); False otherwise (the barrier goes on).
 
     On the 2,450-face grid accordion's flat key the barrier steps crept at 3-15 % a step from a gap
     of 7e-5 (the barrier is cubic near its activation distance: its force vanishes there) and left
@@ -545,12 +550,13 @@ def end_game(state, run: NewtonContact, steps: int) -> bool | None:
     bare = newton.NewtonState(pattern, state.poses(), state.root, np.sign(state.angles))
     bare.fixed = state.fixed
     run.end_games += 1
+    start = float(newton.worst_gaps(bare)[0])
     for _ in range(steps):
         newton.newton_step(bare)
         if newton.worst_gaps(bare)[0] <= CLOSED * pattern.sheet_size:
             break
     else:
-        return None
+        return None if newton.worst_gaps(bare)[0] > STALLED_SHARE * start else False
     corners = bare.corners()
     x = run.contact.points(corners[0])
     if run.closest(x) < APART * t or run.step_size(run.x, x) < 1.0:
@@ -608,9 +614,8 @@ class ClosedContactRun(ContactRun):
             self.closing.previous, gap, kept = self.contact.points(free), free_gap, "its free sheet"
         self.unclosed_frames += ((self.frames - 1, gap),)
         warnings.warn(ContactWarning(
-            f"contact: frame {self.frames - 1} of this run could not be closed (worst gap {gap:.3g} after "
-            f"{CLOSING_STEPS} barrier steps at most); it keeps {kept}, free of crossings, with its faces off it by "
-            "that gap"), stacklevel=2)
+            f"contact: frame {self.frames - 1} of this run could not be closed ({self.closing.why}; worst gap "
+            f"{gap:.3g}); it keeps {kept}, free of crossings, with its faces off it by that gap"), stacklevel=2)
         if kept == "its free sheet":
             return free
         self.previous = self.reference = self.closing.sheet_corners()
