@@ -47,8 +47,26 @@ solver's (exact, but reached without contact) are closed by `close`: the same ba
 steps, from the free sheet or from the last closed frame toward the kinematic one, so every frame
 they store is closed to 1e-10 with its sheet free (`ClosedContactRun`, and `HingeKinematic.store`).
 The continuation (PULL) is what lets the dynamics solvers' wide-gap frames close: without it the
-Petal fold's last frame stays open (gap 0.059, 27 crossings). A frame that does not close within
-`CLOSING_STEPS` (nor stalls at an acceptable gap, `settle`) keeps its free sheet.
+Petal fold's last frame stays open (gap 0.059, 27 crossings).
+
+How a closing ends (`settle`). Near a flat stack the closed poses are a singular point of the
+mechanism (a hinge gap g is closed by a motion ~ sqrt(g)) and the barrier is cubic near its
+activation distance (its force and stiffness vanish there), so the barrier steps creep: on the
+2,450-face grid accordion's flat key they went from a gap of 7e-5 to 3e-6 in 50 steps and left the
+frame open, while newton's own steps from there close it in two. So:
+
+- `end_game`: newton's own steps (no barrier, no broad phase, no CCD), kept when they close the
+  frame with its layers APART T apart and the straight path there passes the barrier steps' line
+  search; tried before the first barrier step and every END_EVERY steps once the pull is off;
+- `NewtonContact.polish`: with the pull off and the layers apart, the barrier's reach grows to
+  1.1 T, so the closed pose newton's steps find (which squeezes the closest pairs by ~0.1 T) keeps
+  them about T apart;
+- a step that raises Psi is halved (HALVINGS) before it is refused: a refusal costs a new Hessian
+  and factorisation, a halving one broad phase;
+- a frame newton's own steps can neither close nor halve the gap of within CHECK_STEPS has no
+  closed rigid pose near: given up at once, before any barrier step;
+- a frame left open (`ClosedContactRun`) keeps the nearer of the closing's pose and the free sheet
+  (both free of crossings) and is named in a `ContactWarning`, never passed on silently.
 
 Broad phases (ipctk's): each sheet's pairs within the thickness from a broad phase of its own, each
 step's CCD over the step's own swept boxes (inflated by half the floor). Measured in flat stacks
@@ -114,16 +132,17 @@ LINE_SHARE = 0.9
 
 HALVINGS = 2
 """Halvings of a step that raised Psi, tried before the step is refused (a refused step costs a new
-barrier Hessian and factorisation; a halving one broad phase and potential)."""
+barrier Hessian and factorisation; a halving one broad phase and potential), once the pull is off:
+while it is on, each kept step shrinks it, and halved steps let it fade before the frame got where
+it was headed (the Petal fold's preliminary base moved 12.9 degrees, newton, against 3.6)."""
 
 POLISH_START = 0.98
-POLISH_REACH = 0.95
+POLISH_REACH = 1.1
 """The end game: once the pull is off and no two layers are closer than POLISH_START thicknesses,
-the barrier's activation distance drops to POLISH_REACH thicknesses, so the pairs lying near T feel
-nothing and the steps are newton's own (its pace) unless a pair comes back within POLISH_REACH T.
-Near its activation distance d the barrier is cubic ((d - d_hat)^3 / d_hat: its force and stiffness
-vanish there), so with d_hat = T a flat stack whose closed pose puts pairs just under T crept 3-15 %
-a step (the 2,450-face grid accordion's flat frame: gap 7e-5 -> 3.5e-6 over 50 steps, unclosed)."""
+the barrier's activation distance grows to POLISH_REACH thicknesses, so the closed pose newton's
+own steps then find (`end_game`), which squeezes the closest pairs by ~0.1 T near a flat stack,
+keeps them about T apart (with the reach at T they ended at 0.89 T, below APART, and the frame
+was left to the barrier's creep: on the 2,450-face grid accordion's flat key 3-15 % a step)."""
 
 
 class NewtonContact:
@@ -148,6 +167,7 @@ class NewtonContact:
         self.finished = 0
         self.given_up = 0  # frames `settle` gave up (no closed rigid pose near)
         self.why = ""  # why `settle` stopped short of closing the last frame
+        self.ends_by_newton = False  # `settle` may finish frames by newton's own steps (`end_game`)
         self.clipped = 0  # steps the collision-free line search shortened
         self.halved = 0  # steps kept halved (they raised Psi at full length)
 
@@ -248,9 +268,10 @@ class NewtonContact:
             self.reach, self.barrier, self._derivatives = reach, ipctk.BarrierPotential(reach, self.kappa), None
 
     def polish(self) -> None:
-        """Into the end game (POLISH_START, POLISH_REACH) when the pull is off and the layers are apart."""
+        """Into the end game (POLISH_START, POLISH_REACH) when the pull is off and the layers are apart,
+        for a closing that `end_game` may finish (the others' layers would only be pushed farther)."""
         t = self.contact.thickness
-        if self.mu == 0.0 and self.reach == t and self.closest(self.x) >= POLISH_START * t:
+        if self.ends_by_newton and self.mu == 0.0 and self.reach == t and self.closest(self.x) >= POLISH_START * t:
             self._reach(POLISH_REACH * t)
 
     def pull(self, x: np.ndarray, mu: float) -> float:
@@ -436,7 +457,8 @@ def _try_step(state, run: NewtonContact) -> bool:
     x_after, after = psi_after(trial, share)
     keep = bool(np.isfinite(after) and after <= gap_energy + barrier and not newton._crossed(state, trial).any())
     halved = False
-    for _ in range(HALVINGS if not keep and not newton._crossed(state, trial).any() else 0):
+    halvings = HALVINGS if mu == 0.0 and not keep and not newton._crossed(state, trial).any() else 0
+    for _ in range(halvings):
         share *= 0.5  # the same direction, shorter: no new Hessian nor factorisation
         shorter = newton._trial(state, delta, np.array([share]))
         if newton._crossed(state, shorter).any():
@@ -497,7 +519,7 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
     run.why = f"not closed within {steps} barrier steps"
     if run.settled(state):
         return
-    reached = end_game(state, run, CHECK_STEPS)
+    reached = end_game(state, run, CHECK_STEPS, keep=run.ends_by_newton and run.mu == 0.0)  # else only a check
     if reached is None:  # no closed rigid pose near: the barrier cannot find one either
         run.given_up += 1
         run.why = f"given up: {CHECK_STEPS} of newton's own steps found no closed rigid pose near"
@@ -512,7 +534,7 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
         if len(gaps) > STALL_STEPS and run.acceptable(gaps[-1]) and gaps[-1] > STALL_SHARE * gaps[-1 - STALL_STEPS]:
             return
         since += 1
-        if run.mu == 0.0 and since >= END_EVERY:
+        if run.ends_by_newton and run.mu == 0.0 and since >= END_EVERY:
             since = 0
             if end_game(state, run, END_STEPS):
                 return
@@ -528,17 +550,24 @@ worst gap below STALLED_SHARE of where it was."""
 
 STALLED_SHARE = 0.5
 
+END_MOVE = 0.25
+"""The most a point may move (thicknesses) in a closed pose `end_game` keeps (0.03 T on the grid's flat key)."""
+
 END_EVERY = 3
 """Barrier steps between two tries of `end_game` once the pull is off."""
 
 
-def end_game(state, run: NewtonContact, steps: int) -> bool | None:
+def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool | None:
     """Close the frame by the Newton solver's own steps (no barrier, broad phase or CCD: its pace),
     from a copy of the state, up to `steps`; kept (True) when it closes with its layers APART
     thicknesses apart, reached from the last sheet by a straight path the barrier steps' own line
     search lets through whole (`NewtonContact.step_size`: free of crossings, above its floor).
     None when they neither close it nor bring its gap below STALLED_SHARE of where it was (no
-    closed rigid pose near: `settle` gives the frame up); False otherwise (the barrier goes on).
+    closed rigid pose near: `settle` gives the frame up); False otherwise (the barrier goes on), and
+    always when not `keep` (the check before the first barrier step while the pull is on: closed
+    there, the frame would skip the pull toward where it was headed, and the Petal fold's keys moved
+    by up to 28 degrees instead of 3-15, its kinematic and dynamics frames stepping 2.1-2.9x raw).
+    Nor is a closed pose kept whose points moved more than END_MOVE thicknesses (another branch).
 
     On the 2,450-face grid accordion's flat key the barrier steps crept at 3-15 % a step from a gap
     of 7e-5 (the barrier is cubic near its activation distance: its force vanishes there) and left
@@ -559,6 +588,8 @@ def end_game(state, run: NewtonContact, steps: int) -> bool | None:
         return None if newton.worst_gaps(bare)[0] > STALLED_SHARE * start else False
     corners = bare.corners()
     x = run.contact.points(corners[0])
+    if not keep or np.linalg.norm(x - run.x, axis=1).max() > END_MOVE * t:
+        return False
     if run.closest(x) < APART * t or run.step_size(run.x, x) < 1.0:
         return False
     state.rot, state.pos, state.angles, state._corners = bare.rot, bare.pos, bare.angles, corners
@@ -582,6 +613,7 @@ class ClosedContactRun(ContactRun):
     def __init__(self, contact: Contact, every: int, root: int = 0, start_orders=()):
         super().__init__(contact, every, start_orders)
         self.closing = NewtonContact(contact)
+        self.closing.ends_by_newton = True  # from the free sheet: see `end_game`
         self.root = root
         self.frames = 0  # frames finished so far
         self.unclosed_frames: tuple[tuple[int, float], ...] = ()  # (frame, worst gap) of those left open
