@@ -213,7 +213,7 @@ def test_settle_stops_a_frame_whose_acceptable_gap_has_stalled_and_not_one_still
         gaps["now"] *= gaps.get("factor", 1.0)
 
     monkeypatch.setattr(contact_barrier, "barrier_step", step)
-    monkeypatch.setattr(contact_barrier, "end_game", lambda state, run_, steps: False)  # newton's own steps do not close it
+    monkeypatch.setattr(contact_barrier, "end_game", lambda state, run_, steps, keep=True: False)  # newton's own steps do not close it
     monkeypatch.setattr(newton, "worst_gaps", lambda state: np.array([gaps["now"]]))
     monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: gaps["now"] <= 1e-12)
     contact_barrier.settle(None, run)  # stuck at 4.4e-9 (BoxPleatPyramid's first in-between): stops
@@ -282,7 +282,7 @@ def test_a_frame_newtons_own_steps_cannot_close_is_given_up_before_any_barrier_s
     contact_barrier.close(run, raw[0])
     steps = []
     monkeypatch.setattr(contact_barrier, "barrier_step", lambda state, run_: steps.append(1))
-    monkeypatch.setattr(contact_barrier, "end_game", lambda state, run_, n: None)
+    monkeypatch.setattr(contact_barrier, "end_game", lambda state, run_, n, keep=True: None)
     monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: False)
     contact_barrier.close(run, raw[1])
     assert steps == [] and run.given_up == 1

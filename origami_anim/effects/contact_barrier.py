@@ -605,7 +605,8 @@ class ClosedContactRun(ContactRun):
     near it) is closed by `close`, from that free sheet; the next frame starts from the closed one.
 
     A frame the closing leaves open (its gap above `NewtonContact.acceptable`) keeps the closing's
-    last pose where its gap is smaller than the free sheet's (both sheets are free of crossings; the
+    last pose where its gap is smaller than the free sheet's and no face is pinned (both sheets are
+    free of crossings; the
     closing's faces lie nearer to it: on the 2,450-face grid accordion's flat key, before `end_game`
     closed it, 0 crossings at a shared vertex at a gap of 3e-7 against 298 for the free sheet's 1e-3),
     and is counted and named (`unclosed_frames`, and a `ContactWarning`), never passed on silently."""
@@ -642,7 +643,9 @@ class ClosedContactRun(ContactRun):
             return state.corners()[0]
         free_gap = float(gap_stats(self.contact.pattern, free[None])[0][0])
         kept = "the closing's last pose"
-        if free_gap <= gap:  # the free sheet stands, and the next frame starts from it
+        pinned = len(getattr(self.contact, "pinned", ()))  # the closing's sheet is off the pinned faces by its gap,
+        # and a pinned face must start the next frame exactly where it is (effects.contact_pin)
+        if pinned or free_gap <= gap:  # the free sheet stands, and the next frame starts from it
             self.closing.previous, gap, kept = self.contact.points(free), free_gap, "its free sheet"
         self.unclosed_frames += ((self.frames - 1, gap),)
         warnings.warn(ContactWarning(
