@@ -519,7 +519,7 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
     run.why = f"not closed within {steps} barrier steps"
     if run.settled(state):
         return
-    reached = end_game(state, run, CHECK_STEPS, keep=run.ends_by_newton and run.mu == 0.0)  # else only a check
+    reached = end_game(state, run, CHECK_STEPS, keep=run.ends_by_newton and (run.mu == 0.0 or CHECK_KEEPS))
     if reached is None:  # no closed rigid pose near: the barrier cannot find one either
         run.given_up += 1
         run.why = f"given up: {CHECK_STEPS} of newton's own steps found no closed rigid pose near"
@@ -549,6 +549,10 @@ closed rigid pose near, so none with its layers apart either) when they have not
 worst gap below STALLED_SHARE of where it was."""
 
 STALLED_SHARE = 0.5
+
+CHECK_KEEPS = True
+"""Whether a closing from a free sheet keeps what the check's steps close before any barrier step
+(within END_MOVE of the sheet: the pull would have kept it near anyway)."""
 
 END_MOVE = 0.25
 """The most a point may move (thicknesses) in a closed pose `end_game` keeps (0.03 T on the grid's flat key)."""
