@@ -555,7 +555,9 @@ CHECK_KEEPS = True
 (within END_MOVE of the sheet: the pull would have kept it near anyway)."""
 
 END_MOVE = 0.25
-"""The most a point may move (thicknesses) in a closed pose `end_game` keeps (0.03 T on the grid's flat key)."""
+"""The most a point may move (thicknesses) in a closed pose `end_game` keeps while the pull is on
+(before it has brought the frame where it was headed: another branch of the mechanism, such as the
+Petal fold's dynamics frames closed 28 degrees off their keys without it)."""
 
 END_EVERY = 3
 """Barrier steps between two tries of `end_game` once the pull is off."""
@@ -571,7 +573,7 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
     always when not `keep` (the check before the first barrier step while the pull is on: closed
     there, the frame would skip the pull toward where it was headed, and the Petal fold's keys moved
     by up to 28 degrees instead of 3-15, its kinematic and dynamics frames stepping 2.1-2.9x raw).
-    Nor is a closed pose kept whose points moved more than END_MOVE thicknesses (another branch).
+    Nor, while the pull is on, a closed pose whose points moved more than END_MOVE thicknesses.
 
     On the 2,450-face grid accordion's flat key the barrier steps crept at 3-15 % a step from a gap
     of 7e-5 (the barrier is cubic near its activation distance: its force vanishes there) and left
@@ -592,7 +594,7 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
         return None if newton.worst_gaps(bare)[0] > STALLED_SHARE * start else False
     corners = bare.corners()
     x = run.contact.points(corners[0])
-    if not keep or np.linalg.norm(x - run.x, axis=1).max() > END_MOVE * t:
+    if not keep or (run.mu > 0.0 and np.linalg.norm(x - run.x, axis=1).max() > END_MOVE * t):
         return False
     if run.closest(x) < APART * t or run.step_size(run.x, x) < 1.0:
         return False
