@@ -101,7 +101,8 @@ HESSIAN = "full"
 analysis when the pairs change) or "diagonal" (each vertex's own 3 x 3 block, the layout's pattern)."""
 
 PROJECTION = "CLAMP"
-"""How ipctk makes each pair's barrier Hessian positive semi-definite."""
+"""How ipctk makes each pair's barrier Hessian positive semi-definite (ABS and NONE measured on the
+2,450-face grid's flat key: gaps of 1.3e-5 and 4e-2 left where CLAMP left 3e-7)."""
 
 CLOSING_STEPS = 60
 """Barrier Newton steps at most that close a frame another solver corrected (`close`)."""
@@ -569,11 +570,11 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
     thicknesses apart, reached from the last sheet by a straight path the barrier steps' own line
     search lets through whole (`NewtonContact.step_size`: free of crossings, above its floor).
     None when they neither close it nor bring its gap below STALLED_SHARE of where it was (no
-    closed rigid pose near: `settle` gives the frame up); False otherwise (the barrier goes on), and
-    always when not `keep` (the check before the first barrier step while the pull is on: closed
-    there, the frame would skip the pull toward where it was headed, and the Petal fold's keys moved
-    by up to 28 degrees instead of 3-15, its kinematic and dynamics frames stepping 2.1-2.9x raw).
-    Nor, while the pull is on, a closed pose whose points moved more than END_MOVE thicknesses.
+    closed rigid pose near: `settle` gives the frame up); False otherwise (the barrier goes on):
+    always when not `keep` (a closing that is not `ends_by_newton`: the newton and kinematic
+    solvers', which only check), and, while the pull is on, for a closed pose whose points moved
+    more than END_MOVE thicknesses (kept however far, the Petal fold's dynamics keys moved 28 degrees
+    instead of 3-15 and kinematic frames stepped 2.1-2.9x raw).
 
     On the 2,450-face grid accordion's flat key the barrier steps crept at 3-15 % a step from a gap
     of 7e-5 (the barrier is cubic near its activation distance: its force vanishes there) and left
