@@ -551,9 +551,11 @@ worst gap below STALLED_SHARE of where it was."""
 
 STALLED_SHARE = 0.5
 
-CHECK_KEEPS = True
+CHECK_KEEPS = False
 """Whether a closing from a free sheet keeps what the check's steps close before any barrier step
-(within END_MOVE of the sheet: the pull would have kept it near anyway)."""
+(within END_MOVE of the sheet). Off: on a two-face valley folded flat (tests/test_export_fold.py)
+the pose they closed had the two layers in the other order; on the 10,082-face grid it had closed
+the flat key, which without it may stay open (a gap of 3e-6, no crossing: benchmarks/README.md)."""
 
 END_MOVE = 0.25
 """The most a point may move (thicknesses) in a closed pose `end_game` keeps while the pull is on
@@ -584,6 +586,7 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
 
     pattern, t = state.pattern, run.contact.thickness
     bare = newton.NewtonState(pattern, state.poses(), state.root, np.sign(state.angles))
+    bare.angles = state.angles.copy()  # this state's continuous fold angles: a flat fold stays on its side
     bare.fixed = state.fixed
     run.end_games += 1
     start = float(newton.worst_gaps(bare)[0])
