@@ -17,7 +17,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from origami_anim import __version__
-from origami_anim.errors import BadInput, EnvironmentProblem, NumericalError, OrigamiError, SceneError
+from origami_anim.errors import (BadInput, EnvironmentProblem, NumericalError, OrigamiError, SceneError,
+                                 one_line_warnings)
 from origami_anim.io.atomic import OutputError, check_outputs
 from origami_anim.render.quality import DEFAULT_QUALITY, QUALITY, quality_help
 from origami_anim.model.scene import INTERPOLATIONS, MODELS, Scene
@@ -50,6 +51,7 @@ class Stopped(KeyboardInterrupt):
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    one_line_warnings()
     try:
         with _noting_interrupts() as interrupted:
             try:

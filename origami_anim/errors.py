@@ -20,6 +20,8 @@ and a run raises as the problem's `error` class.
 """
 from __future__ import annotations
 
+import sys
+import warnings
 from dataclasses import dataclass
 from typing import Iterable
 
@@ -46,6 +48,27 @@ class EnvironmentProblem(OrigamiError):
     """What the machine lacks: a GL context, a video encoder, ..."""
 
     exit_code = 4
+
+class OrigamiWarning(UserWarning):
+    """Something a run that succeeded must say (a frame left open, ...): one line on stderr."""
+
+
+def one_line_warnings() -> None:
+    """Print this package's warnings as `warning: MESSAGE`, without Python's file, line and source
+    line (other warnings as Python prints them). Called by the CLI and in every worker process."""
+    if getattr(warnings.showwarning, "one_line", False):
+        return
+    python_way = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, OrigamiWarning):
+            print(f"warning: {message}", file=file or sys.stderr)
+        else:
+            python_way(message, category, filename, lineno, file, line)
+
+    show.one_line = True
+    warnings.showwarning = show
+
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Callable, Sequence
 
-from origami_anim.errors import BadInput, EnvironmentProblem
+from origami_anim.errors import BadInput, EnvironmentProblem, one_line_warnings
 
 RETRIES = 2
 """How many times a task lost with its worker is run again before the run stops."""
@@ -114,6 +114,7 @@ _SHARED: Any = None
 def _keep_shared(shared) -> None:
     global _SHARED
     _SHARED = shared
+    one_line_warnings()  # a worker's warnings read as the CLI's
 
 
 def _with_shared(function, task):

@@ -82,7 +82,7 @@ import numpy as np
 from scipy import sparse
 
 from origami_anim.effects.contact import MIN_SHARE, Contact, ContactRun, rigid_motions
-from origami_anim.errors import ConvergenceError, CorrectionError
+from origami_anim.errors import ConvergenceError, CorrectionError, OrigamiWarning
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model.rotations import matrix_to_quat
 
@@ -667,5 +667,5 @@ class ClosedContactRun(ContactRun):
         return state.corners()[0]
 
 
-class ContactWarning(UserWarning):
+class ContactWarning(OrigamiWarning):
     """A frame contact could not close (`ClosedContactRun`): its hinges stay open by the gap named."""
