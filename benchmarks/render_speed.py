@@ -281,7 +281,7 @@ def main() -> None:
             print(f"  pixel difference, {label:30} vs baseline: mean {mean:.2e} of full scale, "
                   f"{100 * off:.3f} % of pixels off by > 16 levels")
     baseline_root = baseline_tree(args.baseline) if old else None
-    video = {}  # workers -> the current tree's best (wall, CPU) ms per frame
+    video = {}  # (tree, workers) -> its best (wall, CPU) ms per frame
     for workers in sorted({1, default_workers()}):
         runs = {"current": [], **({"baseline": []} if old else {})}
         for _ in range(max(1, args.repeats - 1)):
@@ -290,8 +290,7 @@ def main() -> None:
                 runs["baseline"].append(video_ms(workers, baseline_root))
         for name, measured in runs.items():
             wall, cpu = min(w for w, _ in measured), min(c for _, c in measured)
-            if name == "current":
-                video[workers] = (wall, cpu)
+            video[name, workers] = (wall, cpu)
             label = f"whole video ({name}), render + encode, --workers {workers}"
             print(f"  {label:62} {wall:6.1f} ms wall, {cpu:6.1f} ms CPU per frame "
                   + (met(cpu <= TARGET_MS) + f" target {TARGET_MS:g} ms (CPU)" if name == "current" and workers == 1 else ""))
@@ -324,7 +323,8 @@ def recorded_targets(best: dict, video: dict, demo: dict | None, baseline: str) 
     (every process it starts, x264 included) and `make demo`'s wall seconds, the latter beside the baseline
     revision's demo in the same run."""
     baseline = record.resolved(baseline)
-    wall, cpu = video[1]
+    wall, cpu = video["current", 1]
+    then_cpu = video.get(("baseline", 1), (None, None))[1]
     frame = best["current", "whole frame"][0]
     then = best.get(("baseline", "whole frame"))
     one = f"one frame in one process {frame:.1f} ms CPU" + (
@@ -332,7 +332,8 @@ def recorded_targets(best: dict, video: dict, demo: dict | None, baseline: str) 
     targets = [record.Target(key="12.7.frame", what=f"Petal fold video at preset m (1280x720, rendered and encoded), "
                                                     f"--workers 1, {wall:.1f} ms wall; {one}",
                              figure=cpu, unit="ms per frame (CPU)", goal=f"<= {TARGET_MS:g} ms",
-                             met=cpu <= TARGET_MS)]
+                             met=cpu <= TARGET_MS, baseline_figure=then_cpu,
+                             baseline=f"the video of {baseline}" if then_cpu is not None else None)]
     if demo:
         walls = {name: min(w for w, _ in runs) for name, runs in demo.items()}
         now = walls.pop("current (batch --render)")
