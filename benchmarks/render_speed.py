@@ -293,7 +293,8 @@ def main() -> None:
             video[name, workers] = (wall, cpu)
             label = f"whole video ({name}), render + encode, --workers {workers}"
             print(f"  {label:62} {wall:6.1f} ms wall, {cpu:6.1f} ms CPU per frame "
-                  + (met(cpu <= TARGET_MS) + f" target {TARGET_MS:g} ms (CPU)" if name == "current" and workers == 1 else ""))
+                  + (met(wall <= TARGET_MS) + f" target {TARGET_MS:g} ms (wall, every core)"
+                     if name == "current" and workers == default_workers() else ""))
     if args.no_demo:
         record.write("render_speed", recorded_targets(best, video, None, args.baseline), args)
         return
@@ -319,21 +320,21 @@ def main() -> None:
 
 
 def recorded_targets(best: dict, video: dict, demo: dict | None, baseline: str) -> list[record.Target]:
-    """Target 7 as benchmarks/results/render_speed.json records it: the video's CPU ms per frame in one process
-    (every process it starts, x264 included) and `make demo`'s wall seconds, the latter beside the baseline
-    revision's demo in the same run."""
+    """Target 7 as benchmarks/results/render_speed.json records it: the video's wall ms per frame on every core
+    (its CPU ms in the text) and `make demo`'s wall seconds, each beside the baseline revision's in the same run."""
     baseline = record.resolved(baseline)
-    wall, cpu = video["current", 1]
-    then_cpu = video.get(("baseline", 1), (None, None))[1]
+    workers = default_workers()
+    wall, cpu = video["current", workers]
+    then_wall = video.get(("baseline", workers), (None, None))[0]
     frame = best["current", "whole frame"][0]
     then = best.get(("baseline", "whole frame"))
     one = f"one frame in one process {frame:.1f} ms CPU" + (
         f", {frame / then[0]:.2f}x the renderer of {baseline}" if then is not None else "")
     targets = [record.Target(key="12.7.frame", what=f"Petal fold video at preset m (1280x720, rendered and encoded), "
-                                                    f"--workers 1, {wall:.1f} ms wall; {one}",
-                             figure=cpu, unit="ms per frame (CPU)", goal=f"<= {TARGET_MS:g} ms",
-                             met=cpu <= TARGET_MS, baseline_figure=then_cpu,
-                             baseline=f"the video of {baseline}" if then_cpu is not None else None)]
+                                                    f"--workers {workers}, {cpu:.1f} ms CPU; {one}",
+                             figure=wall, unit="ms per frame (wall)", goal=f"<= {TARGET_MS:g} ms",
+                             met=wall <= TARGET_MS, baseline_figure=then_wall,
+                             baseline=f"the video of {baseline}" if then_wall is not None else None)]
     if demo:
         walls = {name: min(w for w, _ in runs) for name, runs in demo.items()}
         now = walls.pop("current (batch --render)")
