@@ -133,9 +133,10 @@ def test_a_task_lost_with_its_worker_process_is_run_again(tmp_path):
 
 
 def test_workers_that_keep_dying_stop_the_run_clearly():
-    # Task 1 always dies; a task still pending on the broken pool when it does is lost with it (a
-    # loaded machine runs tasks 0 and 2 late), so 1 or 2 of the 3 are lost in the last round.
-    with pytest.raises(parallel.WorkerLost, match=r"[12] of 3 tasks were lost with their worker process 3 times"):
+    # Task 1 always dies; a task still running or pending on the broken pool when it does is lost
+    # with it (tasks 0 and 2 may not have finished yet, loaded machine or not), so 1 to 3 of the 3
+    # are lost in the last round.
+    with pytest.raises(parallel.WorkerLost, match=r"[123] of 3 tasks were lost with their worker process 3 times"):
         parallel.Processes(2).map(_always_die_for_one, [0, 1, 2])
 
 
