@@ -10,6 +10,8 @@ from origami_anim.model import generators as gen
 from origami_anim.solvers import rotation_step
 from origami_anim.solvers.projection import PROXIMAL, ProjectionState, projection_step
 
+from guarded_steps import energies_never_rising
+
 
 def perturbed_miura(n, frames=4, seed=None):
     pattern = gen.miura_ori(n, n)
@@ -91,14 +93,7 @@ def test_the_kernels_schur_complement_is_the_gauss_newton_normal_matrix_eliminat
 @pytest.mark.parametrize("acceleration", [{"momentum": 0.0}, {"momentum": 0.7}, {"anderson": 5}])
 def test_the_gauss_newton_step_never_raises_the_energy(acceleration):
     pattern, start = perturbed_miura(8)
-    state = ProjectionState(pattern, start, "gauss-newton")
-    e = [gap_energy(pattern, state.corners())]
-    for _ in range(20):
-        projection_step(state, **acceleration)
-        e.append(gap_energy(pattern, state.corners()))
-        assert np.allclose(state.energy, e[-1], rtol=1e-9, atol=1e-30)  # what the guard compares
-    e = np.array(e)
-    assert (np.diff(e, axis=0) <= 1e-12 * e[:-1] + 1e-15).all()
+    e = energies_never_rising(pattern, start, "gauss-newton", 20, acceleration)
     laplacian = ProjectionState(pattern, start, "laplacian")
     for _ in range(20):
         projection_step(laplacian, **acceleration)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import perturbed
+from guarded_steps import energies_never_rising
 from origami_anim import correct, interpolate, resolve_keyframes
 from origami_anim.model import generators as gen
 from origami_anim.metrics.gaps import gap_energy, gap_stats
@@ -248,14 +249,7 @@ def share_left(pattern, start, iterations=10, global_step="means", **acceleratio
 @pytest.mark.parametrize("acceleration", [{"momentum": 0.0}, {"anderson": 5}, {"momentum": 0.7}])
 def test_the_coupled_step_never_raises_the_energy_and_beats_the_means(case, acceleration, petal_scene, petal_raw):
     pattern, start = perturbed_case(case, petal_scene, petal_raw)
-    state = ProjectionState(pattern, start, "laplacian")
-    e = [gap_energy(pattern, state.corners())]
-    for _ in range(30):
-        projection_step(state, **acceleration)
-        e.append(gap_energy(pattern, state.corners()))
-        assert np.allclose(state.energy, e[-1], rtol=1e-9, atol=1e-30)  # what the guard compares
-    e = np.array(e)
-    assert (np.diff(e, axis=0) <= 1e-12 * e[:-1] + 1e-15).all()
+    e = energies_never_rising(pattern, start, "laplacian", 30, acceleration)
     assert e[-1].sum() < accelerated_energies(pattern, start, 30, **acceleration)[-1].sum()
 
 
