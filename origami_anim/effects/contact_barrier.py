@@ -520,7 +520,10 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
     run.why = f"not closed within {steps} barrier steps"
     if run.settled(state):
         return
-    reached = end_game(state, run, CHECK_STEPS, keep=run.ends_by_newton and (run.mu == 0.0 or CHECK_KEEPS))
+    # What the check's steps close is kept only without the pull: from a free sheet (pulled) the pose
+    # they close can stack layers in the other order (a two-face valley folded flat:
+    # tests/test_export_fold.py), so there it is only the test whether a closed pose is near.
+    reached = end_game(state, run, CHECK_STEPS, keep=run.ends_by_newton and run.mu == 0.0)
     if reached is None:  # no closed rigid pose near: the barrier cannot find one either
         run.given_up += 1
         run.why = f"given up: {CHECK_STEPS} of newton's own steps found no closed rigid pose near"
@@ -550,12 +553,6 @@ closed rigid pose near, so none with its layers apart either) when they have not
 worst gap below STALLED_SHARE of where it was."""
 
 STALLED_SHARE = 0.5
-
-CHECK_KEEPS = False
-"""Whether a closing from a free sheet keeps what the check's steps close before any barrier step
-(within END_MOVE of the sheet). Off: on a two-face valley folded flat (tests/test_export_fold.py)
-the pose they closed had the two layers in the other order; on the 10,082-face grid it had closed
-the flat key, which without it may stay open (a gap of 3e-6, no crossing: benchmarks/README.md)."""
 
 END_MOVE = 0.25
 """The most a point may move (thicknesses) in a closed pose `end_game` keeps while the pull is on
