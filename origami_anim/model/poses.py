@@ -96,12 +96,26 @@ def checked_corners(pattern: CreasePattern, corners, name: str) -> np.ndarray:
     if a.ndim != 3 or a.shape[1:] != (pattern.n_corners, 3) or len(a) == 0:
         raise ValueError(f"{name}: expected corner positions of shape (frames, {pattern.n_corners}, 3) "
                          f"for this pattern's {pattern.n_corners} corners, got {a.shape}")
-    bad = ~np.isfinite(a).all(axis=(1, 2))
+    _refuse_frames(~np.isfinite(a).all(axis=(1, 2)), name, "corner positions (every position must be finite)")
+    return a
+
+
+def checked_poses(pattern: CreasePattern, poses: Poses, name: str) -> Poses:
+    """`poses` if they are this pattern's faces' and finite, or a ValueError naming what is wrong."""
+    if poses.n_faces != pattern.n_faces or poses.n_frames == 0:
+        raise ValueError(f"{name}: expected poses of (frames, {pattern.n_faces}) faces for this pattern, got "
+                         f"{poses.rot.shape[:2]}")
+    finite = np.isfinite(poses.rot).all(axis=(1, 2)) & np.isfinite(poses.pos).all(axis=(1, 2))
+    _refuse_frames(~finite, name, "poses (every pose must be finite)")
+    return poses
+
+
+def _refuse_frames(bad: np.ndarray, name: str, what: str) -> None:
+    """A ValueError listing the first frames flagged in `bad` as having NaN or infinite `what`."""
     if bad.any():
         frames = np.flatnonzero(bad)
         listed = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
-        raise ValueError(f"{name}: frame {listed} has NaN or infinite corner positions (every position must be finite)")
-    return a
+        raise ValueError(f"{name}: frame {listed} has NaN or infinite {what}")
 
 
 def corner_positions(pattern: CreasePattern, rot: np.ndarray, pos: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from typing import Iterator
 
 import numpy as np
 
-from origami_anim.model.poses import Poses, checked_corners
+from origami_anim.model.poses import Poses, checked_corners, checked_poses
 
 CHUNK_FRAMES = 8
 """Frames whose corners are made at once when a whole sequence is walked (about 1 MB each at 10,000 faces)."""
@@ -36,7 +36,7 @@ class CornerSource:
         if isinstance(sequence, CornerSource):
             return sequence
         if isinstance(sequence, Poses):
-            return CornerSource(pattern, poses=_checked_poses(pattern, sequence, name))
+            return CornerSource(pattern, poses=checked_poses(pattern, sequence, name))
         return CornerSource(pattern, corners=checked_corners(pattern, sequence, name))
 
     @property
@@ -73,15 +73,3 @@ class CornerSource:
     def all(self) -> np.ndarray:
         """(N, C, 3): every frame's corners at once (only where a caller needs them whole)."""
         return self.array if self.array is not None else self.poses.corners(self.pattern)
-
-
-def _checked_poses(pattern, poses: Poses, name: str) -> Poses:
-    if poses.n_faces != pattern.n_faces or poses.n_frames == 0:
-        raise ValueError(f"{name}: expected poses of (frames, {pattern.n_faces}) faces for this pattern, got "
-                         f"{poses.rot.shape[:2]}")
-    bad = ~(np.isfinite(poses.rot).all(axis=(1, 2)) & np.isfinite(poses.pos).all(axis=(1, 2)))
-    if bad.any():
-        frames = np.flatnonzero(bad)
-        listed = ", ".join(map(str, frames[:5])) + (", ..." if len(frames) > 5 else "")
-        raise ValueError(f"{name}: frame {listed} has NaN or infinite poses (every pose must be finite)")
-    return poses
