@@ -10,7 +10,7 @@ from origami_anim.model import generators as gen
 from origami_anim.solvers import rotation_step
 from origami_anim.solvers.projection import PROXIMAL, ProjectionState, projection_step
 
-from guarded_steps import energies_never_rising
+from guarded_steps import closed_pleat_drift, energies_never_rising
 
 
 def perturbed_miura(n, frames=4, seed=None):
@@ -136,12 +136,7 @@ def test_ten_gauss_newton_steps_leave_under_1_percent_of_the_gap_at_1024_faces(c
 
 
 def test_the_gauss_newton_step_keeps_a_closed_fold_and_the_petal_folds_keys(petal_scene):
-    grid = gen.square_grid(16, 16)
-    exact = gen.folded_poses(grid, gen.grid_pleat_angles(grid, np.full(2, 1.5)))
-    state = ProjectionState(grid, exact, "gauss-newton")
-    for _ in range(10):
-        projection_step(state, momentum=0.7)
-    assert np.abs(state.corners() - exact.corners(grid)).max() < 1e-10
+    assert closed_pleat_drift("gauss-newton", 16, {"momentum": 0.7}) < 1e-10
     from origami_anim.interpolation import schedule
 
     raw = interpolate(petal_scene, resolve_keyframes(petal_scene))

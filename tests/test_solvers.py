@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import perturbed
-from guarded_steps import energies_never_rising
+from guarded_steps import closed_pleat_drift, energies_never_rising
 from origami_anim import correct, interpolate, resolve_keyframes
 from origami_anim.model import generators as gen
 from origami_anim.metrics.gaps import gap_energy, gap_stats
@@ -275,12 +275,7 @@ def test_the_coupled_step_leaves_a_third_of_what_the_means_leave_of_a_perturbed_
 def test_the_coupled_step_keeps_a_closed_fold_where_it_is(petal_scene, petal_raw):
     """Keys met: a closed frame does not drift (the free translation, which the solve's rounding
     would move by 1e-8, is held)."""
-    grid = gen.square_grid(32, 32)
-    exact = gen.folded_poses(grid, gen.grid_pleat_angles(grid, np.full(2, 1.5)))
-    state = ProjectionState(grid, exact, "laplacian")
-    for _ in range(10):
-        projection_step(state, anderson=5)
-    assert np.abs(state.corners() - exact.corners(grid)).max() < 1e-10
+    assert closed_pleat_drift("laplacian", 32, {"anderson": 5}) < 1e-10
     from origami_anim.interpolation import schedule
 
     keys = schedule(petal_scene, resolve_keyframes(petal_scene)).key_frames
