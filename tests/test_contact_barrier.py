@@ -306,3 +306,33 @@ def test_frames_the_closing_leaves_open_are_named_and_keep_their_nearer_free_she
     assert "could not be closed" in str(named[0].message)
     at_vertex, apart = crossings_at_shared_vertex(pattern, penetration(pattern, out))
     assert apart.sum() == 0 and free_between_frames(Contact(pattern, T), out)
+
+
+def test_an_open_frame_is_named_by_its_number_in_the_sequence_not_in_its_chunk(monkeypatch):
+    """A chunk's contact run (`ContactHooks.restricted`) numbers its frames from the chunk's first, so
+    the warning names the sequence's frame (every frame left open here: `acceptable` refuses all)."""
+    import re
+    import warnings
+
+    from origami_anim.correction import prepared_solver
+    from origami_anim.interpolation import interpolate, schedule
+    from origami_anim.model.keyframes import resolve_keyframes
+
+    scene = petal_contact("projection")
+    keys = resolve_keyframes(scene)
+    raw = interpolate(scene, keys)
+    chunk = prepared_solver(scene.pattern, raw, schedule(scene, keys), scene.correction).restricted(slice(7, 9))
+    assert chunk.contact.first_frame == 7
+
+    pattern = two_squares()
+    frames = layers_at(pattern, [0.02, 0.03])
+    run = contact_barrier.ClosedContactRun(Contact(pattern, 0.01), every=5)
+    run.first_frame = 7
+    monkeypatch.setattr(contact_barrier.NewtonContact, "acceptable", lambda self, gap: False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for j, frame in enumerate(frames):
+            run.finish(run.begin(frame), j)
+    named = [int(re.search(r"frame (\d+) could not be closed", str(w.message)).group(1)) for w in caught
+             if issubclass(w.category, contact_barrier.ContactWarning)]
+    assert named == [7, 8] and [frame for frame, _ in run.unclosed_frames] == [7, 8]

@@ -466,6 +466,7 @@ class ContactRun:
         self.reference: np.ndarray | None = None  # this frame's last collision-free corners
         self.steps = 0
         self.seconds = 0.0  # wall time spent in contact over the run (the bench's `contact %`)
+        self.first_frame = 0  # the sequence's number of this run's first frame (a chunk's start)
 
     def begin(self, corners: np.ndarray) -> np.ndarray:
         with self._clock():
@@ -487,7 +488,8 @@ class ContactRun:
             self.reference = self.contact.resolve(self.reference, corners)
             return self.reference
 
-    def finish(self, corners: np.ndarray) -> np.ndarray:
+    def finish(self, corners: np.ndarray, frame: int | None = None) -> np.ndarray:
+        """`frame`: the frame's index in its chunk's run (`ContactHooks.store`), for what names it."""
         with self._clock():
             if self.steps % self.every or self.steps == 0:
                 self.reference = self.contact.resolve(self.reference, corners)

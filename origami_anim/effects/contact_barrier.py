@@ -637,8 +637,8 @@ class ClosedContactRun(ContactRun):
         super().rewind(mark["run"])
         self.closing.rewind(mark["closing"])
 
-    def finish(self, corners: np.ndarray) -> np.ndarray:
-        free = super().finish(corners)
+    def finish(self, corners: np.ndarray, frame: int | None = None) -> np.ndarray:
+        free = super().finish(corners, frame)
         with self._clock():  # closing is contact's time too (the bench's `contact %`)
             state = close(self.closing, free, self.root, here=True)
         from origami_anim.solvers import newton
@@ -654,9 +654,10 @@ class ClosedContactRun(ContactRun):
         # and a pinned face must start the next frame exactly where it is (effects.contact_pin)
         if pinned or free_gap <= gap:  # the free sheet stands, and the next frame starts from it
             self.closing.previous, gap, kept = self.contact.points(free), free_gap, "its free sheet"
-        self.unclosed_frames += ((self.frames - 1, gap),)
+        number = self.first_frame + (self.frames - 1 if frame is None else frame)  # the sequence's frame
+        self.unclosed_frames += ((number, gap),)
         warnings.warn(ContactWarning(
-            f"contact: frame {self.frames - 1} of this run could not be closed ({self.closing.why}; worst gap "
+            f"contact: frame {number} could not be closed ({self.closing.why}; worst gap "
             f"{gap:.3g}); it keeps {kept}, free of crossings, with its faces off it by that gap"), stacklevel=2)
         if kept == "its free sheet":
             return free

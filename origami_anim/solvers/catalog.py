@@ -65,9 +65,17 @@ class ContactHooks:
             if moved is not None:
                 _place(state, moved)
 
+    def restricted(self, frames: slice):
+        """For one chunk of the run's frames: the contact run numbers them from the chunk's first
+        (its warnings name the sequence's frames)."""
+        solver = super().restricted(frames)
+        if self.contact is not None:
+            self.contact.first_frame = frames.start or 0
+        return solver
+
     def store(self, out, j: int, state) -> None:
         if self.contact is not None:
-            _place(state, self.contact.finish(state.corners()[0]))
+            _place(state, self.contact.finish(state.corners()[0], j))
         super().store(out, j, state)
 
 
