@@ -36,6 +36,7 @@ import argparse
 import cProfile
 import dataclasses
 import importlib.util
+import inspect
 import json
 import pstats
 import sys
@@ -97,7 +98,16 @@ def load_baseline(revision: str) -> dict:
                 revision, f"origami_anim/effects/{name}.py", f"{name}_baseline", directory, register=True)
     if not hasattr(modules["contact"].ContactRun, "seconds"):
         modules["contact"].ContactRun.seconds = 0.0  # the solvers ask a contact run for its own clock; old ones kept none
+    for run in (modules["contact"].ContactRun, modules["contact_barrier"].ClosedContactRun):
+        if "frame" not in inspect.signature(run.finish).parameters:  # the store hook names the frame; old runs counted
+            run.finish = _ignoring_frame(run.__dict__.get("finish", run.finish))
     return modules
+
+
+def _ignoring_frame(finish):
+    def finish_frame(self, corners, frame=None):
+        return finish(self, corners)
+    return finish_frame
 
 
 @contextmanager

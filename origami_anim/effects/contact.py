@@ -114,6 +114,11 @@ class Contact:
         return ipctk.CollisionMesh(rest, ipctk.edges(self.triangles), self.triangles)
 
     @cached_property
+    def _edges_faces(self) -> tuple[np.ndarray, np.ndarray]:
+        """The mesh's edges and faces as arrays (ipctk copies them on every read)."""
+        return np.asarray(self.mesh.edges), np.asarray(self.mesh.faces)
+
+    @cached_property
     def _mean_weights(self) -> np.ndarray:
         return 1.0 / np.maximum(self.pattern.copy_count, 1)[:, None]
 
@@ -204,17 +209,17 @@ class Contact:
         pattern = self.pattern
         share = np.ones(pattern.n_faces)
         start, end = self.points(previous), self.points(proposed)
+        floor = self._floor(start)
         candidates = ipctk.Candidates()
         # every path below lies in this sweep; ipctk pairs primitives whose boxes inflated by the radius
-        # overlap (pairs within twice it): the floor's 2 x, the stops' CONTACT_SHARE x and CCD's 1 x the floor
-        candidates.build(self.mesh, start, end, MIN_SHARE * self.thickness)
-        floor = self._floor(candidates, start)
+        # overlap (pairs within twice it): the floor CCD keeps, as its own step size builds them
+        candidates.build(self.mesh, start, end, 0.5 * floor)
         for _ in range(MAX_ROUNDS):
             stop = self._step(candidates, start, self.points(_toward(pattern, previous, proposed, share)), floor)
             if stop >= 1.0:
                 return share
             at = start + stop * (self.points(_toward(pattern, previous, proposed, share)) - start)
-            touching = self._faces_touching(candidates, at, floor)
+            touching = self._faces_touching(at, floor)
             if not touching.any():
                 break
             share[touching] *= stop
@@ -256,23 +261,13 @@ class Contact:
                 return held
         return None
 
-    def nearby(self, points: np.ndarray, reach: float) -> ipctk.NormalCollisions:
-        """Primitive pairs closer than `reach` at `points`, from the region's candidates where they
-        cover `reach` there, else from a broad phase of their own."""
-        region = self._memo.get("region")
-        if region is None or not region.covers(points, reach):
-            return self.collisions(points, reach)
-        found = ipctk.NormalCollisions()
-        found.build(region.candidates, self.mesh, points, reach)
-        return found
-
     def separated(self, corners: np.ndarray) -> np.ndarray | None:
         """Corners after one projection of the thickness constraints |d| >= T (position-based, Jacobi
         with averaging: each pair closer than T moves its points apart along its distance vector by
         the shortfall, shared by the stencil's barycentric weights), faces refitted rigidly; None
         when no two primitives are closer than the thickness."""
         points = self.points(corners)
-        ids, coefficients = self.stencils(self.nearby(points, self.thickness), points)
+        ids, coefficients = self.stencils(self.collisions(points, self.thickness), points)
         if not len(ids):
             return None
         vector = np.einsum("pk,pki->pi", coefficients, points[ids])  # between the closest points
@@ -302,7 +297,7 @@ class Contact:
         each one's kind (P,): vertex-vertex (v0, v1), edge-vertex (v, e0, e1), edge-edge
         (a0, a1, b0, b1), face-vertex (v, f0, f1, f2). Read from the collisions' own ids (ipctk's `vertex_ids` copies the mesh's
         edges and faces on every call: ~20 us a pair at 10,000 faces)."""
-        edges, faces = np.asarray(self.mesh.edges), np.asarray(self.mesh.faces)
+        edges, faces = self._edges_faces
 
         def pairs(group, first: str, second: str) -> np.ndarray:
             return np.array(list(map(attrgetter(first, second), group)), dtype=np.int64).reshape(-1, 2)
@@ -341,12 +336,14 @@ class Contact:
         return share
 
     # ------------------------------------------------------------ helpers
-    def _floor(self, candidates: ipctk.Candidates, points: np.ndarray) -> float:
-        """The check's minimum distance: a share of the thickness, at most half of any pair's distance
-        (from the move's own candidates: no second broad phase)."""
+    def _floor(self, points: np.ndarray) -> float:
+        """The check's minimum distance: a share of the thickness, at most half of any pair's distance.
+
+        Pairs within a reach are found by a broad phase of their own, here and wherever contact asks
+        for them, not read from a move's or a region's candidates: at 10,082 faces in flat stacks,
+        reading the swept or 2 T candidates took 200-220 ms, a broad phase of its own 90-130 ms."""
         floor = MIN_SHARE * self.thickness
-        found = ipctk.NormalCollisions()
-        found.build(candidates, self.mesh, points, 2.0 * floor)  # the check needs room above its floor: below it, AdditiveCCD misses
+        found = self.collisions(points, 2.0 * floor)  # the check needs room above its floor: below it, AdditiveCCD misses
         if len(found):
             floor = min(floor, 0.5 * float(np.sqrt(found.compute_minimum_distance(self.mesh, points))))
         return floor
@@ -354,10 +351,9 @@ class Contact:
     def _step(self, candidates: ipctk.Candidates, start: np.ndarray, end: np.ndarray, floor: float) -> float:
         return float(candidates.compute_collision_free_stepsize(self.mesh, start, np.asfortranarray(end), floor, self.ccd))
 
-    def _faces_touching(self, candidates: ipctk.Candidates, points: np.ndarray, floor: float) -> np.ndarray:
+    def _faces_touching(self, points: np.ndarray, floor: float) -> np.ndarray:
         """Faces with a vertex in a pair within `CONTACT_SHARE` floors at `points`: those that stopped."""
-        found = ipctk.NormalCollisions()
-        found.build(candidates, self.mesh, points, CONTACT_SHARE * floor + 1e-12 * self.pattern.sheet_size)
+        found = self.collisions(points, CONTACT_SHARE * floor + 1e-12 * self.pattern.sheet_size)
         ids = self.collision_ids(found)[0].ravel()
         touching = np.zeros(self.pattern.n_vertices, dtype=bool)
         touching[ids[ids >= 0]] = True
@@ -424,7 +420,7 @@ class Region:
         reach = max(float(reach), REGION_REACH * contact.thickness)
         candidates = ipctk.Candidates()
         candidates.build(contact.mesh, points, reach)  # boxes inflated by `reach`: every pair within it is found
-        floor = contact._floor(candidates, points)
+        floor = contact._floor(points)
         room = 0.5 * candidates.compute_per_vertex_safe_distances(contact.mesh, points, reach, floor).ravel()
         return cls(points, candidates, reach, floor, room)
 
@@ -436,11 +432,6 @@ class Region:
         """Every point within its room of the reference."""
         return bool(self.within(points).all())
 
-    def covers(self, points: np.ndarray, reach: float) -> bool:
-        """The candidates hold every pair closer than `reach` at `points` (each point moved at most
-        (self.reach - reach) / 2 from the reference)."""
-        limit = 0.5 * (self.reach - reach)
-        return limit > 0 and bool((_distance_squared(points, self.reference) <= limit ** 2).all())
 
 
 def _distance_squared(a: np.ndarray, b: np.ndarray) -> np.ndarray:

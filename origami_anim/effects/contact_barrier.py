@@ -589,8 +589,12 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
     start = float(newton.worst_gaps(bare)[0])
     for _ in range(steps):
         newton.newton_step(bare)
-        if newton.worst_gaps(bare)[0] <= CLOSED * pattern.sheet_size:
+        gap = newton.worst_gaps(bare)[0]
+        if gap <= CLOSED * pattern.sheet_size:
             break
+        if not keep and gap <= STALLED_SHARE * start:
+            return False  # only the check whether a closed pose is near: its answer is known (at 10,082
+            # faces its 25 steps on a flat key were 17 % of contact's time)
     else:
         return None if newton.worst_gaps(bare)[0] > STALLED_SHARE * start else False
     corners = bare.corners()
