@@ -168,6 +168,7 @@ class NewtonContact:
         self.finished = 0
         self.given_up = 0  # frames `settle` gave up (no closed rigid pose near)
         self.why = ""  # why `settle` stopped short of closing the last frame
+        self.end_why = ""  # why the last `end_game` did not finish it
         self.ends_by_newton = False  # `settle` may finish frames by newton's own steps (`end_game`)
         self.clipped = 0  # steps the collision-free line search shortened
         self.halved = 0  # steps kept halved (they raised Psi at full length)
@@ -357,7 +358,9 @@ class BarrierFactor:
         """Factorise matrix + H_B (their sum in CSC, which merges the two patterns column by column in
         linear time), the symbolic analysis made again only when the sum's pattern changes (when the
         contact pairs do): at 10,000 faces in a flat stack the sum through coordinate lists with a
-        zero block per coupled pair took 0.25 s a step."""
+        zero block per coupled pair took 0.25 s a step. Supernodal with AMD's ordering: CHOLMOD's default
+        (auto) chose a simplicial factor, whose numeric factorisation took 44 ms against 6.4 ms at 2,450
+        faces in a flat stack (analysis 9.8 against 2.4 ms; nested dissection 5.7 and 8.6 ms)."""
         total = (matrix.tocsc() + hessian.tocsc()).tocsc()
         total.sort_indices()
         try:
@@ -369,7 +372,8 @@ class BarrierFactor:
                         options={"SymmetricMode": True}).solve
         if self._key is None or not (np.array_equal(self._key[0], total.indptr)
                                      and np.array_equal(self._key[1], total.indices)):
-            self._symbolic, self._key = analyze(total), (total.indptr.copy(), total.indices.copy())
+            self._symbolic = analyze(total, mode="supernodal", ordering_method="amd")
+            self._key = (total.indptr.copy(), total.indices.copy())
         try:
             self._symbolic.cholesky_inplace(total)
         except CholmodNotPositiveDefiniteError as error:
@@ -596,12 +600,18 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
             return False  # only the check whether a closed pose is near: its answer is known (at 10,082
             # faces its 25 steps on a flat key were 17 % of contact's time)
     else:
+        run.end_why = f"newton's own steps left a gap of {newton.worst_gaps(bare)[0]:.2g}"
         return None if newton.worst_gaps(bare)[0] > STALLED_SHARE * start else False
     corners = bare.corners()
     x = run.contact.points(corners[0])
-    if not keep or (run.mu > 0.0 and np.linalg.norm(x - run.x, axis=1).max() > END_MOVE * t):
+    moved = float(np.linalg.norm(x - run.x, axis=1).max())
+    if not keep or (run.mu > 0.0 and moved > END_MOVE * t):
+        run.end_why = f"newton's own steps closed it {moved / t:.2g} T away"
         return False
-    if run.closest(x) < APART * t or run.step_size(run.x, x) < 1.0:
+    closest = run.closest(x)
+    if closest < APART * t or run.step_size(run.x, x) < 1.0:
+        run.end_why = (f"newton's own steps closed it with layers {closest / t:.2f} T apart" if closest < APART * t
+                       else "newton's own steps closed it where the way there is not free")
         return False
     state.rot, state.pos, state.angles, state._corners = bare.rot, bare.pos, bare.angles, corners
     run.x = x
