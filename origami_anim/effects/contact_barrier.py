@@ -57,7 +57,7 @@ frame open, while newton's own steps from there close it in two. So:
 
 - `end_game`: newton's own steps (no barrier, no broad phase, no CCD), kept when they close the
   frame with its layers APART T apart and the straight path there passes the barrier steps' line
-  search; tried before the first barrier step and every END_EVERY steps once the pull is off;
+  search (while the pull is on, within END_MOVE of the sheet); tried every END_EVERY steps;
 - `NewtonContact.polish`: with the pull off and the layers apart, the barrier's reach grows to
   1.1 T, so the closed pose newton's steps find (which squeezes the closest pairs by ~0.1 T) keeps
   them about T apart;
@@ -358,9 +358,9 @@ class BarrierFactor:
         """Factorise matrix + H_B (their sum in CSC, which merges the two patterns column by column in
         linear time), the symbolic analysis made again only when the sum's pattern changes (when the
         contact pairs do): at 10,000 faces in a flat stack the sum through coordinate lists with a
-        zero block per coupled pair took 0.25 s a step. Supernodal with AMD's ordering: CHOLMOD's default
-        (auto) chose a simplicial factor, whose numeric factorisation took 44 ms against 6.4 ms at 2,450
-        faces in a flat stack (analysis 9.8 against 2.4 ms; nested dissection 5.7 and 8.6 ms)."""
+        zero block per coupled pair took 0.25 s a step. CHOLMOD's own choice of mode and ordering: on
+        this system at 2,450 and 10,082 faces in a flat stack, supernodal with AMD, METIS or nested
+        dissection refilled it no faster (81-91 ms at 10,082 faces, its analysis 20-58 ms)."""
         total = (matrix.tocsc() + hessian.tocsc()).tocsc()
         total.sort_indices()
         try:
@@ -372,8 +372,7 @@ class BarrierFactor:
                         options={"SymmetricMode": True}).solve
         if self._key is None or not (np.array_equal(self._key[0], total.indptr)
                                      and np.array_equal(self._key[1], total.indices)):
-            self._symbolic = analyze(total, mode="supernodal", ordering_method="amd")
-            self._key = (total.indptr.copy(), total.indices.copy())
+            self._symbolic, self._key = analyze(total), (total.indptr.copy(), total.indices.copy())
         try:
             self._symbolic.cholesky_inplace(total)
         except CholmodNotPositiveDefiniteError as error:
@@ -513,8 +512,8 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
     """Up to `steps` more barrier Newton steps, until the frame is closed and its layers apart, or its
     acceptable gap has stalled (STALL_STEPS), or it is given up: no closed rigid pose near (`end_game`).
 
-    Newton's own steps finish it where they can (`end_game`): before the first barrier step, then
-    every END_EVERY steps once the pull is off. A slow pace alone does not stop it: stopping when
+    Newton's own steps finish it where they can (`end_game`): before the first barrier step (only
+    without the pull), then every END_EVERY steps. A slow pace alone does not stop it: stopping when
     the last 12 steps' pace could not close a frame in the steps left saved the 60 steps of a
     2,450-face flat stack's frame that stays unclosed, but stopped Petal frames (kinematic) that
     crept at 5-10 % a step for a dozen steps and then closed."""
@@ -542,7 +541,7 @@ def settle(state, run: NewtonContact, steps: int = CLOSING_STEPS) -> None:
         if len(gaps) > STALL_STEPS and run.acceptable(gaps[-1]) and gaps[-1] > STALL_SHARE * gaps[-1 - STALL_STEPS]:
             return
         since += 1
-        if run.ends_by_newton and run.mu == 0.0 and since >= END_EVERY:
+        if run.ends_by_newton and since >= END_EVERY:  # with the pull on too (END_MOVE): see END_EVERY
             since = 0
             if end_game(state, run, END_STEPS):
                 return
@@ -564,7 +563,12 @@ END_MOVE = 0.25
 Petal fold's dynamics frames closed 28 degrees off their keys without it)."""
 
 END_EVERY = 3
-"""Barrier steps between two tries of `end_game` once the pull is off."""
+"""Barrier steps between two tries of `end_game`, from the first barrier step on: while the pull is on,
+what it closes is kept only within END_MOVE of the sheet. Tried only once the pull was off (after
+its 14 kept steps), the Petal fold's frames took ~20 barrier tries each (144 ms a frame, projection);
+from the start 94 ms, 0 crossings of either kind, keys moved 3.4, 3.4, 14.9 degrees against 3.2,
+3.3, 14.5 (benchmarks/newton_contact.py). Only the check before the first step keeps nothing
+(see `settle`)."""
 
 
 def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool | None:
