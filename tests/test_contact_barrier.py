@@ -336,3 +336,61 @@ def test_an_open_frame_is_named_by_its_number_in_the_sequence_not_in_its_chunk(m
     named = [int(re.search(r"frame (\d+) could not be closed", str(w.message)).group(1)) for w in caught
              if issubclass(w.category, contact_barrier.ContactWarning)]
     assert named == [7, 8] and [frame for frame, _ in run.unclosed_frames] == [7, 8]
+
+
+def test_a_closing_from_a_free_sheet_tries_newtons_own_steps_while_the_pull_is_on(monkeypatch):
+    """`settle`: the check before the first barrier step keeps nothing (the pull is on), then every
+    END_EVERY barrier steps newton's own steps may finish the frame, the pull still on (END_MOVE)."""
+    from origami_anim.solvers import newton
+
+    pattern = two_squares()
+    run = contact_barrier.NewtonContact(Contact(pattern, 0.01))
+    run.ends_by_newton, run.mu = True, contact_barrier.PULL
+    calls, steps = [], []
+
+    def barrier_step(state, run_):
+        steps.append(1)
+        run_.mu *= contact_barrier.PULL_DECAY
+
+    def end_game(state, run_, n, keep=True):
+        calls.append((len(steps), keep, run_.mu > 0.0))
+        return len(calls) == 3  # the third try closes it
+
+    monkeypatch.setattr(contact_barrier, "barrier_step", barrier_step)
+    monkeypatch.setattr(contact_barrier, "end_game", end_game)
+    monkeypatch.setattr(contact_barrier.NewtonContact, "settled", lambda self, state: False)
+    monkeypatch.setattr(newton, "worst_gaps", lambda state: np.array([1e-3]))  # open, not stalled
+    contact_barrier.settle(None, run)
+    every = contact_barrier.END_EVERY
+    assert calls == [(0, False, True), (every - 1, True, True), (2 * every - 1, True, True)]
+
+
+def test_the_check_whether_a_closed_pose_is_near_stops_once_its_answer_is_known(monkeypatch):
+    """Kept or not (`keep`), newton's own steps end once they have halved the gap when nothing is kept:
+    the check's answer (a closed pose is near) is known then; kept, they go on until closed."""
+    from origami_anim.model import generators
+    from origami_anim.model.poses import Poses
+    from origami_anim.model.rotations import matrix_to_quat
+    from origami_anim.solvers import newton
+
+    pattern = generators.square_grid(3, 3, diagonals=True)
+    folded = generators.folded_poses(pattern, generators.grid_pleat_angles(pattern, np.radians(60), 0))
+    rot, pos = contact_barrier.rigid_motions(pattern, folded.corners(pattern)[0])
+    pos = pos + 1e-3 * np.random.default_rng(0).standard_normal(pos.shape)  # hinges opened
+    counted = {"steps": 0}
+    step = newton.newton_step
+
+    def counting(state, active=None):
+        counted["steps"] += 1
+        return step(state, active)
+
+    monkeypatch.setattr(newton, "newton_step", counting)
+    taken = {}
+    for keep in (False, True):
+        run = contact_barrier.NewtonContact(Contact(pattern, 0.02))
+        state = newton.NewtonState(pattern, Poses(matrix_to_quat(rot)[None], pos[None]), 0)
+        run.begin(state, here=True)
+        counted["steps"] = 0
+        assert contact_barrier.end_game(state, run, contact_barrier.CHECK_STEPS, keep=keep) is keep
+        taken[keep] = counted["steps"]
+    assert 1 <= taken[False] < taken[True]
