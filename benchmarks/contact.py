@@ -295,6 +295,9 @@ def example(path: str, inbetweens: int, share: float) -> None:
               f"{int(apart.sum())}, at a shared vertex {int(at_vertex.sum())}; worst gap {gap_stats(pattern, out)[0].max():.3g}; "
               f"smallest distance / T {thickness(pattern, out, t).min_distance.min() / t:.2f}", flush=True)
         if effects:
+            gaps = gap_stats(pattern, out)[0]
+            print("   per frame (crossings at a shared vertex, apart; worst gap): " + ", ".join(
+                f"{j}: {v}, {a}; {g:.2g}" for j, (v, a, g) in enumerate(zip(at_vertex, apart, gaps))), flush=True)
             print(f"target: with contact, 0 crossings between faces sharing no vertex: {int(apart.sum())} "
                   f"{'[met]' if apart.sum() == 0 else '[NOT met]'}; {run.correction.ms_per_frame:.0f} ms per frame "
                   f"({pattern.n_faces} faces); crossings at a shared vertex (projection's hinge gaps, left to the "
