@@ -433,7 +433,6 @@ class Region:
         return bool(self.within(points).all())
 
 
-
 def _distance_squared(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     d = a - b
     return np.einsum("vi,vi->v", d, d)
