@@ -220,7 +220,7 @@ def test_scene_file_settings_are_checked_with_their_line(tmp_path, capsys):
     path.write_text(VALLEY + "  backend: magma\n" + KEYS)
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
-    assert f"{path}:9:12: correction.backend:" in err and "auto | cholmod | cholespy | splu" in err
+    assert f"{path}:9:12: correction.backend:" in err and "auto | pardiso | cholmod | cholespy | splu" in err
     path.write_text(VALLEY + "  tolerance: 0\n" + KEYS)
     assert main(["validate", str(path)]) == 2
     assert f"{path}:9:14: correction.tolerance:" in capsys.readouterr().err

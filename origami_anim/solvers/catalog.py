@@ -357,7 +357,7 @@ class HingeKinematic(PinHooks, RigidFrames, Solver):
             self.held.store_poses(out[0][j], out[1][j], j)
 
 
-NEWTON_BACKENDS = ("auto", "cholmod", "cholespy", "splu")
+NEWTON_BACKENDS = ("auto", "pardiso", "cholmod", "cholespy", "splu")
 
 
 def _newton_contact(pattern, effects):

@@ -82,7 +82,7 @@ TRIES = 6
 """Attempts per iteration of a frame whose step is refused, each at ten times the damping."""
 BACKTRACKS = 6
 """Halvings of a step that would still fold a crease through before the frame's step is refused."""
-BACKENDS = ("cholmod", "cholespy", "splu")
+BACKENDS = ("pardiso", "cholmod", "cholespy", "splu")
 HALVINGS = 3
 """Halvings of a step that raised the energy, tried before the frame's step is refused (a new
 factorisation at ten times the damping): most such steps overshot along a soft mode."""
@@ -105,8 +105,11 @@ def initial_damping(pattern: CreasePattern) -> float:
 
 
 def available_backends() -> tuple[str, ...]:
-    """The sparse Cholesky backends importable here, best first (splu, scipy's, always)."""
-    found = []
+    """The sparse Cholesky backends importable here, best first (splu, scipy's, always): MKL PARDISO
+    factorises the 10,000-face vertex system in about 0.4 of CHOLMOD's time (solvers/pardiso.py)."""
+    from origami_anim.solvers import pardiso
+
+    found = ["pardiso"] if pardiso.available() else []
     try:
         import sksparse.cholmod  # noqa: F401  (importable: the backend is there)
         found.append("cholmod")
@@ -220,6 +223,15 @@ class Factorisation:
             raise ValueError(f"newton: backend {backend!r} is not one of {', '.join(BACKENDS)}")
         self.backend = backend
         self._symbolic = None  # cholmod: the analysis, kept for every later matrix of the pattern
+        self._pool = None  # pardiso: the layout's handles (an analysis each) and their factor slots
+
+    def slot(self, matrix: sparse.csc_matrix):
+        """pardiso: a factor slot on this layout's analysis (made at the first matrix)."""
+        if self._pool is None:
+            from origami_anim.solvers.pardiso import Pool
+
+            self._pool = Pool(matrix.indptr, matrix.indices)
+        return self._pool.slot()
 
     def analysis(self, matrix: sparse.csc_matrix):
         """cholmod's symbolic factor of this layout (made at the first matrix), else None."""
@@ -236,9 +248,9 @@ class FrameFactor:
 
     def __init__(self, shared: Factorisation):
         self.shared = shared
-        self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled)
+        self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled); pardiso: its slot
         self._solve = None
-        self.faces = None  # (inverse, maps, projected) of its frame the factor was made with, for a chord step
+        self.faces = None  # ((inverse, maps, projected) of all frames, its frame) it was made with, for a chord step
 
     @property
     def backend(self) -> str:
@@ -246,7 +258,12 @@ class FrameFactor:
 
     def factorise(self, matrix: sparse.csc_matrix) -> None:
         """Factorise `matrix` (of this layout) for the next solves."""
-        if self.backend == "cholmod":
+        if self.backend == "pardiso":
+            if self._numeric is None:
+                self._numeric = self.shared.slot(matrix)
+            self._numeric.factorise(matrix)
+            self._solve = self._numeric.solve
+        elif self.backend == "cholmod":
             self._solve = self._cholmod(matrix)
         elif self.backend == "cholespy":
             import cholespy
@@ -516,8 +533,7 @@ def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
     rho = residuals(pattern, corners)
     before = np.einsum("nci,nci->n", rho, rho)
     factors = state.free_factors
-    inverse, maps, projected = (np.stack(parts) for parts in zip(*(factor.faces for factor in factors)))
-    linear = Linearisation(inverse, maps, projected)
+    linear = _made_with(factors)
     linear.system, linear.factors, linear.factor = state.free_system, factors, factors[0]
     state.linear = linear
     state.slack = _slack(state)
@@ -532,6 +548,17 @@ def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     state.chords += int(keep.sum())
     return keep
+
+
+def _made_with(factors) -> "Linearisation":
+    """The face parts the `factors` were made with, one frame each: the Linearisation itself where
+    they are its frames in order (no copy: at 10,000 faces a copy of 4 frames' parts, 58 MB, took
+    8-44 ms), else the frames gathered."""
+    made = [factor.faces for factor in factors]
+    first = made[0][0]
+    if all(parts is first for parts, _ in made) and [k for _, k in made] == list(range(len(first[0]))):
+        return Linearisation(*first)
+    return Linearisation(*(np.stack([parts[i][k] for parts, k in made]) for i in range(3)))
 
 
 def _on_frames(state: NewtonState, frames: np.ndarray, step) -> np.ndarray:
@@ -705,9 +732,10 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
         raise ConvergenceError("newton: a face's damped block is singular or not finite")
     linear = Linearisation(inverse, maps, projected)
     linear.hold = holds
+    parts = (inverse, maps, projected)  # shared by the frames' factors (no cycle through the Linearisation)
     for k, factor in enumerate(factors):
         factor.factorise(system.matrix(data[k * system.nnz:(k + 1) * system.nnz]))
-        factor.faces = None if holds is not None else (inverse[k], maps[k], projected[k])
+        factor.faces = None if holds is not None else (parts, k)
     linear.system, linear.factors, linear.factor = system, factors, factors[0]
     state.factorisations += n
     state.linear = linear
