@@ -34,6 +34,7 @@ for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUM
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
+import inspect  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -137,7 +138,10 @@ def counting(method, kernel):
                 return super().init(pattern, start, frames)
             hint = None if self.sides is None else self.sides[frames]
             backend = None if self.backend == "auto" else self.backend
-            return kernel.NewtonState(pattern, start, self.root, hint, backend, self.holdable)
+            # a kernel that starts from the projection's iterations does so here as the solver has it
+            # run (no pin, no contact in these cases); older kernels have no such start
+            prestart = {"prestart": True} if "prestart" in inspect.signature(kernel.NewtonState).parameters else {}
+            return kernel.NewtonState(pattern, start, self.root, hint, backend, self.holdable, **prestart)
 
         def step(self, state, active=None):
             kernel.newton_step(state, active)

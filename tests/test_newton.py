@@ -16,7 +16,7 @@ from origami_anim.model import generators as gen
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.poses import orthonormality_error
 from origami_anim.model.scene import Correction
-from origami_anim.solvers import catalog, newton
+from origami_anim.solvers import catalog, newton, pardiso
 
 PERTURBED = dict(distance=0.01, angle=0.01)
 
@@ -164,6 +164,16 @@ def test_the_symbolic_analysis_is_made_once_per_pattern():
         analysis = state.factor.shared._symbolic
         newton.newton_step(again)
         assert again.factor.shared._symbolic is analysis
+    if state.backend == "pardiso":  # one handle (one analysis), a factor slot per frame, slots handed back
+        pool = state.factor.shared._pool
+        newton.newton_step(again)
+        assert again.factor.shared._pool is pool and len(pool.handles) == 1
+        assert len({f._numeric.mnum for f in state.factors + again.factors}) == 4
+        del state, again
+        import gc
+
+        gc.collect()
+        assert len(pool.handles[0].free) == pardiso.SLOTS
 
 
 def test_only_the_open_frames_are_factorised():

@@ -170,9 +170,16 @@ class VertexSystem:
         self.diagonal_slots = inverse[len(va) * 9:]
 
     def matrix(self, data: np.ndarray) -> sparse.csc_matrix:
-        """The block-diagonal matrix of all frames from its (N nnz,) values in this layout."""
-        n = self.frames * self.size
-        return sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
+        """The block-diagonal matrix of all frames from its (N nnz,) values in this layout: a shallow
+        copy of one matrix of the layout with these values (scipy's constructor checks the index
+        arrays, 5 ms a matrix at 10,000 faces)."""
+        template = self.__dict__.get("_template")
+        if template is None:
+            n = self.frames * self.size
+            template = self._template = sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
+        out = copy.copy(template)
+        out.data = data
+        return out
 
 
 def _hold_attachments(pattern: CreasePattern, creases: np.ndarray):
@@ -706,7 +713,7 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     system, factors = (state.system, state.factors) if holds is not None else (state.free_system, state.free_factors)
     n, f = len(arms), pattern.n_faces
     table, real = pattern.padded_face_corners
-    maps = np.zeros((n, f, system.attached.shape[1], 3, 6))  # the kernel writes the corners' B_c
+    data, maps, inverse, projected = _buffers(state, system, factors, holds is not None)
     hold_hess = np.zeros((0, 0, 6, 6))
     extra = None
     if holds is not None:
@@ -721,9 +728,6 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     if state.fixed is not None:
         still[state.fixed] = True
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
-    data = np.zeros(n * system.nnz)
-    inverse = np.empty((n, f, 6, 6))
-    projected = np.empty(maps.shape)
     _eliminate_faces(arms[:, table], real, hold_hess, state.damping, still, system.block_slots,
                      system.diagonal_slots, diagonal, system.nnz, data, maps, inverse, projected)
     if extra is not None:
@@ -739,6 +743,28 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     linear.system, linear.factors, linear.factor = system, factors, factors[0]
     state.factorisations += n
     state.linear = linear
+
+
+def _buffers(state: NewtonState, system: VertexSystem, factors: list, holds: bool):
+    """The linearisation's arrays for these frames' `factors`: the matrices' values (zeros), the maps
+    (N, F, A, 3, 6; zeros but for the corners' B_c entries, which the kernel writes), K and P. The
+    last linearisation's, again, where it was of the same factors (its parts are then referenced
+    by nothing else: every one of these factors takes the new ones): fresh arrays cost their first
+    touch, at 10,000 faces 70 of the kernel's 100 ms for 4 frames."""
+    n, f = len(factors), state.pattern.n_faces
+    key = tuple(map(id, factors))
+    cache = state.__dict__.setdefault("_buffers", {})
+    kept = cache.get(id(system))
+    if kept is not None and kept[0] == key:
+        data, maps, inverse, projected = kept[1]
+        data[:] = 0.0
+        if holds:
+            maps[:] = 0.0  # its hold rows are written anew
+        return data, maps, inverse, projected
+    maps = np.zeros((n, f, system.attached.shape[1], 3, 6))
+    arrays = (np.zeros(n * system.nnz), maps, np.empty((n, f, 6, 6)), np.empty((n, f, maps.shape[2] * 3, 6)))
+    cache[id(system)] = (key, arrays)
+    return arrays
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
