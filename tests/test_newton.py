@@ -486,3 +486,28 @@ def test_no_projected_start_where_an_effect_moves_faces(monkeypatch):
     free = replace(scene, effects=())
     correct_scene(free, raw, free.correction)
     assert called
+
+
+def test_the_compiled_residual_pass_is_the_gradient_and_energy_of_the_vertex_means():
+    """`_residual_terms` against the whole-array definitions: rho = x_c - mean of v's copies,
+    E = sum |rho|^2, g_f = [sum rho_c, sum a_c x rho_c]; `_moved_linearly` against the step's
+    linear model and its second-order term."""
+    from origami_anim.metrics.gaps import to_vertex_mean
+    from origami_anim.model.rotations import cross
+
+    scene, start = folded_case("miura", n=4, frames=2)
+    pattern = scene.pattern
+    rng = np.random.default_rng(3)
+    corners = start.corners(pattern) + 0.01 * rng.standard_normal((2, pattern.n_corners, 3))
+    arms = rng.standard_normal(corners.shape)
+    rho = -to_vertex_mean(pattern, corners)
+    e, grad = newton._residual_terms(pattern, corners, arms)
+    assert np.allclose(e, np.einsum("nci,nci->n", rho, rho), rtol=1e-12, atol=0)
+    assert np.allclose(grad, newton._face_gradient(pattern, arms, rho), rtol=1e-12, atol=1e-15)
+    delta = rng.standard_normal((2, pattern.n_faces, 6))
+    f = pattern.face_of_corner
+    moved, curve = np.empty(corners.shape), np.empty(corners.shape)
+    newton._moved_linearly(corners, arms, delta, f, False, moved)
+    newton._moved_linearly(corners, arms, delta, f, True, curve)
+    assert np.allclose(moved, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms), rtol=1e-13, atol=1e-15)
+    assert np.allclose(curve, cross(delta[:, f, 3:], cross(delta[:, f, 3:], arms)), rtol=1e-13, atol=1e-15)

@@ -44,7 +44,7 @@ from numba import njit
 from scipy import sparse
 
 from origami_anim.errors import ConvergenceError
-from origami_anim.metrics.gaps import gap_stats, to_vertex_mean
+from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_normalize, quat_rotate
@@ -456,16 +456,77 @@ def corners_of(pattern, rot, pos) -> np.ndarray:
     return pos[:, f] + quat_rotate(rot[:, f], pattern.corner_local)
 
 
-def residuals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
-    """r_c - x_v for every corner, x_v its vertex's mean (the best vertex for these poses), (N, C, 3)."""
-    from origami_anim.metrics.gaps import to_vertex_mean
-
-    return -to_vertex_mean(pattern, corners)
-
-
 def energy(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
-    r = residuals(pattern, corners)
-    return np.einsum("nci,nci->n", r, r)
+    """E per frame, (N,): one compiled pass (`_residual_terms`)."""
+    return _residual_terms(pattern, corners)[0]
+
+
+def _residual_terms(pattern: CreasePattern, values: np.ndarray, arms: np.ndarray | None = None):
+    """For per-corner `values` (N, C, 3) (corners, or any field on them), rho_c = v_c - mean over
+    v's copies: sum |rho|^2 per frame (N,) and, with `arms`, each face's g_f = [sum rho_c,
+    sum a_c x rho_c] (N, F, 6) (else None): rho_c = r_c - x_v for corners, x_v its vertex's mean (the
+    best vertex for these poses). One compiled pass for what took eight whole-array passes."""
+    n = len(values)
+    out = np.zeros(n)
+    grad = np.zeros((n, pattern.n_faces if arms is not None else 0, 6))
+    _residual_pass(np.ascontiguousarray(values, dtype=float),
+                   np.ascontiguousarray(arms) if arms is not None else np.zeros((0, 0, 3)),
+                   pattern.face_of_corner, pattern.vertex_of_corner, pattern.copy_count, out, grad)
+    return out, (grad if arms is not None else None)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _residual_pass(values, arms, face_of_corner, vertex_of_corner, copy_count, energy_out, grad):
+    n, c_count = values.shape[0], values.shape[1]
+    means = np.zeros((copy_count.shape[0], 3))
+    gradient = arms.shape[0] > 0
+    for k in range(n):
+        means[:] = 0.0
+        for c in range(c_count):
+            v = vertex_of_corner[c]
+            for i in range(3):
+                means[v, i] += values[k, c, i]
+        for v in range(means.shape[0]):
+            w = 1.0 / max(copy_count[v], 1)
+            for i in range(3):
+                means[v, i] *= w
+        total = 0.0
+        for c in range(c_count):
+            v = vertex_of_corner[c]
+            rx = values[k, c, 0] - means[v, 0]
+            ry = values[k, c, 1] - means[v, 1]
+            rz = values[k, c, 2] - means[v, 2]
+            total += rx * rx + ry * ry + rz * rz
+            if gradient:
+                f = face_of_corner[c]
+                ax, ay, az = arms[k, c, 0], arms[k, c, 1], arms[k, c, 2]
+                grad[k, f, 0] += rx
+                grad[k, f, 1] += ry
+                grad[k, f, 2] += rz
+                grad[k, f, 3] += ay * rz - az * ry
+                grad[k, f, 4] += az * rx - ax * rz
+                grad[k, f, 5] += ax * ry - ay * rx
+        energy_out[k] = total
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _moved_linearly(corners, arms, delta, face_of_corner, curve, out):
+    """Per corner: `out` = corners + dp_f + w_f x a_c (curve false: the step's linear
+    model), or w_f x (w_f x a_c) (curve true: its second-order term, the geodesic acceleration's)."""
+    for k in range(corners.shape[0]):
+        for c in range(corners.shape[1]):
+            f = face_of_corner[c]
+            wx, wy, wz = delta[k, f, 3], delta[k, f, 4], delta[k, f, 5]
+            ax, ay, az = arms[k, c, 0], arms[k, c, 1], arms[k, c, 2]
+            tx, ty, tz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # w x a
+            if curve:
+                out[k, c, 0] = wy * tz - wz * ty
+                out[k, c, 1] = wz * tx - wx * tz
+                out[k, c, 2] = wx * ty - wy * tx
+            else:
+                out[k, c, 0] = corners[k, c, 0] + delta[k, f, 0] + tx
+                out[k, c, 1] = corners[k, c, 1] + delta[k, f, 1] + ty
+                out[k, c, 2] = corners[k, c, 2] + delta[k, f, 2] + tz
 
 
 # ------------------------------------------------------------------ one step
@@ -537,14 +598,13 @@ def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
     pattern = state.pattern
     corners = state.corners()
     arms = corners - state.pos[:, pattern.face_of_corner]
-    rho = residuals(pattern, corners)
-    before = np.einsum("nci,nci->n", rho, rho)
+    before, grad = _residual_terms(pattern, corners, arms)
     factors = state.free_factors
     linear = _made_with(factors)
     linear.system, linear.factors, linear.factor = state.free_system, factors, factors[0]
     state.linear = linear
     state.slack = _slack(state)
-    delta = _step(state, _face_gradient(pattern, arms, rho))
+    delta = _step(state, grad)
     trial = _trial(state, delta)
     after = energy(pattern, trial[3])
     keep = ((after <= CHORD_GAIN * before) | (after <= floor)) & np.isfinite(after) & ~_crossed(state, trial).any(axis=1)
@@ -591,8 +651,7 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     pattern = state.pattern
     corners = state.corners()
     arms = corners - state.pos[:, pattern.face_of_corner]  # (N, C, 3): R_f l_c
-    rho = residuals(pattern, corners)
-    before = np.einsum("nci,nci->n", rho, rho)
+    before, grad = _residual_terms(pattern, corners, arms)
     if not np.isfinite(before).all():
         raise ConvergenceError(f"newton: frame {', '.join(map(str, np.flatnonzero(~np.isfinite(before))[:5]))} has a "
                                "face pose that is not finite (NaN/Inf): nothing to close from")
@@ -602,7 +661,6 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
         return open_
     if not open_.all():
         return _try_step(state, open_)
-    grad = _face_gradient(pattern, arms, rho)
     state.slack = _slack(state)
     held = np.zeros(state.angles.shape, dtype=bool)
     holdable = np.zeros(state.angles.shape[1], dtype=bool)
@@ -655,11 +713,10 @@ def _accelerated(state: NewtonState, arms, delta, trial):
     solved with the same factor, d2 = -1/2 H^-1 J^T c''; kept per frame where
     2 |d2| / |d| <= ACCELERATION_RATIO and it folds no crease through that the plain step did not."""
     pattern = state.pattern
-    f = pattern.face_of_corner
-    turn = np.broadcast_to(delta[:, f, 3:], arms.shape)
-    curve = cross(turn, cross(turn, arms))
-    curve = -to_vertex_mean(pattern, curve)  # its part the vertices cannot take up (c'' - mean_v)
-    second = 0.5 * _step(state, _face_gradient(pattern, arms, curve))
+    curve = np.empty(arms.shape)
+    _moved_linearly(arms, arms, np.ascontiguousarray(delta), pattern.face_of_corner, True, curve)
+    # its part the vertices cannot take up (c'' - mean_v), as a gradient
+    second = 0.5 * _step(state, _residual_terms(pattern, curve, arms)[1])
     ratio = 2.0 * np.linalg.norm(second.reshape(len(delta), -1), axis=1) / np.maximum(
         np.linalg.norm(delta.reshape(len(delta), -1), axis=1), np.finfo(float).tiny)
     use = ratio <= ACCELERATION_RATIO
@@ -676,9 +733,9 @@ def _accelerated(state: NewtonState, arms, delta, trial):
 def _gain(state: NewtonState, corners, arms, delta, before, after) -> np.ndarray:
     """(N,) the energy a step removed, and what its linear model (corners moved by dp_f + w_f x a_c,
     vertices to their means) said it would: near each other where the model holds."""
-    f = state.pattern.face_of_corner
-    predicted = energy(state.pattern, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms))
-    return before - after, before - predicted
+    predicted = np.empty(corners.shape)
+    _moved_linearly(corners, arms, np.ascontiguousarray(delta), state.pattern.face_of_corner, False, predicted)
+    return before - after, before - energy(state.pattern, predicted)
 
 
 def _backtrack(state, delta, trial, before, after, floor, active):
