@@ -13,6 +13,7 @@ from origami_anim.correction import correct_scene
 from origami_anim.interpolation import interpolate, schedule
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import generators as gen
+from origami_anim.model import kinematics
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.poses import orthonormality_error
 from origami_anim.model.scene import Correction
@@ -386,7 +387,7 @@ def test_a_projected_start_is_nearer_closure_with_the_root_where_the_frame_has_i
     scene, start = folded_case("miura", n=6, frames=2)
     pattern = scene.pattern
     angles = newton.NewtonState(pattern, start, root=3).angles
-    moved, took = newton.projected_start(pattern, start, 3, angles)
+    moved, took, _ = newton.projected_start(pattern, start, 3, angles)
     assert took.all()
     assert (gap_stats(pattern, moved.corners(pattern))[0] < 0.1 * gap_stats(pattern, start.corners(pattern))[0]).all()
     assert np.array_equal(moved.rot[:, 3], start.rot[:, 3]) and np.array_equal(moved.pos[:, 3], start.pos[:, 3])
@@ -403,10 +404,14 @@ def test_a_projected_start_that_would_fold_a_crease_through_or_is_not_finite_is_
     crease = np.argmin(np.abs(np.abs(angles[1]) - 0.5))
     angles[1, crease] = -np.sign(angles[1, crease]) * (np.pi - 1e-3)
     start.pos[2, 5, 1] = np.nan
-    moved, took = newton.projected_start(pattern, start, 0, angles)
+    moved, took, moved_angles = newton.projected_start(pattern, start, 0, angles)
     assert took.tolist() == [True, False, False]
     assert np.array_equal(moved.pos[1], start.pos[1]) and np.array_equal(moved.rot[1], start.rot[1])
     assert np.isnan(moved.pos[2]).any()
+    assert np.array_equal(moved_angles[1:], angles[1:])  # the frames not taken keep their angles
+    # the taken frame's angles are its moved poses', followed continuously from its own
+    refolded = kinematics.fold_angles(pattern, moved, np.sign(angles))[0]
+    assert np.abs(moved_angles[0] - refolded).max() < 1e-12 and np.abs(moved_angles[0] - angles[0]).max() < 0.1
 
 
 def test_the_projected_start_closes_large_patterns_in_fewer_factorisations(monkeypatch):

@@ -329,11 +329,12 @@ the start up to 20 % larger on the perturbed Miura-ori, 0.4-18 % smaller on the 
 
 
 def projected_start(pattern: CreasePattern, poses: Poses, root: int, angles: np.ndarray,
-                    iterations: int | None = None) -> tuple[Poses, np.ndarray]:
+                    iterations: int | None = None) -> tuple[Poses, np.ndarray, np.ndarray]:
     """The frames after `iterations` projection steps, each moved rigidly so its root face is where
-    it started (the gauge), and which frames took them (N,): a frame keeps its own start where
-    the projection is not finite or carries a crease past flat (its fold `angles` (N, K),
-    followed continuously), so no crease is folded through and a NaN start is still refused."""
+    it started (the gauge), which frames took them (N,), and the frames' fold angles (N, K): a
+    frame keeps its own start where the projection is not finite or carries a crease past flat
+    (its fold `angles`, followed continuously), so no crease is folded through and a NaN start is
+    still refused."""
     from origami_anim.solvers import projection
 
     iterations = PRESTART_ITERATIONS if iterations is None else iterations
@@ -350,7 +351,8 @@ def projected_start(pattern: CreasePattern, poses: Poses, root: int, angles: np.
         through = ((np.abs(after) > np.pi + FLAT_SLACK) & (np.abs(after) > np.abs(angles))).any(axis=1)
     took = np.isfinite(rot).all(axis=(1, 2)) & np.isfinite(pos).all(axis=(1, 2)) & ~through
     keep = took[:, None, None]
-    return Poses(np.where(keep, rot, poses.rot), np.where(keep, pos, poses.pos)), took
+    return (Poses(np.where(keep, rot, poses.rot), np.where(keep, pos, poses.pos)), took,
+            np.where(took[:, None], after, angles))
 
 
 # ------------------------------------------------------------------ state
@@ -372,10 +374,8 @@ class NewtonState:
         self.prestarted = np.zeros(n, dtype=bool)  # frames that started from the projection's iterations
         self.chordless = np.zeros(n, dtype=bool)  # frames whose chord step was refused once: full steps only
         if prestart and PRESTART_ITERATIONS > 0 and pattern.n_faces >= PRESTART_FACES:
-            start, self.prestarted = projected_start(pattern, Poses(self.rot, self.pos), root, self.angles)
+            start, self.prestarted, self.angles = projected_start(pattern, Poses(self.rot, self.pos), root, self.angles)
             self.rot, self.pos = start.rot, start.pos
-            raw = kinematics.fold_angles(pattern, start, np.sign(self.angles))
-            self.angles = np.where(self.prestarted[:, None], self.angles + _wrap(raw - self.angles), self.angles)
         self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
