@@ -64,12 +64,13 @@ GAP = 1e-9
 TARGET_MS = 100.0
 MAX_ITERATIONS = 30
 TIMED_ONCE_S = 5.0
+BACKEND = ["auto"]  # --backend: the sparse Cholesky of both newton rows (auto: each kernel's best installed)
 
 
 def settings(solver: str, carry: bool = False) -> Correction:
     """Until the worst gap is <= GAP, at most 30 iterations; newton's own refusal of a frame left
     open is turned off here (tolerance 1) so the figure shows how far such a frame got."""
-    extra = {"tolerance": 1.0} if solver == "newton" else {}
+    extra = {"tolerance": 1.0, "backend": BACKEND[0]} if solver == "newton" else {}
     return Correction.from_flat(solver=solver, until_gap=GAP, max_iterations=MAX_ITERATIONS, carry=carry, **extra)
 
 
@@ -137,7 +138,7 @@ def counting(method, kernel):
             if kernel is newton:
                 return super().init(pattern, start, frames)
             hint = None if self.sides is None else self.sides[frames]
-            backend = None if self.backend == "auto" else self.backend
+            backend = self.backend if self.backend in kernel.available_backends() else None  # else its best
             # a kernel that starts from the projection's iterations does so here as the solver has it
             # run (no pin, no contact in these cases); older kernels have no such start
             prestart = {"prestart": True} if "prestart" in inspect.signature(kernel.NewtonState).parameters else {}
@@ -279,12 +280,17 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", default="main", help="git revision whose newton.py is the baseline "
                                                                "('none': no baseline)")
     parser.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    parser.add_argument("--backend", default="auto", choices=("auto", "pardiso", "cholmod", "cholespy", "splu"),
+                        help="newton's sparse Cholesky, for this tree and the baseline (auto: each its best installed; "
+                             "a baseline without the one named falls back to its best)")
     record.add_arguments(parser)
     args = parser.parse_args(argv)
+    BACKEND[0] = args.backend
     baseline_name = record.resolved(args.baseline)  # a branch's commit as it is when loaded, not when recorded
     baseline = None if args.baseline == "none" else load_baseline(args.baseline)
     load = os.getloadavg()
-    print(f"newton solver (sparse Cholesky: {newton.best_backend()}), until the worst gap <= {GAP:g}; "
+    chosen = newton.best_backend() if args.backend == "auto" else args.backend
+    print(f"newton solver (sparse Cholesky: {chosen}), until the worst gap <= {GAP:g}; "
           f"{FRAMES} frames at once (carried: {CARRIED_INBETWEENS + 2} frames one by one), one thread, median of {args.repeats} runs; baseline: newton.py of "
           f"{args.baseline}; load average {load[0]:.1f} on {os.cpu_count()} cores")
     rows = run(args.sizes, args.repeats, args.families, args.cases, baseline)

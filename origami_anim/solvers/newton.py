@@ -257,7 +257,8 @@ class FrameFactor:
         self.shared = shared
         self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled); pardiso: its slot
         self._solve = None
-        self.faces = None  # ((inverse, maps, projected) of all frames, its frame) it was made with, for a chord step
+        self.faces = None  # (inverse, maps, projected) of its frame it was made with, for a chord step
+        self.parts = None  # its frame's linearisation arrays, refilled at each factorisation (`_frame_buffers`)
 
     @property
     def backend(self) -> str:
@@ -531,14 +532,15 @@ def _moved_linearly(corners, arms, delta, face_of_corner, curve, out):
 
 # ------------------------------------------------------------------ one step
 class Linearisation:
-    """One factorised system's face parts: each face's inverse block K_f (N, F, 6, 6), its
-    attachments' maps A (N, F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and
-    P = A K, and the holds it was made with."""
+    """One factorised system's face parts, a list with one array per frame (each frame's factor
+    owns its own, `_frame_buffers`): each face's inverse block K_f (F, 6, 6), its attachments'
+    maps A (F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and P = A K (F, 3A, 6),
+    and the holds it was made with."""
 
     def __init__(self, inverse, corner_maps, projected):
         self.inverse, self.corner_maps = inverse, corner_maps
         self.hold = None  # the held creases' (blocks, right-hand sides), if any
-        self.projected = projected  # P = A K, (N, F, 3A, 6)
+        self.projected = projected  # P = A K
 
 
 def newton_step(state: NewtonState, active=None) -> None:
@@ -618,14 +620,9 @@ def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
 
 
 def _made_with(factors) -> "Linearisation":
-    """The face parts the `factors` were made with, one frame each: the Linearisation itself where
-    they are its frames in order (no copy: at 10,000 faces a copy of 4 frames' parts, 58 MB, took
-    8-44 ms), else the frames gathered."""
-    made = [factor.faces for factor in factors]
-    first = made[0][0]
-    if all(parts is first for parts, _ in made) and [k for _, k in made] == list(range(len(first[0]))):
-        return Linearisation(*first)
-    return Linearisation(*(np.stack([parts[i][k] for parts, k in made]) for i in range(3)))
+    """The face parts the `factors` were made with, one frame each (their own arrays, no copy: at
+    10,000 faces a copy of 4 frames' parts, 58 MB, took 8-44 ms)."""
+    return Linearisation(*([factor.faces[i] for factor in factors] for i in range(3)))
 
 
 def _on_frames(state: NewtonState, frames: np.ndarray, step) -> np.ndarray:
@@ -770,58 +767,59 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     system, factors = (state.system, state.factors) if holds is not None else (state.free_system, state.free_factors)
     n, f = len(arms), pattern.n_faces
     table, real = pattern.padded_face_corners
-    data, maps, inverse, projected = _buffers(state, system, factors, holds is not None)
     hold_hess = np.zeros((0, 0, 6, 6))
-    extra = None
     if holds is not None:
         frame, face, slot, j, normal, w2 = (holds[k] for k in ("frame", "face", "slot", "j", "n", "w2"))
         hold_hess = np.zeros((n, f, 6, 6))
         np.add.at(hold_hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
-        maps[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
+        hold_rows = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
-    maps = maps.reshape(n, f, -1, 6)
     still = np.zeros(f, dtype=bool)  # faces a step leaves where they are: the root (the gauge), pinned faces
     still[state.root] = True
     if state.fixed is not None:
         still[state.fixed] = True
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
-    _eliminate_faces(arms[:, table], real, hold_hess, state.damping, still, system.block_slots,
-                     system.diagonal_slots, diagonal, system.nnz, data, maps, inverse, projected)
-    if extra is not None:
-        np.add.at(data, system.block_slots[face, slot, slot] + (frame * system.nnz)[:, None, None], extra)
-    if not np.isfinite(data.sum()):
-        raise ConvergenceError("newton: a face's damped block is singular or not finite")
-    linear = Linearisation(inverse, maps, projected)
+    arms = arms[:, table]
+    parts = []
+    for k, factor in enumerate(factors):  # each frame into its own factor's arrays
+        data, maps, inverse, projected = _frame_buffers(factor, system, f, holds is not None)
+        if holds is not None:
+            mine = frame == k
+            maps[face[mine], slot[mine]] = hold_rows[mine]
+        maps = maps.reshape(f, -1, 6)
+        _eliminate_faces(arms[k:k + 1], real, hold_hess[k:k + 1], state.damping[k:k + 1], still, system.block_slots,
+                         system.diagonal_slots, diagonal[k:k + 1], system.nnz, data, maps[None], inverse[None],
+                         projected[None])
+        if holds is not None:
+            np.add.at(data, system.block_slots[face[mine], slot[mine], slot[mine]], extra[mine])
+        if not np.isfinite(data.sum()):
+            raise ConvergenceError("newton: a face's damped block is singular or not finite")
+        factor.factorise(system.matrix(data))
+        factor.faces = None if holds is not None else (inverse, maps, projected)
+        parts.append((inverse, maps, projected))
+    linear = Linearisation(*([p[i] for p in parts] for i in range(3)))
     linear.hold = holds
-    parts = (inverse, maps, projected)  # shared by the frames' factors (no cycle through the Linearisation)
-    for k, factor in enumerate(factors):
-        factor.factorise(system.matrix(data[k * system.nnz:(k + 1) * system.nnz]))
-        factor.faces = None if holds is not None else (parts, k)
     linear.system, linear.factors, linear.factor = system, factors, factors[0]
     state.factorisations += n
     state.linear = linear
 
 
-def _buffers(state: NewtonState, system: VertexSystem, factors: list, holds: bool):
-    """The linearisation's arrays for these frames' `factors`: the matrices' values (zeros), the maps
-    (N, F, A, 3, 6; zeros but for the corners' B_c entries, which the kernel writes), K and P. The
-    last linearisation's, again, where it was of the same factors (its parts are then referenced
-    by nothing else: every one of these factors takes the new ones): fresh arrays cost their first
-    touch, at 10,000 faces 70 of the kernel's 100 ms for 4 frames."""
-    n, f = len(factors), state.pattern.n_faces
-    key = tuple(map(id, factors))
-    cache = state.__dict__.setdefault("_buffers", {})
-    kept = cache.get(id(system))
-    if kept is not None and kept[0] == key:
-        data, maps, inverse, projected = kept[1]
-        data[:] = 0.0
-        if holds:
-            maps[:] = 0.0  # its hold rows are written anew
-        return data, maps, inverse, projected
-    maps = np.zeros((n, f, system.attached.shape[1], 3, 6))
-    arrays = (np.zeros(n * system.nnz), maps, np.empty((n, f, 6, 6)), np.empty((n, f, maps.shape[2] * 3, 6)))
-    cache[id(system)] = (key, arrays)
-    return arrays
+def _frame_buffers(factor, system: VertexSystem, f: int, holds: bool):
+    """One frame's linearisation arrays, its `factor`'s own, made at its first linearisation and
+    refilled at every later one (a factor's parts are only ever those of its last factorisation):
+    the matrix's values (zeros), the maps (F, A, 3, 6; zeros but for the corners' B_c entries,
+    which the kernel writes), K and P. Fresh arrays cost their first touch: at 10,000 faces 70 of
+    the elimination's 100 ms for 4 frames, up to 200 ms on a loaded machine."""
+    kept = getattr(factor, "parts", None)
+    if kept is None or kept[1].shape[:2] != (f, system.attached.shape[1]) or len(kept[0]) != system.nnz:
+        maps = np.zeros((f, system.attached.shape[1], 3, 6))
+        kept = (np.zeros(system.nnz), maps, np.empty((f, 6, 6)), np.empty((f, maps.shape[1] * 3, 6)))
+        factor.parts = kept
+        return kept
+    kept[0][:] = 0.0
+    if holds:
+        kept[1][:] = 0.0  # its hold rows are written anew
+    return kept
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -956,11 +954,14 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
         frame, face, slot = holds["frame"], holds["face"], holds["slot"]
         np.add.at(grad, (frame, face), (holds["w2"] * holds["h0"])[:, None] * holds["j"])
         slot_rhs[frame, face, slot] = -(holds["w2"] * holds["h0"])[:, None] * holds["n"]
-    rhs = np.zeros((n, pattern.n_vertices, 3))
-    _vertex_rhs(linear.projected, grad, system.attached, system.attached_vertex, slot_rhs, rhs)
-    dx = np.stack([factor.solve(frame.reshape(-1)) for factor, frame in zip(linear.factors, rhs)]).reshape(n, -1, 3)
     delta = np.empty((n, f, 6))
-    _face_steps(linear.corner_maps, linear.inverse, dx, system.attached, system.attached_vertex, grad, delta)
+    for k, factor in enumerate(linear.factors):  # each frame's parts and factor are its own
+        rhs = np.zeros((1, pattern.n_vertices, 3))
+        _vertex_rhs(linear.projected[k][None], grad[k:k + 1], system.attached, system.attached_vertex,
+                    slot_rhs[k:k + 1], rhs)
+        dx = factor.solve(rhs.reshape(-1)).reshape(1, -1, 3)
+        _face_steps(linear.corner_maps[k][None], linear.inverse[k][None], dx, system.attached, system.attached_vertex,
+                    grad[k:k + 1], delta[k:k + 1])
     return delta
 
 
