@@ -516,3 +516,13 @@ def test_the_compiled_residual_pass_is_the_gradient_and_energy_of_the_vertex_mea
     newton._moved_linearly(corners, arms, delta, f, True, curve)
     assert np.allclose(moved, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms), rtol=1e-13, atol=1e-15)
     assert np.allclose(curve, cross(delta[:, f, 3:], cross(delta[:, f, 3:], arms)), rtol=1e-13, atol=1e-15)
+
+
+def test_pardiso_runs_on_one_thread_where_it_is_installed():
+    """MKL's threading layer is set to sequential before its first call: the project's parallelism
+    is worker processes, as CHOLMOD's serial BLAS assumes."""
+    if not pardiso.available():
+        pytest.skip("pypardiso (MKL) is not installed")
+    from pypardiso.pardiso_wrapper import PyPardisoSolver
+
+    assert PyPardisoSolver().libmkl.MKL_Get_Max_Threads() == 1

@@ -6,7 +6,8 @@ Marquardt (Gauss-Newton with damping) over the poses of all faces and the vertex
 once: a corner's residual r_c - x_v depends on one face and one vertex, so the faces' 6 x 6 blocks
 are eliminated face by face (a batched 6 x 6 inverse) and what is left is one sparse symmetric
 system in the vertex positions, 3 unknowns a vertex, coupled only within a face. Its pattern is
-the pattern's, so its symbolic Cholesky factorisation is made once per pattern and reused by every
+the pattern's, so its symbolic Cholesky factorisation (MKL PARDISO where pypardiso is installed,
+solvers/pardiso.py; else CHOLMOD, cholespy, splu) is made once per pattern and reused by every
 iteration and frame; each frame still open factorises its own values (a compiled scatter into the
 layout's CSC values), a closed frame nothing. A step that holds no crease adds its geodesic
 acceleration (the corners' second-order term along it, solved with the same factor), and a kept

@@ -31,10 +31,19 @@ IPARM = {0: 1,  # iparm values given here (0-based; the rest PARDISO's defaults)
          34: 1}  # zero-based indices
 
 
+SEQUENTIAL = 1  # MKL_THREADING_SEQUENTIAL
+"""MKL runs on one thread, as CHOLMOD's serial OpenBLAS does: the project's parallelism is processes
+(`--workers`), whose MKL threads would compete for the same cores (and an OpenMP pool started
+before a fork is not safe in the child). Set before MKL's first call, else it does not take."""
+
+
 def _library():
     from pypardiso.pardiso_wrapper import PyPardisoSolver  # finds MKL's mkl_rt as pypardiso does
 
-    call = PyPardisoSolver().libmkl.pardiso
+    mkl = PyPardisoSolver().libmkl
+    mkl.MKL_Set_Threading_Layer.restype = ctypes.c_int
+    mkl.MKL_Set_Threading_Layer(ctypes.c_int(SEQUENTIAL))
+    call = mkl.pardiso
     int_p, void_p = ctypes.POINTER(ctypes.c_int32), ctypes.c_void_p
     call.argtypes = [void_p, int_p, int_p, int_p, int_p, int_p, void_p, void_p, void_p, void_p, int_p, void_p, int_p,
                      void_p, void_p, int_p]
