@@ -119,6 +119,11 @@ def _release(pt, iparm, upper) -> None:
                   None, None, ctypes.byref(error))
 
 
+def _drop(handle: Analysis, mnum: int) -> None:
+    handle._call(0, mnum, np.zeros(len(handle.upper.take)), None, None)  # this factor's L only
+    handle.free.append(mnum)
+
+
 class Pool:
     """A layout's PARDISO handles, and their free factor slots."""
 
@@ -135,12 +140,13 @@ class Pool:
 
 
 class Slot:
-    """One frame's numeric factor in a PARDISO handle; its slot goes back to the pool when dropped."""
+    """One frame's numeric factor in a PARDISO handle; dropped, its factor's memory is released
+    (phase 0) and its slot goes back to the pool."""
 
     def __init__(self, handle: Analysis, mnum: int):
         self.handle, self.mnum = handle, mnum
         self._data = None
-        weakref.finalize(self, handle.free.append, mnum)
+        weakref.finalize(self, _drop, handle, mnum)
 
     def factorise(self, matrix) -> None:
         """Factorise `matrix` (the layout's symmetric CSC matrix)."""
