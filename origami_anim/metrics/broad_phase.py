@@ -18,6 +18,7 @@ loop replaces, so the loops here replace none and call only tests small enough t
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,8 +28,12 @@ from origami_anim.model.pattern import CreasePattern
 
 
 LEAF_FACES = 4
-"""Faces at most in a leaf: a leaf's faces are tested against each other and another leaf's pair
-by pair, which costs less than walking the last levels of the hierarchy."""
+"""Faces at most in a leaf: a leaf's faces are tested against each other pair by pair, which
+costs less than walking the last levels of the hierarchy."""
+
+CUT_FACES = 32
+"""Two distinct nodes of at most this many faces each are not opened further: the faces of each
+that meet their common box are tested pair by pair (`next_pairs`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,11 +52,19 @@ class FaceTree:
         return len(self.left)
 
     def node_boxes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Fresh arrays for `refit` to fill: the nodes' boxes (M, 6) and the faces' (F, 6)."""
-        return np.empty((self.n_nodes, 6)), np.empty((len(self.order), 6))
+        """Fresh arrays for `refit` to fill: the nodes' boxes (6, M) and the faces' (6, F)."""
+        return np.empty((6, self.n_nodes)), np.empty((6, len(self.order)))
 
     def tables(self):
         return self.left, self.first, self.last, self.order
+
+    @functools.cached_property
+    def _walk_sizes(self) -> tuple[int, int]:
+        return int(_stack_rows(self.left)), int((self.last - self.first)[self.left < 0].max(initial=1))
+
+    def walk_sizes(self) -> tuple[int, int]:
+        """The rows the walk's stack needs and the largest leaf's faces (made once)."""
+        return self._walk_sizes
 
 
 def face_tree(pattern: CreasePattern, leaf_faces: int | None = None) -> FaceTree:
@@ -98,33 +111,33 @@ def _median_split_tree(centroids, leaf_faces):
 
 @njit(cache=True)
 def refit(left, first, last, order, lo, hi, boxes, face_boxes):
-    """Every node's box (M, 6: lo, hi) and the faces' boxes in the tree's order (F, 6), from the
-    faces' boxes lo, hi (F, 3): children are numbered after their parent."""
+    """Every node's box (6, M: lo x, y, z, hi x, y, z) and the faces' boxes in the tree's order
+    (6, F), from the faces' boxes lo, hi (F, 3): children are numbered after their parent. Laid out
+    by coordinate, so the walk's tests of one face against a run of faces read each coordinate
+    from one contiguous row."""
     for k in range(len(order)):
         f = order[k]
         for i in range(3):
-            face_boxes[k, i], face_boxes[k, 3 + i] = lo[f, i], hi[f, i]
+            face_boxes[i, k], face_boxes[3 + i, k] = lo[f, i], hi[f, i]
     for node in range(len(left) - 1, -1, -1):
         a = left[node]
         if a < 0:
             for i in range(6):
-                boxes[node, i] = face_boxes[first[node], i]
+                boxes[i, node] = face_boxes[i, first[node]]
             for k in range(first[node] + 1, last[node]):
                 for i in range(3):
-                    boxes[node, i] = min(boxes[node, i], face_boxes[k, i])
-                    boxes[node, 3 + i] = max(boxes[node, 3 + i], face_boxes[k, 3 + i])
+                    boxes[i, node] = min(boxes[i, node], face_boxes[i, k])
+                    boxes[3 + i, node] = max(boxes[3 + i, node], face_boxes[3 + i, k])
         else:
             for i in range(3):
-                boxes[node, i] = min(boxes[a, i], boxes[a + 1, i])
-                boxes[node, 3 + i] = max(boxes[a, 3 + i], boxes[a + 1, 3 + i])
+                boxes[i, node] = min(boxes[i, a], boxes[i, a + 1])
+                boxes[3 + i, node] = max(boxes[3 + i, a], boxes[3 + i, a + 1])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _nodes_meet(boxes, a, b):
-    for i in range(3):
-        if boxes[a, i] > boxes[b, 3 + i] or boxes[b, i] > boxes[a, 3 + i]:
-            return False
-    return True
+    return ((boxes[0, a] <= boxes[3, b]) & (boxes[0, b] <= boxes[3, a]) & (boxes[1, a] <= boxes[4, b])
+            & (boxes[1, b] <= boxes[4, a]) & (boxes[2, a] <= boxes[5, b]) & (boxes[2, b] <= boxes[5, a]))
 
 
 @njit(cache=True)
@@ -135,26 +148,41 @@ def _meet(lo, hi, a, b):
     return True
 
 
+def walk_buffers(tree: FaceTree, cut_faces: int | None = None):
+    """Fresh working arrays for `next_pairs` (its stack, the pair buffer: rows enough for the
+    largest single node pair's and a frame's usual pairs, two scratch lists) and the cut size."""
+    cut = CUT_FACES if cut_faces is None else max(1, cut_faces)
+    stack_rows, largest_leaf = tree.walk_sizes()
+    largest = max(cut, largest_leaf)
+    stack = np.empty((stack_rows, 2), dtype=np.int64)
+    pairs = np.empty((max(4 * len(tree.order), 16, largest * largest), 2), dtype=np.int64)
+    return stack, pairs, np.empty(largest, dtype=np.int64), np.empty(largest, dtype=np.int64), cut
+
+
 @njit(cache=True)
-def overlapping_pairs(left, first, last, order, boxes, face_boxes):
+def overlapping_pairs(left, first, last, order, boxes, face_boxes, stack, pairs, scratch_a, scratch_b, cut):
     """(P, 2) face pairs (a < b) whose boxes meet, each once, in no particular order: the hierarchy
-    (`refit` to the faces' boxes) walked against itself."""
-    pairs = np.empty((max(4 * len(order), 16), 2), dtype=np.int64)
-    if len(order) == 0:
-        return pairs[:0]
-    stack = np.empty((_stack_rows(left), 2), dtype=np.int64)
+    (`refit` to the faces' boxes) walked against itself (`next_pairs`), into `pairs` (made larger
+    when the walk needs more room)."""
+    k, top = 0, 1
     stack[0, 0], stack[0, 1] = 0, 0
-    top, k = 1, 0
-    while True:  # the walk stops when `pairs` may not hold another leaf pair's; grown here, not inside it
-        top, k = _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k)
+    while True:
+        top, k = next_pairs(left, first, last, boxes, face_boxes, stack, top, pairs, k, scratch_a, scratch_b, cut)
         if not top:
-            for p in range(k):  # positions in the tree's order to faces, the smaller first
-                fa, fb = order[pairs[p, 0]], order[pairs[p, 1]]
-                pairs[p, 0], pairs[p, 1] = min(fa, fb), max(fa, fb)
-            return pairs[:k]
-        bigger = np.empty((2 * len(pairs), 2), dtype=np.int64)
-        bigger[:k] = pairs[:k]
-        pairs = bigger
+            break
+        pairs = _grown(pairs, k)
+    for p in range(k):  # positions in the tree's order to faces, the smaller first
+        fa, fb = order[pairs[p, 0]], order[pairs[p, 1]]
+        pairs[p, 0], pairs[p, 1] = min(fa, fb), max(fa, fb)
+    return pairs[:k]
+
+
+@njit(cache=True)
+def _grown(pairs, k):
+    """`pairs` with its first k rows in twice the rows."""
+    bigger = np.empty((2 * len(pairs), 2), dtype=np.int64)
+    bigger[:k] = pairs[:k]
+    return bigger
 
 
 @njit(cache=True)
@@ -169,31 +197,33 @@ def _stack_rows(left):
 
 
 @njit(cache=True)
-def _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k):
-    """Pop node pairs off `stack` and push the pairs of their children whose boxes meet, writing the
-    pairs of leaves' faces whose boxes meet into `pairs` from row k, as positions in the tree's
-    order (without a branch: a leaf's faces are tested all at once, and a branch per test would be
-    mispredicted about half the time); stop when done (top = 0) or when `pairs` may not
-    hold the next leaf pair's. Returns (top, k). No array is made or replaced here: a loop that
-    replaces one pays numba's reference counting at every step."""
+def next_pairs(left, first, last, boxes, face_boxes, stack, top, pairs, k, scratch_a, scratch_b, cut):
+    """Walk on from the node pairs on `stack` (top of them; start with (0, 0), top = 1), writing
+    the pairs of faces whose boxes meet into `pairs` from row k, as positions in the tree's order
+    (i, j), until the walk is done or `pairs` may not hold the next node pair's: returns (top, k),
+    top = 0 when done. The caller makes room (or takes the pairs) and calls again.
+
+    A node against itself is opened down to its leaves, whose faces are tested pair by pair. Two
+    distinct nodes are opened (the larger first) until both hold at most `cut` faces (or neither
+    can be opened); then only the faces of each that meet the box the two nodes' boxes have in
+    common can meet a face of the other (two boxes that meet do so inside it), so those of each are
+    listed first (`scratch_a`, `scratch_b`) and only they are tested pair by pair: of two adjacent
+    patches of a sheet, about the faces along their seam. The tests are written without a branch
+    (a pair's row is written, and kept by counting it), as a branch per test would be mispredicted
+    about half the time. No array is made or replaced here: a loop that replaces one pays numba's
+    reference counting at every step."""
     while top:
         a, b = stack[top - 1, 0], stack[top - 1, 1]
         leaf_a, leaf_b = left[a] < 0, left[b] < 0
-        if leaf_a and leaf_b:  # two leaves, or one against itself: face by face
-            if len(pairs) - k < (last[a] - first[a]) * (last[b] - first[b]):
-                return top, k
+        size_a, size_b = last[a] - first[a], last[b] - first[b]
+        if a == b:
+            if leaf_a:
+                if len(pairs) - k < size_a * size_a:
+                    return top, k
+                top -= 1
+                k = _leaf_against_itself(first[a], last[a], face_boxes, pairs, k)
+                continue
             top -= 1
-            for i in range(first[a], last[a]):
-                # face i's box in numbers: the stores below could alias it, so it would be read again each time
-                lx, ly, lz, hx, hy, hz = (face_boxes[i, 0], face_boxes[i, 1], face_boxes[i, 2], face_boxes[i, 3],
-                                          face_boxes[i, 4], face_boxes[i, 5])
-                for j in range(first[b] if a != b else i + 1, last[b]):
-                    pairs[k, 0], pairs[k, 1] = i, j  # positions in the tree's order, made faces once kept
-                    k += ((lx <= face_boxes[j, 3]) & (face_boxes[j, 0] <= hx) & (ly <= face_boxes[j, 4])
-                          & (face_boxes[j, 1] <= hy) & (lz <= face_boxes[j, 5]) & (face_boxes[j, 2] <= hz))
-            continue
-        top -= 1
-        if a == b:  # an inner node against itself: each half against itself and the two against each other
             c = left[a]
             stack[top, 0], stack[top, 1] = c, c
             stack[top + 1, 0], stack[top + 1, 1] = c + 1, c + 1
@@ -202,7 +232,15 @@ def _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k):
                 stack[top, 0], stack[top, 1] = c, c + 1
                 top += 1
             continue
-        if leaf_b or (not leaf_a and last[a] - first[a] >= last[b] - first[b]):  # open the larger node
+        if (size_a <= cut and size_b <= cut) or (leaf_a and leaf_b):
+            if len(pairs) - k < size_a * size_b:
+                return top, k
+            top -= 1
+            k = _seam_pairs(first[a], last[a], first[b], last[b], a, b, boxes, face_boxes, pairs, k,
+                            scratch_a, scratch_b)
+            continue
+        top -= 1
+        if leaf_b or (not leaf_a and size_a >= size_b):  # open the larger node
             c, other = left[a], b
         else:
             c, other = left[b], a
@@ -213,6 +251,50 @@ def _walk(left, first, last, order, boxes, face_boxes, stack, top, pairs, k):
             stack[top, 0], stack[top, 1] = c + 1, other
             top += 1
     return top, k
+
+
+@njit(cache=True, inline="always")  # inlined: a call would count references to its arrays
+def _leaf_against_itself(start, end, face_boxes, pairs, k):
+    for i in range(start, end):
+        # face i's box in numbers: the stores below could alias it, so it would be read again each time
+        lx, ly, lz, hx, hy, hz = (face_boxes[0, i], face_boxes[1, i], face_boxes[2, i], face_boxes[3, i],
+                                  face_boxes[4, i], face_boxes[5, i])
+        for j in range(i + 1, end):
+            pairs[k, 0], pairs[k, 1] = i, j
+            k += ((lx <= face_boxes[3, j]) & (face_boxes[0, j] <= hx) & (ly <= face_boxes[4, j])
+                  & (face_boxes[1, j] <= hy) & (lz <= face_boxes[5, j]) & (face_boxes[2, j] <= hz))
+    return k
+
+
+@njit(cache=True, inline="always")
+def _seam_pairs(start_a, end_a, start_b, end_b, a, b, boxes, face_boxes, pairs, k, scratch_a, scratch_b):
+    """The pairs of faces of nodes a and b (positions start:end of each) whose boxes meet, testing
+    pair by pair only the faces that meet the two nodes' common box."""
+    x0, y0, z0 = max(boxes[0, a], boxes[0, b]), max(boxes[1, a], boxes[1, b]), max(boxes[2, a], boxes[2, b])
+    x1, y1, z1 = min(boxes[3, a], boxes[3, b]), min(boxes[4, a], boxes[4, b]), min(boxes[5, a], boxes[5, b])
+    n_a = _faces_in_box(start_a, end_a, face_boxes, x0, y0, z0, x1, y1, z1, scratch_a)
+    n_b = _faces_in_box(start_b, end_b, face_boxes, x0, y0, z0, x1, y1, z1, scratch_b)
+    for p in range(n_a):
+        i = scratch_a[p]
+        lx, ly, lz, hx, hy, hz = (face_boxes[0, i], face_boxes[1, i], face_boxes[2, i], face_boxes[3, i],
+                                  face_boxes[4, i], face_boxes[5, i])
+        for q in range(n_b):
+            j = scratch_b[q]
+            pairs[k, 0], pairs[k, 1] = i, j
+            k += ((lx <= face_boxes[3, j]) & (face_boxes[0, j] <= hx) & (ly <= face_boxes[4, j])
+                  & (face_boxes[1, j] <= hy) & (lz <= face_boxes[5, j]) & (face_boxes[2, j] <= hz))
+    return k
+
+
+@njit(cache=True, inline="always")
+def _faces_in_box(start, end, face_boxes, x0, y0, z0, x1, y1, z1, listed):
+    """The positions start:end whose boxes meet the box (x0, y0, z0)-(x1, y1, z1), into `listed`; how many."""
+    n = 0
+    for i in range(start, end):
+        listed[n] = i
+        n += ((face_boxes[0, i] <= x1) & (x0 <= face_boxes[3, i]) & (face_boxes[1, i] <= y1)
+              & (y0 <= face_boxes[4, i]) & (face_boxes[2, i] <= z1) & (z0 <= face_boxes[5, i]))
+    return n
 
 
 @njit(cache=True)
@@ -229,11 +311,12 @@ def all_box_pairs(lo, hi):
     return pairs[:k]
 
 
-def box_pairs(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, leaf_faces: int | None = None) -> np.ndarray:
+def box_pairs(pattern: CreasePattern, lo: np.ndarray, hi: np.ndarray, leaf_faces: int | None = None,
+              cut_faces: int | None = None) -> np.ndarray:
     """(P, 2) face pairs (a < b) whose boxes (F, 3) meet, sorted: the hierarchy's pairs of one frame."""
     tree = face_tree(pattern, leaf_faces)
     lo, hi = np.ascontiguousarray(lo, dtype=float), np.ascontiguousarray(hi, dtype=float)
     boxes, face_boxes = tree.node_boxes()
     refit(*tree.tables(), lo, hi, boxes, face_boxes)
-    pairs = overlapping_pairs(*tree.tables(), boxes, face_boxes)
+    pairs = overlapping_pairs(*tree.tables(), boxes, face_boxes, *walk_buffers(tree, cut_faces))
     return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]

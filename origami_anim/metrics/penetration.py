@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from origami_anim.metrics.broad_phase import all_box_pairs, face_tree, overlapping_pairs, refit
+from origami_anim.metrics.broad_phase import all_box_pairs, face_tree, next_pairs, refit, walk_buffers
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import checked_corners
 
@@ -97,8 +97,9 @@ def crossings_of(pattern: CreasePattern, corners: np.ndarray, tolerance: float |
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
     t, tree = _tables(pattern), face_tree(pattern)
     found, pair_depth = _crossing_pairs(corners, pattern.triangles, t.offsets, t.tri_start, t.tri_count,
-                                        t.tri_internal, t.neighbour_offsets, t.neighbours, *tree.tables(), tol,
-                                        pattern.n_faces <= ALL_PAIRS_MAX_FACES, SORTED_ROWS_PER_FACE * pattern.n_faces)
+                                        t.tri_internal, t.neighbour_offsets, t.neighbours, *tree.tables(),
+                                        *walk_buffers(tree), tol, pattern.n_faces <= ALL_PAIRS_MAX_FACES,
+                                        SORTED_ROWS_PER_FACE * pattern.n_faces)
     return _result(found, pair_depth, len(corners))
 
 
@@ -149,30 +150,35 @@ def _internal_edges(pattern: CreasePattern) -> np.ndarray:
 # more than the tests themselves when they ran once per triangle pair.
 @njit(cache=True, error_model="numpy")
 def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets, neighbours,
-                    tree_left, tree_first, tree_last, tree_order, tol, all_pairs, sort_rows):
+                    tree_left, tree_first, tree_last, tree_order, stack, walked, scratch_a, scratch_b, cut, tol,
+                    all_pairs, sort_rows):
     """(M, 3) rows (frame, face_a, face_b), face_a < face_b, of every crossing pair in corners
     (N, C, 3), in that order, and their depths (M,)."""
     n_faces = len(offsets) - 1
     planes, face_planes = np.empty((len(triangles), 4)), np.empty((n_faces, 6))
     lo, hi = np.empty((n_faces, 3)), np.empty((n_faces, 3))
-    boxes, face_boxes = np.empty((len(tree_left), 6)), np.empty((n_faces, 6))
+    boxes, face_boxes = np.empty((6, len(tree_left))), np.empty((6, n_faces))
     out, depth = np.empty((64, 3), dtype=np.int64), np.empty(64)
     by_face = np.zeros(2 * (n_faces + 1), dtype=np.int64)
     sorted_rows, sorted_depth = np.empty((sort_rows, 3), dtype=np.int64), np.empty(sort_rows)
-    tested = np.empty((4 * n_faces, 2), dtype=np.int64)
+    tested = np.empty((4 * n_faces + 1, 2), dtype=np.int64)
     plane_frame = np.full(n_faces, -1, dtype=np.int64)
+    faces = np.arange(n_faces)  # all pairs are of faces already: positions in this order
     count = 0
     for frame in range(corners.shape[0]):
         _triangle_planes(corners, frame, triangles, planes)
         _face_boxes(corners, frame, offsets, tol, lo, hi)
         if all_pairs:
-            pairs = all_box_pairs(lo, hi)
+            walked = all_box_pairs(lo, hi)
+            n_walked, order = len(walked), faces
         else:
             refit(tree_left, tree_first, tree_last, tree_order, lo, hi, boxes, face_boxes)
-            pairs = overlapping_pairs(tree_left, tree_first, tree_last, tree_order, boxes, face_boxes)
-        if len(pairs) > len(tested):
-            tested = np.empty((max(len(pairs), 2 * len(tested)), 2), dtype=np.int64)
-        n_tested = _by_first_face(pairs, neighbour_offsets, neighbours, by_face, tested)
+            walked, n_walked = _walked_pairs(tree_left, tree_first, tree_last, boxes, face_boxes, stack, walked,
+                                             scratch_a, scratch_b, cut)
+            order = tree_order
+        if n_walked + 1 > len(tested):
+            tested = np.empty((max(n_walked + 1, 2 * len(tested)), 2), dtype=np.int64)
+        n_tested = _by_first_face(walked, n_walked, order, neighbour_offsets, neighbours, by_face, tested)
         if count + n_tested > len(out):  # room for every pair of this frame to cross
             out, depth = _grown(out, count + n_tested), _grown(depth, count + n_tested)
         start = count
@@ -183,29 +189,50 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
 
 
 @njit(cache=True)
-def _by_first_face(pairs, neighbour_offsets, neighbours, by_face, tested):
-    """The pairs (a, b) of faces that share no crease (faces that do meet along it: never tested)
-    into `tested`, in order of a (counted into buckets), and how many they are. In that order the
+def _walked_pairs(left, first, last, boxes, face_boxes, stack, pairs, scratch_a, scratch_b, cut):
+    """The frame's pairs of faces whose boxes meet (`broad_phase.next_pairs`: positions in the
+    tree's order, in no particular order) in the first rows of `pairs`, or of a larger array if
+    they did not fit: returns that array and how many."""
+    k, top = 0, 1
+    stack[0, 0], stack[0, 1] = 0, 0
+    while True:
+        top, k = next_pairs(left, first, last, boxes, face_boxes, stack, top, pairs, k, scratch_a, scratch_b, cut)
+        if not top:
+            return pairs, k
+        pairs = _grown(pairs, 2 * len(pairs))
+
+
+@njit(cache=True)
+def _by_first_face(pairs, n_pairs, order, neighbour_offsets, neighbours, by_face, tested):
+    """The first `n_pairs` pairs (positions i, j in `order`: the faces order[i], order[j]) as face
+    pairs (a, b), a < b, that share no crease (faces that do meet along it: never tested), into
+    `tested` in order of a (counted into buckets); returns how many they are. In that order the
     narrow phase reads the corners and planes of one face and of faces numbered near it, pair
-    after pair, rather than all over the frame's arrays as the hierarchy's walk gives them
-    (`pairs`, whose shared pairs are marked -1 here)."""
+    after pair, rather than all over the frame's arrays as the hierarchy's walk gives them, and
+    pairs alike follow each other (the branches of their tests are predicted). `pairs` is
+    rewritten as faces, its shared pairs marked -1; `tested` has a row to spare, where they go.
+    Without a branch on whether a pair is kept: over half the walk's pairs share a crease."""
     n = len(by_face) // 2
     by_face[:n] = 0
-    for p in range(len(pairs)):
-        a, b = pairs[p, 0], pairs[p, 1]
+    for p in range(n_pairs):
+        fa, fb = order[pairs[p, 0]], order[pairs[p, 1]]
+        a, b = min(fa, fb), max(fa, fb)
+        shared = 0
         for k in range(neighbour_offsets[a], neighbour_offsets[a + 1]):
-            if neighbours[k] == b:
-                pairs[p, 0] = -1
-        if pairs[p, 0] >= 0:
-            by_face[a + 1] += 1
+            shared |= neighbours[k] == b
+        pairs[p, 0], pairs[p, 1] = a - (a + 1) * shared, b
+        by_face[a + 1] += 1 - shared
     for f in range(1, n):
         by_face[f] += by_face[f - 1]
-    for p in range(len(pairs)):
+    spare = len(tested) - 1
+    for p in range(n_pairs):
         a = pairs[p, 0]
-        if a >= 0:
-            slot = by_face[a]
-            tested[slot, 0], tested[slot, 1] = a, pairs[p, 1]
-            by_face[a] = slot + 1
+        kept = a >= 0
+        face = max(a, 0)
+        slot = by_face[face]
+        row = spare + (slot - spare) * kept
+        tested[row, 0], tested[row, 1] = a, pairs[p, 1]
+        by_face[face] = slot + kept
     return by_face[n - 1]
 
 
