@@ -96,20 +96,11 @@ def crossings_of(pattern: CreasePattern, corners: np.ndarray, tolerance: float |
     """`penetration` of corners the caller has checked already: finite, C-contiguous (N, C, 3) floats."""
     tol = REL_TOLERANCE * pattern.sheet_size if tolerance is None else float(tolerance)
     t, tree = _tables(pattern), face_tree(pattern)
+    pairs, depth = np.zeros(len(corners), dtype=np.int64), np.zeros(len(corners))
     found, pair_depth = _crossing_pairs(corners, pattern.triangles, t.offsets, t.tri_start, t.tri_count,
                                         t.tri_internal, t.neighbour_offsets, t.neighbours, *tree.tables(),
                                         *walk_buffers(tree), tol, pattern.n_faces <= ALL_PAIRS_MAX_FACES,
-                                        SORTED_ROWS_PER_FACE * pattern.n_faces)
-    return _result(found, pair_depth, len(corners))
-
-
-def _result(found: np.ndarray, pair_depth: np.ndarray, n_frames: int) -> PenetrationResult:
-    """The kernel's rows (in (frame, face_a, face_b) order) counted and their depths' largest per frame."""
-    pairs = np.bincount(found[:, 0], minlength=n_frames)
-    depth = np.zeros(n_frames)
-    if len(found):
-        hit_frames, starts = np.unique(found[:, 0], return_index=True)
-        depth[hit_frames] = np.maximum.reduceat(pair_depth, starts)
+                                        SORTED_ROWS_PER_FACE * pattern.n_faces, pairs, depth)
     return PenetrationResult(pairs, depth, found, pair_depth)
 
 
@@ -151,17 +142,18 @@ def _internal_edges(pattern: CreasePattern) -> np.ndarray:
 @njit(cache=True, error_model="numpy")
 def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal, neighbour_offsets, neighbours,
                     tree_left, tree_first, tree_last, tree_order, stack, walked, scratch_a, scratch_b, cut, tol,
-                    all_pairs, sort_rows):
+                    all_pairs, sort_rows, frame_pairs, frame_depth):
     """(M, 3) rows (frame, face_a, face_b), face_a < face_b, of every crossing pair in corners
-    (N, C, 3), in that order, and their depths (M,)."""
+    (N, C, 3), in that order, and their depths (M,); each frame's count into frame_pairs (N,) and
+    its largest depth into frame_depth (N,) (zeros where none)."""
     n_faces = len(offsets) - 1
     planes, face_planes = np.empty((len(triangles), 4)), np.empty((n_faces, 6))
     lo, hi = np.empty((n_faces, 3)), np.empty((n_faces, 3))
     boxes, face_boxes = np.empty((6, len(tree_left))), np.empty((6, n_faces))
-    out, depth = np.empty((64, 3), dtype=np.int64), np.empty(64)
+    out, depth = np.empty((max(64, n_faces), 3), dtype=np.int64), np.empty(max(64, n_faces))
     by_face = np.zeros(2 * (n_faces + 1), dtype=np.int64)
-    sorted_rows, sorted_depth = np.empty((sort_rows, 3), dtype=np.int64), np.empty(sort_rows)
     tested = np.empty((4 * n_faces + 1, 2), dtype=np.int64)
+    rows, row_depth = np.empty((4 * n_faces + 1, 3), dtype=np.int64), np.empty(4 * n_faces + 1)
     plane_frame = np.full(n_faces, -1, dtype=np.int64)
     faces = np.arange(n_faces)  # all pairs are of faces already: positions in this order
     count = 0
@@ -179,13 +171,30 @@ def _crossing_pairs(corners, triangles, offsets, tri_start, tri_count, internal,
         if n_walked + 1 > len(tested):
             tested = np.empty((max(n_walked + 1, 2 * len(tested)), 2), dtype=np.int64)
         n_tested = _by_first_face(walked, n_walked, order, neighbour_offsets, neighbours, by_face, tested)
-        if count + n_tested > len(out):  # room for every pair of this frame to cross
-            out, depth = _grown(out, count + n_tested), _grown(depth, count + n_tested)
-        start = count
-        count = _narrow_phase(tested[:n_tested], frame, corners, triangles, offsets, tri_start, tri_count, internal,
-                              tol, planes, face_planes, plane_frame, out, depth, count)
-        _sort_rows(out, depth, start, count, by_face, sorted_rows, sorted_depth)
+        if n_tested > len(rows):  # room for every pair of this frame to cross
+            rows, row_depth = np.empty((n_tested, 3), dtype=np.int64), np.empty(n_tested)
+        found = _narrow_phase(tested[:n_tested], frame, corners, triangles, offsets, tri_start, tri_count, internal,
+                              tol, planes, face_planes, plane_frame, rows, row_depth, 0)
+        if count + found > len(out):
+            out, depth = _grown(out, count + found), _grown(depth, count + found)
+        _sort_rows(rows, row_depth, found, by_face, out, depth, count, sort_rows)
+        frame_pairs[frame] = found
+        frame_depth[frame] = _largest(row_depth, found)
+        count += found
     return out[:count].copy(), depth[:count].copy()
+
+
+@njit(cache=True)
+def _largest(values, n):
+    """The largest of values[:n] (0 if n = 0), NaN if any is, as np.maximum.reduce."""
+    best = 0.0
+    for i in range(n):
+        v = values[i]
+        if i == 0 or v > best or v != v:
+            best = v
+        if best != best:
+            return best
+    return best
 
 
 @njit(cache=True)
@@ -237,42 +246,38 @@ def _by_first_face(pairs, n_pairs, order, neighbour_offsets, neighbours, by_face
 
 
 @njit(cache=True)
-def _sort_rows(out, depth, start, end, by_face, sorted_rows, sorted_depth):
-    """Rows start:end of one frame put in (face_a, face_b) order: counted into buckets by face_a
-    (a face has a few crossings at most), each bucket sorted by face_b by insertion."""
-    if end - start > len(sorted_rows):
-        return _sort_rows_by_argsort(out, depth, start, end)
-    n = len(by_face) // 2  # by_face: each face's next slot, then where its bucket starts
+def _sort_rows(rows, row_depth, n, by_face, out, depth, start, limit):
+    """One frame's n rows (and depths) put in (face_a, face_b) order into out[start:start + n]:
+    counted into buckets by face_a (a face has a few crossings at most), each bucket sorted by
+    face_b by insertion; by a sort when there are more than `limit`."""
+    if n > limit:
+        return _sort_rows_by_argsort(rows, row_depth, n, out, depth, start)
+    faces = len(by_face) // 2  # by_face: each face's next slot, then where its bucket starts
     by_face[:] = 0
-    for r in range(start, end):
-        by_face[out[r, 1] + 1] += 1
-    for f in range(1, n):
+    for r in range(n):
+        by_face[rows[r, 1] + 1] += 1
+    for f in range(1, faces):
         by_face[f] += by_face[f - 1]
-    by_face[n:] = by_face[:n]
-    for r in range(start, end):
-        a = out[r, 1]
-        slot = by_face[a]
+    by_face[faces:] = by_face[:faces]
+    for r in range(n):
+        a = rows[r, 1]
+        slot = start + by_face[a]
         by_face[a] += 1
         for i in range(3):
-            sorted_rows[slot, i] = out[r, i]
-        sorted_depth[slot] = depth[r]
-        while slot > by_face[n + a] and sorted_rows[slot - 1, 2] > sorted_rows[slot, 2]:
+            out[slot, i] = rows[r, i]
+        depth[slot] = row_depth[r]
+        while slot > start + by_face[faces + a] and out[slot - 1, 2] > out[slot, 2]:
             for i in range(3):
-                sorted_rows[slot - 1, i], sorted_rows[slot, i] = sorted_rows[slot, i], sorted_rows[slot - 1, i]
-            sorted_depth[slot - 1], sorted_depth[slot] = sorted_depth[slot], sorted_depth[slot - 1]
+                out[slot - 1, i], out[slot, i] = out[slot, i], out[slot - 1, i]
+            depth[slot - 1], depth[slot] = depth[slot], depth[slot - 1]
             slot -= 1
-    for r in range(end - start):
-        for i in range(3):
-            out[start + r, i] = sorted_rows[r, i]
-        depth[start + r] = sorted_depth[r]
 
 
 @njit(cache=True)
-def _sort_rows_by_argsort(out, depth, start, end):
-    keys = out[start:end, 1] * (out[start:end, 2].max() + 1) + out[start:end, 2]
+def _sort_rows_by_argsort(rows, row_depth, n, out, depth, start):
+    keys = rows[:n, 1] * (rows[:n, 2].max() + 1) + rows[:n, 2]
     order = np.argsort(keys, kind="mergesort")
-    rows, d = out[start:end][order], depth[start:end][order]
-    out[start:end], depth[start:end] = rows, d
+    out[start:start + n], depth[start:start + n] = rows[:n][order], row_depth[:n][order]
 
 
 @njit(cache=True, error_model="numpy")
