@@ -4,15 +4,20 @@ The faces of one crease pattern keep their neighbours whatever the fold does, an
 sequence move little, so the hierarchy is built once, on the flat sheet (`face_tree`: faces split
 at the median of their flat centroids along the longer side, down to `LEAF_FACES` a leaf, cached
 on the pattern), and every frame only refits its boxes bottom-up from the faces' boxes (`refit`,
-linear) and walks it against itself (`overlapping_pairs`): two nodes are opened only where their
-boxes meet, so the cost grows with the faces and the pairs found, never with all pairs.
-`box_pairs` is the whole of it for one frame from Python.
+linear) and walks it against itself (`next_pairs`, `overlapping_pairs`): two nodes are opened
+only where their boxes meet, so the cost grows with the faces and the pairs found, never with all
+pairs. Neighbouring patches of a connected sheet always meet, so the walk would open every pair
+of neighbouring nodes down to the leaves; instead two distinct nodes of at most `CUT_FACES` faces
+each are closed there: only the faces of each that meet the box the two have in common (about
+those along their seam) are tested pair by pair. `box_pairs` is the whole of it for one frame
+from Python.
 
-A parent's box is the exact union (min, max) of its children's, so a pair of leaf boxes that meet
-is always found: the pairs are exactly those of `all_box_pairs` (every pair, tested), in another
-order. Boxes are (F, 3) `lo` and `hi` arrays; two meet when lo_a <= hi_b and lo_b <= hi_a on every
-axis (raise `hi` by a tolerance to find boxes within it). Compiled (numba); `refit` and
-`overlapping_pairs` can be called from other compiled code (`penetration` does), once a frame:
+A parent's box is the exact union (min, max) of its children's, and two faces' boxes that meet
+do so inside their nodes' common box, so every pair of face boxes that meet is found: the pairs
+are exactly those of `all_box_pairs` (every pair, tested), in another order. Boxes are (F, 3)
+`lo` and `hi` arrays; two meet when lo_a <= hi_b and lo_b <= hi_a on every axis (raise `hi` by a
+tolerance to find boxes within it). Compiled (numba); `refit` and `next_pairs` can be called
+from other compiled code (`penetration` does), once a frame:
 numba counts references to the arrays passed to a call it does not inline and to an array a
 loop replaces, so the loops here replace none and call only tests small enough to be inlined.
 """

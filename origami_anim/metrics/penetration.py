@@ -23,7 +23,8 @@ counts do not change when the whole fold is scaled or moved rigidly, and depth s
 Method: one compiled pass per frame (numba). Broad phase: face pairs whose bounding boxes overlap
 within the tolerance, found by the face hierarchy of `broad_phase` (built once per pattern on the
 flat sheet, refit to each frame's boxes, walked against itself); all pairs at once for small
-patterns. Narrow phase, pair by pair as the broad phase finds them: the fan triangles of the
+patterns. The pairs that share a crease are dropped and the rest put in order of their first
+face (a counting sort). Narrow phase, pair by pair in that order: the fan triangles of the
 two faces by Möller's interval test ("A fast triangle-triangle intersection test", 1997): where
 each triangle crosses the other's plane is a segment on the line common to both planes, and the
 interiors cross where the two segments overlap by more than the tolerance; a face pair stops at
