@@ -59,3 +59,44 @@ def test_a_syntax_error_in_a_large_text_is_one_located_problem():
     (problem,) = e.value.problems
     assert problem.path == "big.yaml" and problem.line is not None and problem.line >= 4004
     assert isinstance(yaml.CSafeLoader, type)
+
+
+def node_reader_data(text: str):
+    """What the text read as through libyaml's composed nodes (before the event reader)."""
+    loader = ys._CLoader(text)
+    try:
+        return ys._Builder(loader, "big.yaml").build(loader.get_single_node(), ())
+    finally:
+        loader.dispose()
+
+
+def test_a_large_plain_text_is_built_from_events_without_the_node_tree(monkeypatch):
+    text = large_text("nested: {a: [1, {b: [2, 3]}], 'q': \"x\", empty: , 3: three}\n")
+    expected = node_reader_data(text)
+    monkeypatch.setattr(ys._CLoader, "get_single_node", lambda self: pytest.fail("composed the node tree"))
+    assert ys.parse_yaml(text, "big.yaml").data == expected
+
+
+@pytest.mark.parametrize("extra", [
+    "base: &b {x: 1}\nuse: *b\n",  # anchor and alias
+    "base: &b {x: 1}\nmerged: {<<: *b, y: 2}\n",  # merge key
+    "tagged: !!str 12\n",  # an explicit scalar tag: still plain data
+    "pairs: !!omap [a: 1]\n",  # a collection tag the node reader refuses
+    "? [1, 2]\n: a list as a key\n",
+    "deep: " + "[" * 150 + "]" * 150 + "\n",
+])
+def test_what_events_leave_to_the_node_reader_reads_as_it_did(extra):
+    text = large_text(extra)
+    try:
+        expected = node_reader_data(text)
+    except yaml.YAMLError:
+        with pytest.raises(SceneError):
+            ys.parse_yaml(text, "big.yaml")
+        return
+    assert ys.parse_yaml(text, "big.yaml").data == expected
+
+
+def test_a_second_document_in_a_large_text_is_the_node_readers_error():
+    with pytest.raises(SceneError) as e:
+        ys.parse_yaml(large_text("---\nname: two\n"), "big.yaml")
+    assert "more than one YAML document" in e.value.problems[0].message

@@ -23,6 +23,7 @@ import math
 import os
 import re
 import stat
+import types
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -325,13 +326,103 @@ def _compose_and_build(text: str, path: str, positions: _Positions | None = None
 
 
 def _compose_and_build_once(text: str, path: str, positions: _Positions | None):
-    loader = (_fast_loader(text) or _Loader)(text)
+    fast = _fast_loader(text)
+    if fast is not None and positions is None:
+        loader = fast(text)
+        try:
+            return _data_from_events(loader), []
+        except _Fallback:
+            pass
+        finally:
+            loader.dispose()
+    loader = (fast or _Loader)(text)
     try:
         node = loader.get_single_node()
         builder = _Builder(loader, path, positions)
         return builder.build(node, ()), builder.problems
     finally:
         loader.dispose()
+
+
+class _Fallback(Exception):
+    """Something `_data_from_events` leaves to the node reader (`_Builder`), whose answer or message it is."""
+
+
+_NO_KEY = object()
+MAX_EVENT_DEPTH = 100
+"""Collections nested deeper than this are left to the node reader (which says when nesting is too deep)."""
+
+
+def _data_from_events(loader) -> Any:
+    """A single document's data built from the parser's events as they come, one at a time, never
+    holding the composed node tree: for a large file that tree (a node and two marks for each of
+    hundreds of thousands of numbers) is ~50x the text, and the small objects built among its nodes
+    kept the heap's pages resident after it was freed (a 2.2 MB scene left ~100 MB behind).
+
+    The same data as `_Builder` for plain data: a repeated key raises _NeedPositions (read again with
+    positions, to say where); anchors, aliases, merge keys, tags other than plain data, a key that is
+    a collection, deep nesting and a second document raise _Fallback (the node reader handles them)."""
+    loader.get_event()  # the stream's start
+    if loader.check_event(yaml.StreamEndEvent):
+        return None
+    loader.get_event()  # the document's start
+    stack: list[list] = []  # [the collection being filled, its pending key (a mapping's) or _NO_KEY]
+    root = None
+    while not loader.check_event(yaml.DocumentEndEvent):
+        event = loader.get_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise _Fallback
+        if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            _check_collection_tag(loader, event)
+            if len(stack) >= MAX_EVENT_DEPTH:
+                raise _Fallback
+            stack.append([[] if isinstance(event, yaml.SequenceStartEvent) else {}, _NO_KEY])
+            continue
+        scalar = isinstance(event, yaml.ScalarEvent)
+        value = _scalar_value(loader, event) if scalar else stack.pop()[0]
+        if not stack:
+            root = value
+        elif isinstance(stack[-1][0], list):
+            stack[-1][0].append(value)
+        elif stack[-1][1] is _NO_KEY:
+            stack[-1][1] = _new_key(stack[-1][0], value, scalar)
+        else:
+            stack[-1][0][stack[-1][1]] = value
+            stack[-1][1] = _NO_KEY
+    loader.get_event()
+    if not loader.check_event(yaml.StreamEndEvent):
+        raise _Fallback  # a second document: the node reader's error
+    return root
+
+
+def _check_collection_tag(loader, event) -> None:
+    kind = SequenceNode if isinstance(event, yaml.SequenceStartEvent) else MappingNode
+    tag = event.tag if event.tag not in (None, "!") else loader.resolve(kind, None, event.implicit)
+    if tag not in ("tag:yaml.org,2002:seq", "tag:yaml.org,2002:map"):
+        raise _Fallback
+
+
+def _scalar_value(loader, event) -> Any:
+    tag = event.tag if event.tag not in (None, "!") else loader.resolve(ScalarNode, event.value, event.implicit)
+    construct = loader.yaml_constructors.get(tag)
+    if construct is None or tag == "tag:yaml.org,2002:merge":
+        raise _Fallback
+    value = construct(loader, ScalarNode(tag, event.value, event.start_mark, event.end_mark, event.style))
+    if isinstance(value, types.GeneratorType):
+        raise _Fallback
+    return value
+
+
+def _new_key(mapping: dict, key, scalar: bool):
+    if not scalar:
+        raise _Fallback
+    try:
+        repeated = key in mapping
+    except TypeError:  # unhashable
+        raise _Fallback from None
+    if repeated:
+        raise _NeedPositions
+    return key
 
 
 def _spaces_for_inner_tabs(text: str) -> str:
