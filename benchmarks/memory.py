@@ -20,10 +20,16 @@ the libraries included, as `ps` would show); `floor` its resident size after the
 small run; `largest child` the largest resident peak of a child process (a render worker, the
 ffmpeg encoder), sampled every 20 ms; `sum` the command's peak plus every child's, an upper
 bound on what the run needed at once (a worker forked from the command counts the pages it
-shares with it again), and what [met]/[NOT met] is judged on; `Pss` the largest sum over the
-command and its children of their proportional set sizes (a page shared by k processes counts
-1/k in each, libraries shared with processes outside the run included: a lower bound), sampled
-every 20 ms; wall seconds. With `--tracemalloc`, also the peak of Python-tracked allocations
+shares with it again); `Pss` the largest sum over the command and its children of their
+proportional set sizes (a page shared by k processes counts 1/k in each, libraries shared with
+processes outside the run included: a lower bound), sampled every 20 ms; wall seconds.
+
+What [met]/[NOT met] is judged on (the `judged` column): `sum` for `report` and `render
+--workers 1` (one Python process and the encoder, which share nothing but libc: the sum is what
+they held); `Pss` for the render on every core, whose workers are forked from the command and
+share its pages: adding their peaks counts every shared page once per process (two workers: the
+command's size three times over), while their Pss summed at its largest is what the machine held
+at once (each page once). Both figures are printed. With `--tracemalloc`, also the peak of Python-tracked allocations
 (numpy's arrays, not what C libraries allocate on their own), in runs of its own.
 """
 import argparse
@@ -205,7 +211,7 @@ def main(argv=None) -> None:
         print(f"{args.size * args.size:,} faces x 123 frames ({scene.name}), one process per run, target <= "
               f"{TARGET_MB:.0f} MB")
         print(f"{'command':22} {'code':18} {'peak MB':>8} {'floor MB':>9} {'largest child':>14} {'sum MB':>7} "
-              f"{'Pss MB':>7} {'s':>7}")
+              f"{'Pss MB':>7} {'s':>7}  judged on")
         passes = [False] + ([True] if args.tracemalloc else [])
         peaks = {}
         runs = {(command, workers, name, trace): start(source, command, small, scene,
@@ -227,24 +233,28 @@ def main(argv=None) -> None:
             # an upper bound (a worker forked from the command counts the pages it shares with it again).
             total = peak + sum(p for p, _ in others) / 1e6
             other = f"{others[0][0] / 1e6:.0f} {others[0][1][:6]}" if others else "-"
-            peaks[label, name.split()[0]] = total
-            verdict = "[met]" if total <= TARGET_MB else "[NOT met]"
+            on_pss = command == "render" and workers != "1"  # forked workers share the command's pages
+            judged = figures["total"] / 1e6 if on_pss else total
+            peaks[label, name.split()[0]] = judged
+            verdict = "[met]" if judged <= TARGET_MB else "[NOT met]"
             print(f"{label:22} {name:18} {peak:8.0f} {figures['floor'] / 1e6:9.0f} {other:>14} {total:7.0f} "
-                  f"{figures['total'] / 1e6:7.0f} {figures['seconds']:7.1f}  {verdict}", flush=True)
+                  f"{figures['total'] / 1e6:7.0f} {figures['seconds']:7.1f}  {'Pss' if on_pss else 'sum':3} "
+                  f"{judged:4.0f} {verdict}", flush=True)
     record.write("memory", recorded_targets(peaks, args.size, args.baseline), args)
 
 
 def recorded_targets(peaks: dict, size: int, baseline: str) -> list[record.Target]:
-    """Target 6 as benchmarks/results/memory.json records it: the largest resident peak (the command's process
-    and its children's peaks added up) of each command run (this tree), beside the baseline revision's same
-    command; only from a 10,000-face run with the render."""
+    """Target 6 as benchmarks/results/memory.json records it: each command run's judged figure (this tree:
+    the command's and its children's resident peaks added up, or for the render on every core their Pss
+    summed at its largest), beside the baseline revision's same command; only from a 10,000-face run with
+    the render."""
     if size * size < 10_000 or not any(label.startswith("render") for label, code in peaks if code == "new"):
         return []
     cases = [record.Case(what=f"origami-anim {label}", figure=mb, baseline_figure=peaks.get((label, "old")),
                          met=mb <= TARGET_MB)
              for (label, code), mb in peaks.items() if code == "new"]
-    return record.headline("12.6", f"resident peak (VmHWM, children added), {size * size:,} faces x 123 frames, "
-                           "the largest command",
+    return record.headline("12.6", f"resident peak (VmHWM, children added; the render on every core: Pss summed "
+                           f"at its largest), {size * size:,} faces x 123 frames, the largest command",
                            cases, unit="MB", goal=f"<= {TARGET_MB:g} MB end to end, render included",
                            baseline=f"revision {record.resolved(baseline)}")
 

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from origami_anim.correction import CorrectionResult, correct_frames, prepared_solver
+from origami_anim.heap import release_free_memory
 from origami_anim.interpolation import interpolate, key_frame_indices, schedule
 from origami_anim.model.keyframes import Key, resolve_keyframes
 from origami_anim.metrics.measure import Metrics, PartMetrics, combine, join_parts, measure_part
@@ -90,7 +91,14 @@ def run(scene: Scene, settings: Correction | None = None, with_metrics: bool = T
     timed = ChunkedRun(scene, keys, raw, with_metrics)
     results = (executor or Serial()).map(run_chunk, timed.jobs(), timed.shared)
     result, raw_metrics, corrected_metrics = timed.finish(results, timing)
+    if raw.rot.nbytes >= RELEASE_FROM_BYTES:
+        del results, timed
+        release_free_memory()  # the chunks' and the measuring's temporaries (~40 MB at 10,000 faces x 123 frames)
     return Run(scene, keys, raw, result, raw_metrics, corrected_metrics, timing)
+
+
+RELEASE_FROM_BYTES = 16e6
+"""Runs whose raw rotations take this much give the heap's free pages back when done (`heap`)."""
 
 
 # ------------------------------------------------------------------ chunks

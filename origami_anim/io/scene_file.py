@@ -90,6 +90,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Discriminator, Fie
                       create_model, field_validator, model_validator)
 
 from origami_anim.errors import Problem, SceneError
+from origami_anim.heap import release_free_memory
 from origami_anim.io.fold_format import FoldImport, read_fold, resolve_fold_path
 from origami_anim.model.pattern import ASSIGNMENTS, CreasePattern, PatternError, crease_key, crease_name, face_sides
 from origami_anim.io.pattern_checks import MAX_COORDINATE, pattern_problems
@@ -460,7 +461,15 @@ def validate_scene(path, adjust=None) -> Scene:
         _INPUTS.clear()
         _INPUTS[written] = _inputs_of(Path(path), doc.data)
     model = _validate_schema(doc)
-    return _SceneBuilder(doc, model, Path(path)).build(adjust)
+    scene = _SceneBuilder(doc, model, Path(path)).build(adjust)
+    if doc.text is not None and len(doc.text) >= RELEASE_FROM:
+        del doc, model
+        release_free_memory()  # the parsed data's pages (~20 MB at 10,000 faces), before the run needs them
+    return scene
+
+
+RELEASE_FROM = 1 << 20
+"""Scene texts from this many characters up give their parse's freed pages back once read."""
 
 
 def scene_inputs(path) -> list[Path]:

@@ -69,8 +69,12 @@ def _shade(albedo: np.ndarray, normals: np.ndarray, pose: np.ndarray) -> np.ndar
     """
     to_camera, to_key = pose[:3, 2], pose[:3, :3] @ KEY_FROM
     light = AMBIENT + HEADLIGHT * np.clip(normals @ to_camera, 0, None) + KEYLIGHT * np.clip(normals @ to_key, 0, None)
-    rgb = np.clip(albedo * light[:, None], 0.0, 1.0) ** (1 / 2.2)
-    return np.concatenate([rgb, np.ones((len(rgb), 1))], axis=1).astype(np.float32)
+    rgb = albedo * light[:, None]
+    del light
+    np.power(np.clip(rgb, 0.0, 1.0, out=rgb), 1 / 2.2, out=rgb)  # in place: a frame's temporaries are ~10 MB each at 10,000 faces
+    out = np.empty((len(rgb), 4), dtype=np.float32)
+    out[:, :3], out[:, 3] = rgb, 1.0
+    return out
 
 
 SUPERSAMPLE = 2

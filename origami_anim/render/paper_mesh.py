@@ -156,10 +156,17 @@ class _PaperMesh:
     def vertices(self, corners: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions and normals (10C, 3) of both sides in one frame, from corners (C, 3), normals (F, 3)."""
         inner = corners + self.a * (corners[self.next] - corners) + self.b * (corners[self.prev] - corners)
-        band = np.where(self.band_is_inner[:, None], inner[self.band], corners[self.band])
-        positions = np.concatenate([inner, band])
-        n = normals[self.vertex_face]
-        return np.concatenate([positions, positions]).astype(np.float32), np.concatenate([n, -n])
+        c = len(inner)
+        positions = np.empty((10 * c, 3), dtype=np.float32)  # both sides, written in place (no float64 copies)
+        positions[:c] = inner
+        band = positions[c:5 * c]
+        band[:] = corners[self.band]
+        band[self.band_is_inner] = inner[self.band[self.band_is_inner]]
+        positions[5 * c:] = positions[:5 * c]
+        vertex_normals = np.empty((10 * c, 3))
+        np.take(normals, self.vertex_face, axis=0, out=vertex_normals[:5 * c])
+        np.negative(vertex_normals[:5 * c], out=vertex_normals[5 * c:])
+        return positions, vertex_normals
 
 
 @dataclass(frozen=True)
