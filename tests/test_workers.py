@@ -121,26 +121,11 @@ def test_a_failing_worker_leaves_the_old_video(petal, old_video, monkeypatch, ho
     assert leftovers(old_video.parent) == []
 
 
-def test_this_process_draws_every_other_chunk_itself(petal, tmp_path, monkeypatch):
-    """With two workers' worth, this process draws chunks 0, 2, ... and one worker chunks 1, 3, ...: a
-    frame of chunk 0 or 2 that would fail in a worker is drawn here, and the video is whole."""
-    monkeypatch.setattr(comparison, "_Comparison", DiesInAWorker)
-    monkeypatch.setattr(DiesInAWorker, "how", "raises")
-    for at in (0, 2 * CHUNK + 1):
-        monkeypatch.setattr(DiesInAWorker, "at", at)
-        video = small_video(petal, tmp_path / f"at{at}.mp4", workers=2)
-        assert video.frames == 3 * CHUNK + 2
-    monkeypatch.setattr(DiesInAWorker, "at", CHUNK)
-    with pytest.raises(ValueError, match=f"frame {CHUNK}: failed in the worker"):
-        small_video(petal, tmp_path / "worker.mp4", workers=2)
-
-
 def test_cli_killed_worker_is_one_line_and_keeps_the_old_video(monkeypatch, capsys, tmp_path, old_video):
     scene = tmp_path / "petal.yaml"
     scene.write_text((KEYFRAMES / "petal_fold.yaml").read_text())
     monkeypatch.setattr(comparison, "_Comparison", DiesInAWorker)
-    # Preset l's 15 fps shows every other frame of the scene's 30: frame 8 opens the second chunk, a worker's.
-    monkeypatch.setattr(DiesInAWorker, "at", 8)
+    monkeypatch.setattr(DiesInAWorker, "at", 6)  # preset l's 15 fps shows every other frame of the scene's 30
     code = cli.main(["render", str(scene), "-q", "l", "--frames", "0:20", "--workers", "2", "-o", str(old_video)])
     err = capsys.readouterr().err
     assert code == 4 and "Traceback" not in err

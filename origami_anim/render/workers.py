@@ -1,18 +1,19 @@
 """A video's frames rendered by worker processes and handed back in order (`render --workers N`).
 
-The frames are split into contiguous chunks (`CHUNK` frames each), dealt in turn to this process
-and to N - 1 workers; each worker, a process forked from this one with its own GL context, renders
-the chunks it is given and sends each frame back through a pipe. Frames are yielded strictly in
-order, so the encoder sees the same stream as from one process; a worker gets its next chunk only
-while the frames waiting for their turn stay within a few chunks, so memory stays bounded however
-long the video.
+The frames are split into contiguous chunks (`CHUNK` frames each); each worker, a process forked
+from this one with its own GL context, renders the chunks it is given with `render_frame_range`
+and sends each frame back through a pipe. Frames are yielded strictly in order, so the encoder
+sees the same stream as from one process; a worker gets its next chunk only while the frames
+waiting for their turn stay within a few chunks, so memory stays bounded however long the video.
 
-Forked, not spawned: a forked worker shares this process's pages (its modules, numba's kernels,
-the run's poses) until it writes them, so what it adds to the machine is its drawing alone. A
-spawned one would import numpy, numba and moderngl anew and need both sequences' poses
-(69 MB each at 10,000 faces x 123 frames) sent to it whole, the layer sides and offsets being
-found from every frame. Once this process holds a GL context, the workers come from a fork server
-(`parallel.process_context`).
+Forked, not spawned, and this process does not draw: a forked worker shares this process's pages
+(its modules, numba's kernels, the run's poses) until it writes them, so what it adds to the
+machine is its drawing alone (~125-160 MB at 10,000 faces: its GL context, llvmpipe's buffers, a
+frame's arrays). A spawned worker would import numpy, numba and moderngl anew and be sent both
+sequences' poses whole (69 MB each at 10,000 faces x 123 frames: the layer sides and offsets are
+found from every frame). Once this process holds a GL context, forking it can deadlock in Mesa,
+so the workers then come from a fork server (`parallel.process_context`) with the comparison
+pickled to them, at that cost: that is why this process never draws a share of the frames itself.
 
 A worker that fails sends its exception, which is raised here; a worker that dies (killed, out of
 memory) is a RenderError naming the signal. Either way every worker is stopped and the caller's
@@ -53,11 +54,9 @@ def render_frame_range(comparison, frames: np.ndarray) -> np.ndarray:
 @contextlib.contextmanager
 def frames_in_order(comparison, picks: np.ndarray, workers: int):
     """An iterator over the comparison's frames `picks`, in order: rendered here when `workers` is
-    1 (or the video is a single chunk), else by that many processes: this one and `workers` - 1
-    workers, started on entry (so start them before opening anything a forked child must not hold,
-    such as the encoder's pipe, and before this process draws) and stopped on exit. This process
-    draws every n-th chunk rather than wait: a worker forked from it shares its pages, but its
-    drawing (GL context, llvmpipe's buffers, a frame's arrays: ~125 MB at 10,000 faces) is its own."""
+    1 (or the video is a single chunk), else by that many processes, started on entry (so start
+    them before opening anything a forked child must not hold, such as the encoder's pipe) and
+    stopped on exit."""
     chunks = [picks[a:a + CHUNK] for a in range(0, len(picks), CHUNK)]
     workers = min(workers, len(chunks))
     if _drawn_size(comparison) >= RELEASE_FROM:
@@ -65,9 +64,9 @@ def frames_in_order(comparison, picks: np.ndarray, workers: int):
     if workers <= 1:
         yield (comparison.frame(int(i)) for i in picks)
         return
-    pool = _Pool(comparison, workers - 1)  # this process draws its share too: one worker fewer to hold
+    pool = _Pool(comparison, workers)
     try:
-        yield pool.frames(chunks, comparison)
+        yield pool.frames(chunks)
     finally:
         pool.stop()
 
@@ -95,52 +94,40 @@ class _Pool:
             there.close()
             self.workers.append((process, here))
 
-    def frames(self, chunks: list[np.ndarray], here) -> Iterator[np.ndarray]:
-        """The chunks' frames in order. Chunk j is drawn by participant j % n: this process (0, from
-        `here`, the comparison it holds), then each worker; between two frames of its own this
-        process takes in what the workers have sent, so none waits long on a full pipe."""
+    def frames(self, chunks: list[np.ndarray]) -> Iterator[np.ndarray]:
         width, height = self.size
-        n = len(self.workers) + 1
+        n = len(self.workers)
         starts = np.concatenate([[0], np.cumsum([len(c) for c in chunks])]).astype(int)
         last_frames = set((starts[1:] - 1).tolist())  # positions that end a chunk
         pipes = {pipe: k for k, (_, pipe) in enumerate(self.workers)}
-        queues = [list(range(k + 1, len(chunks), n)) for k in range(len(self.workers))]  # each worker's chunks
-        sent = [0] * len(self.workers)
-        held = [0] * len(self.workers)  # chunks each worker has been given and not finished
+        held = [0] * n  # chunks each worker has been given and not finished
         waiting: dict[int, bytes] = {}  # position -> a frame received before its turn
+        next_chunk, position = 0, 0
 
-        def top_up(current: int) -> None:  # bounds the frames waiting: chunks up to AHEAD rounds ahead
+        def top_up() -> None:
+            nonlocal next_chunk
+            limit = int(np.searchsorted(starts, position, side="right")) - 1 + AHEAD * n  # bounds the frames waiting
             for k, (_, pipe) in enumerate(self.workers):
-                while held[k] < AHEAD and sent[k] < len(queues[k]) and queues[k][sent[k]] < current + AHEAD * n:
-                    j = queues[k][sent[k]]
-                    pipe.send((int(starts[j]), chunks[j]))
+                while held[k] < AHEAD and next_chunk < min(len(chunks), limit):
+                    pipe.send((int(starts[next_chunk]), chunks[next_chunk]))
                     held[k] += 1
-                    sent[k] += 1
+                    next_chunk += 1
 
-        def take_in(timeout) -> int:
-            ready = wait(list(pipes), timeout)
-            for pipe in ready:
+        top_up()
+        while position < starts[-1]:
+            if position in waiting:
+                frame = np.frombuffer(waiting.pop(position), dtype=np.uint8).reshape(height, width, 3)
+                position += 1
+                top_up()
+                yield frame
+                continue
+            for pipe in wait(list(pipes)):
                 k = pipes[pipe]
                 at, data = self._receive(k)
                 waiting[at] = data
                 if at in last_frames:
                     held[k] -= 1
-            return len(ready)
-
-        for j, chunk in enumerate(chunks):
-            top_up(j)
-            if j % n == 0:
-                for i in chunk:
-                    frame = here.frame(int(i))
-                    while take_in(0):
-                        top_up(j)
-                    yield frame
-                continue
-            for position in range(starts[j], starts[j + 1]):
-                while position not in waiting:
-                    take_in(None)
-                    top_up(j)
-                yield np.frombuffer(waiting.pop(position), dtype=np.uint8).reshape(height, width, 3)
+            top_up()
 
     def _receive(self, k: int) -> tuple[int, bytes]:
         process, pipe = self.workers[k]
