@@ -206,10 +206,12 @@ def _joined_poses(results: list[ChunkResult]) -> Poses:
     faces, n = results[0].poses.n_faces, sum(r.poses.n_frames for r in results)
     out = Poses(np.empty((n, faces, 4)), np.empty((n, faces, 3)))
     for i in range(len(results)):
-        chunk = results[i]
-        out.rot[chunk.frames], out.pos[chunk.frames] = chunk.poses.rot, chunk.poses.pos
-        results[i] = replace(chunk, poses=None)
-        del chunk
+        frames, rot, pos = results[i].frames, results[i].poses.rot, results[i].poses.pos
+        results[i] = replace(results[i], poses=None)
+        out.rot[frames] = rot
+        del rot  # each array goes once copied: a chunk's rotations or its positions in flight, not both
+        out.pos[frames] = pos
+        del pos
     return out
 
 
@@ -266,9 +268,13 @@ class ChunkedRun:
         raw_metrics = corrected_metrics = None
         if self.shared.with_metrics:
             first = self.shared.start_angles
-            raw_metrics = combine(scene.pattern, _taken(results, "raw_metrics"), first)
+            # Joined in a call of their own, so the chunks' parts (crease angles: 19.5 MB a sequence at
+            # 10,000 faces x 123 frames) go before the angles are followed, not held by this call's arguments.
+            raw_metrics = combine(scene.pattern, [join_parts(_taken(results, "raw_metrics"))], first)
+            if solver is not None and self.raw.rot.nbytes >= RELEASE_FROM_BYTES:
+                release_free_memory()  # the raw parts' pages (~10 MB here), before the corrected angles are followed
             corrected_metrics = (raw_metrics if solver is None else
-                                 combine(scene.pattern, _taken(results, "corrected_metrics"), first))
+                                 combine(scene.pattern, [join_parts(_taken(results, "corrected_metrics"))], first))
             timing["measure_ms"] = 1000 * sum(r.measure_seconds for r in results)
         timing["run_ms"] = 1000 * (time.perf_counter() - self.start)
         return result, raw_metrics, corrected_metrics
