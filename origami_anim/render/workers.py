@@ -6,6 +6,15 @@ and sends each frame back through a pipe. Frames are yielded strictly in order, 
 sees the same stream as from one process; a worker gets its next chunk only while the frames
 waiting for their turn stay within a few chunks, so memory stays bounded however long the video.
 
+Forked, not spawned, and this process does not draw: a forked worker shares this process's pages
+(its modules, numba's kernels, the run's poses) until it writes them, so what it adds to the
+machine is its drawing alone (~125-160 MB at 10,000 faces: its GL context, llvmpipe's buffers, a
+frame's arrays). A spawned worker would import numpy, numba and moderngl anew and be sent both
+sequences' poses whole (69 MB each at 10,000 faces x 123 frames: the layer sides and offsets are
+found from every frame). Once this process holds a GL context, forking it can deadlock in Mesa,
+so the workers then come from a fork server (`parallel.process_context`) with the comparison
+pickled to them, at that cost: that is why this process never draws a share of the frames itself.
+
 A worker that fails sends its exception, which is raised here; a worker that dies (killed, out of
 memory) is a RenderError naming the signal. Either way every worker is stopped and the caller's
 writer is aborted, so nothing half-written is left (the video appears only when complete).
@@ -13,6 +22,7 @@ writer is aborted, so nothing half-written is left (the video appears only when 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 from multiprocessing.connection import wait
 from typing import Iterator
@@ -20,6 +30,7 @@ from typing import Iterator
 import numpy as np
 
 from origami_anim.errors import RenderError
+from origami_anim.heap import release_free_memory
 from origami_anim.parallel import default_workers, process_context  # noqa: F401  (default_workers: the render's default)
 
 CHUNK = 4
@@ -48,6 +59,8 @@ def frames_in_order(comparison, picks: np.ndarray, workers: int):
     stopped on exit."""
     chunks = [picks[a:a + CHUNK] for a in range(0, len(picks), CHUNK)]
     workers = min(workers, len(chunks))
+    if _drawn_size(comparison) >= RELEASE_FROM:
+        release_free_memory()  # the sides' pass over every frame left its pages: not carried into drawing, or into workers
     if workers <= 1:
         yield (comparison.frame(int(i)) for i in picks)
         return
@@ -56,6 +69,15 @@ def frames_in_order(comparison, picks: np.ndarray, workers: int):
         yield pool.frames(chunks)
     finally:
         pool.stop()
+
+
+RELEASE_FROM = 1_000_000
+"""Comparisons of this many corners x frames (a sequence) give the heap's free pages back before drawing."""
+
+
+def _drawn_size(comparison) -> int:
+    prepared = getattr(getattr(comparison, "painter", None), "prepared", None) or []
+    return max((s.n_frames * s.pattern.n_corners for s in prepared), default=0)
 
 
 class _Pool:
@@ -137,6 +159,9 @@ def _death(process) -> str:
 def _serve(comparison, pipe) -> None:
     """A worker: render each chunk it is sent, frame by frame; exceptions go back to the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+    # One core's worth of drawing per worker: llvmpipe rasterises in the drawing thread instead of
+    # threads of its own (the same pixels; ~17 MB less per worker at 10,000 faces).
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     for s in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, signal.SIG_DFL)
     try:
