@@ -13,10 +13,11 @@ from origami_anim.correction import correct_scene
 from origami_anim.interpolation import interpolate, schedule
 from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import generators as gen
+from origami_anim.model import kinematics
 from origami_anim.model.keyframes import resolve_keyframes
 from origami_anim.model.poses import orthonormality_error
 from origami_anim.model.scene import Correction
-from origami_anim.solvers import catalog, newton
+from origami_anim.solvers import catalog, newton, pardiso
 
 PERTURBED = dict(distance=0.01, angle=0.01)
 
@@ -164,6 +165,16 @@ def test_the_symbolic_analysis_is_made_once_per_pattern():
         analysis = state.factor.shared._symbolic
         newton.newton_step(again)
         assert again.factor.shared._symbolic is analysis
+    if state.backend == "pardiso":  # one handle (one analysis), a factor slot per frame, slots handed back
+        pool = state.factor.shared._pool
+        newton.newton_step(again)
+        assert again.factor.shared._pool is pool and len(pool.handles) == 1
+        assert len({f._numeric.mnum for f in state.factors + again.factors}) == 4
+        del state, again
+        import gc
+
+        gc.collect()
+        assert len(pool.handles[0].free) == pardiso.SLOTS
 
 
 def test_only_the_open_frames_are_factorised():
@@ -220,7 +231,7 @@ def test_scene_file_settings_are_checked_with_their_line(tmp_path, capsys):
     path.write_text(VALLEY + "  backend: magma\n" + KEYS)
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
-    assert f"{path}:9:12: correction.backend:" in err and "auto | cholmod | cholespy | splu" in err
+    assert f"{path}:9:12: correction.backend:" in err and "auto | pardiso | cholmod | cholespy | splu" in err
     path.write_text(VALLEY + "  tolerance: 0\n" + KEYS)
     assert main(["validate", str(path)]) == 2
     assert f"{path}:9:14: correction.tolerance:" in capsys.readouterr().err
@@ -376,7 +387,7 @@ def test_a_projected_start_is_nearer_closure_with_the_root_where_the_frame_has_i
     scene, start = folded_case("miura", n=6, frames=2)
     pattern = scene.pattern
     angles = newton.NewtonState(pattern, start, root=3).angles
-    moved, took = newton.projected_start(pattern, start, 3, angles)
+    moved, took, _ = newton.projected_start(pattern, start, 3, angles)
     assert took.all()
     assert (gap_stats(pattern, moved.corners(pattern))[0] < 0.1 * gap_stats(pattern, start.corners(pattern))[0]).all()
     assert np.array_equal(moved.rot[:, 3], start.rot[:, 3]) and np.array_equal(moved.pos[:, 3], start.pos[:, 3])
@@ -393,10 +404,14 @@ def test_a_projected_start_that_would_fold_a_crease_through_or_is_not_finite_is_
     crease = np.argmin(np.abs(np.abs(angles[1]) - 0.5))
     angles[1, crease] = -np.sign(angles[1, crease]) * (np.pi - 1e-3)
     start.pos[2, 5, 1] = np.nan
-    moved, took = newton.projected_start(pattern, start, 0, angles)
+    moved, took, moved_angles = newton.projected_start(pattern, start, 0, angles)
     assert took.tolist() == [True, False, False]
     assert np.array_equal(moved.pos[1], start.pos[1]) and np.array_equal(moved.rot[1], start.rot[1])
     assert np.isnan(moved.pos[2]).any()
+    assert np.array_equal(moved_angles[1:], angles[1:])  # the frames not taken keep their angles
+    # the taken frame's angles are its moved poses', followed continuously from its own
+    refolded = kinematics.fold_angles(pattern, moved, np.sign(angles))[0]
+    assert np.abs(moved_angles[0] - refolded).max() < 1e-12 and np.abs(moved_angles[0] - angles[0]).max() < 0.1
 
 
 def test_the_projected_start_closes_large_patterns_in_fewer_factorisations(monkeypatch):
@@ -476,3 +491,38 @@ def test_no_projected_start_where_an_effect_moves_faces(monkeypatch):
     free = replace(scene, effects=())
     correct_scene(free, raw, free.correction)
     assert called
+
+
+def test_the_compiled_residual_pass_is_the_gradient_and_energy_of_the_vertex_means():
+    """`_residual_terms` against the whole-array definitions: rho = x_c - mean of v's copies,
+    E = sum |rho|^2, g_f = [sum rho_c, sum a_c x rho_c]; `_moved_linearly` against the step's
+    linear model and its second-order term."""
+    from origami_anim.metrics.gaps import to_vertex_mean
+    from origami_anim.model.rotations import cross
+
+    scene, start = folded_case("miura", n=4, frames=2)
+    pattern = scene.pattern
+    rng = np.random.default_rng(3)
+    corners = start.corners(pattern) + 0.01 * rng.standard_normal((2, pattern.n_corners, 3))
+    arms = rng.standard_normal(corners.shape)
+    rho = -to_vertex_mean(pattern, corners)
+    e, grad = newton._residual_terms(pattern, corners, arms)
+    assert np.allclose(e, np.einsum("nci,nci->n", rho, rho), rtol=1e-12, atol=0)
+    assert np.allclose(grad, newton._face_gradient(pattern, arms, rho), rtol=1e-12, atol=1e-15)
+    delta = rng.standard_normal((2, pattern.n_faces, 6))
+    f = pattern.face_of_corner
+    moved, curve = np.empty(corners.shape), np.empty(corners.shape)
+    newton._moved_linearly(corners, arms, delta, f, False, moved)
+    newton._moved_linearly(corners, arms, delta, f, True, curve)
+    assert np.allclose(moved, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms), rtol=1e-13, atol=1e-15)
+    assert np.allclose(curve, cross(delta[:, f, 3:], cross(delta[:, f, 3:], arms)), rtol=1e-13, atol=1e-15)
+
+
+def test_pardiso_runs_on_one_thread_where_it_is_installed():
+    """MKL's threading layer is set to sequential before its first call: the project's parallelism
+    is worker processes, as CHOLMOD's serial BLAS assumes."""
+    if not pardiso.available():
+        pytest.skip("pypardiso (MKL) is not installed")
+    from pypardiso.pardiso_wrapper import PyPardisoSolver
+
+    assert PyPardisoSolver().libmkl.MKL_Get_Max_Threads() == 1
