@@ -327,20 +327,23 @@ def test_a_held_key_is_drawn_once_and_shows_what_drawing_it_again_would(monkeypa
         assert np.array_equal(panes[3], panes[6]) != bool(camera.orbit)
 
 
-def test_the_supersampled_target_grows_to_the_boxes_and_never_shrinks():
-    """The paper is drawn into a target the size of its box on screen, not the pane's: it grows
-    (in steps of 32 pixels, up to the pane) when a larger box comes, and keeps what it has."""
+def test_the_supersampled_target_fits_each_box_and_the_last_few_are_kept():
+    """The paper is drawn into a target the size of its box on screen (rounded up to 32 pixels, at
+    most the pane), not the pane's nor the largest box's so far; the last KEPT_TARGETS sizes are
+    kept for the boxes that come back (the two panes alternate), the least recently used let go."""
     pattern, corners = valley_fold(90.0, n=2)
     view = gl._view(Camera(), [corners], 320, 240, None, (0.0, 0.0))
     renderer = gl._Renderer(320, 240, view, Style())
     try:
         first = renderer._samples_for(100, 50)
-        assert renderer._capacity == (128, 64) and first[0].size == (256, 128)
-        assert renderer._samples_for(60, 40) is first  # fits: the same target
-        grown = renderer._samples_for(60, 80)
-        assert renderer._capacity == (128, 96) and grown[0].size == (256, 192)
-        assert renderer._samples_for(100, 80) is grown
-        renderer._samples_for(400, 300)
-        assert renderer._capacity == (320, 240)  # never beyond the pane
+        assert first[0].size == (256, 128)
+        assert renderer._samples_for(97, 40) is first  # the same size once rounded: the same target
+        smaller = renderer._samples_for(60, 40)
+        assert smaller[0].size == (128, 128)  # a smaller box gets a smaller target, not the larger one
+        assert renderer._samples_for(100, 50) is first  # still kept
+        assert renderer._samples_for(400, 300)[0].size == (640, 480)  # never beyond the pane
+        for k in range(gl.KEPT_TARGETS):  # new sizes push out the least recently used
+            renderer._samples_for(10 + 32 * k, 10)
+        assert len(renderer._samples) == gl.KEPT_TARGETS and renderer._samples_for(100, 50) is not first
     finally:
         renderer.close()

@@ -75,6 +75,10 @@ def _shade(albedo: np.ndarray, normals: np.ndarray, pose: np.ndarray) -> np.ndar
 
 SUPERSAMPLE = 2
 """Anti-aliasing: each pixel is the mean of SUPERSAMPLE x SUPERSAMPLE samples on a regular grid."""
+SAMPLE_STEP = 32
+"""The supersampled target's size in pane pixels is the paper's box rounded up to a multiple of this."""
+KEPT_TARGETS = 4
+"""Supersampled targets of different sizes a renderer keeps (at preset m at most ~15 MB each)."""
 
 _PAPER_SHADERS = dict(
     vertex_shader="""#version 330
@@ -171,21 +175,24 @@ class _Renderer:
             raise RenderError(_gl_message(exc, "cannot set up the offscreen framebuffer")) from None
         self._buffers = ()  # (positions, colours, indices, vertex array) once the first frame is drawn
         self._indices = None
-        self._samples = ()  # (texture, depth, framebuffer) for the paper's box, and the box size it holds
-        self._capacity = (0, 0)
+        self._samples: dict[tuple[int, int], tuple] = {}  # box size (pane pixels) -> (texture, depth, framebuffer)
 
     def _samples_for(self, w: int, h: int):
-        """The supersampled target for a box of w x h pane pixels: made (and grown) to the box, not the
-        pane, since llvmpipe's cost of a pass grows with the framebuffer's size, not only with what is drawn."""
-        if w > self._capacity[0] or h > self._capacity[1]:
-            grown = tuple(min(-(-max(need, have) // 32) * 32, full)  # never smaller than before: no reallocating back and forth
-                          for need, have, full in zip((w, h), self._capacity, self.size))
-            self._release_samples()
-            big = (self.factor * grown[0], self.factor * grown[1])
+        """The supersampled target for a box of w x h pane pixels: the box's size rounded up to
+        SAMPLE_STEP pixels (at most the pane's), not the pane's nor the largest box's so far, since
+        llvmpipe's cost of a clear and of a pass grows with the framebuffer's size, not only with what
+        is drawn (a target kept at the largest box cleared ~1.6x the pixels the boxes needed). The
+        last KEPT_TARGETS sizes are kept: the two panes' boxes alternate, and change size slowly."""
+        size = tuple(min(-(-need // SAMPLE_STEP) * SAMPLE_STEP, full) for need, full in zip((w, h), self.size))
+        target = self._samples.pop(size, None)
+        if target is None:
+            if len(self._samples) >= KEPT_TARGETS:
+                self._release(self._samples.pop(next(iter(self._samples))))  # the least recently used
+            big = (self.factor * size[0], self.factor * size[1])
             texture, depth = self.ctx.texture(big, 4), self.ctx.depth_renderbuffer(big)
-            self._samples = (texture, depth, self.ctx.framebuffer(color_attachments=[texture], depth_attachment=depth))
-            self._capacity = grown
-        return self._samples
+            target = (texture, depth, self.ctx.framebuffer(color_attachments=[texture], depth_attachment=depth))
+        self._samples[size] = target  # the most recently used last
+        return target
 
     def _upload(self, positions: np.ndarray, colours: np.ndarray, indices: np.ndarray):
         if self._buffers and self._indices is indices and self._buffers[0].size == positions.nbytes:
@@ -261,9 +268,14 @@ class _Renderer:
         self.pane.scissor = None
 
     def _release_samples(self) -> None:
-        for resource in reversed(self._samples):
+        for target in self._samples.values():
+            self._release(target)
+        self._samples = {}
+
+    @staticmethod
+    def _release(resources) -> None:
+        for resource in reversed(resources):
             resource.release()
-        self._samples, self._capacity = (), (0, 0)
 
     def _release_buffers(self) -> None:
         for resource in reversed(self._buffers):
