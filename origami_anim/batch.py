@@ -28,12 +28,31 @@ class BatchOptions:
     quality: str = "m"
 
 
+SHARED_MODULES = ("origami_anim.pipeline", "origami_anim.report", "matplotlib.figure", "matplotlib.backends.backend_agg")
+"""What every scene's task imports (the run with numba and scipy, the report and its plot)."""
+RENDER_MODULES = ("origami_anim.render.comparison", "moderngl", "PIL.Image", "PIL.ImageFilter")
+"""What a render task imports besides (no GL context is made here: a forked worker makes its own)."""
+
+
 def run_batch(files, out_dir, render: bool = False, quality: str = "m", executor=None) -> list[dict]:
     """One summary row per scene file, in the files' order (see `scene_task`)."""
-    from origami_anim.parallel import Serial
+    from origami_anim.parallel import Processes, Serial
 
     options = BatchOptions(str(out_dir), render, quality)
+    if isinstance(executor, Processes) and len(files) > 1:
+        preload(render)
     return (executor or Serial()).map(scene_task, [str(f) for f in files], options)
+
+
+def preload(render: bool) -> None:
+    """Import here, before the worker processes are forked from this one, what each scene's task
+    would import again in every worker: forked, they share it (about 0.9 s of CPU a worker, 1.2 s
+    with the renderer's, that a busy machine no longer has to find; on two free cores the wall
+    time is the same, the workers importing side by side as this process does alone)."""
+    import importlib
+
+    for name in SHARED_MODULES + (RENDER_MODULES if render else ()):
+        importlib.import_module(name)
 
 
 def scene_task(path: str, options: BatchOptions) -> dict:

@@ -314,3 +314,23 @@ def test_batch_renders_scenes_on_two_workers_after_this_process_has_drawn(tmp_pa
     assert done.returncode == 0, done.stderr[-2000:]
     for stem in ("valley_90", "valley_pinned"):
         assert (tmp_path / "out" / f"{stem}.mp4").stat().st_size > 0
+
+
+def test_a_batch_on_processes_imports_what_its_scenes_share_before_forking_them(monkeypatch, tmp_path):
+    """The modules every scene's task imports are imported once in the batch's process, before its
+    workers are forked (they share them); a batch in this process alone has nothing to share."""
+    from origami_anim import batch
+    from origami_anim.parallel import Processes, Serial
+    from origami_anim.render import gl
+
+    contexts = dict(gl._CONTEXTS)
+    batch.preload(render=True)
+    assert all(name in sys.modules for name in batch.SHARED_MODULES + batch.RENDER_MODULES)
+    assert gl._CONTEXTS == contexts  # imported, not drawn: a forked worker makes its own context
+    asked = []
+    monkeypatch.setattr(batch, "preload", asked.append)
+    files = [KEYFRAMES / "valley_90.yaml", KEYFRAMES / "convergence_a.yaml"]
+    for executor, expected in ((Serial(), []), (Processes(2), [False])):
+        asked.clear()
+        rows = batch.run_batch(files, tmp_path / type(executor).__name__, executor=executor)
+        assert [row["status"] for row in rows] == ["ok", "ok"] and asked == expected
