@@ -141,3 +141,52 @@ def test_cli_workers_must_be_a_positive_count(capsys, value):
         cli.build_parser().parse_args(["render", "x.yaml", "--workers", value])
     assert stop.value.code == 2
     assert "--workers: expected a number of processes, 1 or more" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("spare_cores", [1, 0])
+def test_a_helper_draws_only_with_a_spare_core_and_changes_no_frame(petal, spare_cores):
+    """Inside a batch a render's helpers wait for a core the other scenes left free (a semaphore):
+    one that gets it draws chunks beside this process, the frames in the same order and the same;
+    its core goes back when the render stops. Without a free core everything is drawn here."""
+    from origami_anim.render import Camera, Style, workers
+
+    raw, corrected = petal.raw_corners()[:4 * CHUNK], petal.corrected_corners()[:4 * CHUNK]
+    chunks = [np.arange(a, a + CHUNK) for a in range(0, 4 * CHUNK, CHUNK)]
+    def video():
+        return comparison._Comparison(petal.scene.pattern, raw, corrected, QUALITY["l"], Camera(), CAPTIONS, None, Style())
+
+    with video() as drawn_here:
+        expected = [drawn_here.frame(i).copy() for i in range(4 * CHUNK)]
+    spare = workers.process_context().Semaphore(spare_cores)  # of the helpers' own kind of process
+    with video() as helped:  # not drawn yet when its helper starts, as in a render
+        pool = workers._Helped(helped, 1, spare)
+        received = []
+        try:
+            if spare_cores:  # wait until the helper has its core, so that it surely gets chunks
+                while not pool.ready[0]:
+                    pool._collect({}, np.array([0, 1]), block=True)
+            original = pool._receive
+            pool._receive = lambda k: received.append(k) or original(k)
+            frames = [f.copy() for f in pool.frames(chunks)]
+        finally:
+            pool.stop()
+    assert len(frames) == len(expected) and all(np.array_equal(a, b) for a, b in zip(frames, expected))
+    assert bool(received) == bool(spare_cores)  # frames came from the helper only when it had a core
+    assert spare.acquire(block=False) == bool(spare_cores)  # and its core went back
+
+
+def test_a_scene_of_a_batch_frees_its_core_once_no_scene_is_left_to_start(monkeypatch):
+    import multiprocessing
+
+    from origami_anim import batch
+    from origami_anim.render import workers
+
+    spare = multiprocessing.get_context().Semaphore(0)
+    monkeypatch.setattr(workers, "SPARE_CORES", spare)
+    monkeypatch.setattr(batch, "_SCENES", (multiprocessing.get_context().Value("i", 0), 2))
+    with batch._freeing_a_core():
+        pass  # the first of two scenes ends: the second may still start on its core
+    assert not spare.acquire(block=False)
+    with batch._freeing_a_core():
+        pass  # every scene has started: this one's core is free for the others' helpers
+    assert spare.acquire(block=False) and not spare.acquire(block=False)
