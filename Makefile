@@ -8,7 +8,8 @@ STAMP  := $(VENV)/.installed
 .PHONY: demo test test-slow test-all bench system-libs clean
 
 # Both renders in one command: each scene is one process on its own core (renders/<stem>.mp4 and its
-# report, as `origami-anim render FILE` writes them), so neither waits for the other's start-up.
+# report, as `origami-anim render FILE` writes them), forked from one that has imported what both
+# need; the scene that renders last draws its last frames on the core the other left free.
 DEMO_SCENES := keyframes/petal_fold.yaml keyframes/petal_fold_contact.yaml
 
 demo: $(STAMP) system-libs

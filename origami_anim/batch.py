@@ -113,8 +113,8 @@ def scene_task(path: str, options: BatchOptions) -> dict:
 
     stem, out = Path(path).stem, Path(options.out_dir)
     if options.render:
-        # one process a scene: the scenes are the tasks spread over the workers (a pool's worker
-        # cannot start a pool of its own)
+        # one process a scene: the scenes are the tasks spread over the workers; a render's frames
+        # go to a second process only when a core is free (render.workers.SPARE_CORES)
         argv = ["render", path, "-o", str(out / f"{stem}.mp4"), "-q", options.quality, "--workers", "1"]
     else:
         argv = ["report", path, "-o", str(out), "--workers", "1"]
