@@ -6,7 +6,8 @@ Marquardt (Gauss-Newton with damping) over the poses of all faces and the vertex
 once: a corner's residual r_c - x_v depends on one face and one vertex, so the faces' 6 x 6 blocks
 are eliminated face by face (a batched 6 x 6 inverse) and what is left is one sparse symmetric
 system in the vertex positions, 3 unknowns a vertex, coupled only within a face. Its pattern is
-the pattern's, so its symbolic Cholesky factorisation is made once per pattern and reused by every
+the pattern's, so its symbolic Cholesky factorisation (MKL PARDISO where pypardiso is installed,
+solvers/pardiso.py; else CHOLMOD, cholespy, splu) is made once per pattern and reused by every
 iteration and frame; each frame still open factorises its own values (a compiled scatter into the
 layout's CSC values), a closed frame nothing. A step that holds no crease adds its geodesic
 acceleration (the corners' second-order term along it, solved with the same factor), and a kept
@@ -44,7 +45,7 @@ from numba import njit
 from scipy import sparse
 
 from origami_anim.errors import ConvergenceError
-from origami_anim.metrics.gaps import gap_stats, to_vertex_mean
+from origami_anim.metrics.gaps import gap_stats
 from origami_anim.model import kinematics
 from origami_anim.model.pattern import CreasePattern
 from origami_anim.model.poses import Poses, quat_normalize, quat_rotate
@@ -82,7 +83,7 @@ TRIES = 6
 """Attempts per iteration of a frame whose step is refused, each at ten times the damping."""
 BACKTRACKS = 6
 """Halvings of a step that would still fold a crease through before the frame's step is refused."""
-BACKENDS = ("cholmod", "cholespy", "splu")
+BACKENDS = ("pardiso", "cholmod", "cholespy", "splu")
 HALVINGS = 3
 """Halvings of a step that raised the energy, tried before the frame's step is refused (a new
 factorisation at ten times the damping): most such steps overshot along a soft mode."""
@@ -105,8 +106,11 @@ def initial_damping(pattern: CreasePattern) -> float:
 
 
 def available_backends() -> tuple[str, ...]:
-    """The sparse Cholesky backends importable here, best first (splu, scipy's, always)."""
-    found = []
+    """The sparse Cholesky backends importable here, best first (splu, scipy's, always): MKL PARDISO
+    factorises the 10,000-face vertex system in about 0.4 of CHOLMOD's time (solvers/pardiso.py)."""
+    from origami_anim.solvers import pardiso
+
+    found = ["pardiso"] if pardiso.available() else []
     try:
         import sksparse.cholmod  # noqa: F401  (importable: the backend is there)
         found.append("cholmod")
@@ -167,9 +171,16 @@ class VertexSystem:
         self.diagonal_slots = inverse[len(va) * 9:]
 
     def matrix(self, data: np.ndarray) -> sparse.csc_matrix:
-        """The block-diagonal matrix of all frames from its (N nnz,) values in this layout."""
-        n = self.frames * self.size
-        return sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
+        """The block-diagonal matrix of all frames from its (N nnz,) values in this layout: a shallow
+        copy of one matrix of the layout with these values (scipy's constructor checks the index
+        arrays, 5 ms a matrix at 10,000 faces)."""
+        template = self.__dict__.get("_template")
+        if template is None:
+            n = self.frames * self.size
+            template = self._template = sparse.csc_matrix((data, self.indices, self.indptr), shape=(n, n))
+        out = copy.copy(template)
+        out.data = data
+        return out
 
 
 def _hold_attachments(pattern: CreasePattern, creases: np.ndarray):
@@ -220,6 +231,15 @@ class Factorisation:
             raise ValueError(f"newton: backend {backend!r} is not one of {', '.join(BACKENDS)}")
         self.backend = backend
         self._symbolic = None  # cholmod: the analysis, kept for every later matrix of the pattern
+        self._pool = None  # pardiso: the layout's handles (an analysis each) and their factor slots
+
+    def slot(self, matrix: sparse.csc_matrix):
+        """pardiso: a factor slot on this layout's analysis (made at the first matrix)."""
+        if self._pool is None:
+            from origami_anim.solvers.pardiso import Pool
+
+            self._pool = Pool(matrix.indptr, matrix.indices)
+        return self._pool.slot()
 
     def analysis(self, matrix: sparse.csc_matrix):
         """cholmod's symbolic factor of this layout (made at the first matrix), else None."""
@@ -236,9 +256,10 @@ class FrameFactor:
 
     def __init__(self, shared: Factorisation):
         self.shared = shared
-        self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled)
+        self._numeric = None  # cholmod: this frame's factor (a copy of the analysis, refilled); pardiso: its slot
         self._solve = None
-        self.faces = None  # (inverse, maps, projected) of its frame the factor was made with, for a chord step
+        self.faces = None  # (inverse, maps, projected) of its frame it was made with, for a chord step
+        self.parts = None  # its frame's linearisation arrays, refilled at each factorisation (`_frame_buffers`)
 
     @property
     def backend(self) -> str:
@@ -246,7 +267,12 @@ class FrameFactor:
 
     def factorise(self, matrix: sparse.csc_matrix) -> None:
         """Factorise `matrix` (of this layout) for the next solves."""
-        if self.backend == "cholmod":
+        if self.backend == "pardiso":
+            if self._numeric is None:
+                self._numeric = self.shared.slot(matrix)
+            self._numeric.factorise(matrix)
+            self._solve = self._numeric.solve
+        elif self.backend == "cholmod":
             self._solve = self._cholmod(matrix)
         elif self.backend == "cholespy":
             import cholespy
@@ -305,11 +331,12 @@ the start up to 20 % larger on the perturbed Miura-ori, 0.4-18 % smaller on the 
 
 
 def projected_start(pattern: CreasePattern, poses: Poses, root: int, angles: np.ndarray,
-                    iterations: int | None = None) -> tuple[Poses, np.ndarray]:
+                    iterations: int | None = None) -> tuple[Poses, np.ndarray, np.ndarray]:
     """The frames after `iterations` projection steps, each moved rigidly so its root face is where
-    it started (the gauge), and which frames took them (N,): a frame keeps its own start where
-    the projection is not finite or carries a crease past flat (its fold `angles` (N, K),
-    followed continuously), so no crease is folded through and a NaN start is still refused."""
+    it started (the gauge), which frames took them (N,), and the frames' fold angles (N, K): a
+    frame keeps its own start where the projection is not finite or carries a crease past flat
+    (its fold `angles`, followed continuously), so no crease is folded through and a NaN start is
+    still refused."""
     from origami_anim.solvers import projection
 
     iterations = PRESTART_ITERATIONS if iterations is None else iterations
@@ -326,7 +353,8 @@ def projected_start(pattern: CreasePattern, poses: Poses, root: int, angles: np.
         through = ((np.abs(after) > np.pi + FLAT_SLACK) & (np.abs(after) > np.abs(angles))).any(axis=1)
     took = np.isfinite(rot).all(axis=(1, 2)) & np.isfinite(pos).all(axis=(1, 2)) & ~through
     keep = took[:, None, None]
-    return Poses(np.where(keep, rot, poses.rot), np.where(keep, pos, poses.pos)), took
+    return (Poses(np.where(keep, rot, poses.rot), np.where(keep, pos, poses.pos)), took,
+            np.where(took[:, None], after, angles))
 
 
 # ------------------------------------------------------------------ state
@@ -348,10 +376,8 @@ class NewtonState:
         self.prestarted = np.zeros(n, dtype=bool)  # frames that started from the projection's iterations
         self.chordless = np.zeros(n, dtype=bool)  # frames whose chord step was refused once: full steps only
         if prestart and PRESTART_ITERATIONS > 0 and pattern.n_faces >= PRESTART_FACES:
-            start, self.prestarted = projected_start(pattern, Poses(self.rot, self.pos), root, self.angles)
+            start, self.prestarted, self.angles = projected_start(pattern, Poses(self.rot, self.pos), root, self.angles)
             self.rot, self.pos = start.rot, start.pos
-            raw = kinematics.fold_angles(pattern, start, np.sign(self.angles))
-            self.angles = np.where(self.prestarted[:, None], self.angles + _wrap(raw - self.angles), self.angles)
         self.damping = np.full(n, initial_damping(pattern))
         self.backend = backend or best_backend()
         holdable = holdable_creases(self.angles) if holdable is None else np.asarray(holdable, dtype=bool)
@@ -432,28 +458,90 @@ def corners_of(pattern, rot, pos) -> np.ndarray:
     return pos[:, f] + quat_rotate(rot[:, f], pattern.corner_local)
 
 
-def residuals(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
-    """r_c - x_v for every corner, x_v its vertex's mean (the best vertex for these poses), (N, C, 3)."""
-    from origami_anim.metrics.gaps import to_vertex_mean
-
-    return -to_vertex_mean(pattern, corners)
-
-
 def energy(pattern: CreasePattern, corners: np.ndarray) -> np.ndarray:
-    r = residuals(pattern, corners)
-    return np.einsum("nci,nci->n", r, r)
+    """E per frame, (N,): one compiled pass (`_residual_terms`)."""
+    return _residual_terms(pattern, corners)[0]
+
+
+def _residual_terms(pattern: CreasePattern, values: np.ndarray, arms: np.ndarray | None = None):
+    """For per-corner `values` (N, C, 3) (corners, or any field on them), rho_c = v_c - mean over
+    v's copies: sum |rho|^2 per frame (N,) and, with `arms`, each face's g_f = [sum rho_c,
+    sum a_c x rho_c] (N, F, 6) (else None): rho_c = r_c - x_v for corners, x_v its vertex's mean (the
+    best vertex for these poses). One compiled pass for what took eight whole-array passes."""
+    n = len(values)
+    out = np.zeros(n)
+    grad = np.zeros((n, pattern.n_faces if arms is not None else 0, 6))
+    _residual_pass(np.ascontiguousarray(values, dtype=float),
+                   np.ascontiguousarray(arms) if arms is not None else np.zeros((0, 0, 3)),
+                   pattern.face_of_corner, pattern.vertex_of_corner, pattern.copy_count, out, grad)
+    return out, (grad if arms is not None else None)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _residual_pass(values, arms, face_of_corner, vertex_of_corner, copy_count, energy_out, grad):
+    n, c_count = values.shape[0], values.shape[1]
+    means = np.zeros((copy_count.shape[0], 3))
+    gradient = arms.shape[0] > 0
+    for k in range(n):
+        means[:] = 0.0
+        for c in range(c_count):
+            v = vertex_of_corner[c]
+            for i in range(3):
+                means[v, i] += values[k, c, i]
+        for v in range(means.shape[0]):
+            w = 1.0 / max(copy_count[v], 1)
+            for i in range(3):
+                means[v, i] *= w
+        total = 0.0
+        for c in range(c_count):
+            v = vertex_of_corner[c]
+            rx = values[k, c, 0] - means[v, 0]
+            ry = values[k, c, 1] - means[v, 1]
+            rz = values[k, c, 2] - means[v, 2]
+            total += rx * rx + ry * ry + rz * rz
+            if gradient:
+                f = face_of_corner[c]
+                ax, ay, az = arms[k, c, 0], arms[k, c, 1], arms[k, c, 2]
+                grad[k, f, 0] += rx
+                grad[k, f, 1] += ry
+                grad[k, f, 2] += rz
+                grad[k, f, 3] += ay * rz - az * ry
+                grad[k, f, 4] += az * rx - ax * rz
+                grad[k, f, 5] += ax * ry - ay * rx
+        energy_out[k] = total
+
+
+@njit(cache=True, error_model="numpy", fastmath=FAST)
+def _moved_linearly(corners, arms, delta, face_of_corner, curve, out):
+    """Per corner: `out` = corners + dp_f + w_f x a_c (curve false: the step's linear
+    model), or w_f x (w_f x a_c) (curve true: its second-order term, the geodesic acceleration's)."""
+    for k in range(corners.shape[0]):
+        for c in range(corners.shape[1]):
+            f = face_of_corner[c]
+            wx, wy, wz = delta[k, f, 3], delta[k, f, 4], delta[k, f, 5]
+            ax, ay, az = arms[k, c, 0], arms[k, c, 1], arms[k, c, 2]
+            tx, ty, tz = wy * az - wz * ay, wz * ax - wx * az, wx * ay - wy * ax  # w x a
+            if curve:
+                out[k, c, 0] = wy * tz - wz * ty
+                out[k, c, 1] = wz * tx - wx * tz
+                out[k, c, 2] = wx * ty - wy * tx
+            else:
+                out[k, c, 0] = corners[k, c, 0] + delta[k, f, 0] + tx
+                out[k, c, 1] = corners[k, c, 1] + delta[k, f, 1] + ty
+                out[k, c, 2] = corners[k, c, 2] + delta[k, f, 2] + tz
 
 
 # ------------------------------------------------------------------ one step
 class Linearisation:
-    """One factorised system's face parts: each face's inverse block K_f (N, F, 6, 6), its
-    attachments' maps A (N, F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and
-    P = A K, and the holds it was made with."""
+    """One factorised system's face parts, a list with one array per frame (each frame's factor
+    owns its own, `_frame_buffers`): each face's inverse block K_f (F, 6, 6), its attachments'
+    maps A (F, 3A, 6) (B_c = [I, -[a_c]x] for corners, holds' rows after) and P = A K (F, 3A, 6),
+    and the holds it was made with."""
 
     def __init__(self, inverse, corner_maps, projected):
         self.inverse, self.corner_maps = inverse, corner_maps
         self.hold = None  # the held creases' (blocks, right-hand sides), if any
-        self.projected = projected  # P = A K, (N, F, 3A, 6)
+        self.projected = projected  # P = A K
 
 
 def newton_step(state: NewtonState, active=None) -> None:
@@ -513,15 +601,13 @@ def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
     pattern = state.pattern
     corners = state.corners()
     arms = corners - state.pos[:, pattern.face_of_corner]
-    rho = residuals(pattern, corners)
-    before = np.einsum("nci,nci->n", rho, rho)
+    before, grad = _residual_terms(pattern, corners, arms)
     factors = state.free_factors
-    inverse, maps, projected = (np.stack(parts) for parts in zip(*(factor.faces for factor in factors)))
-    linear = Linearisation(inverse, maps, projected)
+    linear = _made_with(factors)
     linear.system, linear.factors, linear.factor = state.free_system, factors, factors[0]
     state.linear = linear
     state.slack = _slack(state)
-    delta = _step(state, _face_gradient(pattern, arms, rho))
+    delta = _step(state, grad)
     trial = _trial(state, delta)
     after = energy(pattern, trial[3])
     keep = ((after <= CHORD_GAIN * before) | (after <= floor)) & np.isfinite(after) & ~_crossed(state, trial).any(axis=1)
@@ -532,6 +618,12 @@ def _chord_step(state: NewtonState, floor: float) -> np.ndarray:
     state._corners = np.where(keep[:, None, None], corners_after, corners)
     state.chords += int(keep.sum())
     return keep
+
+
+def _made_with(factors) -> "Linearisation":
+    """The face parts the `factors` were made with, one frame each (their own arrays, no copy: at
+    10,000 faces a copy of 4 frames' parts, 58 MB, took 8-44 ms)."""
+    return Linearisation(*([factor.faces[i] for factor in factors] for i in range(3)))
 
 
 def _on_frames(state: NewtonState, frames: np.ndarray, step) -> np.ndarray:
@@ -557,8 +649,7 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
     pattern = state.pattern
     corners = state.corners()
     arms = corners - state.pos[:, pattern.face_of_corner]  # (N, C, 3): R_f l_c
-    rho = residuals(pattern, corners)
-    before = np.einsum("nci,nci->n", rho, rho)
+    before, grad = _residual_terms(pattern, corners, arms)
     if not np.isfinite(before).all():
         raise ConvergenceError(f"newton: frame {', '.join(map(str, np.flatnonzero(~np.isfinite(before))[:5]))} has a "
                                "face pose that is not finite (NaN/Inf): nothing to close from")
@@ -568,7 +659,6 @@ def _try_step(state: NewtonState, active: np.ndarray) -> np.ndarray:
         return open_
     if not open_.all():
         return _try_step(state, open_)
-    grad = _face_gradient(pattern, arms, rho)
     state.slack = _slack(state)
     held = np.zeros(state.angles.shape, dtype=bool)
     holdable = np.zeros(state.angles.shape[1], dtype=bool)
@@ -621,11 +711,10 @@ def _accelerated(state: NewtonState, arms, delta, trial):
     solved with the same factor, d2 = -1/2 H^-1 J^T c''; kept per frame where
     2 |d2| / |d| <= ACCELERATION_RATIO and it folds no crease through that the plain step did not."""
     pattern = state.pattern
-    f = pattern.face_of_corner
-    turn = np.broadcast_to(delta[:, f, 3:], arms.shape)
-    curve = cross(turn, cross(turn, arms))
-    curve = -to_vertex_mean(pattern, curve)  # its part the vertices cannot take up (c'' - mean_v)
-    second = 0.5 * _step(state, _face_gradient(pattern, arms, curve))
+    curve = np.empty(arms.shape)
+    _moved_linearly(arms, arms, np.ascontiguousarray(delta), pattern.face_of_corner, True, curve)
+    # its part the vertices cannot take up (c'' - mean_v), as a gradient
+    second = 0.5 * _step(state, _residual_terms(pattern, curve, arms)[1])
     ratio = 2.0 * np.linalg.norm(second.reshape(len(delta), -1), axis=1) / np.maximum(
         np.linalg.norm(delta.reshape(len(delta), -1), axis=1), np.finfo(float).tiny)
     use = ratio <= ACCELERATION_RATIO
@@ -642,9 +731,9 @@ def _accelerated(state: NewtonState, arms, delta, trial):
 def _gain(state: NewtonState, corners, arms, delta, before, after) -> np.ndarray:
     """(N,) the energy a step removed, and what its linear model (corners moved by dp_f + w_f x a_c,
     vertices to their means) said it would: near each other where the model holds."""
-    f = state.pattern.face_of_corner
-    predicted = energy(state.pattern, corners + delta[:, f, :3] + cross(delta[:, f, 3:], arms))
-    return before - after, before - predicted
+    predicted = np.empty(corners.shape)
+    _moved_linearly(corners, arms, np.ascontiguousarray(delta), state.pattern.face_of_corner, False, predicted)
+    return before - after, before - energy(state.pattern, predicted)
 
 
 def _backtrack(state, delta, trial, before, after, floor, active):
@@ -679,38 +768,59 @@ def _linearise(state: NewtonState, arms: np.ndarray, held: np.ndarray) -> None:
     system, factors = (state.system, state.factors) if holds is not None else (state.free_system, state.free_factors)
     n, f = len(arms), pattern.n_faces
     table, real = pattern.padded_face_corners
-    maps = np.zeros((n, f, system.attached.shape[1], 3, 6))  # the kernel writes the corners' B_c
     hold_hess = np.zeros((0, 0, 6, 6))
-    extra = None
     if holds is not None:
         frame, face, slot, j, normal, w2 = (holds[k] for k in ("frame", "face", "slot", "j", "n", "w2"))
         hold_hess = np.zeros((n, f, 6, 6))
         np.add.at(hold_hess, (frame, face), w2[:, None, None] * j[:, :, None] * j[:, None, :])  # H_f += w^2 j j^T
-        maps[frame, face, slot] = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
+        hold_rows = -w2[:, None, None] * normal[:, :, None] * j[:, None, :]
         extra = w2[:, None, None] * normal[:, :, None] * normal[:, None, :]
-    maps = maps.reshape(n, f, -1, 6)
     still = np.zeros(f, dtype=bool)  # faces a step leaves where they are: the root (the gauge), pinned faces
     still[state.root] = True
     if state.fixed is not None:
         still[state.fixed] = True
     diagonal = np.repeat(pattern.copy_count.astype(float), 3)[None] * (1.0 + state.damping[:, None])
-    data = np.zeros(n * system.nnz)
-    inverse = np.empty((n, f, 6, 6))
-    projected = np.empty(maps.shape)
-    _eliminate_faces(arms[:, table], real, hold_hess, state.damping, still, system.block_slots,
-                     system.diagonal_slots, diagonal, system.nnz, data, maps, inverse, projected)
-    if extra is not None:
-        np.add.at(data, system.block_slots[face, slot, slot] + (frame * system.nnz)[:, None, None], extra)
-    if not np.isfinite(data.sum()):
-        raise ConvergenceError("newton: a face's damped block is singular or not finite")
-    linear = Linearisation(inverse, maps, projected)
+    arms = arms[:, table]
+    parts = []
+    for k, factor in enumerate(factors):  # each frame into its own factor's arrays
+        data, maps, inverse, projected = _frame_buffers(factor, system, f, holds is not None)
+        if holds is not None:
+            mine = frame == k
+            maps[face[mine], slot[mine]] = hold_rows[mine]
+        maps = maps.reshape(f, -1, 6)
+        _eliminate_faces(arms[k:k + 1], real, hold_hess[k:k + 1], state.damping[k:k + 1], still, system.block_slots,
+                         system.diagonal_slots, diagonal[k:k + 1], system.nnz, data, maps[None], inverse[None],
+                         projected[None])
+        if holds is not None:
+            np.add.at(data, system.block_slots[face[mine], slot[mine], slot[mine]], extra[mine])
+        if not np.isfinite(data.sum()):
+            raise ConvergenceError("newton: a face's damped block is singular or not finite")
+        factor.factorise(system.matrix(data))
+        factor.faces = None if holds is not None else (inverse, maps, projected)
+        parts.append((inverse, maps, projected))
+    linear = Linearisation(*([p[i] for p in parts] for i in range(3)))
     linear.hold = holds
-    for k, factor in enumerate(factors):
-        factor.factorise(system.matrix(data[k * system.nnz:(k + 1) * system.nnz]))
-        factor.faces = None if holds is not None else (inverse[k], maps[k], projected[k])
     linear.system, linear.factors, linear.factor = system, factors, factors[0]
     state.factorisations += n
     state.linear = linear
+
+
+def _frame_buffers(factor, system: VertexSystem, f: int, holds: bool):
+    """One frame's linearisation arrays, its `factor`'s own, made at its first linearisation and
+    refilled at every later one (a factor's parts are only ever those of its last factorisation):
+    the matrix's values (zeros), the maps (F, A, 3, 6; zeros but for the corners' B_c entries,
+    which the kernel writes), K and P. Fresh arrays cost their first touch: at 10,000 faces 70 of
+    the elimination's 100 ms for 4 frames, up to 200 ms on a loaded machine."""
+    kept = getattr(factor, "parts", None)
+    if kept is None or kept[1].shape[:2] != (f, system.attached.shape[1]) or len(kept[0]) != system.nnz:
+        maps = np.zeros((f, system.attached.shape[1], 3, 6))
+        kept = (np.zeros(system.nnz), maps, np.empty((f, 6, 6)), np.empty((f, maps.shape[1] * 3, 6)))
+        factor.parts = kept
+        return kept
+    kept[0][:] = 0.0
+    if holds:
+        kept[1][:] = 0.0  # its hold rows are written anew
+    return kept
 
 
 @njit(cache=True, error_model="numpy", fastmath=FAST)
@@ -845,11 +955,14 @@ def _step(state: NewtonState, grad: np.ndarray) -> np.ndarray:
         frame, face, slot = holds["frame"], holds["face"], holds["slot"]
         np.add.at(grad, (frame, face), (holds["w2"] * holds["h0"])[:, None] * holds["j"])
         slot_rhs[frame, face, slot] = -(holds["w2"] * holds["h0"])[:, None] * holds["n"]
-    rhs = np.zeros((n, pattern.n_vertices, 3))
-    _vertex_rhs(linear.projected, grad, system.attached, system.attached_vertex, slot_rhs, rhs)
-    dx = np.stack([factor.solve(frame.reshape(-1)) for factor, frame in zip(linear.factors, rhs)]).reshape(n, -1, 3)
     delta = np.empty((n, f, 6))
-    _face_steps(linear.corner_maps, linear.inverse, dx, system.attached, system.attached_vertex, grad, delta)
+    for k, factor in enumerate(linear.factors):  # each frame's parts and factor are its own
+        rhs = np.zeros((1, pattern.n_vertices, 3))
+        _vertex_rhs(linear.projected[k][None], grad[k:k + 1], system.attached, system.attached_vertex,
+                    slot_rhs[k:k + 1], rhs)
+        dx = factor.solve(rhs.reshape(-1)).reshape(1, -1, 3)
+        _face_steps(linear.corner_maps[k][None], linear.inverse[k][None], dx, system.attached, system.attached_vertex,
+                    grad[k:k + 1], delta[k:k + 1])
     return delta
 
 
