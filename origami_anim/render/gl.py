@@ -69,16 +69,20 @@ def _shade(albedo: np.ndarray, normals: np.ndarray, pose: np.ndarray) -> np.ndar
     """
     to_camera, to_key = pose[:3, 2], pose[:3, :3] @ KEY_FROM
     light = AMBIENT + HEADLIGHT * np.clip(normals @ to_camera, 0, None) + KEYLIGHT * np.clip(normals @ to_key, 0, None)
-    rgb = np.clip(albedo * light[:, None], 0.0, 1.0) ** (1 / 2.2)
-    return np.concatenate([rgb, np.ones((len(rgb), 1))], axis=1).astype(np.float32)
+    rgb = albedo * light[:, None]
+    del light
+    np.power(np.clip(rgb, 0.0, 1.0, out=rgb), 1 / 2.2, out=rgb)  # in place: a frame's temporaries are ~10 MB each at 10,000 faces
+    out = np.empty((len(rgb), 4), dtype=np.float32)
+    out[:, :3], out[:, 3] = rgb, 1.0
+    return out
 
 
 SUPERSAMPLE = 2
 """Anti-aliasing: each pixel is the mean of SUPERSAMPLE x SUPERSAMPLE samples on a regular grid."""
 SAMPLE_STEP = 32
 """The supersampled target's size in pane pixels is the paper's box rounded up to a multiple of this."""
-KEPT_TARGETS = 4
-"""Supersampled targets of different sizes a renderer keeps (at preset m at most ~15 MB each)."""
+KEPT_TARGETS = 2
+"""Supersampled targets of different sizes a renderer keeps, one per pane (at preset m at most ~15 MB each)."""
 
 _PAPER_SHADERS = dict(
     vertex_shader="""#version 330
