@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 
 # Both renders in one command: each scene is one process on its own core (renders/<stem>.mp4 and its
 # report, as `origami-anim render FILE` writes them), forked from one that has imported what both
-# need; the scene that renders last draws its last frames on the core the other left free.
+# need.
 DEMO_SCENES := keyframes/petal_fold.yaml keyframes/petal_fold_contact.yaml
 
 demo: $(STAMP) system-libs

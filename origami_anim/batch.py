@@ -39,61 +39,9 @@ def run_batch(files, out_dir, render: bool = False, quality: str = "m", executor
     from origami_anim.parallel import Processes, Serial
 
     options = BatchOptions(str(out_dir), render, quality)
-    local = isinstance(executor, Processes) and len(files) > 1
-    if local:
+    if isinstance(executor, Processes) and len(files) > 1:
         preload(render)
-    with _spare_cores(executor.workers if local else 1, len(files), render and local):
-        return (executor or Serial()).map(scene_task, [str(f) for f in files], options)
-
-
-_SCENES = None
-"""(scenes started, scenes in the batch): shared by a batch's forked scene processes (see _spare_cores)."""
-
-
-@contextlib.contextmanager
-def _spare_cores(workers: int, scenes: int, share: bool):
-    """With `share`, the cores the batch's scene processes leave free, as a semaphore the forked
-    scene processes inherit (`render.workers.SPARE_CORES`: a render's helpers wait on it): the cores
-    beyond the pool's at first, then the core of each scene that ends once no scene is left to
-    start (`scene_task`). So a scene that renders last gets the cores of those done before it,
-    and none is taken from a scene still correcting."""
-    import multiprocessing
-
-    from origami_anim.parallel import default_workers, process_context
-    from origami_anim.render import workers as render_workers
-
-    global _SCENES
-    if not share or process_context().get_start_method() != "fork":  # module state reaches forked processes only
-        yield
-        return
-    fork = multiprocessing.get_context("fork")
-    render_workers.SPARE_CORES = fork.Semaphore(max(0, default_workers() - min(workers, scenes)))
-    _SCENES = (fork.Value("i", 0), scenes)
-    try:
-        yield
-    finally:
-        render_workers.SPARE_CORES, _SCENES = None, None
-
-
-def _freeing_a_core():
-    """In a scene process of a batch sharing its cores: count the scene as started; on exit, give
-    its core to the others if every scene has started (none is left to take it)."""
-    from origami_anim.render import workers as render_workers
-
-    if _SCENES is None or render_workers.SPARE_CORES is None:
-        return contextlib.nullcontext()
-    started, total = _SCENES
-    with started.get_lock():
-        started.value += 1
-
-    @contextlib.contextmanager
-    def scene():
-        try:
-            yield
-        finally:
-            if started.value >= total:
-                render_workers.SPARE_CORES.release()
-    return scene()
+    return (executor or Serial()).map(scene_task, [str(f) for f in files], options)
 
 
 def preload(render: bool) -> None:
@@ -113,13 +61,12 @@ def scene_task(path: str, options: BatchOptions) -> dict:
 
     stem, out = Path(path).stem, Path(options.out_dir)
     if options.render:
-        # one process a scene: the scenes are the tasks spread over the workers; a render's frames
-        # go to a second process only when a core is free (render.workers.SPARE_CORES)
+        # one process a scene: the scenes are the tasks spread over the workers
         argv = ["render", path, "-o", str(out / f"{stem}.mp4"), "-q", options.quality, "--workers", "1"]
     else:
         argv = ["report", path, "-o", str(out), "--workers", "1"]
     stdout, stderr = io.StringIO(), io.StringIO()
-    with _freeing_a_core(), contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         code = main(argv)
     if code >= 128:  # interrupted (SIGINT, SIGTERM, SIGHUP): the whole batch stops, as one command would
         raise KeyboardInterrupt

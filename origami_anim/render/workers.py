@@ -40,12 +40,6 @@ that a chunk's messages cost little beside its rendering."""
 AHEAD = 2
 """Chunks per worker that may be rendered ahead of the frame being encoded."""
 
-SPARE_CORES = None
-"""A semaphore counting the cores no scene of a batch is using, set by `batch.run_batch` before it
-forks its scene processes (None otherwise). A render with one worker in such a process also forks
-helpers (one per other core) that wait on it: a helper that gets a core draws chunks of frames
-beside this process (`_Helped`); one that never does costs nothing."""
-
 
 def render_frame_range(comparison, frames: np.ndarray) -> np.ndarray:
     """Frames `frames` (indices into the comparison's sequences) as (n, h, w, 3) uint8, rendered in
@@ -60,22 +54,17 @@ def render_frame_range(comparison, frames: np.ndarray) -> np.ndarray:
 @contextlib.contextmanager
 def frames_in_order(comparison, picks: np.ndarray, workers: int):
     """An iterator over the comparison's frames `picks`, in order: rendered here when `workers` is
-    1 (or the video is a single chunk; inside a batch, with helpers that wait for a core the other
-    scenes leave free: `SPARE_CORES`), else by that many processes, started on entry (so start
+    1 (or the video is a single chunk), else by that many processes, started on entry (so start
     them before opening anything a forked child must not hold, such as the encoder's pipe) and
     stopped on exit."""
     chunks = [picks[a:a + CHUNK] for a in range(0, len(picks), CHUNK)]
     workers = min(workers, len(chunks))
     if _drawn_size(comparison) >= RELEASE_FROM:
         release_free_memory()  # the sides' pass over every frame left its pages: not carried into drawing, or into workers
-    if workers <= 1 and SPARE_CORES is not None and len(chunks) > 1 and default_workers() > 1 \
-            and process_context().get_start_method() == "fork":  # the batch's semaphore is shared by forking
-        pool = _Helped(comparison, default_workers() - 1, SPARE_CORES)
-    elif workers <= 1:
+    if workers <= 1:
         yield (comparison.frame(int(i)) for i in picks)
         return
-    else:
-        pool = _Pool(comparison, workers)
+    pool = _Pool(comparison, workers)
     try:
         yield pool.frames(chunks)
     finally:
@@ -160,100 +149,6 @@ class _Pool:
             pipe.close()
 
 
-class _Helped(_Pool):
-    """Frames drawn here, in order, with helpers that first wait for a spare core (`SPARE_CORES`):
-    a helper that gets one says so, and from then on each chunk this process draws hands the chunk
-    after it to an idle helper, whose frames are yielded when their turn comes (one chunk ahead
-    each, so few frames wait). A helper's core goes back to the semaphore when it is stopped."""
-
-    def __init__(self, comparison, n: int, spare):
-        context = process_context(["origami_anim.render.comparison"])
-        self.comparison, self.spare, self.size = comparison, spare, comparison.size
-        self.workers = []
-        for _ in range(n):
-            here, there = context.Pipe()
-            process = context.Process(target=_help, args=(comparison, there, spare), daemon=True)
-            process.start()
-            there.close()
-            self.workers.append((process, here))
-        self.ready = [False] * n
-        self.busy = [False] * n
-
-    def frames(self, chunks: list[np.ndarray]) -> Iterator[np.ndarray]:
-        width, height = self.size
-        starts = np.concatenate([[0], np.cumsum([len(c) for c in chunks])]).astype(int)
-        owner: dict[int, int] = {}  # chunk -> helper drawing it (the others are drawn here)
-        waiting: dict[int, bytes] = {}  # position -> a helper's frame received before its turn
-        for c, chunk in enumerate(chunks):
-            self._collect(waiting, starts, block=False)
-            if c not in owner:
-                self._hand_out(c, chunks, starts, owner)
-                for i in chunk:
-                    yield self.comparison.frame(int(i))
-                continue
-            for position in range(starts[c], starts[c + 1]):
-                while position not in waiting:
-                    self._collect(waiting, starts, block=True)
-                yield np.frombuffer(waiting.pop(position), dtype=np.uint8).reshape(height, width, 3)
-
-    def _hand_out(self, c: int, chunks, starts, owner: dict) -> None:
-        """Give each idle helper that has a core one of the chunks after chunk c not yet given out."""
-        later = c + 1
-        for k, (_, pipe) in enumerate(self.workers):
-            if not self.ready[k] or self.busy[k]:
-                continue
-            while later in owner:
-                later += 1
-            if later >= len(chunks):
-                return
-            pipe.send((int(starts[later]), chunks[later]))
-            owner[later], self.busy[k] = k, True
-
-    def _collect(self, waiting: dict, starts, block: bool) -> None:
-        """The helpers' messages that came (at least one if `block`): cores got, frames drawn."""
-        last_frames = set((starts[1:] - 1).tolist())
-        pipes = {pipe: k for k, (_, pipe) in enumerate(self.workers)}
-        for pipe in wait(list(pipes), timeout=None if block else 0):
-            k = pipes[pipe]
-            at, data = self._receive(k)
-            if at is None:
-                self.ready[k] = True
-                continue
-            waiting[at] = data
-            if at in last_frames:
-                self.busy[k] = False
-
-    def _receive(self, k: int):
-        process, pipe = self.workers[k]
-        try:
-            kind, value = pipe.recv()
-            if kind == "ready":
-                return None, None
-            if kind == "frame":
-                return value, pipe.recv_bytes()
-        except (EOFError, OSError):
-            process.join(timeout=5)
-            raise RenderError(_death(process)) from None
-        raise value
-
-    def stop(self) -> None:
-        super().stop()
-        for k, ready in enumerate(self.ready):
-            if ready:  # its core, taken when it started drawing
-                self.spare.release()
-
-
-def _help(comparison, pipe, spare) -> None:
-    """A helper: wait for a spare core (leaving if the parent closes the pipe first), say so, then
-    serve chunks as a worker does."""
-    _worker_signals()
-    while not spare.acquire(timeout=0.1):
-        if pipe.poll():  # nothing is sent before it says it is ready: the parent is gone
-            return
-    pipe.send(("ready", None))
-    _serve(comparison, pipe)
-
-
 def _death(process) -> str:
     code = process.exitcode
     how = (f"was killed by {signal.Signals(-code).name}" if code is not None and code < 0 and -code in signal.valid_signals()
@@ -263,7 +158,9 @@ def _death(process) -> str:
 
 def _serve(comparison, pipe) -> None:
     """A worker: render each chunk it is sent, frame by frame; exceptions go back to the parent."""
-    _worker_signals()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
+    for s in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)
     # One core's worth of drawing per worker: llvmpipe rasterises in the drawing thread instead of
     # threads of its own (the same pixels; ~17 MB less per worker at 10,000 faces).
     os.environ.setdefault("LP_NUM_THREADS", "0")
@@ -285,9 +182,3 @@ def _serve(comparison, pipe) -> None:
     finally:
         with contextlib.suppress(Exception):
             comparison.painter.close()
-
-
-def _worker_signals() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it stops the workers
-    for s in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(s, signal.SIG_DFL)
