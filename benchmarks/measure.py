@@ -12,7 +12,7 @@ iterations, carry false). Prints, per frame, medians over the repeats:
   earlier runs of this benchmark timed: key resolution is half of it at 10,000 faces);
 - `measure raw` / `measure corrected`: `metrics.measure` as the pipeline calls it on the raw and
   on the corrected frames (rigid faces: no deformation metrics), and its penetration part alone;
-- the ratio of the two measure calls together to the correction: target 5 is `measure <= correct`, with margin <= 0.8x
+- the ratio of the two measure calls together to the correction: target 5 is `measure <= correct` (the verdict), with the margin <= 0.8x printed beside
   (judged on CPU time against the pipeline's correction; the ratio to the scene form beside it);
 - `baseline`: the same two measure calls with another revision's origami_anim/metrics/ (`--baseline`,
   main by default), timed in the same turns, and every field of its results compared with this
@@ -52,8 +52,8 @@ from baseline_source import module_at  # noqa: E402
 
 SIZES = (32, 100)  # n x n cells: 1,024 and 10,000 faces
 FRAMES = 8
-TARGET_RATIO = 0.8
-"""Issue 12 target 5 with margin: measuring raw + corrected at most this share of the correction."""
+MARGIN_RATIO = 0.8
+"""A margin under issue 12 target 5 (measuring <= correcting), printed beside the verdict: a noisy run should still be under 1."""
 PROJECTION = Correction.from_flat(solver="projection", iterations=10, carry=False)
 
 
@@ -179,13 +179,15 @@ def main(argv=None) -> int:
         for n in SIZES:
             rows.append(case(family, n, args.repeats, baseline))
             print(line(rows[-1]), flush=True)
-    print(f"target 5, measuring <= {TARGET_RATIO} x correcting (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
+    print(f"target 5, measuring <= correcting, at 10,000 faces (the issue's), with the margin <= {MARGIN_RATIO} x "
+          f"beside (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     for r in rows:
-        met = r["ratio_cpu"] <= TARGET_RATIO
+        met = r["ratio_cpu"] <= 1.0
+        margin = "within" if r["ratio_cpu"] <= MARGIN_RATIO else "outside"
         base = f"; baseline {r['baseline_ratio_cpu']:.2f} x" if "baseline_ratio_cpu" in r else ""
         print(f"  [{'met' if met else 'NOT met'}] {r['pattern']} {r['faces']} faces: measuring raw + corrected "
               f"{r['measure_both_ms']['cpu']:.2f} ms/frame cpu = {r['ratio_cpu']:.2f} x the correction "
-              f"({r['correct_ms']['cpu']:.2f}; target <= {TARGET_RATIO}); one measure {r['measure_corrected_ms']['cpu'] / r['correct_ms']['cpu']:.2f} x; "
+              f"({r['correct_ms']['cpu']:.2f}; target <= 1, {margin} the margin {MARGIN_RATIO}); one measure {r['measure_corrected_ms']['cpu'] / r['correct_ms']['cpu']:.2f} x; "
               f"{r['ratio_scene_form_cpu']:.2f} x the scene form{base}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
