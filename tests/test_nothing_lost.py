@@ -270,8 +270,24 @@ def test_cli_report_interrupted_exits_130_without_traceback(monkeypatch, capsys,
     assert snapshot(out) == before and partial_files(out) == []
 
 
+@pytest.fixture
+def interactive_signals():
+    """SIGINT, SIGTERM and SIGHUP as an interactive shell leaves them. A process started in the
+    background by a non-interactive shell (`make test &`, some CI runners) inherits SIGINT ignored,
+    and the CLI then rightly leaves the signals to its caller (as under nohup), so the in-process
+    signal tests set the dispositions they are about and put the inherited ones back."""
+    inherited = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    yield
+    for s, handler in inherited.items():
+        signal.signal(s, handler if handler is not None else signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("surfaces_as", ["ctypes", "broken pipe"])
-def test_cli_reports_an_interrupt_that_surfaces_as_another_error(monkeypatch, capsys, tmp_path, surfaces_as):
+def test_cli_reports_an_interrupt_that_surfaces_as_another_error(monkeypatch, capsys, tmp_path, surfaces_as,
+                                                                 interactive_signals):
     """Ctrl-C inside a ctypes call (OpenGL) comes out as ctypes.ArgumentError; ffmpeg stopped by the
     same Ctrl-C breaks its pipe (an OSError). Either is still an interrupt: 130, one line, no traceback."""
     import ctypes
@@ -312,6 +328,13 @@ def cli_command(*args) -> list[str]:
     return [sys.executable, "-m", "origami_anim", *map(str, args)]
 
 
+def signals_as_from_a_terminal() -> None:
+    """A child's SIGINT, SIGTERM and SIGHUP at their defaults (`preexec_fn`): started from a
+    background job, the tests would otherwise hand it SIGINT ignored (see interactive_signals)."""
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, signal.SIG_DFL)
+
+
 def interrupt_a_real_render(directory: Path, whole_group: bool, signum: int = signal.SIGINT):
     """Start `origami-anim render` in its own process over an earlier video, send it `signum` (to
     its whole process group, as a terminal, timeout, systemd or a container stop do, or to it
@@ -319,7 +342,8 @@ def interrupt_a_real_render(directory: Path, whole_group: bool, signum: int = si
     video = directory / "petal.mp4"
     video.write_bytes(b"an earlier, complete video")
     proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=directory, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=signals_as_from_a_terminal)
     try:
         seen = []
         for line in proc.stderr:  # progress lines: frames are being encoded into the partial file
@@ -678,7 +702,8 @@ def test_sigterm_and_sighup_during_a_real_render_keep_the_old_video(tmp_path, si
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
-def test_cli_stopped_by_a_signal_in_process_keeps_the_report(monkeypatch, capsys, tmp_path, signum):
+def test_cli_stopped_by_a_signal_in_process_keeps_the_report(monkeypatch, capsys, tmp_path, signum,
+                                                             interactive_signals):
     scene = copy_scene(tmp_path, KEYFRAMES / "valley_90.yaml")
     out = tmp_path / "out"
     assert cli.main(["report", str(scene), "-o", str(out)]) == 0
@@ -726,7 +751,8 @@ def test_a_later_run_removes_the_partials_a_killed_run_left(tmp_path, small_run)
 def test_a_sigkilled_render_leaves_a_partial_that_the_next_run_removes(tmp_path):
     video = tmp_path / "petal.mp4"
     proc = subprocess.Popen(cli_command("render", PETAL, "-q", "l", "-o", video), cwd=tmp_path, text=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=signals_as_from_a_terminal)
     for line in proc.stderr:
         if "frames (" in line:
             break
