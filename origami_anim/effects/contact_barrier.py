@@ -594,7 +594,7 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
     bare.angles = state.angles.copy()  # this state's continuous fold angles: a flat fold stays on its side
     bare.fixed = state.fixed
     run.end_games += 1
-    start = float(newton.worst_gaps(bare)[0])
+    start = gap = float(newton.worst_gaps(bare)[0])
     for _ in range(steps):
         newton.newton_step(bare)
         gap = newton.worst_gaps(bare)[0]
@@ -604,7 +604,7 @@ def end_game(state, run: NewtonContact, steps: int, keep: bool = True) -> bool |
             return False  # only the check whether a closed pose is near: its answer is known (at 10,082
             # faces its 25 steps on a flat key were 17 % of contact's time)
     else:
-        run.end_why = f"newton's own steps left a gap of {newton.worst_gaps(bare)[0]:.2g}"
+        run.end_why = f"newton's own steps left a gap of {gap:.2g}"
         return None if newton.worst_gaps(bare)[0] > STALLED_SHARE * start else False
     corners = bare.corners()
     x = run.contact.points(corners[0])
